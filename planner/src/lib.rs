@@ -1,1 +1,62 @@
-//! placeholder
+//! Global path planning for the fleet: the path model and optimizers of the paper (ISAHS and its
+//! baselines) and a complete planner built on them.
+//!
+//! # Layout
+//! - [`world`]: static obstacles as parry2d shapes inflated by the robot radius, a BVH broad
+//!   phase, and segment collision checks.
+//! - [`path`]: the path model of section II.A, eqs. (1)–(6).
+//! - [`optim`]: one optimizer framework over the [`optim::Objective`] trait: HS, NGHS, ISAHS
+//!   (eqs. 9–13), PSO and DE/rand/1/bin.
+//! - [`functions`]: the ten benchmark functions of Table 1.
+//! - [`visibility`]: visibility-graph shortest paths and polyline tightening.
+//! - [`plan`]: the planner a user calls (graph, seeded restarts, tightening) and the raw mode.
+//! - [`experiments`]: the reproductions of Tables 1–3 and the planner's quality benchmark.
+//! - [`report`]: SVG pictures of environments, paths and convergence curves.
+//!
+//! Everything here is synchronous and free of I/O except [`report`]'s file writing; the
+//! `planner` binary and, later, the planner service call it.
+
+pub mod experiments;
+pub mod functions;
+pub mod optim;
+pub mod path;
+pub mod plan;
+pub mod report;
+pub mod visibility;
+pub mod world;
+
+/// Errors of the planner library.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The start is inside an inflated obstacle, outside the bounds or not a finite point.
+    #[error("start {point:?} is inside an obstacle (inflated by the robot radius) or outside the world bounds")]
+    StartBlocked {
+        /// The start.
+        point: [f64; 2],
+    },
+    /// The goal is inside an inflated obstacle, outside the bounds or not a finite point.
+    #[error("goal {point:?} is inside an obstacle (inflated by the robot radius) or outside the world bounds")]
+    GoalBlocked {
+        /// The goal.
+        point: [f64; 2],
+    },
+    /// A planner setting is out of range.
+    #[error("planner setting `{field}`: {reason}")]
+    InvalidSettings {
+        /// The setting.
+        field: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A scenario has no robot of this id.
+    #[error("no robot `{0}` in the scenario")]
+    UnknownRobot(String),
+    /// A report file could not be written.
+    #[error("cannot write {path}: {message}")]
+    Report {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        message: String,
+    },
+}

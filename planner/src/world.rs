@@ -1,0 +1,262 @@
+//! The collision world: static obstacles as parry2d shapes, inflated by the robot's radius,
+//! behind a bounding-volume hierarchy (the broad phase), and the world bounds.
+//!
+//! A segment collides with an obstacle when its distance to the obstacle's solid is at most the
+//! robot radius (touching counts). A segment collides with the world bounds when it leaves the
+//! bounds shrunk by the radius; the bounds are convex, so that is decided by its end points.
+
+use parry2d_f64::bounding_volume::{Aabb, BoundingVolume};
+use parry2d_f64::math::{Pose, Vector};
+use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy};
+use parry2d_f64::query::PointQuery;
+use parry2d_f64::shape::Segment;
+use proto::{ObstacleShape, Scenario};
+
+/// Distances below this count as touching.
+pub const TOUCH_TOLERANCE: f64 = 1e-9;
+
+/// Static obstacles and bounds, ready for segment and point queries.
+#[derive(Clone, Debug)]
+pub struct CollisionWorld {
+    min: Vector,
+    max: Vector,
+    radius: f64,
+    obstacles: Vec<ObstacleShape>,
+    /// Flattened convex parts: (obstacle index, part index).
+    parts: Vec<(u32, u32)>,
+    bvh: Bvh,
+}
+
+impl CollisionWorld {
+    /// The world of `scenario` for a robot of `radius`.
+    pub fn from_scenario(scenario: &Scenario, radius: f64) -> CollisionWorld {
+        CollisionWorld::new(scenario.world.min(), scenario.world.max(), scenario.obstacle_shapes(), radius)
+    }
+
+    /// A world with bounds `[min, max]`, `obstacles` and a robot of `radius`.
+    pub fn new(min: Vector, max: Vector, obstacles: Vec<ObstacleShape>, radius: f64) -> CollisionWorld {
+        let radius = radius.max(0.0);
+        let mut parts = Vec::new();
+        let mut leaves = Vec::new();
+        for (i, o) in obstacles.iter().enumerate() {
+            for (j, p) in o.parts().iter().enumerate() {
+                parts.push((i as u32, j as u32));
+                leaves.push(p.aabb.loosened(radius + TOUCH_TOLERANCE));
+            }
+        }
+        let bvh = Bvh::from_leaves(BvhBuildStrategy::default(), &leaves);
+        CollisionWorld {
+            min: min + Vector::splat(radius),
+            max: max - Vector::splat(radius),
+            radius,
+            obstacles,
+            parts,
+            bvh,
+        }
+    }
+
+    /// The obstacles.
+    pub fn obstacles(&self) -> &[ObstacleShape] {
+        &self.obstacles
+    }
+
+    /// The robot radius obstacles are inflated by.
+    pub fn radius(&self) -> f64 {
+        self.radius
+    }
+
+    /// The region the robot's centre may occupy: the bounds shrunk by the radius.
+    pub fn free_bounds(&self) -> (Vector, Vector) {
+        (self.min, self.max)
+    }
+
+    /// Whether `p` lies inside the free bounds.
+    pub fn in_bounds(&self, p: Vector) -> bool {
+        p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
+    }
+
+    /// Whether the robot's centre may be at `p`.
+    pub fn point_free(&self, p: Vector) -> bool {
+        self.in_bounds(p) && !self.segment_hits_any(p, p, 0.0)
+    }
+
+    /// Whether the segment `ab` is collision-free: inside the bounds and clear of every
+    /// inflated obstacle.
+    ///
+    /// # Example
+    /// ```
+    /// use parry2d_f64::math::Vector;
+    /// use planner::world::CollisionWorld;
+    /// use proto::ObstacleShape;
+    ///
+    /// let disc = ObstacleShape::circle(Vector::new(5.0, 0.0), 1.0);
+    /// let world = CollisionWorld::new(Vector::new(-10.0, -10.0), Vector::new(10.0, 10.0), vec![disc], 0.5);
+    /// assert!(!world.segment_free(Vector::new(0.0, 1.4), Vector::new(10.0, 1.4)));
+    /// assert!(world.segment_free(Vector::new(0.0, 1.6), Vector::new(9.0, 1.6)));
+    /// ```
+    pub fn segment_free(&self, a: Vector, b: Vector) -> bool {
+        self.segment_clear(a, b, 0.0)
+    }
+
+    /// Whether the segment `ab` keeps at least `margin` more than the robot radius from every
+    /// obstacle and from the bounds.
+    pub fn segment_clear(&self, a: Vector, b: Vector, margin: f64) -> bool {
+        let inside = |p: Vector| {
+            p.x >= self.min.x + margin
+                && p.x <= self.max.x - margin
+                && p.y >= self.min.y + margin
+                && p.y <= self.max.y - margin
+        };
+        inside(a) && inside(b) && !self.segment_hits_any(a, b, margin)
+    }
+
+    /// The number of collisions of segment `ab` in the sense of eqs. (4)–(5): one per obstacle it
+    /// touches, plus one when it leaves the bounds.
+    pub fn segment_collisions(&self, a: Vector, b: Vector) -> usize {
+        let out = usize::from(!(self.in_bounds(a) && self.in_bounds(b)));
+        let mut hit: [u32; 8] = [u32::MAX; 8];
+        let mut extra: Vec<u32> = Vec::new();
+        let mut n = 0usize;
+        let query = segment_aabb(a, b);
+        let segment = Segment::new(a, b);
+        for leaf in self.bvh.intersect_aabb(&query) {
+            let (o, p) = self.parts[leaf as usize];
+            if hit[..n.min(8)].contains(&o) || extra.contains(&o) {
+                continue;
+            }
+            if self.part_hit(&segment, o, p, 0.0) {
+                if n < 8 {
+                    hit[n] = o;
+                } else {
+                    extra.push(o);
+                }
+                n += 1;
+            }
+        }
+        n + out
+    }
+
+    fn segment_hits_any(&self, a: Vector, b: Vector, margin: f64) -> bool {
+        let query = segment_aabb(a, b).loosened(margin);
+        let segment = Segment::new(a, b);
+        self.bvh.intersect_aabb(&query).any(|leaf| {
+            let (o, p) = self.parts[leaf as usize];
+            self.part_hit(&segment, o, p, margin)
+        })
+    }
+
+    fn part_hit(&self, segment: &Segment, o: u32, p: u32, margin: f64) -> bool {
+        let part = &self.obstacles[o as usize].parts()[p as usize];
+        let limit = self.radius + margin + TOUCH_TOLERANCE;
+        match part.shape.as_ball() {
+            Some(ball) => {
+                let centre = part.pose.translation;
+                segment.distance_to_local_point(centre, true) <= ball.radius + limit
+            }
+            None => parry2d_f64::query::distance(&Pose::IDENTITY, segment, &part.pose, part.shape.as_ref())
+                .map(|d| d.distance <= limit)
+                .unwrap_or(true),
+        }
+    }
+
+    /// Distance from `p` to the nearest obstacle's solid (not inflated); ∞ without obstacles.
+    pub fn clearance(&self, p: Vector) -> f64 {
+        self.obstacles
+            .iter()
+            .map(|o| o.distance_to_point(p))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+fn segment_aabb(a: Vector, b: Vector) -> Aabb {
+    Aabb::new(a.min(b), a.max(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64) -> Vector {
+        Vector::new(x, y)
+    }
+
+    fn world(obstacles: Vec<ObstacleShape>, radius: f64) -> CollisionWorld {
+        CollisionWorld::new(v(0., 0.), v(100., 100.), obstacles, radius)
+    }
+
+    fn square(x0: f64, y0: f64, s: f64) -> ObstacleShape {
+        ObstacleShape::polygon(&[v(x0, y0), v(x0 + s, y0), v(x0 + s, y0 + s), v(x0, y0 + s)]).expect("square")
+    }
+
+    #[test]
+    fn crossing_and_touching_segments_collide() {
+        let w = world(vec![square(40., 40., 20.)], 0.0);
+        assert!(!w.segment_free(v(10., 50.), v(90., 50.)), "crosses");
+        assert!(!w.segment_free(v(10., 60.), v(90., 60.)), "runs along the top edge");
+        assert!(!w.segment_free(v(30., 70.), v(50., 50.)), "ends inside");
+        assert!(!w.segment_free(v(20., 80.), v(40., 60.)), "touches the corner");
+        assert!(w.segment_free(v(10., 60.1), v(90., 60.1)), "passes above");
+        assert_eq!(w.segment_collisions(v(10., 50.), v(90., 50.)), 1);
+    }
+
+    #[test]
+    fn a_segment_inside_a_solid_collides() {
+        let w = world(vec![square(40., 40., 20.)], 0.0);
+        assert!(!w.segment_free(v(45., 45.), v(55., 55.)));
+    }
+
+    #[test]
+    fn concave_pockets_are_free_space() {
+        // U open to the top; the pocket spans x 45..55, y 45..60.
+        let u = ObstacleShape::polygon(&[
+            v(40., 40.),
+            v(60., 40.),
+            v(60., 60.),
+            v(55., 60.),
+            v(55., 45.),
+            v(45., 45.),
+            v(45., 60.),
+            v(40., 60.),
+        ])
+        .expect("U");
+        let w = world(vec![u], 0.0);
+        assert!(w.segment_free(v(50., 90.), v(50., 46.)), "down into the pocket");
+        assert!(!w.segment_free(v(50., 90.), v(50., 44.)), "through the bottom");
+        assert!(!w.segment_free(v(46., 50.), v(54., 42.)), "out through the floor");
+        assert!(!w.segment_free(v(42., 50.), v(58., 50.)), "through both arms");
+        assert_eq!(w.segment_collisions(v(42., 50.), v(58., 50.)), 1, "one obstacle, counted once");
+    }
+
+    #[test]
+    fn circles_and_inflation() {
+        let disc = ObstacleShape::circle(v(50., 50.), 10.);
+        let w0 = world(vec![disc.clone()], 0.0);
+        assert!(w0.segment_free(v(0., 60.5), v(100., 60.5)));
+        assert!(!w0.segment_free(v(0., 60.), v(100., 60.)), "tangent touches");
+        let w1 = world(vec![disc, square(80., 10., 5.)], 1.0);
+        assert!(!w1.segment_free(v(0., 60.5), v(100., 60.5)), "inflated by the radius");
+        assert!(w1.segment_free(v(1.5, 61.5), v(78., 61.5)));
+        assert!(!w1.segment_free(v(70., 15.), v(79.2, 15.)), "inflated square");
+        assert!(w1.segment_free(v(70., 15.), v(78.8, 15.)));
+        assert_eq!(w1.segment_collisions(v(40., 50.), v(82.5, 12.5)), 2);
+    }
+
+    #[test]
+    fn leaving_the_bounds_is_a_collision() {
+        let w = world(vec![], 2.0);
+        assert!(!w.segment_free(v(50., 50.), v(50., 99.)), "within the radius of the wall");
+        assert!(w.segment_free(v(50., 50.), v(50., 98.)));
+        assert_eq!(w.segment_collisions(v(50., 50.), v(150., 50.)), 1);
+        assert!(!w.point_free(v(1., 50.)));
+    }
+
+    #[test]
+    fn many_obstacles_through_the_broad_phase() {
+        let discs: Vec<_> = (0..400)
+            .map(|i| ObstacleShape::circle(v(2.5 + 5. * (i % 20) as f64, 2.5 + 5. * (i / 20) as f64), 1.0))
+            .collect();
+        let w = world(discs, 0.0);
+        assert_eq!(w.segment_collisions(v(0.5, 2.5), v(99.5, 2.5)), 20);
+        assert!(w.segment_free(v(0.5, 5.0), v(99.5, 5.0)));
+    }
+}
