@@ -1,1 +1,307 @@
-//! stub
+//! The paper's experiments: Table 1 (benchmark functions) and Tables 2–3 (static path
+//! planning), plus the complete planner's quality against the exact shortest path.
+//!
+//! Runs are independent and seeded (`seed + run`), so they are spread over the cores with rayon
+//! and the tables do not depend on the number of threads.
+
+use std::time::Instant;
+
+use proto::{Algorithm, PlannerSettings, Scenario};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::functions::Function;
+use crate::optim::{self, CurvePoint, IsahsParams, Params, RunOptions};
+use crate::path::PathModel;
+use crate::plan::{self, PlanMode, PlanRequest};
+use crate::world::CollisionWorld;
+use crate::Error;
+
+/// Best, mean and standard deviation of a sample.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Stats {
+    /// Smallest value.
+    pub best: f64,
+    /// Arithmetic mean.
+    pub mean: f64,
+    /// Population standard deviation.
+    pub std: f64,
+}
+
+impl Stats {
+    /// The statistics of `values` (NaN for an empty sample).
+    pub fn of(values: &[f64]) -> Stats {
+        let n = values.len() as f64;
+        let best = values.iter().copied().fold(f64::INFINITY, f64::min);
+        let mean = values.iter().sum::<f64>() / n;
+        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+        if values.is_empty() {
+            Stats { best: f64::NAN, mean: f64::NAN, std: f64::NAN }
+        } else {
+            Stats { best, mean, std: var.sqrt() }
+        }
+    }
+}
+
+/// The optimizer parameters of an experiment: the paper's, with a choice of ISAHS's eq. (12).
+pub fn params_for(algorithm: Algorithm, isahs: &IsahsParams) -> Params {
+    match algorithm {
+        Algorithm::Isahs => Params::Isahs(isahs.clone()),
+        other => Params::paper(other),
+    }
+}
+
+/// Settings of the Table 1 reproduction.
+#[derive(Clone, Debug)]
+pub struct FunctionBench {
+    /// D (10).
+    pub dim: usize,
+    /// Independent runs (30).
+    pub runs: usize,
+    /// T of the harmony family (90 000); PSO and DE get T / population generations.
+    pub iterations: usize,
+    /// Population / HMS (60).
+    pub population: usize,
+    /// Seed of run 0.
+    pub seed: u64,
+    /// ISAHS's parameters (the eq. 12 reading).
+    pub isahs: IsahsParams,
+}
+
+impl Default for FunctionBench {
+    fn default() -> Self {
+        FunctionBench {
+            dim: 10,
+            runs: 30,
+            iterations: 90_000,
+            population: 60,
+            seed: 1,
+            isahs: IsahsParams::default(),
+        }
+    }
+}
+
+/// One row of Table 1.
+#[derive(Clone, Debug, Serialize)]
+pub struct FunctionRow {
+    /// `f1`…`f10`.
+    pub function: String,
+    /// The function's name.
+    pub name: &'static str,
+    /// The optimizer.
+    pub algorithm: Algorithm,
+    /// Runs.
+    pub runs: usize,
+    /// Best final value.
+    pub best: f64,
+    /// Mean final value.
+    pub mean: f64,
+    /// Standard deviation of the final values.
+    pub std: f64,
+}
+
+/// Runs Table 1 for `functions` × `algorithms`.
+pub fn bench_functions(cfg: &FunctionBench, functions: &[Function], algorithms: &[Algorithm]) -> Vec<FunctionRow> {
+    let jobs: Vec<(Function, Algorithm, usize)> = functions
+        .iter()
+        .flat_map(|f| algorithms.iter().flat_map(move |a| (0..cfg.runs).map(move |r| (*f, *a, r))))
+        .collect();
+    let finals: Vec<f64> = jobs
+        .par_iter()
+        .map(|(f, a, r)| {
+            let objective = f.objective(cfg.dim);
+            let opts = RunOptions {
+                iterations: cfg.iterations,
+                population: cfg.population,
+                seed: cfg.seed + *r as u64,
+                curve_stride: 0,
+                initial: &[],
+            };
+            optim::run(&params_for(*a, &cfg.isahs), &objective, &opts).best_f
+        })
+        .collect();
+    finals
+        .chunks(cfg.runs.max(1))
+        .zip(jobs.chunks(cfg.runs.max(1)))
+        .map(|(values, job)| {
+            let (f, a, _) = job[0];
+            let s = Stats::of(values);
+            FunctionRow {
+                function: f.code(),
+                name: f.name(),
+                algorithm: a,
+                runs: values.len(),
+                best: s.best,
+                mean: s.mean,
+                std: s.std,
+            }
+        })
+        .collect()
+}
+
+/// Settings of the Tables 2–3 reproduction.
+#[derive(Clone, Debug)]
+pub struct PathBench {
+    /// Independent runs per environment and algorithm (30).
+    pub runs: usize,
+    /// D, T, HMS, range and weights (the paper's: 20, 9000, 60, [−100, 100], (0.9, 0.1)).
+    pub settings: PlannerSettings,
+    /// Seed of run 0.
+    pub seed: u64,
+    /// ISAHS's parameters.
+    pub isahs: IsahsParams,
+    /// Also run the complete planner and compare it with the exact shortest path.
+    pub complete: bool,
+}
+
+impl Default for PathBench {
+    fn default() -> Self {
+        PathBench {
+            runs: 30,
+            settings: PlannerSettings::default(),
+            seed: 1,
+            isahs: IsahsParams::default(),
+            complete: true,
+        }
+    }
+}
+
+/// One row of Tables 2–3, and the complete planner's figures.
+#[derive(Clone, Debug, Serialize)]
+pub struct PathRow {
+    /// Environment name (the scenario file's stem).
+    pub environment: String,
+    /// The optimizer.
+    pub algorithm: Algorithm,
+    /// Runs.
+    pub runs: usize,
+    /// Best f (eq. 6) of the raw optimizer, as in Table 2.
+    pub best: f64,
+    /// Mean f.
+    pub mean: f64,
+    /// Standard deviation of f.
+    pub std: f64,
+    /// Mean wall time of one raw run, milliseconds.
+    pub time_ms: f64,
+    /// Raw runs whose path is collision-free (Table 2's "Success").
+    pub success: usize,
+    /// Length of the best collision-free raw path (∞ when none).
+    pub best_length: f64,
+    /// Length of the reference shortest path of the environment.
+    pub shortest: f64,
+    /// Complete planner: runs whose path is collision-free.
+    pub complete_success: usize,
+    /// Complete planner: mean length / shortest.
+    pub complete_ratio: f64,
+    /// Complete planner: worst length / shortest.
+    pub complete_worst_ratio: f64,
+    /// Complete planner: mean wall time of one plan, milliseconds.
+    pub complete_time_ms: f64,
+    /// Convergence curve of the run with the best f.
+    #[serde(skip)]
+    pub curve: Vec<CurvePoint>,
+    /// Waypoints of the run with the best f.
+    #[serde(skip)]
+    pub best_path: Vec<[f64; 2]>,
+}
+
+/// Runs Tables 2–3 on the first robot of `scenario` for each of `algorithms`.
+///
+/// # Errors
+/// When the scenario has no robot, or its start or goal is blocked.
+pub fn bench_paths(
+    cfg: &PathBench,
+    environment: &str,
+    scenario: &Scenario,
+    algorithms: &[Algorithm],
+) -> Result<Vec<PathRow>, Error> {
+    let robot = scenario.robots.first().ok_or_else(|| Error::UnknownRobot("(first)".into()))?;
+    let world = CollisionWorld::from_scenario(scenario, robot.radius);
+    let (start, goal) = (proto::scenario::to_vector(robot.start), proto::scenario::to_vector(robot.goal));
+    let shortest = plan::reference_shortest(&world, start, goal)
+        .map(|p| PathModel::length(&p))
+        .unwrap_or(f64::INFINITY);
+    let mut rows = Vec::new();
+    for &algorithm in algorithms {
+        let settings = PlannerSettings { algorithm, ..cfg.settings.clone() };
+        let params = params_for(algorithm, &cfg.isahs);
+        let model = PathModel::new(
+            &world,
+            start,
+            goal,
+            settings.key_points,
+            (settings.range[0], settings.range[1]),
+            (settings.weights[0], settings.weights[1]),
+        );
+        let raw: Vec<(f64, f64, bool, Vec<f64>, Vec<CurvePoint>)> = (0..cfg.runs)
+            .into_par_iter()
+            .map(|r| {
+                let t = Instant::now();
+                let opts = RunOptions {
+                    iterations: settings.iterations,
+                    population: settings.population,
+                    seed: cfg.seed + r as u64,
+                    curve_stride: settings.population,
+                    initial: &[],
+                };
+                let result = optim::run(&params, &model, &opts);
+                let ms = t.elapsed().as_secs_f64() * 1e3;
+                let feasible = model.collisions(&model.waypoints(&result.best)) == 0;
+                (result.best_f, ms, feasible, result.best, result.curve)
+            })
+            .collect();
+        let costs: Vec<f64> = raw.iter().map(|r| r.0).collect();
+        let s = Stats::of(&costs);
+        let best_run = raw
+            .iter()
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .ok_or(Error::InvalidSettings { field: "runs", reason: "must be at least 1".into() })?;
+        let best_path = model.waypoints(&best_run.3);
+        let best_length = raw
+            .iter()
+            .filter(|r| r.2)
+            .map(|r| PathModel::length(&model.waypoints(&r.3)))
+            .fold(f64::INFINITY, f64::min);
+        let (mut complete_success, mut complete_ratio, mut complete_worst_ratio, mut complete_time_ms) =
+            (0, f64::NAN, f64::NAN, f64::NAN);
+        if cfg.complete {
+            let plans: Vec<plan::Plan> = (0..cfg.runs)
+                .map(|r| {
+                    let request = PlanRequest {
+                        start,
+                        goal,
+                        settings: settings.clone(),
+                        seed: cfg.seed + r as u64,
+                        mode: PlanMode::Complete,
+                        curve_stride: 0,
+                    };
+                    plan::plan(&world, &request)
+                })
+                .collect::<Result<_, _>>()?;
+            complete_success = plans.iter().filter(|p| p.feasible).count();
+            let ratios: Vec<f64> = plans.iter().map(|p| p.length / shortest).collect();
+            complete_ratio = ratios.iter().sum::<f64>() / ratios.len() as f64;
+            complete_worst_ratio = ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            complete_time_ms = plans.iter().map(|p| p.elapsed_ms).sum::<f64>() / plans.len() as f64;
+        }
+        rows.push(PathRow {
+            environment: environment.to_owned(),
+            algorithm,
+            runs: cfg.runs,
+            best: s.best,
+            mean: s.mean,
+            std: s.std,
+            time_ms: raw.iter().map(|r| r.1).sum::<f64>() / raw.len() as f64,
+            success: raw.iter().filter(|r| r.2).count(),
+            best_length,
+            shortest,
+            complete_success,
+            complete_ratio,
+            complete_worst_ratio,
+            complete_time_ms,
+            curve: best_run.4.clone(),
+            best_path: best_path.iter().map(|p| [p.x, p.y]).collect(),
+        });
+    }
+    Ok(rows)
+}

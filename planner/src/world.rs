@@ -24,8 +24,24 @@ pub struct CollisionWorld {
     obstacles: Vec<ObstacleShape>,
     /// Flattened convex parts: (obstacle index, part index).
     parts: Vec<(u32, u32)>,
+    /// The parts' boxes, loosened by the radius.
+    boxes: Vec<Aabb>,
+    /// The parts' geometry unpacked for the narrow phase, same order as `parts`.
+    narrow: Vec<Narrow>,
     bvh: Bvh,
 }
+
+/// A part's geometry as the narrow phase reads it, without dynamic dispatch.
+#[derive(Clone, Debug)]
+enum Narrow {
+    Ball { center: Vector, radius: f64 },
+    Convex { points: Vec<Vector>, normals: Vec<Vector> },
+    /// Any other parry shape, queried through parry's dispatcher.
+    Other,
+}
+
+/// Below this many parts a linear scan of their boxes beats the BVH.
+const LINEAR_SCAN_PARTS: usize = 32;
 
 impl CollisionWorld {
     /// The world of `scenario` for a robot of `radius`.
@@ -38,10 +54,19 @@ impl CollisionWorld {
         let radius = radius.max(0.0);
         let mut parts = Vec::new();
         let mut leaves = Vec::new();
+        let mut narrow = Vec::new();
         for (i, o) in obstacles.iter().enumerate() {
             for (j, p) in o.parts().iter().enumerate() {
                 parts.push((i as u32, j as u32));
                 leaves.push(p.aabb.loosened(radius + TOUCH_TOLERANCE));
+                narrow.push(match (p.shape.as_ball(), p.shape.as_convex_polygon()) {
+                    (Some(ball), _) => Narrow::Ball { center: p.pose.translation, radius: ball.radius },
+                    (None, Some(poly)) if p.pose == Pose::IDENTITY => Narrow::Convex {
+                        points: poly.points().to_vec(),
+                        normals: poly.normals().to_vec(),
+                    },
+                    _ => Narrow::Other,
+                });
             }
         }
         let bvh = Bvh::from_leaves(BvhBuildStrategy::default(), &leaves);
@@ -51,7 +76,28 @@ impl CollisionWorld {
             radius,
             obstacles,
             parts,
+            boxes: leaves,
+            narrow,
             bvh,
+        }
+    }
+
+    /// Calls `visit` with every part whose loosened box the segment `ab` (grown by `margin`)
+    /// meets, until `visit` returns true; returns whether it did.
+    fn any_candidate(&self, a: Vector, b: Vector, margin: f64, mut visit: impl FnMut(usize, u32) -> bool) -> bool {
+        let query = segment_aabb(a, b).loosened(margin);
+        let mut check = |leaf: usize| {
+            let bx = &self.boxes[leaf];
+            if segment_meets_box(a, b, bx.mins - Vector::splat(margin), bx.maxs + Vector::splat(margin)) {
+                visit(leaf, self.parts[leaf].0)
+            } else {
+                false
+            }
+        };
+        if self.parts.len() <= LINEAR_SCAN_PARTS {
+            (0..self.parts.len()).any(|leaf| query.intersects(&self.boxes[leaf]) && check(leaf))
+        } else {
+            self.bvh.intersect_aabb(&query).any(|leaf| check(leaf as usize))
         }
     }
 
@@ -117,14 +163,12 @@ impl CollisionWorld {
         let mut hit: [u32; 8] = [u32::MAX; 8];
         let mut extra: Vec<u32> = Vec::new();
         let mut n = 0usize;
-        let query = segment_aabb(a, b);
         let segment = Segment::new(a, b);
-        for leaf in self.bvh.intersect_aabb(&query) {
-            let (o, p) = self.parts[leaf as usize];
+        self.any_candidate(a, b, 0.0, |leaf, o| {
             if hit[..n.min(8)].contains(&o) || extra.contains(&o) {
-                continue;
+                return false;
             }
-            if self.part_hit(&segment, o, p, 0.0) {
+            if self.part_hit(&segment, leaf, 0.0) {
                 if n < 8 {
                     hit[n] = o;
                 } else {
@@ -132,30 +176,28 @@ impl CollisionWorld {
                 }
                 n += 1;
             }
-        }
+            false
+        });
         n + out
     }
 
     fn segment_hits_any(&self, a: Vector, b: Vector, margin: f64) -> bool {
-        let query = segment_aabb(a, b).loosened(margin);
         let segment = Segment::new(a, b);
-        self.bvh.intersect_aabb(&query).any(|leaf| {
-            let (o, p) = self.parts[leaf as usize];
-            self.part_hit(&segment, o, p, margin)
-        })
+        self.any_candidate(a, b, margin, |leaf, _| self.part_hit(&segment, leaf, margin))
     }
 
-    fn part_hit(&self, segment: &Segment, o: u32, p: u32, margin: f64) -> bool {
-        let part = &self.obstacles[o as usize].parts()[p as usize];
+    fn part_hit(&self, segment: &Segment, leaf: usize, margin: f64) -> bool {
         let limit = self.radius + margin + TOUCH_TOLERANCE;
-        match part.shape.as_ball() {
-            Some(ball) => {
-                let centre = part.pose.translation;
-                segment.distance_to_local_point(centre, true) <= ball.radius + limit
+        match &self.narrow[leaf] {
+            Narrow::Ball { center, radius } => segment.distance_to_local_point(*center, true) <= radius + limit,
+            Narrow::Convex { points, normals } => segment_near_convex(segment.a, segment.b, points, normals, limit),
+            Narrow::Other => {
+                let (o, p) = self.parts[leaf];
+                let part = &self.obstacles[o as usize].parts()[p as usize];
+                parry2d_f64::query::distance(&Pose::IDENTITY, segment, &part.pose, part.shape.as_ref())
+                    .map(|d| d.distance <= limit)
+                    .unwrap_or(true)
             }
-            None => parry2d_f64::query::distance(&Pose::IDENTITY, segment, &part.pose, part.shape.as_ref())
-                .map(|d| d.distance <= limit)
-                .unwrap_or(true),
         }
     }
 
@@ -170,6 +212,82 @@ impl CollisionWorld {
 
 fn segment_aabb(a: Vector, b: Vector) -> Aabb {
     Aabb::new(a.min(b), a.max(b))
+}
+
+/// Whether segment `ab` comes within `limit` of the convex polygon (`points` counter-clockwise,
+/// `normals[i]` the outward unit normal of edge i). The hot narrow phase of path evaluation: a
+/// separating-axis test decides most cases, the exact segment–edge distance the rest. It gives
+/// the same answers as parry's GJK `distance` (a test checks that) at a fraction of the cost.
+fn segment_near_convex(a: Vector, b: Vector, points: &[Vector], normals: &[Vector], limit: f64) -> bool {
+    let mut overlapping = true;
+    for (p, n) in points.iter().zip(normals) {
+        let sep = n.dot(a).min(n.dot(b)) - n.dot(*p);
+        if sep > limit {
+            return false;
+        }
+        overlapping &= sep <= 0.0;
+    }
+    // Along the segment's own normal.
+    let d = b - a;
+    if d.length_squared() > 0.0 {
+        let m = d.perp().normalize();
+        let s0 = m.dot(a);
+        let (lo, hi) = points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+            let x = m.dot(*p);
+            (l.min(x), h.max(x))
+        });
+        if lo - s0 > limit || s0 - hi > limit {
+            return false;
+        }
+        overlapping &= lo <= s0 && s0 <= hi;
+    }
+    if overlapping {
+        return true;
+    }
+    let n = points.len();
+    (0..n).any(|i| segment_distance(a, b, points[i], points[(i + 1) % n]) <= limit)
+}
+
+/// Distance between segments `ab` and `cd`.
+fn segment_distance(a: Vector, b: Vector, c: Vector, d: Vector) -> f64 {
+    if proto::geometry::segments_intersect(a, b, c, d) {
+        return 0.0;
+    }
+    point_segment_distance(a, c, d)
+        .min(point_segment_distance(b, c, d))
+        .min(point_segment_distance(c, a, b))
+        .min(point_segment_distance(d, a, b))
+}
+
+fn point_segment_distance(p: Vector, a: Vector, b: Vector) -> f64 {
+    let d = b - a;
+    let l2 = d.length_squared();
+    let t = if l2 > 0.0 { ((p - a).dot(d) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    (a + d * t - p).length()
+}
+
+/// Slab test: whether the segment `ab` meets the box `[lo, hi]`.
+fn segment_meets_box(a: Vector, b: Vector, lo: Vector, hi: Vector) -> bool {
+    let d = b - a;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, dp, l, h) in [(a.x, d.x, lo.x, hi.x), (a.y, d.y, lo.y, hi.y)] {
+        if dp.abs() < 1e-300 {
+            if p < l || p > h {
+                return false;
+            }
+        } else {
+            let (mut u, mut v) = ((l - p) / dp, (h - p) / dp);
+            if u > v {
+                std::mem::swap(&mut u, &mut v);
+            }
+            t0 = t0.max(u);
+            t1 = t1.min(v);
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
 }
 
 #[cfg(test)]
@@ -248,6 +366,30 @@ mod tests {
         assert!(w.segment_free(v(50., 50.), v(50., 98.)));
         assert_eq!(w.segment_collisions(v(50., 50.), v(150., 50.)), 1);
         assert!(!w.point_free(v(1., 50.)));
+    }
+
+    #[test]
+    fn the_narrow_phase_agrees_with_parry() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
+        let poly = ObstacleShape::polygon(&[v(40., 40.), v(60., 35.), v(70., 55.), v(55., 68.), v(38., 60.)]).expect("p");
+        let part = &poly.parts()[0];
+        let convex = part.shape.as_convex_polygon().expect("convex");
+        let mut disagreements = 0;
+        for _ in 0..20_000 {
+            let a = v(rng.random_range(20.0..90.0), rng.random_range(20.0..90.0));
+            let b = v(rng.random_range(20.0..90.0), rng.random_range(20.0..90.0));
+            let limit = [0.0, 0.5, 3.0][rng.random_range(0..3)];
+            let exact = parry2d_f64::query::distance(&Pose::IDENTITY, &Segment::new(a, b), &part.pose, part.shape.as_ref())
+                .expect("supported")
+                .distance;
+            let ours = segment_near_convex(a, b, convex.points(), convex.normals(), limit + TOUCH_TOLERANCE);
+            // Cases within 1e-7 of the limit may go either way.
+            if (exact - limit).abs() > 1e-7 && ours != (exact <= limit) {
+                disagreements += 1;
+            }
+        }
+        assert_eq!(disagreements, 0);
     }
 
     #[test]
