@@ -10,12 +10,12 @@ use proto::{Algorithm, PlannerSettings, Scenario};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::Error;
 use crate::functions::Function;
 use crate::optim::{self, CurvePoint, IsahsParams, Params, RunOptions};
 use crate::path::PathModel;
 use crate::plan::{self, PlanMode, PlanRequest};
 use crate::world::CollisionWorld;
-use crate::Error;
 
 /// Best, mean and standard deviation of a sample.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -36,9 +36,17 @@ impl Stats {
         let mean = values.iter().sum::<f64>() / n;
         let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
         if values.is_empty() {
-            Stats { best: f64::NAN, mean: f64::NAN, std: f64::NAN }
+            Stats {
+                best: f64::NAN,
+                mean: f64::NAN,
+                std: f64::NAN,
+            }
         } else {
-            Stats { best, mean, std: var.sqrt() }
+            Stats {
+                best,
+                mean,
+                std: var.sqrt(),
+            }
         }
     }
 }
@@ -101,10 +109,18 @@ pub struct FunctionRow {
 }
 
 /// Runs Table 1 for `functions` × `algorithms`.
-pub fn bench_functions(cfg: &FunctionBench, functions: &[Function], algorithms: &[Algorithm]) -> Vec<FunctionRow> {
+pub fn bench_functions(
+    cfg: &FunctionBench,
+    functions: &[Function],
+    algorithms: &[Algorithm],
+) -> Vec<FunctionRow> {
     let jobs: Vec<(Function, Algorithm, usize)> = functions
         .iter()
-        .flat_map(|f| algorithms.iter().flat_map(move |a| (0..cfg.runs).map(move |r| (*f, *a, r))))
+        .flat_map(|f| {
+            algorithms
+                .iter()
+                .flat_map(move |a| (0..cfg.runs).map(move |r| (*f, *a, r)))
+        })
         .collect();
     let finals: Vec<f64> = jobs
         .par_iter()
@@ -205,6 +221,15 @@ pub struct PathRow {
     pub best_path: Vec<[f64; 2]>,
 }
 
+/// One raw optimizer run of the path benchmark.
+struct RawRun {
+    cost: f64,
+    ms: f64,
+    feasible: bool,
+    best: Vec<f64>,
+    curve: Vec<CurvePoint>,
+}
+
 /// Runs Tables 2–3 on the first robot of `scenario` for each of `algorithms`.
 ///
 /// # Errors
@@ -215,15 +240,24 @@ pub fn bench_paths(
     scenario: &Scenario,
     algorithms: &[Algorithm],
 ) -> Result<Vec<PathRow>, Error> {
-    let robot = scenario.robots.first().ok_or_else(|| Error::UnknownRobot("(first)".into()))?;
+    let robot = scenario
+        .robots
+        .first()
+        .ok_or_else(|| Error::UnknownRobot("(first)".into()))?;
     let world = CollisionWorld::from_scenario(scenario, robot.radius);
-    let (start, goal) = (proto::scenario::to_vector(robot.start), proto::scenario::to_vector(robot.goal));
+    let (start, goal) = (
+        proto::scenario::to_vector(robot.start),
+        proto::scenario::to_vector(robot.goal),
+    );
     let shortest = plan::reference_shortest(&world, start, goal)
         .map(|p| PathModel::length(&p))
         .unwrap_or(f64::INFINITY);
     let mut rows = Vec::new();
     for &algorithm in algorithms {
-        let settings = PlannerSettings { algorithm, ..cfg.settings.clone() };
+        let settings = PlannerSettings {
+            algorithm,
+            ..cfg.settings.clone()
+        };
         let params = params_for(algorithm, &cfg.isahs);
         let model = PathModel::new(
             &world,
@@ -233,7 +267,7 @@ pub fn bench_paths(
             (settings.range[0], settings.range[1]),
             (settings.weights[0], settings.weights[1]),
         );
-        let raw: Vec<(f64, f64, bool, Vec<f64>, Vec<CurvePoint>)> = (0..cfg.runs)
+        let raw: Vec<RawRun> = (0..cfg.runs)
             .into_par_iter()
             .map(|r| {
                 let t = Instant::now();
@@ -247,23 +281,36 @@ pub fn bench_paths(
                 let result = optim::run(&params, &model, &opts);
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 let feasible = model.collisions(&model.waypoints(&result.best)) == 0;
-                (result.best_f, ms, feasible, result.best, result.curve)
+                RawRun {
+                    cost: result.best_f,
+                    ms,
+                    feasible,
+                    best: result.best,
+                    curve: result.curve,
+                }
             })
             .collect();
-        let costs: Vec<f64> = raw.iter().map(|r| r.0).collect();
+        let costs: Vec<f64> = raw.iter().map(|r| r.cost).collect();
         let s = Stats::of(&costs);
-        let best_run = raw
-            .iter()
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-            .ok_or(Error::InvalidSettings { field: "runs", reason: "must be at least 1".into() })?;
-        let best_path = model.waypoints(&best_run.3);
+        let best_run =
+            raw.iter()
+                .min_by(|a, b| a.cost.total_cmp(&b.cost))
+                .ok_or(Error::InvalidSettings {
+                    field: "runs",
+                    reason: "must be at least 1".into(),
+                })?;
+        let best_path = model.waypoints(&best_run.best);
         let best_length = raw
             .iter()
-            .filter(|r| r.2)
-            .map(|r| PathModel::length(&model.waypoints(&r.3)))
+            .filter(|r| r.feasible)
+            .map(|r| PathModel::length(&model.waypoints(&r.best)))
             .fold(f64::INFINITY, f64::min);
-        let (mut complete_success, mut complete_ratio, mut complete_worst_ratio, mut complete_time_ms) =
-            (0, f64::NAN, f64::NAN, f64::NAN);
+        let (
+            mut complete_success,
+            mut complete_ratio,
+            mut complete_worst_ratio,
+            mut complete_time_ms,
+        ) = (0, f64::NAN, f64::NAN, f64::NAN);
         if cfg.complete {
             let plans: Vec<plan::Plan> = (0..cfg.runs)
                 .map(|r| {
@@ -291,15 +338,15 @@ pub fn bench_paths(
             best: s.best,
             mean: s.mean,
             std: s.std,
-            time_ms: raw.iter().map(|r| r.1).sum::<f64>() / raw.len() as f64,
-            success: raw.iter().filter(|r| r.2).count(),
+            time_ms: raw.iter().map(|r| r.ms).sum::<f64>() / raw.len() as f64,
+            success: raw.iter().filter(|r| r.feasible).count(),
             best_length,
             shortest,
             complete_success,
             complete_ratio,
             complete_worst_ratio,
             complete_time_ms,
-            curve: best_run.4.clone(),
+            curve: best_run.curve.clone(),
             best_path: best_path.iter().map(|p| [p.x, p.y]).collect(),
         });
     }

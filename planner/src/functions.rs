@@ -76,7 +76,10 @@ impl Function {
 
     /// The function in `dim` variables.
     pub fn objective(self, dim: usize) -> Benchmark {
-        Benchmark { function: self, dim }
+        Benchmark {
+            function: self,
+            dim,
+        }
     }
 
     /// The function's value at `x`.
@@ -120,11 +123,18 @@ impl Function {
             }
             Function::RotatedHyperEllipsoid => {
                 let n = x.len();
-                x.iter().enumerate().map(|(i, v)| (n - i) as f64 * v * v).sum()
+                x.iter()
+                    .enumerate()
+                    .map(|(i, v)| (n - i) as f64 * v * v)
+                    .sum()
             }
             Function::Zakharov => {
                 let s1: f64 = x.iter().map(|v| v * v).sum();
-                let s2: f64 = x.iter().enumerate().map(|(i, v)| 0.5 * (i + 1) as f64 * v).sum();
+                let s2: f64 = x
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| 0.5 * (i + 1) as f64 * v)
+                    .sum();
                 s1 + s2.powi(2) + s2.powi(4)
             }
             Function::Schwefel222 => {
@@ -174,9 +184,13 @@ mod tests {
     #[test]
     fn minima_are_zero() {
         for f in Function::ALL {
-            let at = if f == Function::Rosenbrock { vec![1.0; 10] } else { vec![0.0; 10] };
+            let at = if f == Function::Rosenbrock {
+                vec![1.0; 10]
+            } else {
+                vec![0.0; 10]
+            };
             assert!(f.value(&at).abs() < 1e-14, "{}", f.name());
-            assert!(f.value(&vec![0.5; 10]) > 0.0, "{}", f.name());
+            assert!(f.value(&[0.5; 10]) > 0.0, "{}", f.name());
         }
     }
 

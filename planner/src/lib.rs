@@ -29,13 +29,17 @@ pub mod world;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// The start is inside an inflated obstacle, outside the bounds or not a finite point.
-    #[error("start {point:?} is inside an obstacle (inflated by the robot radius) or outside the world bounds")]
+    #[error(
+        "start {point:?} is inside an obstacle (inflated by the robot radius) or outside the world bounds"
+    )]
     StartBlocked {
         /// The start.
         point: [f64; 2],
     },
     /// The goal is inside an inflated obstacle, outside the bounds or not a finite point.
-    #[error("goal {point:?} is inside an obstacle (inflated by the robot radius) or outside the world bounds")]
+    #[error(
+        "goal {point:?} is inside an obstacle (inflated by the robot radius) or outside the world bounds"
+    )]
     GoalBlocked {
         /// The goal.
         point: [f64; 2],

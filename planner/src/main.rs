@@ -21,7 +21,11 @@ use proto::{Algorithm, Scenario};
 use serde_json::json;
 
 #[derive(Parser)]
-#[command(name = "planner", version, about = "Global path planning with ISAHS and its baselines")]
+#[command(
+    name = "planner",
+    version,
+    about = "Global path planning with ISAHS and its baselines"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -150,43 +154,78 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Plan(args) => plan_command(args),
-        Command::Bench(BenchCommand::Functions { runs, iterations, par, seed, json }) => {
+        Command::Bench(BenchCommand::Functions {
+            runs,
+            iterations,
+            par,
+            seed,
+            json,
+        }) => {
             let cfg = FunctionBench {
                 runs,
                 iterations,
                 seed,
-                isahs: IsahsParams { par_schedule: par.into(), ..IsahsParams::default() },
+                isahs: IsahsParams {
+                    par_schedule: par.into(),
+                    ..IsahsParams::default()
+                },
                 ..FunctionBench::default()
             };
             let rows = experiments::bench_functions(&cfg, &Function::ALL, &Algorithm::ALL);
             print_function_rows(&rows, json)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Bench(BenchCommand::Paths { scenarios, runs, iterations, par, seed, raw_only, svg, json }) => {
+        Command::Bench(BenchCommand::Paths {
+            scenarios,
+            runs,
+            iterations,
+            par,
+            seed,
+            raw_only,
+            svg,
+            json,
+        }) => {
             let scenarios = if scenarios.is_empty() {
-                (1..=3).map(|i| PathBuf::from(format!("scenarios/env{i}.toml"))).collect()
+                (1..=3)
+                    .map(|i| PathBuf::from(format!("scenarios/env{i}.toml")))
+                    .collect()
             } else {
                 scenarios
             };
             let mut all = Vec::new();
             for file in &scenarios {
                 let scenario = Scenario::load(file)?;
-                let name = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                let name = file
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default();
                 let mut settings = scenario.planner.clone();
                 settings.iterations = iterations;
                 let cfg = PathBench {
                     runs,
                     settings,
                     seed,
-                    isahs: IsahsParams { par_schedule: par.into(), ..IsahsParams::default() },
+                    isahs: IsahsParams {
+                        par_schedule: par.into(),
+                        ..IsahsParams::default()
+                    },
                     complete: !raw_only,
                 };
                 let rows = experiments::bench_paths(&cfg, &name, &scenario, &Algorithm::ALL)
                     .with_context(|| format!("benchmarking {}", file.display()))?;
                 if let Some(dir) = &svg {
-                    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-                    planner::report::environment_svg(&dir.join(format!("{name}.svg")), &scenario, &rows)?;
-                    planner::report::convergence_svg(&dir.join(format!("{name}-convergence.svg")), &name, &rows)?;
+                    std::fs::create_dir_all(dir)
+                        .with_context(|| format!("creating {}", dir.display()))?;
+                    planner::report::environment_svg(
+                        &dir.join(format!("{name}.svg")),
+                        &scenario,
+                        &rows,
+                    )?;
+                    planner::report::convergence_svg(
+                        &dir.join(format!("{name}-convergence.svg")),
+                        &name,
+                        &rows,
+                    )?;
                 }
                 print_path_rows(&rows, json)?;
                 all.extend(rows);
@@ -233,10 +272,15 @@ fn plan_command(args: PlanArgs) -> Result<ExitCode> {
                 goal: proto::scenario::to_vector(robot.goal),
                 settings: settings.clone(),
                 seed: seed + run as u64,
-                mode: if args.raw { PlanMode::Raw } else { PlanMode::Complete },
+                mode: if args.raw {
+                    PlanMode::Raw
+                } else {
+                    PlanMode::Complete
+                },
                 curve_stride: 0,
             };
-            let plan = plan::plan(&world, &request).with_context(|| format!("robot {}", robot.id))?;
+            let plan =
+                plan::plan(&world, &request).with_context(|| format!("robot {}", robot.id))?;
             all_feasible &= plan.feasible;
             let mut line = serde_json::to_value(&plan)?;
             if let Some(obj) = line.as_object_mut() {
@@ -262,7 +306,11 @@ fn print_function_rows(rows: &[FunctionRow], json: bool) -> Result<()> {
         }
         return Ok(());
     }
-    writeln!(out, "{:<5} {:<24} {:<5} {:>10} {:>10} {:>10}", "fn", "name", "alg", "best", "mean", "std")?;
+    writeln!(
+        out,
+        "{:<5} {:<24} {:<5} {:>10} {:>10} {:>10}",
+        "fn", "name", "alg", "best", "mean", "std"
+    )?;
     for r in rows {
         writeln!(
             out,
@@ -282,12 +330,26 @@ fn print_path_rows(rows: &[PathRow], json: bool) -> Result<()> {
         return Ok(());
     }
     if let Some(first) = rows.first() {
-        writeln!(out, "{} (shortest path {:.3})", first.environment, first.shortest)?;
+        writeln!(
+            out,
+            "{} (shortest path {:.3})",
+            first.environment, first.shortest
+        )?;
     }
     writeln!(
         out,
         "  {:<6} {:>9} {:>9} {:>8} {:>9} {:>7} {:>9} | {:>8} {:>9} {:>9} {:>9}",
-        "alg", "best f", "mean f", "std", "time ms", "success", "best len", "complete", "mean/opt", "worst/opt", "time ms"
+        "alg",
+        "best f",
+        "mean f",
+        "std",
+        "time ms",
+        "success",
+        "best len",
+        "complete",
+        "mean/opt",
+        "worst/opt",
+        "time ms"
     )?;
     for r in rows {
         writeln!(

@@ -43,7 +43,11 @@ impl<'w> PathModel<'w> {
         let d = goal - start;
         let distance = d.length();
         // θ of eq. (2): the angle of S→G against the world x axis.
-        let axis = if distance > 0.0 { d / distance } else { Vector::X };
+        let axis = if distance > 0.0 {
+            d / distance
+        } else {
+            Vector::X
+        };
         PathModel {
             world,
             start,
@@ -98,7 +102,11 @@ impl<'w> PathModel<'w> {
     pub fn waypoints(&self, y: &[f64]) -> Vec<Vector> {
         let mut points = Vec::with_capacity(y.len() + 2);
         points.push(self.start);
-        points.extend(y.iter().enumerate().map(|(i, yk)| self.to_world(self.station(i + 1), *yk)));
+        points.extend(
+            y.iter()
+                .enumerate()
+                .map(|(i, yk)| self.to_world(self.station(i + 1), *yk)),
+        );
         points.push(self.goal);
         points
     }
@@ -141,7 +149,10 @@ impl<'w> PathModel<'w> {
 
     /// The number of (segment, obstacle) collisions of `points`, bounds included.
     pub fn collisions(&self, points: &[Vector]) -> usize {
-        points.windows(2).map(|w| self.world.segment_collisions(w[0], w[1])).sum()
+        points
+            .windows(2)
+            .map(|w| self.world.segment_collisions(w[0], w[1]))
+            .sum()
     }
 
     /// Eq. (6): f = v1·L + v2·C of `points`.
@@ -233,6 +244,10 @@ mod tests {
         for (a, b) in y.iter().zip(&back) {
             assert!((a - b).abs() < 1e-9);
         }
-        assert!(m.encode(&[v(30., 30.), v(10., 10.), v(160., 160.)]).is_none(), "backwards");
+        assert!(
+            m.encode(&[v(30., 30.), v(10., 10.), v(160., 160.)])
+                .is_none(),
+            "backwards"
+        );
     }
 }

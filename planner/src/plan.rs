@@ -20,11 +20,11 @@ use proto::{Algorithm, PlannerSettings};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::Error;
 use crate::optim::{self, CurvePoint, Params, RunOptions, RunResult};
 use crate::path::PathModel;
 use crate::visibility::{self, GraphOptions};
 use crate::world::CollisionWorld;
-use crate::Error;
 
 /// Which stage produced the returned path.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -120,10 +120,14 @@ pub fn plan(world: &CollisionWorld, request: &PlanRequest) -> Result<Plan, Error
         .map_err(|(field, reason)| Error::InvalidSettings { field, reason })?;
     let (start, goal) = (request.start, request.goal);
     if !(start.is_finite() && world.point_free(start)) {
-        return Err(Error::StartBlocked { point: [start.x, start.y] });
+        return Err(Error::StartBlocked {
+            point: [start.x, start.y],
+        });
     }
     if !(goal.is_finite() && world.point_free(goal)) {
-        return Err(Error::GoalBlocked { point: [goal.x, goal.y] });
+        return Err(Error::GoalBlocked {
+            point: [goal.x, goal.y],
+        });
     }
     let model = PathModel::new(
         world,
@@ -185,7 +189,10 @@ pub fn plan(world: &CollisionWorld, request: &PlanRequest) -> Result<Plan, Error
     let best = runs
         .iter()
         .reduce(|a, b| if b.best_f < a.best_f { b } else { a })
-        .ok_or(Error::InvalidSettings { field: "restarts", reason: "must be at least 1".into() })?;
+        .ok_or(Error::InvalidSettings {
+            field: "restarts",
+            reason: "must be at least 1".into(),
+        })?;
     let mut candidates: Vec<(Method, Vec<Vector>)> = Vec::new();
     for run in &runs {
         let path = model.waypoints(&run.best);
@@ -196,9 +203,13 @@ pub fn plan(world: &CollisionWorld, request: &PlanRequest) -> Result<Plan, Error
     if let Some(g) = graph {
         candidates.push((Method::VisibilityGraph, visibility::tighten(world, &g)));
     }
-    let chosen = candidates
-        .into_iter()
-        .reduce(|a, b| if PathModel::length(&b.1) < PathModel::length(&a.1) { b } else { a });
+    let chosen = candidates.into_iter().reduce(|a, b| {
+        if PathModel::length(&b.1) < PathModel::length(&a.1) {
+            b
+        } else {
+            a
+        }
+    });
     Ok(match chosen {
         Some((method, path)) => finish(best, method, path),
         None => finish(best, Method::Infeasible, model.waypoints(&best.best)),
@@ -207,7 +218,11 @@ pub fn plan(world: &CollisionWorld, request: &PlanRequest) -> Result<Plan, Error
 
 /// The reference shortest path: the visibility graph with circles circumscribed by 256-gons,
 /// tightened. Its length is within 0.01 % of the exact shortest path.
-pub fn reference_shortest(world: &CollisionWorld, start: Vector, goal: Vector) -> Option<Vec<Vector>> {
+pub fn reference_shortest(
+    world: &CollisionWorld,
+    start: Vector,
+    goal: Vector,
+) -> Option<Vec<Vector>> {
     let p = visibility::shortest_path(world, start, goal, GraphOptions { circle_sides: 256 })?;
     Some(visibility::tighten(world, &p))
 }

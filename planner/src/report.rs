@@ -6,8 +6,8 @@ use std::path::Path;
 use plotters::prelude::*;
 use proto::{Obstacle, Scenario};
 
-use crate::experiments::PathRow;
 use crate::Error;
+use crate::experiments::PathRow;
 
 const COLOURS: [RGBColor; 5] = [
     RGBColor(214, 39, 40),
@@ -18,7 +18,10 @@ const COLOURS: [RGBColor; 5] = [
 ];
 
 fn report_error(path: &Path) -> impl Fn(String) -> Error + '_ {
-    move |message| Error::Report { path: path.to_owned(), message }
+    move |message| Error::Report {
+        path: path.to_owned(),
+        message,
+    }
 }
 
 /// The outline of an obstacle as a closed list of points (circles as 72-gons).
@@ -43,15 +46,25 @@ pub fn environment_svg(path: &Path, scenario: &Scenario, rows: &[PathRow]) -> Re
     let [x0, y0, x1, y1] = scenario.world.bounds;
     let root = SVGBackend::new(path, (720, 720)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let title = rows.first().map(|r| r.environment.clone()).unwrap_or_default();
+    let title = rows
+        .first()
+        .map(|r| r.environment.clone())
+        .unwrap_or_default();
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{title}: best path of each algorithm"), ("sans-serif", 20))
+        .caption(
+            format!("{title}: best path of each algorithm"),
+            ("sans-serif", 20),
+        )
         .margin(10)
         .x_label_area_size(30)
         .y_label_area_size(40)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|e| err(e.to_string()))?;
-    chart.configure_mesh().disable_mesh().draw().map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
     let area = chart.plotting_area().clone();
     for o in &scenario.obstacles {
         area.draw(&Polygon::new(outline(o), RGBColor(120, 160, 220).filled()))
@@ -60,16 +73,26 @@ pub fn environment_svg(path: &Path, scenario: &Scenario, rows: &[PathRow]) -> Re
     for (i, r) in rows.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         chart
-            .draw_series(LineSeries::new(r.best_path.iter().map(|p| (p[0], p[1])), colour.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                r.best_path.iter().map(|p| (p[0], p[1])),
+                colour.stroke_width(2),
+            ))
             .map_err(|e| err(e.to_string()))?
             .label(format!("{} (f = {:.2})", r.algorithm, r.best))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
     }
     if let Some(robot) = scenario.robots.first() {
         for (p, label) in [(robot.start, "S"), (robot.goal, "G")] {
-            area.draw(&Circle::new((p[0], p[1]), 5, BLACK.filled())).map_err(|e| err(e.to_string()))?;
-            area.draw(&Text::new(label, (p[0] + 3.0, p[1] + 3.0), ("sans-serif", 16)))
+            area.draw(&Circle::new((p[0], p[1]), 5, BLACK.filled()))
                 .map_err(|e| err(e.to_string()))?;
+            area.draw(&Text::new(
+                label,
+                (p[0] + 3.0, p[1] + 3.0),
+                ("sans-serif", 16),
+            ))
+            .map_err(|e| err(e.to_string()))?;
         }
     }
     chart
@@ -92,14 +115,24 @@ pub fn convergence_svg(path: &Path, title: &str, rows: &[PathRow]) -> Result<(),
         .flat_map(|r| r.curve.last().map(|p| p.evaluations))
         .max()
         .unwrap_or(1) as f64;
-    let finals: Vec<f64> = rows.iter().filter_map(|r| r.curve.last().map(|p| p.best)).collect();
+    let finals: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| r.curve.last().map(|p| p.best))
+        .collect();
     let lo = finals.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = finals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let (lo, hi) = if lo.is_finite() && hi.is_finite() { (lo * 0.98, (hi * 1.6).max(lo * 1.2)) } else { (0.0, 1.0) };
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+        (lo * 0.98, (hi * 1.6).max(lo * 1.2))
+    } else {
+        (0.0, 1.0)
+    };
     let root = SVGBackend::new(path, (800, 480)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{title}: convergence (best f of the best run)"), ("sans-serif", 20))
+        .caption(
+            format!("{title}: convergence (best f of the best run)"),
+            ("sans-serif", 20),
+        )
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(55)
@@ -115,12 +148,16 @@ pub fn convergence_svg(path: &Path, title: &str, rows: &[PathRow]) -> Result<(),
         let colour = COLOURS[i % COLOURS.len()];
         chart
             .draw_series(LineSeries::new(
-                r.curve.iter().map(|p| (p.evaluations as f64, p.best.min(hi))),
+                r.curve
+                    .iter()
+                    .map(|p| (p.evaluations as f64, p.best.min(hi))),
                 colour.stroke_width(2),
             ))
             .map_err(|e| err(e.to_string()))?
             .label(r.algorithm.name())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
     }
     chart
         .configure_series_labels()

@@ -48,15 +48,22 @@ pub fn corner_nodes(world: &CollisionWorld, options: GraphOptions) -> Vec<Vector
             ObstacleShape::Circle { center, radius, .. } => {
                 let step = 2.0 * PI / sides as f64;
                 let rho = (radius + r) / (step / 2.0).cos();
-                nodes.extend((0..sides).map(|j| *center + Vector::from_angle(j as f64 * step) * rho));
+                nodes.extend(
+                    (0..sides).map(|j| *center + Vector::from_angle(j as f64 * step) * rho),
+                );
             }
             ObstacleShape::Polygon { outline, .. } => {
                 let n = outline.len();
                 // The fan of a vertex: a coarse one for a point robot, where all its nodes would
                 // sit within `eps` of the vertex anyway.
-                let max_step = if world.radius() > 0.0 { 2.0 * PI / sides as f64 } else { PI / 4.0 };
+                let max_step = if world.radius() > 0.0 {
+                    2.0 * PI / sides as f64
+                } else {
+                    PI / 4.0
+                };
                 for i in 0..n {
-                    let (prev, v, next) = (outline[(i + n - 1) % n], outline[i], outline[(i + 1) % n]);
+                    let (prev, v, next) =
+                        (outline[(i + n - 1) % n], outline[i], outline[(i + 1) % n]);
                     let (e1, e2) = (v - prev, next - v);
                     // Counter-clockwise outline: a convex vertex turns left.
                     if e1.perp_dot(e2) <= 0.0 {
@@ -97,7 +104,10 @@ impl PartialOrd for Open {
 impl Ord for Open {
     fn cmp(&self, other: &Self) -> Ordering {
         // A min-heap on f, ties broken by node index for determinism.
-        other.f.total_cmp(&self.f).then_with(|| other.node.cmp(&self.node))
+        other
+            .f
+            .total_cmp(&self.f)
+            .then_with(|| other.node.cmp(&self.node))
     }
 }
 
@@ -123,7 +133,10 @@ pub fn shortest_path(
     let mut closed = vec![false; n];
     let mut open = BinaryHeap::new();
     g[0] = 0.0;
-    open.push(Open { f: (goal - start).length(), node: 0 });
+    open.push(Open {
+        f: (goal - start).length(),
+        node: 0,
+    });
     while let Some(Open { node: u, .. }) = open.pop() {
         if closed[u] {
             continue;
@@ -147,7 +160,10 @@ pub fn shortest_path(
             if d < g[v] && world.segment_free(nodes[u], nodes[v]) {
                 g[v] = d;
                 parent[v] = u;
-                open.push(Open { f: d + (goal - nodes[v]).length(), node: v });
+                open.push(Open {
+                    f: d + (goal - nodes[v]).length(),
+                    node: v,
+                });
             }
         }
     }
@@ -255,12 +271,17 @@ mod tests {
 
     #[test]
     fn around_a_square_the_path_is_exact() {
-        let sq = ObstacleShape::polygon(&[v(40., 40.), v(60., 40.), v(60., 60.), v(40., 60.)]).expect("sq");
+        let sq = ObstacleShape::polygon(&[v(40., 40.), v(60., 40.), v(60., 60.), v(40., 60.)])
+            .expect("sq");
         let w = CollisionWorld::new(v(0., 0.), v(100., 100.), vec![sq], 0.0);
         let p = shortest_path(&w, v(50., 10.), v(50., 90.), GraphOptions::default()).expect("path");
         assert!(free_everywhere(&w, &p));
         let exact = 2.0 * (10f64.powi(2) + 30f64.powi(2)).sqrt() + 20.0;
-        assert!((PathModel::length(&p) - exact).abs() < 1e-3, "{}", PathModel::length(&p));
+        assert!(
+            (PathModel::length(&p) - exact).abs() < 1e-3,
+            "{}",
+            PathModel::length(&p)
+        );
     }
 
     #[test]
@@ -279,7 +300,10 @@ mod tests {
         let l = PathModel::length(&tight);
         assert!(free_everywhere(&w, &tight));
         assert!(raw > exact && l >= exact - 1e-6, "{raw} {l} {exact}");
-        assert!(l - exact < 0.2 * (raw - exact) + 1e-3, "tightening gains: {raw} -> {l} (exact {exact})");
+        assert!(
+            l - exact < 0.2 * (raw - exact) + 1e-3,
+            "tightening gains: {raw} -> {l} (exact {exact})"
+        );
     }
 
     #[test]
@@ -299,17 +323,18 @@ mod tests {
         let w = CollisionWorld::new(v(0., 0.), v(100., 100.), vec![cup], 0.0);
         let p = shortest_path(&w, v(60., 50.), v(95., 50.), GraphOptions::default()).expect("path");
         assert!(free_everywhere(&w, &p));
-        assert!(p.iter().any(|q| q.x < 20.0), "leaves the cup on the far side: {p:?}");
+        assert!(
+            p.iter().any(|q| q.x < 20.0),
+            "leaves the cup on the far side: {p:?}"
+        );
     }
 
     #[test]
     fn no_path_when_the_goal_is_walled_in() {
-        let ring: Vec<_> = [
-            [v(0., 40.), v(100., 40.), v(100., 42.), v(0., 42.)],
-        ]
-        .iter()
-        .map(|p| ObstacleShape::polygon(p).expect("wall"))
-        .collect();
+        let ring: Vec<_> = [[v(0., 40.), v(100., 40.), v(100., 42.), v(0., 42.)]]
+            .iter()
+            .map(|p| ObstacleShape::polygon(p).expect("wall"))
+            .collect();
         let w = CollisionWorld::new(v(0., 0.), v(100., 100.), ring, 0.0);
         assert!(shortest_path(&w, v(50., 10.), v(50., 90.), GraphOptions::default()).is_none());
     }
@@ -317,12 +342,20 @@ mod tests {
     #[test]
     fn a_narrow_gap_is_used() {
         // Two walls leave a gap of 1 unit at x in 49.5..50.5.
-        let left = ObstacleShape::polygon(&[v(-10., 48.), v(49.5, 48.), v(49.5, 52.), v(-10., 52.)]).expect("l");
-        let right = ObstacleShape::polygon(&[v(50.5, 48.), v(110., 48.), v(110., 52.), v(50.5, 52.)]).expect("r");
+        let left =
+            ObstacleShape::polygon(&[v(-10., 48.), v(49.5, 48.), v(49.5, 52.), v(-10., 52.)])
+                .expect("l");
+        let right =
+            ObstacleShape::polygon(&[v(50.5, 48.), v(110., 48.), v(110., 52.), v(50.5, 52.)])
+                .expect("r");
         let w = CollisionWorld::new(v(0., 0.), v(100., 100.), vec![left, right], 0.0);
-        let p = shortest_path(&w, v(10., 10.), v(90., 90.), GraphOptions::default()).expect("through the gap");
+        let p = shortest_path(&w, v(10., 10.), v(90., 90.), GraphOptions::default())
+            .expect("through the gap");
         assert!(free_everywhere(&w, &p));
         let w2 = CollisionWorld::new(v(0., 0.), v(100., 100.), w.obstacles().to_vec(), 0.6);
-        assert!(shortest_path(&w2, v(10., 10.), v(90., 90.), GraphOptions::default()).is_none(), "too wide a robot");
+        assert!(
+            shortest_path(&w2, v(10., 10.), v(90., 90.), GraphOptions::default()).is_none(),
+            "too wide a robot"
+        );
     }
 }

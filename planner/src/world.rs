@@ -8,7 +8,6 @@
 use parry2d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry2d_f64::math::{Pose, Vector};
 use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy};
-use parry2d_f64::query::PointQuery;
 use parry2d_f64::shape::Segment;
 use proto::{ObstacleShape, Scenario};
 
@@ -34,8 +33,14 @@ pub struct CollisionWorld {
 /// A part's geometry as the narrow phase reads it, without dynamic dispatch.
 #[derive(Clone, Debug)]
 enum Narrow {
-    Ball { center: Vector, radius: f64 },
-    Convex { points: Vec<Vector>, normals: Vec<Vector> },
+    Ball {
+        center: Vector,
+        radius: f64,
+    },
+    Convex {
+        points: Vec<Vector>,
+        normals: Vec<Vector>,
+    },
     /// Any other parry shape, queried through parry's dispatcher.
     Other,
 }
@@ -46,11 +51,21 @@ const LINEAR_SCAN_PARTS: usize = 32;
 impl CollisionWorld {
     /// The world of `scenario` for a robot of `radius`.
     pub fn from_scenario(scenario: &Scenario, radius: f64) -> CollisionWorld {
-        CollisionWorld::new(scenario.world.min(), scenario.world.max(), scenario.obstacle_shapes(), radius)
+        CollisionWorld::new(
+            scenario.world.min(),
+            scenario.world.max(),
+            scenario.obstacle_shapes(),
+            radius,
+        )
     }
 
     /// A world with bounds `[min, max]`, `obstacles` and a robot of `radius`.
-    pub fn new(min: Vector, max: Vector, obstacles: Vec<ObstacleShape>, radius: f64) -> CollisionWorld {
+    pub fn new(
+        min: Vector,
+        max: Vector,
+        obstacles: Vec<ObstacleShape>,
+        radius: f64,
+    ) -> CollisionWorld {
         let radius = radius.max(0.0);
         let mut parts = Vec::new();
         let mut leaves = Vec::new();
@@ -60,7 +75,10 @@ impl CollisionWorld {
                 parts.push((i as u32, j as u32));
                 leaves.push(p.aabb.loosened(radius + TOUCH_TOLERANCE));
                 narrow.push(match (p.shape.as_ball(), p.shape.as_convex_polygon()) {
-                    (Some(ball), _) => Narrow::Ball { center: p.pose.translation, radius: ball.radius },
+                    (Some(ball), _) => Narrow::Ball {
+                        center: p.pose.translation,
+                        radius: ball.radius,
+                    },
                     (None, Some(poly)) if p.pose == Pose::IDENTITY => Narrow::Convex {
                         points: poly.points().to_vec(),
                         normals: poly.normals().to_vec(),
@@ -84,11 +102,22 @@ impl CollisionWorld {
 
     /// Calls `visit` with every part whose loosened box the segment `ab` (grown by `margin`)
     /// meets, until `visit` returns true; returns whether it did.
-    fn any_candidate(&self, a: Vector, b: Vector, margin: f64, mut visit: impl FnMut(usize, u32) -> bool) -> bool {
+    fn any_candidate(
+        &self,
+        a: Vector,
+        b: Vector,
+        margin: f64,
+        mut visit: impl FnMut(usize, u32) -> bool,
+    ) -> bool {
         let query = segment_aabb(a, b).loosened(margin);
         let mut check = |leaf: usize| {
             let bx = &self.boxes[leaf];
-            if segment_meets_box(a, b, bx.mins - Vector::splat(margin), bx.maxs + Vector::splat(margin)) {
+            if segment_meets_box(
+                a,
+                b,
+                bx.mins - Vector::splat(margin),
+                bx.maxs + Vector::splat(margin),
+            ) {
                 visit(leaf, self.parts[leaf].0)
             } else {
                 false
@@ -97,7 +126,9 @@ impl CollisionWorld {
         if self.parts.len() <= LINEAR_SCAN_PARTS {
             (0..self.parts.len()).any(|leaf| query.intersects(&self.boxes[leaf]) && check(leaf))
         } else {
-            self.bvh.intersect_aabb(&query).any(|leaf| check(leaf as usize))
+            self.bvh
+                .intersect_aabb(&query)
+                .any(|leaf| check(leaf as usize))
         }
     }
 
@@ -183,20 +214,31 @@ impl CollisionWorld {
 
     fn segment_hits_any(&self, a: Vector, b: Vector, margin: f64) -> bool {
         let segment = Segment::new(a, b);
-        self.any_candidate(a, b, margin, |leaf, _| self.part_hit(&segment, leaf, margin))
+        self.any_candidate(a, b, margin, |leaf, _| {
+            self.part_hit(&segment, leaf, margin)
+        })
     }
 
     fn part_hit(&self, segment: &Segment, leaf: usize, margin: f64) -> bool {
         let limit = self.radius + margin + TOUCH_TOLERANCE;
         match &self.narrow[leaf] {
-            Narrow::Ball { center, radius } => segment.distance_to_local_point(*center, true) <= radius + limit,
-            Narrow::Convex { points, normals } => segment_near_convex(segment.a, segment.b, points, normals, limit),
+            Narrow::Ball { center, radius } => {
+                point_segment_distance(*center, segment.a, segment.b) <= radius + limit
+            }
+            Narrow::Convex { points, normals } => {
+                segment_near_convex(segment.a, segment.b, points, normals, limit)
+            }
             Narrow::Other => {
                 let (o, p) = self.parts[leaf];
                 let part = &self.obstacles[o as usize].parts()[p as usize];
-                parry2d_f64::query::distance(&Pose::IDENTITY, segment, &part.pose, part.shape.as_ref())
-                    .map(|d| d.distance <= limit)
-                    .unwrap_or(true)
+                parry2d_f64::query::distance(
+                    &Pose::IDENTITY,
+                    segment,
+                    &part.pose,
+                    part.shape.as_ref(),
+                )
+                .map(|d| d.distance <= limit)
+                .unwrap_or(true)
             }
         }
     }
@@ -218,7 +260,13 @@ fn segment_aabb(a: Vector, b: Vector) -> Aabb {
 /// `normals[i]` the outward unit normal of edge i). The hot narrow phase of path evaluation: a
 /// separating-axis test decides most cases, the exact segment–edge distance the rest. It gives
 /// the same answers as parry's GJK `distance` (a test checks that) at a fraction of the cost.
-fn segment_near_convex(a: Vector, b: Vector, points: &[Vector], normals: &[Vector], limit: f64) -> bool {
+fn segment_near_convex(
+    a: Vector,
+    b: Vector,
+    points: &[Vector],
+    normals: &[Vector],
+    limit: f64,
+) -> bool {
     let mut overlapping = true;
     for (p, n) in points.iter().zip(normals) {
         let sep = n.dot(a).min(n.dot(b)) - n.dot(*p);
@@ -232,10 +280,12 @@ fn segment_near_convex(a: Vector, b: Vector, points: &[Vector], normals: &[Vecto
     if d.length_squared() > 0.0 {
         let m = d.perp().normalize();
         let s0 = m.dot(a);
-        let (lo, hi) = points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
-            let x = m.dot(*p);
-            (l.min(x), h.max(x))
-        });
+        let (lo, hi) = points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                let x = m.dot(*p);
+                (l.min(x), h.max(x))
+            });
         if lo - s0 > limit || s0 - hi > limit {
             return false;
         }
@@ -262,7 +312,11 @@ fn segment_distance(a: Vector, b: Vector, c: Vector, d: Vector) -> f64 {
 fn point_segment_distance(p: Vector, a: Vector, b: Vector) -> f64 {
     let d = b - a;
     let l2 = d.length_squared();
-    let t = if l2 > 0.0 { ((p - a).dot(d) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if l2 > 0.0 {
+        ((p - a).dot(d) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     (a + d * t - p).length()
 }
 
@@ -303,16 +357,23 @@ mod tests {
     }
 
     fn square(x0: f64, y0: f64, s: f64) -> ObstacleShape {
-        ObstacleShape::polygon(&[v(x0, y0), v(x0 + s, y0), v(x0 + s, y0 + s), v(x0, y0 + s)]).expect("square")
+        ObstacleShape::polygon(&[v(x0, y0), v(x0 + s, y0), v(x0 + s, y0 + s), v(x0, y0 + s)])
+            .expect("square")
     }
 
     #[test]
     fn crossing_and_touching_segments_collide() {
         let w = world(vec![square(40., 40., 20.)], 0.0);
         assert!(!w.segment_free(v(10., 50.), v(90., 50.)), "crosses");
-        assert!(!w.segment_free(v(10., 60.), v(90., 60.)), "runs along the top edge");
+        assert!(
+            !w.segment_free(v(10., 60.), v(90., 60.)),
+            "runs along the top edge"
+        );
         assert!(!w.segment_free(v(30., 70.), v(50., 50.)), "ends inside");
-        assert!(!w.segment_free(v(20., 80.), v(40., 60.)), "touches the corner");
+        assert!(
+            !w.segment_free(v(20., 80.), v(40., 60.)),
+            "touches the corner"
+        );
         assert!(w.segment_free(v(10., 60.1), v(90., 60.1)), "passes above");
         assert_eq!(w.segment_collisions(v(10., 50.), v(90., 50.)), 1);
     }
@@ -338,11 +399,27 @@ mod tests {
         ])
         .expect("U");
         let w = world(vec![u], 0.0);
-        assert!(w.segment_free(v(50., 90.), v(50., 46.)), "down into the pocket");
-        assert!(!w.segment_free(v(50., 90.), v(50., 44.)), "through the bottom");
-        assert!(!w.segment_free(v(46., 50.), v(54., 42.)), "out through the floor");
-        assert!(!w.segment_free(v(42., 50.), v(58., 50.)), "through both arms");
-        assert_eq!(w.segment_collisions(v(42., 50.), v(58., 50.)), 1, "one obstacle, counted once");
+        assert!(
+            w.segment_free(v(50., 90.), v(50., 46.)),
+            "down into the pocket"
+        );
+        assert!(
+            !w.segment_free(v(50., 90.), v(50., 44.)),
+            "through the bottom"
+        );
+        assert!(
+            !w.segment_free(v(46., 50.), v(54., 42.)),
+            "out through the floor"
+        );
+        assert!(
+            !w.segment_free(v(42., 50.), v(58., 50.)),
+            "through both arms"
+        );
+        assert_eq!(
+            w.segment_collisions(v(42., 50.), v(58., 50.)),
+            1,
+            "one obstacle, counted once"
+        );
     }
 
     #[test]
@@ -350,11 +427,20 @@ mod tests {
         let disc = ObstacleShape::circle(v(50., 50.), 10.);
         let w0 = world(vec![disc.clone()], 0.0);
         assert!(w0.segment_free(v(0., 60.5), v(100., 60.5)));
-        assert!(!w0.segment_free(v(0., 60.), v(100., 60.)), "tangent touches");
+        assert!(
+            !w0.segment_free(v(0., 60.), v(100., 60.)),
+            "tangent touches"
+        );
         let w1 = world(vec![disc, square(80., 10., 5.)], 1.0);
-        assert!(!w1.segment_free(v(0., 60.5), v(100., 60.5)), "inflated by the radius");
+        assert!(
+            !w1.segment_free(v(0., 60.5), v(100., 60.5)),
+            "inflated by the radius"
+        );
         assert!(w1.segment_free(v(1.5, 61.5), v(78., 61.5)));
-        assert!(!w1.segment_free(v(70., 15.), v(79.2, 15.)), "inflated square");
+        assert!(
+            !w1.segment_free(v(70., 15.), v(79.2, 15.)),
+            "inflated square"
+        );
         assert!(w1.segment_free(v(70., 15.), v(78.8, 15.)));
         assert_eq!(w1.segment_collisions(v(40., 50.), v(82.5, 12.5)), 2);
     }
@@ -362,7 +448,10 @@ mod tests {
     #[test]
     fn leaving_the_bounds_is_a_collision() {
         let w = world(vec![], 2.0);
-        assert!(!w.segment_free(v(50., 50.), v(50., 99.)), "within the radius of the wall");
+        assert!(
+            !w.segment_free(v(50., 50.), v(50., 99.)),
+            "within the radius of the wall"
+        );
         assert!(w.segment_free(v(50., 50.), v(50., 98.)));
         assert_eq!(w.segment_collisions(v(50., 50.), v(150., 50.)), 1);
         assert!(!w.point_free(v(1., 50.)));
@@ -372,7 +461,14 @@ mod tests {
     fn the_narrow_phase_agrees_with_parry() {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
-        let poly = ObstacleShape::polygon(&[v(40., 40.), v(60., 35.), v(70., 55.), v(55., 68.), v(38., 60.)]).expect("p");
+        let poly = ObstacleShape::polygon(&[
+            v(40., 40.),
+            v(60., 35.),
+            v(70., 55.),
+            v(55., 68.),
+            v(38., 60.),
+        ])
+        .expect("p");
         let part = &poly.parts()[0];
         let convex = part.shape.as_convex_polygon().expect("convex");
         let mut disagreements = 0;
@@ -380,10 +476,21 @@ mod tests {
             let a = v(rng.random_range(20.0..90.0), rng.random_range(20.0..90.0));
             let b = v(rng.random_range(20.0..90.0), rng.random_range(20.0..90.0));
             let limit = [0.0, 0.5, 3.0][rng.random_range(0..3)];
-            let exact = parry2d_f64::query::distance(&Pose::IDENTITY, &Segment::new(a, b), &part.pose, part.shape.as_ref())
-                .expect("supported")
-                .distance;
-            let ours = segment_near_convex(a, b, convex.points(), convex.normals(), limit + TOUCH_TOLERANCE);
+            let exact = parry2d_f64::query::distance(
+                &Pose::IDENTITY,
+                &Segment::new(a, b),
+                &part.pose,
+                part.shape.as_ref(),
+            )
+            .expect("supported")
+            .distance;
+            let ours = segment_near_convex(
+                a,
+                b,
+                convex.points(),
+                convex.normals(),
+                limit + TOUCH_TOLERANCE,
+            );
             // Cases within 1e-7 of the limit may go either way.
             if (exact - limit).abs() > 1e-7 && ours != (exact <= limit) {
                 disagreements += 1;
@@ -395,7 +502,12 @@ mod tests {
     #[test]
     fn many_obstacles_through_the_broad_phase() {
         let discs: Vec<_> = (0..400)
-            .map(|i| ObstacleShape::circle(v(2.5 + 5. * (i % 20) as f64, 2.5 + 5. * (i / 20) as f64), 1.0))
+            .map(|i| {
+                ObstacleShape::circle(
+                    v(2.5 + 5. * (i % 20) as f64, 2.5 + 5. * (i / 20) as f64),
+                    1.0,
+                )
+            })
             .collect();
         let w = world(discs, 0.0);
         assert_eq!(w.segment_collisions(v(0.5, 2.5), v(99.5, 2.5)), 20);

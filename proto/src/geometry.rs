@@ -79,14 +79,25 @@ impl ObstacleShape {
             outline.reverse();
         }
         let mut triangles: Vec<u32> = Vec::new();
-        earcut::Earcut::new().earcut(outline.iter().map(|p| [p.x, p.y]), &[] as &[u32], &mut triangles);
-        let tri: Vec<[u32; 3]> = triangles.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+        earcut::Earcut::new().earcut(
+            outline.iter().map(|p| [p.x, p.y]),
+            &[] as &[u32],
+            &mut triangles,
+        );
+        let tri: Vec<[u32; 3]> = triangles
+            .chunks_exact(3)
+            .map(|t| [t[0], t[1], t[2]])
+            .collect();
         // The triangulation of a simple polygon covers exactly its area.
         let covered: f64 = tri
             .iter()
             .map(|t| {
-                signed_area(&[outline[t[0] as usize], outline[t[1] as usize], outline[t[2] as usize]])
-                    .abs()
+                signed_area(&[
+                    outline[t[0] as usize],
+                    outline[t[1] as usize],
+                    outline[t[2] as usize],
+                ])
+                .abs()
             })
             .sum();
         let area = signed_area(&outline);
@@ -157,7 +168,10 @@ pub fn polygon_defect(points: &[Vector]) -> Option<String> {
     if n < 3 {
         return Some(format!("a polygon needs at least 3 points, got {n}"));
     }
-    if let Some(i) = points.iter().position(|p| !p.x.is_finite() || !p.y.is_finite()) {
+    if let Some(i) = points
+        .iter()
+        .position(|p| !p.x.is_finite() || !p.y.is_finite())
+    {
         return Some(format!("point {i} is not a finite number"));
     }
     for i in 0..n {
@@ -178,11 +192,16 @@ pub fn polygon_defect(points: &[Vector]) -> Option<String> {
                     return Some(format!("edges {i} and {j} overlap"));
                 }
             } else if segments_intersect(a, b, c, d) {
-                return Some(format!("edges {i} and {j} intersect: the polygon is not simple"));
+                return Some(format!(
+                    "edges {i} and {j} intersect: the polygon is not simple"
+                ));
             }
         }
     }
-    let scale = points.iter().fold(0.0f64, |m, p| m.max(p.x.abs()).max(p.y.abs())).max(1.0);
+    let scale = points
+        .iter()
+        .fold(0.0f64, |m, p| m.max(p.x.abs()).max(p.y.abs()))
+        .max(1.0);
     if signed_area(points).abs() <= 1e-12 * scale * scale {
         return Some("the polygon has zero area".to_owned());
     }
@@ -221,11 +240,27 @@ mod tests {
     #[test]
     fn concave_u_is_split_into_convex_parts_that_cover_it() {
         // A U open to the top: the pocket (between x 2..8, y 2..10) is free space.
-        let u = [v(0., 0.), v(10., 0.), v(10., 10.), v(8., 10.), v(8., 2.), v(2., 2.), v(2., 10.), v(0., 10.)];
+        let u = [
+            v(0., 0.),
+            v(10., 0.),
+            v(10., 10.),
+            v(8., 10.),
+            v(8., 2.),
+            v(2., 2.),
+            v(2., 10.),
+            v(0., 10.),
+        ];
         let shape = ObstacleShape::polygon(&u).expect("simple polygon");
         assert!(shape.parts().len() >= 3);
-        assert_eq!(shape.distance_to_point(v(1., 5.)), 0.0, "inside the left arm");
-        assert!((shape.distance_to_point(v(5., 6.)) - 3.0).abs() < 1e-9, "in the pocket");
+        assert_eq!(
+            shape.distance_to_point(v(1., 5.)),
+            0.0,
+            "inside the left arm"
+        );
+        assert!(
+            (shape.distance_to_point(v(5., 6.)) - 3.0).abs() < 1e-9,
+            "in the pocket"
+        );
         // Clockwise input gives the same solid.
         let mut cw = u.to_vec();
         cw.reverse();
@@ -235,7 +270,11 @@ mod tests {
 
     #[test]
     fn defects_are_named() {
-        assert!(polygon_defect(&[v(0., 0.), v(1., 0.)]).unwrap().contains("at least 3"));
+        assert!(
+            polygon_defect(&[v(0., 0.), v(1., 0.)])
+                .unwrap()
+                .contains("at least 3")
+        );
         let bowtie = [v(0., 0.), v(10., 10.), v(10., 0.), v(0., 10.)];
         assert!(polygon_defect(&bowtie).unwrap().contains("not simple"));
         assert!(ObstacleShape::polygon(&bowtie).is_none());

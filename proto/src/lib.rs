@@ -17,9 +17,7 @@ pub mod geometry;
 pub mod scenario;
 
 pub use geometry::{ConvexPart, ObstacleShape};
-pub use scenario::{
-    Algorithm, Obstacle, PlannerSettings, Robot, Scenario, ScenarioError, World,
-};
+pub use scenario::{Algorithm, Obstacle, PlannerSettings, Robot, Scenario, ScenarioError, World};
 
 /// A point of the scenario plane, `[x, y]`.
 pub type Point = [f64; 2];

@@ -342,7 +342,10 @@ impl Scenario {
                 return Err(invalid(field("id"), "must not be empty".into()));
             }
             if !seen.insert(robot.id.as_str()) {
-                return Err(invalid(field("id"), format!("duplicate robot id `{}`", robot.id)));
+                return Err(invalid(
+                    field("id"),
+                    format!("duplicate robot id `{}`", robot.id),
+                ));
             }
             if !(robot.speed.is_finite() && robot.speed > 0.0) {
                 return Err(invalid(
@@ -371,7 +374,9 @@ impl Scenario {
                 {
                     return Err(invalid(
                         field(name),
-                        format!("{p:?} is inside obstacles[{j}] (inflated by the robot radius {r})"),
+                        format!(
+                            "{p:?} is inside obstacles[{j}] (inflated by the robot radius {r})"
+                        ),
                     ));
                 }
             }
@@ -389,27 +394,45 @@ impl PlannerSettings {
     /// The first field out of range.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
         if !(1..=1000).contains(&self.key_points) {
-            return Err(("key_points", format!("must be in 1..=1000, got {}", self.key_points)));
+            return Err((
+                "key_points",
+                format!("must be in 1..=1000, got {}", self.key_points),
+            ));
         }
         if self.population < 4 {
-            return Err(("population", format!("must be at least 4, got {}", self.population)));
+            return Err((
+                "population",
+                format!("must be at least 4, got {}", self.population),
+            ));
         }
         if self.iterations < self.population {
             return Err((
                 "iterations",
-                format!("must be at least the population ({}), got {}", self.population, self.iterations),
+                format!(
+                    "must be at least the population ({}), got {}",
+                    self.population, self.iterations
+                ),
             ));
         }
         if self.restarts == 0 || self.restarts > 1024 {
-            return Err(("restarts", format!("must be in 1..=1024, got {}", self.restarts)));
+            return Err((
+                "restarts",
+                format!("must be in 1..=1024, got {}", self.restarts),
+            ));
         }
         finite(&self.range).map_err(|r| ("range", r))?;
         if self.range[0] >= self.range[1] {
-            return Err(("range", format!("expected [low, high] with low < high, got {:?}", self.range)));
+            return Err((
+                "range",
+                format!("expected [low, high] with low < high, got {:?}", self.range),
+            ));
         }
         finite(&self.weights).map_err(|r| ("weights", r))?;
         if self.weights.iter().any(|w| *w < 0.0) || self.weights[0] + self.weights[1] <= 0.0 {
-            return Err(("weights", format!("must be >= 0 and not both 0, got {:?}", self.weights)));
+            return Err((
+                "weights",
+                format!("must be >= 0 and not both 0, got {:?}", self.weights),
+            ));
         }
         Ok(())
     }
@@ -446,7 +469,9 @@ algorithm = "isahs"
 "#;
 
     fn err(text: &str) -> String {
-        Scenario::from_toml(text, "test.toml").unwrap_err().to_string()
+        Scenario::from_toml(text, "test.toml")
+            .unwrap_err()
+            .to_string()
     }
 
     #[test]
@@ -472,7 +497,10 @@ algorithm = "isahs"
     fn malformed_files_get_clear_errors() {
         let cases = [
             ("[world\n", "test.toml"),
-            (&*BASE.replace("[80.0, 90.0], [60.0, 90.0]", ""), "obstacles[1].points"),
+            (
+                &*BASE.replace("[80.0, 90.0], [60.0, 90.0]", ""),
+                "obstacles[1].points",
+            ),
             (
                 &*BASE.replace(
                     "[[60.0, 60.0], [80.0, 60.0], [80.0, 90.0], [60.0, 90.0]]",
@@ -480,18 +508,50 @@ algorithm = "isahs"
                 ),
                 "not simple",
             ),
-            (&*BASE.replace("radius = 10.0", "radius = nan"), "obstacles[0].radius"),
-            (&*BASE.replace("center = [120.0, 50.0]", "center = [inf, 50.0]"), "obstacles[0].center"),
-            (&*BASE.replace("start = [30.0, 30.0]", "start = [70.0, 70.0]"), "inside obstacles[1]"),
-            (&*BASE.replace("goal = [160.0, 160.0]", "goal = [260.0, 160.0]"), "outside the world"),
-            (&*BASE.replace("start = [30.0, 30.0]", "start = [nan, 30.0]"), "robots[0].start"),
-            (&format!("{BASE}\n[[robots]]\nid = \"r1\"\nstart = [1.0, 1.0]\ngoal = [2.0, 2.0]\n"), "duplicate"),
-            (&*BASE.replace("algorithm = \"isahs\"", "algorithm = \"gd\""), "gd"),
-            (&*BASE.replace("bounds = [0.0, 0.0, 200.0, 200.0]", "bounds = [0.0, 0.0, -1.0, 200.0]"), "world.bounds"),
+            (
+                &*BASE.replace("radius = 10.0", "radius = nan"),
+                "obstacles[0].radius",
+            ),
+            (
+                &*BASE.replace("center = [120.0, 50.0]", "center = [inf, 50.0]"),
+                "obstacles[0].center",
+            ),
+            (
+                &*BASE.replace("start = [30.0, 30.0]", "start = [70.0, 70.0]"),
+                "inside obstacles[1]",
+            ),
+            (
+                &*BASE.replace("goal = [160.0, 160.0]", "goal = [260.0, 160.0]"),
+                "outside the world",
+            ),
+            (
+                &*BASE.replace("start = [30.0, 30.0]", "start = [nan, 30.0]"),
+                "robots[0].start",
+            ),
+            (
+                &format!(
+                    "{BASE}\n[[robots]]\nid = \"r1\"\nstart = [1.0, 1.0]\ngoal = [2.0, 2.0]\n"
+                ),
+                "duplicate",
+            ),
+            (
+                &*BASE.replace("algorithm = \"isahs\"", "algorithm = \"gd\""),
+                "gd",
+            ),
+            (
+                &*BASE.replace(
+                    "bounds = [0.0, 0.0, 200.0, 200.0]",
+                    "bounds = [0.0, 0.0, -1.0, 200.0]",
+                ),
+                "world.bounds",
+            ),
         ];
         for (text, needle) in cases {
             let e = err(text);
-            assert!(e.contains(needle) && e.starts_with("test.toml"), "expected `{needle}` in: {e}");
+            assert!(
+                e.contains(needle) && e.starts_with("test.toml"),
+                "expected `{needle}` in: {e}"
+            );
         }
     }
 

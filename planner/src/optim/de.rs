@@ -2,7 +2,9 @@
 
 use rand::RngExt;
 
-use super::{CurveRecorder, Objective, Population, RunOptions, RunResult, SeededRng, clamp, eval, new_rng};
+use super::{
+    CurveRecorder, Objective, Population, RunOptions, RunResult, SeededRng, clamp, eval, new_rng,
+};
 
 /// Parameters of DE (section IV.A: F = 0.5, CR = 0.9).
 #[derive(Clone, Debug, PartialEq)]

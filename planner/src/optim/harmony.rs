@@ -13,8 +13,9 @@ use super::{
 
 /// One variant of harmony search: how a new vector is improvised and whether it is kept.
 pub trait Improviser {
-    /// Called once per iteration `k` (0-based) before improvising, with the memory as it is.
-    fn begin_iteration(&mut self, _memory: &Population, _k: usize) {}
+    /// Called once per iteration `k` (0-based) before improvising, with the memory as it is
+    /// and the index of its best vector.
+    fn begin_iteration(&mut self, _memory: &Population, _best: usize, _k: usize) {}
 
     /// Writes a new vector into `out`; `best` and `worst` index the memory.
     fn improvise(
@@ -51,19 +52,19 @@ pub fn run<I: Improviser, O: Objective + ?Sized>(
     curve.record(evaluations, best_f);
     let mut new = vec![0.0; objective.dim()];
     for k in 0..opts.iterations {
-        variant.begin_iteration(&memory, k);
+        variant.begin_iteration(&memory, best, k);
         variant.improvise(&memory, best, worst, bounds, &mut rng, &mut new);
         let f = eval(objective, &new);
         evaluations += 1;
         if variant.accept(f, memory.value(worst), &mut rng) {
+            let replaced_best = best == worst;
             memory.replace(worst, &new, f);
-            if f < memory.value(best) {
+            if replaced_best {
+                best = memory.best();
+            } else if f < memory.value(best) {
                 best = worst;
             }
             worst = memory.worst();
-            if best == worst && memory.len() > 1 {
-                best = memory.best();
-            }
             if f < best_f {
                 best_f = f;
                 best_x.copy_from_slice(&new);
@@ -93,7 +94,11 @@ pub struct HsParams {
 
 impl Default for HsParams {
     fn default() -> Self {
-        HsParams { hmcr: 0.9, par: 0.3, bw: 0.01 }
+        HsParams {
+            hmcr: 0.9,
+            par: 0.3,
+            bw: 0.01,
+        }
     }
 }
 
@@ -264,7 +269,8 @@ impl IsahsParams {
 /// ```
 pub fn harmony_richness(f_avg: f64, f_min: f64, initial_spread: f64) -> f64 {
     let denominator = (1.0 + initial_spread).ln();
-    if !(denominator > 0.0) {
+    // Also catches a NaN or infinite initial spread.
+    if denominator.is_nan() || denominator <= 0.0 {
         return 0.0;
     }
     let hr = (1.0 + (f_avg - f_min)).ln() / denominator;
@@ -279,24 +285,29 @@ pub struct Isahs {
     initial_spread: Option<f64>,
     hmcr: f64,
     par: f64,
+    /// λ^k, kept as a running product.
+    lambda_k: f64,
 }
 
 impl Isahs {
     /// ISAHS for a run of `t` iterations.
     pub fn new(params: IsahsParams, t: usize) -> Self {
-        Isahs { params, t, k: 0, initial_spread: None, hmcr: 0.0, par: 0.0 }
+        Isahs {
+            params,
+            t,
+            k: 0,
+            initial_spread: None,
+            hmcr: 0.0,
+            par: 0.0,
+            lambda_k: 1.0,
+        }
     }
 }
 
-fn spread(values: &[f64]) -> f64 {
-    let finite = values.iter().filter(|v| v.is_finite());
-    let (n, sum, min) = finite.fold((0usize, 0.0, f64::INFINITY), |(n, s, m), v| (n + 1, s + v, m.min(*v)));
-    if n == 0 { 0.0 } else { sum / n as f64 - min }
-}
-
 impl Improviser for Isahs {
-    fn begin_iteration(&mut self, memory: &Population, k: usize) {
-        let spread_now = spread(memory.values());
+    fn begin_iteration(&mut self, memory: &Population, best: usize, k: usize) {
+        let values = memory.values();
+        let spread_now = values.iter().sum::<f64>() / values.len() as f64 - memory.value(best);
         let initial = *self.initial_spread.get_or_insert(spread_now);
         // eq. (9)–(10): hr from f_avg(k) − f_min(k) against the first memory's spread.
         let hr = harmony_richness(spread_now, 0.0, initial);
@@ -304,6 +315,7 @@ impl Improviser for Isahs {
         // eq. (11)–(12)
         self.par = self.params.par(k, self.t);
         self.k = k + 1;
+        self.lambda_k *= self.params.lambda;
     }
 
     fn improvise(
@@ -335,7 +347,8 @@ impl Improviser for Isahs {
 
     fn accept(&mut self, f_new: f64, f_worst: f64, rng: &mut SeededRng) -> bool {
         // eq. (13): always when better than the worst, else with probability p_max·λ^k.
-        f_new < f_worst || rng.random::<f64>() < self.params.acceptance(self.k)
+        // p_max·λ^k, with λ^k as a running product (`acceptance` is the closed form).
+        f_new < f_worst || rng.random::<f64>() < self.params.p_max * self.lambda_k
     }
 }
 
@@ -349,12 +362,21 @@ mod tests {
         let t = 9000;
         assert_eq!(p.par(0, t), 1.0);
         assert_eq!(p.par(2999, t), 1.0);
-        assert!((p.par(3000, t) - 1.0).abs() < 1e-12, "MI(l) = PAR_max when declining");
+        assert!(
+            (p.par(3000, t) - 1.0).abs() < 1e-12,
+            "MI(l) = PAR_max when declining"
+        );
         assert!((p.par(4500, t) - 0.65).abs() < 1e-12);
         assert!((p.par(6000, t) - 0.3).abs() < 1e-12);
         assert_eq!(p.par(6001, t), 0.3);
-        assert!((1..t).all(|k| p.par(k, t) <= p.par(k - 1, t) + 1e-12), "never rises");
-        let printed = IsahsParams { par_schedule: ParSchedule::Printed, ..p };
+        assert!(
+            (1..t).all(|k| p.par(k, t) <= p.par(k - 1, t) + 1e-12),
+            "never rises"
+        );
+        let printed = IsahsParams {
+            par_schedule: ParSchedule::Printed,
+            ..p
+        };
         assert_eq!(printed.par(3000, t), 0.0, "as printed, MI(l) = 0");
         assert!((printed.par(6000, t) - 0.7).abs() < 1e-12);
         assert_eq!(printed.par(8000, t), 0.3);
@@ -364,7 +386,10 @@ mod tests {
     fn hmcr_follows_eq_10() {
         let p = IsahsParams::default();
         assert!((p.hmcr(1.0) - 0.9).abs() < 1e-12, "a rich memory explores");
-        assert!((p.hmcr(0.0) - 0.99).abs() < 1e-12, "a converged memory exploits");
+        assert!(
+            (p.hmcr(0.0) - 0.99).abs() < 1e-12,
+            "a converged memory exploits"
+        );
         assert!((p.hmcr(0.5) - 0.945).abs() < 1e-12);
     }
 

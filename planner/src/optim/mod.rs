@@ -19,8 +19,8 @@ use proto::Algorithm;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
-pub use harmony::{HsParams, IsahsParams, NghsParams, ParSchedule};
 pub use de::DeParams;
+pub use harmony::{HsParams, IsahsParams, NghsParams, ParSchedule};
 pub use pso::PsoParams;
 
 /// The random generator of every run.
@@ -128,11 +128,19 @@ pub struct RunResult {
 /// let result = run(&Params::paper(Algorithm::Isahs), &sphere, &opts);
 /// assert!(result.best_f < 1e-20);
 /// ```
-pub fn run<O: Objective + ?Sized>(params: &Params, objective: &O, opts: &RunOptions<'_>) -> RunResult {
+pub fn run<O: Objective + ?Sized>(
+    params: &Params,
+    objective: &O,
+    opts: &RunOptions<'_>,
+) -> RunResult {
     match params {
         Params::Hs(p) => harmony::run(&mut harmony::Hs(p.clone()), objective, opts),
         Params::Nghs(p) => harmony::run(&mut harmony::Nghs(p.clone()), objective, opts),
-        Params::Isahs(p) => harmony::run(&mut harmony::Isahs::new(p.clone(), opts.iterations), objective, opts),
+        Params::Isahs(p) => harmony::run(
+            &mut harmony::Isahs::new(p.clone(), opts.iterations),
+            objective,
+            opts,
+        ),
         Params::Pso(p) => pso::run(p, objective, opts),
         Params::De(p) => de::run(p, objective, opts),
     }
@@ -258,7 +266,11 @@ pub(crate) struct CurveRecorder {
 
 impl CurveRecorder {
     pub(crate) fn new(stride: usize) -> Self {
-        CurveRecorder { stride, next: 0, points: Vec::new() }
+        CurveRecorder {
+            stride,
+            next: 0,
+            points: Vec::new(),
+        }
     }
 
     pub(crate) fn record(&mut self, evaluations: usize, best: f64) {
@@ -269,7 +281,12 @@ impl CurveRecorder {
     }
 
     pub(crate) fn finish(mut self, evaluations: usize, best: f64) -> Vec<CurvePoint> {
-        if self.stride > 0 && self.points.last().is_none_or(|p| p.evaluations != evaluations) {
+        if self.stride > 0
+            && self
+                .points
+                .last()
+                .is_none_or(|p| p.evaluations != evaluations)
+        {
             self.points.push(CurvePoint { evaluations, best });
         }
         self.points
@@ -282,7 +299,13 @@ mod tests {
     use crate::functions::Function;
 
     fn opts(seed: u64) -> RunOptions<'static> {
-        RunOptions { iterations: 6000, population: 30, seed, curve_stride: 30, initial: &[] }
+        RunOptions {
+            iterations: 6000,
+            population: 30,
+            seed,
+            curve_stride: 30,
+            initial: &[],
+        }
     }
 
     #[test]
@@ -290,7 +313,11 @@ mod tests {
         let f = Function::Rastrigin.objective(6);
         for a in Algorithm::ALL {
             let p = Params::paper(a);
-            let (r1, r2, r3) = (run(&p, &f, &opts(3)), run(&p, &f, &opts(3)), run(&p, &f, &opts(4)));
+            let (r1, r2, r3) = (
+                run(&p, &f, &opts(3)),
+                run(&p, &f, &opts(3)),
+                run(&p, &f, &opts(4)),
+            );
             assert_eq!(r1.best, r2.best, "{a}");
             assert_eq!(r1.curve, r2.curve, "{a}");
             assert_ne!(r1.best, r3.best, "{a}: another seed, another run");
@@ -315,7 +342,13 @@ mod tests {
         let f = Function::Sphere.objective(4);
         let seed = vec![vec![0.0; 4]];
         for a in Algorithm::ALL {
-            let o = RunOptions { iterations: 60, population: 30, seed: 1, curve_stride: 0, initial: &seed };
+            let o = RunOptions {
+                iterations: 60,
+                population: 30,
+                seed: 1,
+                curve_stride: 0,
+                initial: &seed,
+            };
             assert_eq!(run(&Params::paper(a), &f, &o).best_f, 0.0, "{a}");
         }
     }

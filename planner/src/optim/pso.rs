@@ -2,7 +2,9 @@
 
 use rand::RngExt;
 
-use super::{CurveRecorder, Objective, Population, RunOptions, RunResult, clamp, eval, new_rng, uniform};
+use super::{
+    CurveRecorder, Objective, Population, RunOptions, RunResult, clamp, eval, new_rng, uniform,
+};
 
 /// Parameters of PSO (section IV.A: c1 = c2 = 2, w = 0.6, v ∈ [−1, 1]).
 #[derive(Clone, Debug, PartialEq)]
@@ -21,19 +23,31 @@ pub struct PsoParams {
 
 impl Default for PsoParams {
     fn default() -> Self {
-        PsoParams { c1: 2.0, c2: 2.0, w: 0.6, v_max: 1.0, v_min: -1.0 }
+        PsoParams {
+            c1: 2.0,
+            c2: 2.0,
+            w: 0.6,
+            v_max: 1.0,
+            v_min: -1.0,
+        }
     }
 }
 
 /// Runs PSO for `iterations / population` generations.
-pub fn run<O: Objective + ?Sized>(p: &PsoParams, objective: &O, opts: &RunOptions<'_>) -> RunResult {
+pub fn run<O: Objective + ?Sized>(
+    p: &PsoParams,
+    objective: &O,
+    opts: &RunOptions<'_>,
+) -> RunResult {
     let mut rng = new_rng(opts.seed);
     let (lo, hi) = objective.bounds();
     let dim = objective.dim();
     let mut swarm = Population::new(objective, opts.population, opts.initial, &mut rng);
     let n = swarm.len();
     let mut personal = swarm.clone();
-    let mut velocity: Vec<f64> = (0..n * dim).map(|_| uniform(&mut rng, p.v_min, p.v_max)).collect();
+    let mut velocity: Vec<f64> = (0..n * dim)
+        .map(|_| uniform(&mut rng, p.v_min, p.v_max))
+        .collect();
     let mut g = personal.best();
     let mut evaluations = n;
     let mut curve = CurveRecorder::new(opts.curve_stride);

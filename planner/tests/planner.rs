@@ -1,0 +1,252 @@
+//! API tests of the planner: the complete planner's guarantees, determinism, and ISAHS against HS.
+
+use parry2d_f64::math::Vector;
+use planner::functions::Function;
+use planner::optim::{self, Params, RunOptions};
+use planner::path::PathModel;
+use planner::plan::{self, Method, PlanMode, PlanRequest};
+use planner::world::CollisionWorld;
+use proto::{Algorithm, PlannerSettings, Scenario};
+
+fn scenario(name: &str) -> Scenario {
+    let path = format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    Scenario::load(&path).expect("shipped scenario loads")
+}
+
+fn request(s: &Scenario, settings: PlannerSettings, seed: u64, mode: PlanMode) -> PlanRequest {
+    let r = &s.robots[0];
+    PlanRequest {
+        start: proto::scenario::to_vector(r.start),
+        goal: proto::scenario::to_vector(r.goal),
+        settings,
+        seed,
+        mode,
+        curve_stride: 0,
+    }
+}
+
+fn quick() -> PlannerSettings {
+    PlannerSettings {
+        iterations: 3000,
+        restarts: 2,
+        ..PlannerSettings::default()
+    }
+}
+
+fn all_free(world: &CollisionWorld, waypoints: &[[f64; 2]]) -> bool {
+    waypoints
+        .windows(2)
+        .all(|w| world.segment_free(Vector::new(w[0][0], w[0][1]), Vector::new(w[1][0], w[1][1])))
+}
+
+#[test]
+fn the_complete_planner_is_feasible_and_near_shortest_on_every_environment() {
+    for env in ["env1", "env2", "env3"] {
+        let s = scenario(env);
+        let world = CollisionWorld::from_scenario(&s, 0.0);
+        let r = &s.robots[0];
+        let (a, b) = (
+            proto::scenario::to_vector(r.start),
+            proto::scenario::to_vector(r.goal),
+        );
+        let shortest =
+            PathModel::length(&plan::reference_shortest(&world, a, b).expect("a path exists"));
+        for algorithm in Algorithm::ALL {
+            for seed in 1..=3 {
+                let settings = PlannerSettings {
+                    algorithm,
+                    ..quick()
+                };
+                let p = plan::plan(&world, &request(&s, settings, seed, PlanMode::Complete))
+                    .expect("plan");
+                assert!(p.feasible, "{env} {algorithm} seed {seed}");
+                assert!(
+                    all_free(&world, &p.waypoints),
+                    "{env} {algorithm}: feasible means collision-free"
+                );
+                assert_ne!(p.method, Method::Infeasible);
+                assert!(
+                    p.length <= shortest * 1.01,
+                    "{env} {algorithm}: {} vs {shortest}",
+                    p.length
+                );
+                assert_eq!(p.waypoints.first(), Some(&r.start));
+                assert_eq!(p.waypoints.last(), Some(&r.goal));
+            }
+        }
+    }
+}
+
+#[test]
+fn plans_are_reproducible_from_the_seed() {
+    let s = scenario("env2");
+    let world = CollisionWorld::from_scenario(&s, 0.0);
+    for mode in [PlanMode::Raw, PlanMode::Complete] {
+        let a = plan::plan(&world, &request(&s, quick(), 7, mode)).expect("plan");
+        let b = plan::plan(&world, &request(&s, quick(), 7, mode)).expect("plan");
+        assert_eq!(a.waypoints, b.waypoints);
+        assert_eq!(a.cost, b.cost);
+        let c = plan::plan(&world, &request(&s, quick(), 8, mode)).expect("plan");
+        assert_ne!(a.cost, c.cost, "another seed explores differently");
+    }
+}
+
+#[test]
+fn raw_plans_report_the_truth_about_collisions() {
+    let s = scenario("env1");
+    let world = CollisionWorld::from_scenario(&s, 0.0);
+    let settings = PlannerSettings {
+        iterations: 200,
+        ..quick()
+    };
+    for seed in 0..10 {
+        let p =
+            plan::plan(&world, &request(&s, settings.clone(), seed, PlanMode::Raw)).expect("plan");
+        assert_eq!(p.feasible, all_free(&world, &p.waypoints), "seed {seed}");
+        assert_eq!(
+            p.method,
+            if p.feasible {
+                Method::Raw
+            } else {
+                Method::Infeasible
+            }
+        );
+        assert_eq!(p.waypoints.len(), settings.key_points + 2);
+        assert!((p.length - p.length_raw).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn a_walled_in_goal_gives_an_infeasible_plan_not_a_false_claim() {
+    let text = r#"
+[world]
+bounds = [0.0, 0.0, 100.0, 100.0]
+[[obstacles]]
+shape = "polygon"
+points = [[-5.0, 50.0], [105.0, 50.0], [105.0, 55.0], [-5.0, 55.0]]
+[[robots]]
+id = "r1"
+start = [10.0, 10.0]
+goal = [90.0, 90.0]
+"#;
+    let s = Scenario::from_toml(text, "wall.toml").expect("valid");
+    let world = CollisionWorld::from_scenario(&s, 0.0);
+    let p = plan::plan(&world, &request(&s, quick(), 1, PlanMode::Complete)).expect("plan");
+    assert!(!p.feasible);
+    assert_eq!(p.method, Method::Infeasible);
+    assert!(!all_free(&world, &p.waypoints));
+}
+
+#[test]
+fn blocked_end_points_are_errors() {
+    let s = scenario("env3");
+    let world = CollisionWorld::from_scenario(&s, 0.0);
+    let mut r = request(&s, quick(), 1, PlanMode::Complete);
+    r.start = Vector::new(60.0, 55.0);
+    assert!(matches!(
+        plan::plan(&world, &r),
+        Err(planner::Error::StartBlocked { .. })
+    ));
+    r.start = Vector::new(30.0, 30.0);
+    r.goal = Vector::new(f64::NAN, 1.0);
+    assert!(matches!(
+        plan::plan(&world, &r),
+        Err(planner::Error::GoalBlocked { .. })
+    ));
+    r.goal = Vector::new(300.0, 1.0);
+    assert!(matches!(
+        plan::plan(&world, &r),
+        Err(planner::Error::GoalBlocked { .. })
+    ));
+}
+
+#[test]
+fn a_path_that_must_first_move_away_from_the_goal_is_found() {
+    // A cup around the start opening away from the goal: outside the monotone model of eq. (1).
+    let text = r#"
+[world]
+bounds = [0.0, 0.0, 100.0, 100.0]
+[[obstacles]]
+shape = "polygon"
+points = [[20.0, 20.0], [80.0, 20.0], [80.0, 80.0], [20.0, 80.0], [20.0, 74.0], [74.0, 74.0], [74.0, 26.0], [20.0, 26.0]]
+[[robots]]
+id = "r1"
+start = [60.0, 50.0]
+goal = [95.0, 50.0]
+"#;
+    let s = Scenario::from_toml(text, "cup.toml").expect("valid");
+    let world = CollisionWorld::from_scenario(&s, 0.0);
+    let p = plan::plan(&world, &request(&s, quick(), 1, PlanMode::Complete)).expect("plan");
+    assert!(p.feasible && all_free(&world, &p.waypoints));
+    assert_eq!(p.method, Method::VisibilityGraph);
+}
+
+#[test]
+fn a_robot_radius_keeps_the_path_clear() {
+    let s = scenario("env3");
+    let world = CollisionWorld::from_scenario(&s, 2.0);
+    let p = plan::plan(&world, &request(&s, quick(), 1, PlanMode::Complete)).expect("plan");
+    assert!(p.feasible);
+    for w in p.waypoints.windows(2) {
+        for k in 0..=50 {
+            let t = k as f64 / 50.0;
+            let q = Vector::new(
+                w[0][0] + t * (w[1][0] - w[0][0]),
+                w[0][1] + t * (w[1][1] - w[0][1]),
+            );
+            assert!(
+                world.clearance(q) >= 2.0 - 1e-6,
+                "{q:?} is {} from an obstacle",
+                world.clearance(q)
+            );
+        }
+    }
+}
+
+#[test]
+fn isahs_beats_hs_on_sphere() {
+    let sphere = Function::Sphere.objective(10);
+    let mean = |a: Algorithm| {
+        (0..5)
+            .map(|seed| {
+                let opts = RunOptions {
+                    iterations: 90_000,
+                    population: 60,
+                    seed,
+                    curve_stride: 0,
+                    initial: &[],
+                };
+                optim::run(&Params::paper(a), &sphere, &opts).best_f
+            })
+            .sum::<f64>()
+            / 5.0
+    };
+    let (isahs, hs) = (mean(Algorithm::Isahs), mean(Algorithm::Hs));
+    assert!(
+        isahs < 1e-100,
+        "ISAHS reaches the paper's magnitude: {isahs:e}"
+    );
+    assert!(isahs < hs * 1e-50, "{isahs:e} vs {hs:e}");
+}
+
+#[test]
+fn isahs_beats_hs_on_env1() {
+    let s = scenario("env1");
+    let world = CollisionWorld::from_scenario(&s, 0.0);
+    let mean = |algorithm: Algorithm| {
+        let settings = PlannerSettings {
+            algorithm,
+            ..PlannerSettings::default()
+        };
+        (1..=10)
+            .map(|seed| {
+                plan::plan(&world, &request(&s, settings.clone(), seed, PlanMode::Raw))
+                    .expect("plan")
+                    .cost
+            })
+            .sum::<f64>()
+            / 10.0
+    };
+    let (isahs, hs) = (mean(Algorithm::Isahs), mean(Algorithm::Hs));
+    assert!(isahs < hs, "mean f: ISAHS {isahs} vs HS {hs}");
+}
