@@ -89,49 +89,53 @@ impl From<ParReading> for ParSchedule {
 enum BenchCommand {
     /// Table 1: the ten benchmark functions, D = 10, 30 runs.
     Functions {
-        /// Independent runs per function and algorithm.
-        #[arg(long, default_value_t = 30)]
-        runs: usize,
-        /// T of the harmony family; PSO and DE get T / 60 generations.
-        #[arg(long, default_value_t = 90_000)]
-        iterations: usize,
-        /// The reading of eq. (12) for ISAHS.
-        #[arg(long, value_enum, default_value_t = ParReading::Declining)]
-        par: ParReading,
-        /// Seed of run 0.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// JSON Lines, one object per function and algorithm.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        common: BenchArgs,
     },
     /// Tables 2–3: static path planning on the shipped environments, 30 runs.
     Paths {
         /// Environments (default: scenarios/env1.toml, env2.toml, env3.toml).
         #[arg(long = "scenario")]
         scenarios: Vec<PathBuf>,
-        /// Independent runs per environment and algorithm.
-        #[arg(long, default_value_t = 30)]
-        runs: usize,
-        /// T of the harmony family; PSO and DE get T / 60 generations.
-        #[arg(long, default_value_t = 9000)]
-        iterations: usize,
-        /// The reading of eq. (12) for ISAHS.
-        #[arg(long, value_enum, default_value_t = ParReading::Declining)]
-        par: ParReading,
-        /// Seed of run 0.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        common: BenchArgs,
         /// Skip the complete planner's runs (raw optimizers only).
         #[arg(long)]
         raw_only: bool,
         /// Write a picture per environment and a convergence plot into this folder.
         #[arg(long)]
         svg: Option<PathBuf>,
-        /// JSON Lines, one object per environment and algorithm.
-        #[arg(long)]
-        json: bool,
     },
+}
+
+/// Flags shared by both benchmarks.
+#[derive(Args)]
+struct BenchArgs {
+    /// Independent runs per case and algorithm.
+    #[arg(long, default_value_t = 30)]
+    runs: usize,
+    /// T of the harmony family; PSO and DE get T / 60 generations [default: 90000 for
+    /// functions, 9000 for paths].
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// The reading of eq. (12) for ISAHS.
+    #[arg(long, value_enum, default_value_t = ParReading::Declining)]
+    par: ParReading,
+    /// Seed of run 0.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// JSON Lines, one object per case and algorithm.
+    #[arg(long)]
+    json: bool,
+}
+
+impl BenchArgs {
+    fn isahs(&self) -> IsahsParams {
+        IsahsParams {
+            par_schedule: self.par.into(),
+            ..IsahsParams::default()
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -154,36 +158,23 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Plan(args) => plan_command(args),
-        Command::Bench(BenchCommand::Functions {
-            runs,
-            iterations,
-            par,
-            seed,
-            json,
-        }) => {
+        Command::Bench(BenchCommand::Functions { common }) => {
             let cfg = FunctionBench {
-                runs,
-                iterations,
-                seed,
-                isahs: IsahsParams {
-                    par_schedule: par.into(),
-                    ..IsahsParams::default()
-                },
+                runs: common.runs,
+                iterations: common.iterations.unwrap_or(90_000),
+                seed: common.seed,
+                isahs: common.isahs(),
                 ..FunctionBench::default()
             };
             let rows = experiments::bench_functions(&cfg, &Function::ALL, &Algorithm::ALL);
-            print_function_rows(&rows, json)?;
+            print_function_rows(&rows, common.json)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(BenchCommand::Paths {
             scenarios,
-            runs,
-            iterations,
-            par,
-            seed,
+            common,
             raw_only,
             svg,
-            json,
         }) => {
             let scenarios = if scenarios.is_empty() {
                 (1..=3)
@@ -192,7 +183,6 @@ fn run(cli: Cli) -> Result<ExitCode> {
             } else {
                 scenarios
             };
-            let mut all = Vec::new();
             for file in &scenarios {
                 let scenario = Scenario::load(file)?;
                 let name = file
@@ -200,15 +190,12 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     .map(|s| s.to_string_lossy().into_owned())
                     .unwrap_or_default();
                 let mut settings = scenario.planner.clone();
-                settings.iterations = iterations;
+                settings.iterations = common.iterations.unwrap_or(9000);
                 let cfg = PathBench {
-                    runs,
+                    runs: common.runs,
                     settings,
-                    seed,
-                    isahs: IsahsParams {
-                        par_schedule: par.into(),
-                        ..IsahsParams::default()
-                    },
+                    seed: common.seed,
+                    isahs: common.isahs(),
                     complete: !raw_only,
                 };
                 let rows = experiments::bench_paths(&cfg, &name, &scenario, &Algorithm::ALL)
@@ -227,8 +214,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         &rows,
                     )?;
                 }
-                print_path_rows(&rows, json)?;
-                all.extend(rows);
+                print_path_rows(&rows, common.json)?;
             }
             Ok(ExitCode::SUCCESS)
         }

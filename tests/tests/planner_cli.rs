@@ -5,6 +5,14 @@ use std::process::Command;
 use serde_json::Value;
 use tests::{binary, workspace_root};
 
+/// One JSON value per line of `stdout`.
+fn json_lines(stdout: &[u8]) -> Vec<Value> {
+    String::from_utf8_lossy(stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON object per line"))
+        .collect()
+}
+
 fn planner() -> Command {
     let mut cmd = Command::new(binary("planner", "planner"));
     cmd.current_dir(workspace_root());
@@ -30,10 +38,7 @@ fn plan_prints_one_json_object_per_run_with_the_contract_fields() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("a JSON object per line"))
-        .collect();
+    let lines: Vec<Value> = json_lines(&out.stdout);
     assert_eq!(lines.len(), 2);
     for (i, l) in lines.iter().enumerate() {
         for key in [
@@ -163,10 +168,7 @@ fn bench_functions_prints_table_1_rows_as_json() {
         .output()
         .expect("planner runs");
     assert!(out.status.success());
-    let rows: Vec<Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("JSON"))
-        .collect();
+    let rows: Vec<Value> = json_lines(&out.stdout);
     assert_eq!(rows.len(), 50, "10 functions × 5 algorithms");
     assert_eq!(rows[0]["function"], "f1");
     assert_eq!(rows[0]["algorithm"], "isahs");
@@ -202,10 +204,7 @@ fn bench_paths_writes_pictures() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let rows: Vec<Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("JSON"))
-        .collect();
+    let rows: Vec<Value> = json_lines(&out.stdout);
     assert_eq!(rows.len(), 5);
     assert!(rows.iter().all(|r| r["complete_success"] == 2));
     for f in ["env3.svg", "env3-convergence.svg"] {
