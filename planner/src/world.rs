@@ -110,11 +110,14 @@ impl CollisionWorld {
         mut visit: impl FnMut(usize, u32) -> bool,
     ) -> bool {
         let query = segment_aabb(a, b).loosened(margin);
+        let d = b - a;
+        let inv = Vector::new(1.0 / d.x, 1.0 / d.y);
         let mut check = |leaf: usize| {
             let bx = &self.boxes[leaf];
             if segment_meets_box(
                 a,
-                b,
+                d,
+                inv,
                 bx.mins - Vector::splat(margin),
                 bx.maxs + Vector::splat(margin),
             ) {
@@ -320,17 +323,17 @@ fn point_segment_distance(p: Vector, a: Vector, b: Vector) -> f64 {
     (a + d * t - p).length()
 }
 
-/// Slab test: whether the segment `ab` meets the box `[lo, hi]`.
-fn segment_meets_box(a: Vector, b: Vector, lo: Vector, hi: Vector) -> bool {
-    let d = b - a;
+/// Slab test: whether the segment from `a` along `d` meets the box `[lo, hi]`; `inv` is 1/d
+/// per axis, computed once per segment rather than once per box.
+fn segment_meets_box(a: Vector, d: Vector, inv: Vector, lo: Vector, hi: Vector) -> bool {
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    for (p, dp, l, h) in [(a.x, d.x, lo.x, hi.x), (a.y, d.y, lo.y, hi.y)] {
+    for (p, dp, ip, l, h) in [(a.x, d.x, inv.x, lo.x, hi.x), (a.y, d.y, inv.y, lo.y, hi.y)] {
         if dp.abs() < 1e-300 {
             if p < l || p > h {
                 return false;
             }
         } else {
-            let (mut u, mut v) = ((l - p) / dp, (h - p) / dp);
+            let (mut u, mut v) = ((l - p) * ip, (h - p) * ip);
             if u > v {
                 std::mem::swap(&mut u, &mut v);
             }
