@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use proto::{Obstacle, Scenario};
 
@@ -22,6 +23,23 @@ fn report_error(path: &Path) -> impl Fn(String) -> Error + '_ {
         path: path.to_owned(),
         message,
     }
+}
+
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws the legend and writes the file.
+fn finish<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    root: &DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    err: &impl Fn(String) -> Error,
+) -> Result<(), Error> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(e.to_string()))
 }
 
 /// The outline of an obstacle as a closed list of points (circles as 72-gons).
@@ -95,13 +113,7 @@ pub fn environment_svg(path: &Path, scenario: &Scenario, rows: &[PathRow]) -> Re
             .map_err(|e| err(e.to_string()))?;
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(e.to_string()))?;
-    root.present().map_err(|e| err(e.to_string()))
+    finish(&mut chart, &root, &err)
 }
 
 /// Plots each row's convergence curve (best f against evaluations) into `path`.
@@ -159,11 +171,5 @@ pub fn convergence_svg(path: &Path, title: &str, rows: &[PathRow]) -> Result<(),
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
             });
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(e.to_string()))?;
-    root.present().map_err(|e| err(e.to_string()))
+    finish(&mut chart, &root, &err)
 }

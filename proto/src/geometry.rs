@@ -6,7 +6,7 @@
 //! `Polyline` would only be the boundary, and a segment lying wholly inside the solid would not
 //! touch it; convex parts make the obstacle solid.
 
-use parry2d_f64::bounding_volume::{Aabb, BoundingVolume};
+use parry2d_f64::bounding_volume::Aabb;
 use parry2d_f64::math::{Pose, Vector};
 use parry2d_f64::shape::SharedShape;
 
@@ -134,11 +134,6 @@ impl ObstacleShape {
             ObstacleShape::Circle { part, .. } => part.aabb,
             ObstacleShape::Polygon { aabb, .. } => *aabb,
         }
-    }
-
-    /// Bounding box grown by `margin` on every side.
-    pub fn loosened_aabb(&self, margin: f64) -> Aabb {
-        self.aabb().loosened(margin)
     }
 
     /// Distance from `point` to the solid obstacle: 0 inside or on the boundary.

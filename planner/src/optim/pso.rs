@@ -55,8 +55,8 @@ pub fn run<O: Objective + ?Sized>(
     let generations = opts.iterations / n.max(1);
     for _ in 0..generations {
         for k in 0..n {
-            let gbest = personal.vector(g).to_vec();
-            let pbest = personal.vector(k).to_vec();
+            // Swarm and personal bests are separate memories: no copies needed.
+            let (gbest, pbest) = (personal.vector(g), personal.vector(k));
             let x = swarm.vector_mut(k);
             let v = &mut velocity[k * dim..(k + 1) * dim];
             for i in 0..dim {
