@@ -170,6 +170,21 @@ impl Objective for PathModel<'_> {
         self.range
     }
 
+    /// v1·L (eq. 3): f without its collision risk, which is never negative.
+    fn lower_bound(&self, y: &[f64]) -> f64 {
+        let mut previous = self.start;
+        let mut length = 0.0;
+        for k in 0..=y.len() {
+            let p = match y.get(k) {
+                Some(yk) => self.to_world(self.station(k + 1), *yk),
+                None => self.goal,
+            };
+            length += (p - previous).length();
+            previous = p;
+        }
+        self.weights.0 * length
+    }
+
     /// Eq. (6) without building the waypoint list.
     fn evaluate(&self, y: &[f64]) -> f64 {
         let mut previous = self.start;

@@ -61,7 +61,13 @@ pub fn run<O: Objective + ?Sized>(p: &DeParams, objective: &O, opts: &RunOptions
                     xk[i]
                 };
             }
-            let f = eval(objective, &trial);
+            // A trial whose lower bound already exceeds its target's value loses without a full
+            // evaluation.
+            let f = if objective.lower_bound(&trial) > pop.value(k) {
+                f64::INFINITY
+            } else {
+                eval(objective, &trial)
+            };
             if f <= pop.value(k) {
                 next.replace(k, &trial, f);
             } else {

@@ -29,6 +29,9 @@ pub trait Improviser {
     );
 
     /// Whether the new vector of value `f_new` replaces the worst, of value `f_worst`.
+    ///
+    /// It may depend on `f_new` only through `f_new < f_worst`: the loop then decides a vector
+    /// whose lower bound is already at least `f_worst` without evaluating it in full.
     fn accept(&mut self, f_new: f64, f_worst: f64, _rng: &mut SeededRng) -> bool {
         f_new < f_worst
     }
@@ -54,9 +57,25 @@ pub fn run<I: Improviser, O: Objective + ?Sized>(
     for k in 0..opts.iterations {
         variant.begin_iteration(&memory, best, k);
         variant.improvise(&memory, best, worst, bounds, &mut rng, &mut new);
-        let f = eval(objective, &new);
         evaluations += 1;
-        if variant.accept(f, memory.value(worst), &mut rng) {
+        let f_worst = memory.value(worst);
+        let bound = objective.lower_bound(&new);
+        let f = if bound >= f_worst {
+            // f ≥ bound ≥ f_worst: `accept` decides the same with the bound as with f.
+            if !variant.accept(bound, f_worst, &mut rng) {
+                curve.record(evaluations, best_f);
+                continue;
+            }
+            eval(objective, &new)
+        } else {
+            let f = eval(objective, &new);
+            if !variant.accept(f, f_worst, &mut rng) {
+                curve.record(evaluations, best_f);
+                continue;
+            }
+            f
+        };
+        {
             let replaced_best = best == worst;
             memory.replace(worst, &new, f);
             if replaced_best {

@@ -34,6 +34,11 @@ pub trait Objective: Sync {
     fn bounds(&self) -> (f64, f64);
     /// The value to minimise. NaN is treated as +∞ by the optimizers.
     fn evaluate(&self, x: &[f64]) -> f64;
+    /// A cheap lower bound of `evaluate(x)`; −∞ when there is none. Optimizers skip the full
+    /// evaluation of a vector that this bound already rules out, which changes no result.
+    fn lower_bound(&self, _x: &[f64]) -> f64 {
+        f64::NEG_INFINITY
+    }
 }
 
 /// The parameters of one optimizer.
