@@ -170,36 +170,45 @@ impl Objective for PathModel<'_> {
         self.range
     }
 
-    /// v1·L (eq. 3): f without its collision risk, which is never negative.
-    fn lower_bound(&self, y: &[f64]) -> f64 {
+    /// Eq. (6), stopping as soon as v1·L plus the collisions counted so far reach `threshold`.
+    fn evaluate_below(&self, y: &[f64], threshold: f64) -> Result<f64, f64> {
+        let point = |k: usize| match y.get(k) {
+            Some(yk) => self.to_world(self.station(k + 1), *yk),
+            None => self.goal,
+        };
         let mut previous = self.start;
         let mut length = 0.0;
         for k in 0..=y.len() {
-            let p = match y.get(k) {
-                Some(yk) => self.to_world(self.station(k + 1), *yk),
-                None => self.goal,
-            };
+            let p = point(k);
             length += (p - previous).length();
             previous = p;
         }
-        self.weights.0 * length
+        let f = |collisions: usize| {
+            self.weights.0 * length + self.weights.1 * collisions as f64 * self.distance
+        };
+        if f(0) >= threshold {
+            return Err(f(0));
+        }
+        let (mut previous, mut collisions) = (self.start, 0usize);
+        for k in 0..=y.len() {
+            let p = point(k);
+            let c = self.world.segment_collisions(previous, p);
+            if c > 0 {
+                collisions += c;
+                if f(collisions) >= threshold {
+                    return Err(f(collisions));
+                }
+            }
+            previous = p;
+        }
+        Ok(f(collisions))
     }
 
     /// Eq. (6) without building the waypoint list.
     fn evaluate(&self, y: &[f64]) -> f64 {
-        let mut previous = self.start;
-        let mut length = 0.0;
-        let mut collisions = 0usize;
-        for k in 0..=y.len() {
-            let p = match y.get(k) {
-                Some(yk) => self.to_world(self.station(k + 1), *yk),
-                None => self.goal,
-            };
-            length += (p - previous).length();
-            collisions += self.world.segment_collisions(previous, p);
-            previous = p;
+        match self.evaluate_below(y, f64::INFINITY) {
+            Ok(f) | Err(f) => f,
         }
-        self.weights.0 * length + self.weights.1 * collisions as f64 * self.distance
     }
 }
 
@@ -248,6 +257,72 @@ mod tests {
         assert!((m.evaluate(&[40.0]) - 0.9 * PathModel::length(&detour)).abs() < 1e-9);
         // Out of the bounds: a collision.
         assert_eq!(m.collisions(&m.waypoints(&[-90.0])), 2);
+    }
+
+    #[test]
+    fn evaluate_below_is_exact_below_the_threshold_and_a_bound_above() {
+        let discs = vec![
+            ObstacleShape::circle(v(50., 50.), 8.),
+            ObstacleShape::circle(v(30., 60.), 5.),
+        ];
+        let w = CollisionWorld::new(v(0., 0.), v(100., 100.), discs, 0.0);
+        let m = PathModel::new(&w, v(10., 10.), v(90., 90.), 3, (-100., 100.), (0.9, 0.1));
+        for y in [
+            [0.0, 0.0, 0.0],
+            [20.0, 30.0, 5.0],
+            [-60.0, 10.0, 90.0],
+            [15.0, -15.0, 15.0],
+        ] {
+            let f = m.evaluate(&y);
+            for threshold in [f - 50.0, f - 1e-9, f, f + 1e-9, f + 50.0, f64::INFINITY] {
+                match m.evaluate_below(&y, threshold) {
+                    Ok(g) => assert!(g == f && f < threshold, "{y:?} {threshold}"),
+                    Err(b) => assert!(
+                        f >= threshold && b >= threshold && b <= f,
+                        "{y:?} {threshold}"
+                    ),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn stopping_early_changes_no_optimizer_result() {
+        use crate::optim::{Params, RunOptions, run};
+        /// The same model without the early stop.
+        struct Full<'a>(PathModel<'a>);
+        impl Objective for Full<'_> {
+            fn dim(&self) -> usize {
+                self.0.dim()
+            }
+            fn bounds(&self) -> (f64, f64) {
+                self.0.bounds()
+            }
+            fn evaluate(&self, x: &[f64]) -> f64 {
+                self.0.evaluate(x)
+            }
+        }
+        let discs = vec![
+            ObstacleShape::circle(v(50., 50.), 10.),
+            ObstacleShape::circle(v(70., 40.), 6.),
+        ];
+        let w = CollisionWorld::new(v(0., 0.), v(100., 100.), discs, 0.0);
+        let m = PathModel::new(&w, v(10., 10.), v(90., 90.), 6, (-50., 50.), (0.9, 0.1));
+        for a in proto::Algorithm::ALL {
+            let o = RunOptions {
+                iterations: 3000,
+                population: 30,
+                seed: 3,
+                curve_stride: 30,
+                initial: &[],
+            };
+            let (fast, full) = (
+                run(&Params::paper(a), &m, &o),
+                run(&Params::paper(a), &Full(m.clone()), &o),
+            );
+            assert_eq!(fast.best, full.best, "{a}");
+            assert_eq!(fast.curve, full.curve, "{a}");
+        }
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use rand::RngExt;
 
 use super::{
-    CurveRecorder, Objective, Population, RunOptions, RunResult, SeededRng, clamp, eval, new_rng,
+    CurveRecorder, Objective, Population, RunOptions, RunResult, SeededRng, clamp, new_rng,
 };
 
 /// Parameters of DE (section IV.A: F = 0.5, CR = 0.9).
@@ -61,13 +61,10 @@ pub fn run<O: Objective + ?Sized>(p: &DeParams, objective: &O, opts: &RunOptions
                     xk[i]
                 };
             }
-            // A trial whose lower bound already exceeds its target's value loses without a full
-            // evaluation.
-            let f = if objective.lower_bound(&trial) > pop.value(k) {
-                f64::INFINITY
-            } else {
-                eval(objective, &trial)
-            };
+            // A trial known to be worse than its target loses without a full evaluation.
+            let f = objective
+                .evaluate_below(&trial, pop.value(k).next_up())
+                .unwrap_or(f64::INFINITY);
             if f <= pop.value(k) {
                 next.replace(k, &trial, f);
             } else {

@@ -31,7 +31,7 @@ pub trait Improviser {
     /// Whether the new vector of value `f_new` replaces the worst, of value `f_worst`.
     ///
     /// It may depend on `f_new` only through `f_new < f_worst`: the loop then decides a vector
-    /// whose lower bound is already at least `f_worst` without evaluating it in full.
+    /// known to be at least `f_worst` without evaluating it in full.
     fn accept(&mut self, f_new: f64, f_worst: f64, _rng: &mut SeededRng) -> bool {
         f_new < f_worst
     }
@@ -59,21 +59,14 @@ pub fn run<I: Improviser, O: Objective + ?Sized>(
         variant.improvise(&memory, best, worst, bounds, &mut rng, &mut new);
         evaluations += 1;
         let f_worst = memory.value(worst);
-        let bound = objective.lower_bound(&new);
-        let f = if bound >= f_worst {
+        let f = match objective.evaluate_below(&new, f_worst) {
+            Ok(f) if variant.accept(f, f_worst, &mut rng) => f,
             // f ≥ bound ≥ f_worst: `accept` decides the same with the bound as with f.
-            if !variant.accept(bound, f_worst, &mut rng) {
+            Err(bound) if variant.accept(bound, f_worst, &mut rng) => eval(objective, &new),
+            _ => {
                 curve.record(evaluations, best_f);
                 continue;
             }
-            eval(objective, &new)
-        } else {
-            let f = eval(objective, &new);
-            if !variant.accept(f, f_worst, &mut rng) {
-                curve.record(evaluations, best_f);
-                continue;
-            }
-            f
         };
         {
             let replaced_best = best == worst;

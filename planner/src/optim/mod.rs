@@ -34,10 +34,13 @@ pub trait Objective: Sync {
     fn bounds(&self) -> (f64, f64);
     /// The value to minimise. NaN is treated as +∞ by the optimizers.
     fn evaluate(&self, x: &[f64]) -> f64;
-    /// A cheap lower bound of `evaluate(x)`; −∞ when there is none. Optimizers skip the full
-    /// evaluation of a vector that this bound already rules out, which changes no result.
-    fn lower_bound(&self, _x: &[f64]) -> f64 {
-        f64::NEG_INFINITY
+    /// `Ok(f)` with `f = evaluate(x)` exactly when `f < threshold`; otherwise `Err(b)` with
+    /// `threshold <= b <= f`. An objective may stop early once it knows `f` cannot fall below
+    /// the threshold: the optimizers only need to know that a vector cannot beat the worst (or
+    /// its target), which changes no result and saves most of the work late in a run.
+    fn evaluate_below(&self, x: &[f64], threshold: f64) -> Result<f64, f64> {
+        let f = eval(self, x);
+        if f < threshold { Ok(f) } else { Err(f) }
     }
 }
 
