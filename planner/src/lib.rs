@@ -12,6 +12,7 @@
 //! - [`plan`]: the planner a user calls (graph, seeded restarts, tightening) and the raw mode.
 //! - [`experiments`]: the reproductions of Tables 1–3 and the planner's quality benchmark.
 //! - [`report`]: SVG pictures of environments, paths and convergence curves.
+//! - [`service`]: the planner service answering plan queries over zenoh.
 //!
 //! Everything here is synchronous and free of I/O except [`report`]'s file writing; the
 //! `planner` binary and, later, the planner service call it.
@@ -22,6 +23,7 @@ pub mod optim;
 pub mod path;
 pub mod plan;
 pub mod report;
+pub mod service;
 pub mod visibility;
 pub mod world;
 

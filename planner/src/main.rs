@@ -18,7 +18,6 @@ use planner::optim::{IsahsParams, ParSchedule};
 use planner::plan::{self, PlanMode, PlanRequest};
 use planner::world::CollisionWorld;
 use proto::{Algorithm, Scenario};
-use serde_json::json;
 
 #[derive(Parser)]
 #[command(
@@ -38,6 +37,211 @@ enum Command {
     /// Reproduce the paper's tables.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Serve plan requests on fleet/<ns>/planner/plan until Ctrl-C.
+    Serve(ServeArgs),
+    /// Send one plan request to a running service and print the reply.
+    Request(RequestArgs),
+}
+
+#[derive(Args)]
+struct ServeArgs {
+    /// The scenario whose map (bounds, obstacles) and planner settings the service uses.
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Planning threads (default: the cores).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Requests that may wait for a worker before `overloaded` is answered (default: 4 per
+    /// worker).
+    #[arg(long)]
+    queue: Option<usize>,
+    /// The largest iteration budget a request may ask for.
+    #[arg(long, default_value_t = 100_000)]
+    max_iterations: usize,
+    /// This instance's id in its liveliness token.
+    #[arg(long)]
+    id: Option<String>,
+    #[command(flatten)]
+    transport: proto::cli::TransportArgs,
+}
+
+#[derive(Args)]
+struct RequestArgs {
+    /// Start, `x,y`.
+    #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+    start: [f64; 2],
+    /// Goal, `x,y`.
+    #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+    goal: [f64; 2],
+    /// The robot the path is for.
+    #[arg(long, default_value = "cli")]
+    robot: String,
+    /// The optimizer (isahs, nghs, hs, pso, de).
+    #[arg(long)]
+    algorithm: Option<String>,
+    /// The seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// T, iterations of the harmony family.
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// The robot's radius.
+    #[arg(long)]
+    radius: Option<f64>,
+    /// The faithful optimizer alone.
+    #[arg(long)]
+    raw: bool,
+    /// Print the reply as one JSON object (default: a summary).
+    #[arg(long)]
+    json: bool,
+    /// Seconds to wait for a planner to appear and answer.
+    #[arg(long, default_value_t = 10.0)]
+    timeout: f64,
+    #[command(flatten)]
+    transport: proto::cli::TransportArgs,
+}
+
+fn parse_point(s: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    match parts.as_slice() {
+        [x, y] => Ok([
+            x.parse().map_err(|e| format!("`{x}`: {e}"))?,
+            y.parse().map_err(|e| format!("`{y}`: {e}"))?,
+        ]),
+        _ => Err(format!("expected x,y, got `{s}`")),
+    }
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")
+}
+
+fn serve_command(args: ServeArgs) -> Result<ExitCode> {
+    let scenario = Scenario::load(&args.scenario)?;
+    let mut config = planner::service::ServiceConfig::new(scenario);
+    if let Some(w) = args.workers {
+        config.workers = w.max(1);
+        config.queue = 4 * config.workers;
+    }
+    if let Some(q) = args.queue {
+        config.queue = q;
+    }
+    config.max_iterations = args.max_iterations;
+    if let Some(id) = args.id {
+        config.id = id;
+    }
+    let transport = proto::transport::TransportConfig::from(&args.transport);
+    runtime()?.block_on(async move {
+        let bus = std::sync::Arc::new(
+            proto::transport::Bus::open(transport, proto::keys::Role::Planner)
+                .await
+                .context("opening the transport")?,
+        );
+        let shutdown = tokio_util::sync::CancellationToken::new();
+        let signal = shutdown.clone();
+        tokio::spawn(async move {
+            shutdown_signal().await;
+            signal.cancel();
+        });
+        let stats = std::sync::Arc::new(planner::service::ServiceStats::default());
+        let result = planner::service::run(config, bus.clone(), shutdown, stats.clone()).await;
+        use std::sync::atomic::Ordering::Relaxed;
+        tracing::info!(
+            served = stats.served.load(Relaxed),
+            rejected = stats.rejected.load(Relaxed),
+            overloaded = stats.overloaded.load(Relaxed),
+            "planner service stopped"
+        );
+        if let Ok(bus) = std::sync::Arc::try_unwrap(bus) {
+            bus.close().await;
+        }
+        result.context("planner service")?;
+        Ok(ExitCode::SUCCESS)
+    })
+}
+
+/// Resolves on Ctrl-C or SIGTERM.
+async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = tokio::signal::ctrl_c() => {}
+                    _ = term.recv() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+fn request_command(args: RequestArgs) -> Result<ExitCode> {
+    if !(args.timeout.is_finite() && args.timeout > 0.0) {
+        bail!("--timeout must be a positive number of seconds");
+    }
+    let timeout = std::time::Duration::from_secs_f64(args.timeout);
+    let transport = proto::transport::TransportConfig::from(&args.transport);
+    let mut request = proto::msg::PlanRequest::new(args.robot, args.start, args.goal);
+    request.algorithm = args.algorithm;
+    request.seed = args.seed;
+    request.iterations = args.iterations;
+    request.radius = args.radius;
+    request.raw = args.raw.then_some(true);
+    runtime()?.block_on(async move {
+        let bus = proto::transport::Bus::open(transport, proto::keys::Role::Client)
+            .await
+            .context("opening the transport")?;
+        let found = bus.wait_for(proto::keys::Role::Planner, timeout).await;
+        let result = match found {
+            Ok(_) => bus.request_plan(&request, timeout).await,
+            Err(e) => Err(e.into()),
+        };
+        bus.close().await;
+        match result {
+            Ok(reply) => {
+                if args.json {
+                    println!("{}", serde_json::to_string(&reply)?);
+                } else {
+                    println!(
+                        "{}: {} path via {:?}, length {:.3} ({} waypoints, {:.1} ms)",
+                        reply.robot,
+                        if reply.feasible {
+                            "collision-free"
+                        } else {
+                            "colliding"
+                        },
+                        reply.method,
+                        reply.length,
+                        reply.waypoints.len(),
+                        reply.elapsed_ms
+                    );
+                    for p in &reply.waypoints {
+                        println!("  {:.3}, {:.3}", p[0], p[1]);
+                    }
+                }
+                Ok(ExitCode::SUCCESS)
+            }
+            Err(proto::transport::PlanCallError::Rejected(e)) => {
+                if args.json {
+                    println!("{}", serde_json::to_string(&e)?);
+                }
+                eprintln!("planner: request rejected: {}: {}", e.error, e.message);
+                Ok(ExitCode::from(2))
+            }
+            Err(e) => Err(e).context("plan request"),
+        }
+    })
 }
 
 #[derive(Args)]
@@ -158,6 +362,8 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Plan(args) => plan_command(args),
+        Command::Serve(args) => serve_command(args),
+        Command::Request(args) => request_command(args),
         Command::Bench(BenchCommand::Functions { common }) => {
             let cfg = FunctionBench {
                 runs: common.runs,
@@ -268,11 +474,11 @@ fn plan_command(args: PlanArgs) -> Result<ExitCode> {
             let plan =
                 plan::plan(&world, &request).with_context(|| format!("robot {}", robot.id))?;
             all_feasible &= plan.feasible;
-            let mut line = serde_json::to_value(&plan)?;
-            if let Some(obj) = line.as_object_mut() {
-                obj.insert("robot".into(), json!(robot.id));
-            }
-            writeln!(out, "{line}")?;
+            writeln!(
+                out,
+                "{}",
+                serde_json::to_string(&plan.into_reply(&robot.id))?
+            )?;
         }
     }
     out.flush()?;

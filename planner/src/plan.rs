@@ -26,20 +26,7 @@ use crate::path::PathModel;
 use crate::visibility::{self, GraphOptions};
 use crate::world::CollisionWorld;
 
-/// Which stage produced the returned path.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
-    /// The optimizer's best key-point path, untouched (`--raw`).
-    Raw,
-    /// The optimizer's best path after tightening.
-    Optimizer,
-    /// The visibility graph's shortest path after tightening (it was shorter than, or the
-    /// optimizer found no collision-free path).
-    VisibilityGraph,
-    /// No collision-free path: the optimizer's best attempt, which collides.
-    Infeasible,
-}
+pub use proto::msg::Method;
 
 /// Whether to run the complete planner or the faithful optimizer alone.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -93,6 +80,27 @@ pub struct Plan {
     /// The best run's convergence curve, when asked for.
     #[serde(skip)]
     pub curve: Vec<CurvePoint>,
+}
+
+impl Plan {
+    /// The plan as the wire's [`PlanReply`](proto::msg::PlanReply) for `robot` (also a line of
+    /// `planner plan`).
+    pub fn into_reply(self, robot: &str) -> proto::msg::PlanReply {
+        proto::msg::PlanReply {
+            version: proto::msg::PROTOCOL_VERSION,
+            robot: robot.to_owned(),
+            algorithm: self.algorithm,
+            method: self.method,
+            seed: self.seed,
+            waypoints: self.waypoints,
+            length: self.length,
+            length_raw: self.length_raw,
+            cost: self.cost,
+            feasible: self.feasible,
+            iterations: self.iterations,
+            elapsed_ms: self.elapsed_ms,
+        }
+    }
 }
 
 /// SplitMix64: seeds of independent restarts derived from one seed.

@@ -154,8 +154,11 @@ impl World {
 }
 
 /// A static obstacle.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "shape", rename_all = "lowercase", deny_unknown_fields)]
+///
+/// In TOML and JSON it is internally tagged (`shape = "circle"`, `center`, `radius` or
+/// `shape = "polygon"`, `points`); in bincode, which cannot read internally tagged enums, it is
+/// externally tagged. [`serde::Serializer::is_human_readable`] tells the two apart.
+#[derive(Clone, Debug, PartialEq)]
 pub enum Obstacle {
     /// A disc.
     Circle {
@@ -169,6 +172,62 @@ pub enum Obstacle {
         /// Vertices `[[x, y], ...]`, at least three, not closed (the last joins the first).
         points: Vec<Point>,
     },
+}
+
+/// The human-readable form of [`Obstacle`].
+#[derive(Serialize, Deserialize)]
+#[serde(tag = "shape", rename_all = "lowercase", deny_unknown_fields)]
+enum TaggedObstacle {
+    Circle { center: Point, radius: f64 },
+    Polygon { points: Vec<Point> },
+}
+
+/// The binary form of [`Obstacle`].
+#[derive(Serialize, Deserialize)]
+enum CompactObstacle {
+    Circle { center: Point, radius: f64 },
+    Polygon { points: Vec<Point> },
+}
+
+impl Serialize for Obstacle {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        match (self, serializer.is_human_readable()) {
+            (Obstacle::Circle { center, radius }, true) => TaggedObstacle::Circle {
+                center: *center,
+                radius: *radius,
+            }
+            .serialize(serializer),
+            (Obstacle::Polygon { points }, true) => TaggedObstacle::Polygon {
+                points: points.clone(),
+            }
+            .serialize(serializer),
+            (Obstacle::Circle { center, radius }, false) => CompactObstacle::Circle {
+                center: *center,
+                radius: *radius,
+            }
+            .serialize(serializer),
+            (Obstacle::Polygon { points }, false) => CompactObstacle::Polygon {
+                points: points.clone(),
+            }
+            .serialize(serializer),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Obstacle {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        Ok(if deserializer.is_human_readable() {
+            match TaggedObstacle::deserialize(deserializer)? {
+                TaggedObstacle::Circle { center, radius } => Obstacle::Circle { center, radius },
+                TaggedObstacle::Polygon { points } => Obstacle::Polygon { points },
+            }
+        } else {
+            match CompactObstacle::deserialize(deserializer)? {
+                CompactObstacle::Circle { center, radius } => Obstacle::Circle { center, radius },
+                CompactObstacle::Polygon { points } => Obstacle::Polygon { points },
+            }
+        })
+    }
 }
 
 impl Obstacle {
@@ -308,33 +367,7 @@ impl Scenario {
                 "expected [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax".into(),
             ));
         }
-        let mut shapes = Vec::with_capacity(self.obstacles.len());
-        for (i, obstacle) in self.obstacles.iter().enumerate() {
-            match obstacle {
-                Obstacle::Circle { center, radius } => {
-                    finite(center).map_err(|r| invalid(format!("obstacles[{i}].center"), r))?;
-                    if !(radius.is_finite() && *radius > 0.0) {
-                        return Err(invalid(
-                            format!("obstacles[{i}].radius"),
-                            format!("must be a finite number > 0, got {radius}"),
-                        ));
-                    }
-                }
-                Obstacle::Polygon { points } => {
-                    let pts: Vec<Vector> = points.iter().copied().map(to_vector).collect();
-                    if let Some(reason) = polygon_defect(&pts) {
-                        return Err(invalid(format!("obstacles[{i}].points"), reason));
-                    }
-                }
-            }
-            let shape = obstacle.shape().ok_or_else(|| {
-                invalid(
-                    format!("obstacles[{i}].points"),
-                    "the polygon cannot be triangulated (is it simple?)".into(),
-                )
-            })?;
-            shapes.push(shape);
-        }
+        let shapes = obstacle_shapes(&self.obstacles).map_err(|(f, r)| invalid(f, r))?;
         let mut seen = std::collections::HashSet::new();
         for (i, robot) in self.robots.iter().enumerate() {
             let field = |name: &str| format!("robots[{i}].{name}");
@@ -436,6 +469,42 @@ impl PlannerSettings {
         }
         Ok(())
     }
+}
+
+/// Validates `obstacles` and builds their shapes; the error is `(field, reason)` with fields
+/// named `obstacles[i].…`.
+///
+/// # Errors
+/// The first obstacle that is not finite, has a non-positive radius or is not a simple polygon.
+pub fn obstacle_shapes(obstacles: &[Obstacle]) -> Result<Vec<ObstacleShape>, (String, String)> {
+    let mut shapes = Vec::with_capacity(obstacles.len());
+    for (i, obstacle) in obstacles.iter().enumerate() {
+        match obstacle {
+            Obstacle::Circle { center, radius } => {
+                finite(center).map_err(|r| (format!("obstacles[{i}].center"), r))?;
+                if !(radius.is_finite() && *radius > 0.0) {
+                    return Err((
+                        format!("obstacles[{i}].radius"),
+                        format!("must be a finite number > 0, got {radius}"),
+                    ));
+                }
+            }
+            Obstacle::Polygon { points } => {
+                let pts: Vec<Vector> = points.iter().copied().map(to_vector).collect();
+                if let Some(reason) = polygon_defect(&pts) {
+                    return Err((format!("obstacles[{i}].points"), reason));
+                }
+            }
+        }
+        let shape = obstacle.shape().ok_or_else(|| {
+            (
+                format!("obstacles[{i}].points"),
+                "the polygon cannot be triangulated (is it simple?)".to_owned(),
+            )
+        })?;
+        shapes.push(shape);
+    }
+    Ok(shapes)
 }
 
 fn finite(values: &[f64]) -> Result<(), String> {

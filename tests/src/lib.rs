@@ -36,3 +36,82 @@ pub fn binary(package: &str, name: &str) -> PathBuf {
     );
     path
 }
+
+/// A namespace no other test uses: `<name>-<pid>-<n>`.
+pub fn unique_namespace(name: &str) -> String {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static N: AtomicUsize = AtomicUsize::new(0);
+    format!(
+        "{name}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// A fresh folder under the system temp directory, removed on drop.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    /// A new empty folder named after `name`.
+    pub fn new(name: &str) -> TempDir {
+        let dir = std::env::temp_dir().join(unique_namespace(name));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        TempDir(dir)
+    }
+
+    /// A zenoh unix-socket endpoint inside the folder: no port to collide with.
+    pub fn endpoint(&self, name: &str) -> String {
+        format!(
+            "unixsock-stream/{}",
+            self.0.join(format!("{name}.sock")).display()
+        )
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A child process that is killed when dropped, so a failing test leaves no orphan.
+pub struct Child(pub std::process::Child);
+
+impl Child {
+    /// Starts `cmd` with its output going to the test's stderr.
+    pub fn spawn(mut cmd: std::process::Command) -> Child {
+        let child = cmd
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .expect("process starts");
+        Child(child)
+    }
+
+    /// SIGKILL, as a crash would.
+    pub fn kill(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+
+    /// SIGINT, as Ctrl-C would, then waits for the exit status (at most `deadline`).
+    pub fn interrupt(&mut self, deadline: std::time::Duration) -> Option<std::process::ExitStatus> {
+        let _ = std::process::Command::new("kill")
+            .args(["-INT", &self.0.id().to_string()])
+            .status();
+        let until = std::time::Instant::now() + deadline;
+        while std::time::Instant::now() < until {
+            if let Ok(Some(status)) = self.0.try_wait() {
+                return Some(status);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        None
+    }
+}
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}

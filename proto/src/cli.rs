@@ -1,0 +1,44 @@
+//! The transport flags every binary takes (`--namespace`, `--listen`, `--connect`, `--config`,
+//! `--no-shm`, `--encoding`), flattened into each binary's clap parser. Behind the `cli`
+//! feature, so that libraries do not depend on clap.
+
+use std::path::PathBuf;
+
+use crate::codec::WireEncoding;
+use crate::transport::TransportConfig;
+
+/// Transport flags.
+#[derive(Clone, Debug, clap::Args)]
+pub struct TransportArgs {
+    /// The fleet namespace (keys live under fleet/<ns>/).
+    #[arg(long, default_value = "default")]
+    pub namespace: String,
+    /// A zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable).
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// A zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable).
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// A zenoh JSON5 configuration file (e.g. to reach a zenohd router).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Do not use iceoryx2 shared memory (zenoh only), for hosts without /dev/shm.
+    #[arg(long)]
+    pub no_shm: bool,
+    /// Encoding of what this process sends.
+    #[arg(long, default_value = "bincode")]
+    pub encoding: WireEncoding,
+}
+
+impl From<&TransportArgs> for TransportConfig {
+    fn from(a: &TransportArgs) -> Self {
+        TransportConfig {
+            namespace: a.namespace.clone(),
+            listen: a.listen.clone(),
+            connect: a.connect.clone(),
+            zenoh_config: a.config.clone(),
+            shm: !a.no_shm,
+            encoding: a.encoding,
+        }
+    }
+}

@@ -1,0 +1,286 @@
+//! The two encodings on the wire, told apart by the zenoh `Encoding` of each sample, query and
+//! reply: bincode (the default, for Rust peers) and JSON (for any zenoh client).
+//!
+//! Decoding checks the protocol version before anything else, so a message of another version
+//! gets [`CodecError::UnsupportedVersion`] rather than a confusing parse error.
+
+use std::str::FromStr;
+
+use serde::Deserialize;
+use zenoh::bytes::Encoding;
+
+use crate::msg::{Message, PROTOCOL_VERSION};
+
+/// The zenoh encoding string of bincode payloads.
+pub const BINCODE_ENCODING: &str = "application/x-bincode";
+
+/// The largest payload a receiver decodes; larger ones are rejected as malformed.
+pub const MAX_MESSAGE_BYTES: usize = 8 << 20;
+
+/// A payload encoding.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum WireEncoding {
+    /// bincode 2 (standard configuration) of the serde types.
+    #[default]
+    Bincode,
+    /// JSON, the public contract.
+    Json,
+}
+
+impl WireEncoding {
+    /// The zenoh encoding that marks it.
+    pub fn zenoh(self) -> Encoding {
+        match self {
+            WireEncoding::Bincode => Encoding::from(BINCODE_ENCODING),
+            WireEncoding::Json => Encoding::APPLICATION_JSON,
+        }
+    }
+
+    /// The encoding a zenoh `Encoding` marks, if it is one of ours (`application/json` and
+    /// `text/json` are JSON).
+    pub fn from_zenoh(encoding: &Encoding) -> Option<WireEncoding> {
+        if *encoding == Encoding::APPLICATION_JSON || *encoding == Encoding::TEXT_JSON {
+            Some(WireEncoding::Json)
+        } else if encoding.to_string() == BINCODE_ENCODING {
+            Some(WireEncoding::Bincode)
+        } else {
+            None
+        }
+    }
+}
+
+/// The error of parsing an encoding name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown encoding `{0}` (expected json or bincode)")]
+pub struct UnknownEncoding(pub String);
+
+impl FromStr for WireEncoding {
+    type Err = UnknownEncoding;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "bincode" => Ok(WireEncoding::Bincode),
+            "json" => Ok(WireEncoding::Json),
+            _ => Err(UnknownEncoding(s.to_owned())),
+        }
+    }
+}
+
+/// Why a payload could not be encoded or decoded.
+#[derive(Debug, thiserror::Error)]
+pub enum CodecError {
+    /// The zenoh encoding is neither JSON nor bincode.
+    #[error("unsupported encoding `{0}` (expected application/json or {BINCODE_ENCODING})")]
+    UnsupportedEncoding(String),
+    /// The payload carries another protocol version.
+    #[error(
+        "{message}: protocol version {got} is not supported (this build speaks {PROTOCOL_VERSION})"
+    )]
+    UnsupportedVersion {
+        /// The message type.
+        message: &'static str,
+        /// The version found.
+        got: u32,
+    },
+    /// The payload is not a valid message.
+    #[error("{message}: malformed payload: {reason}")]
+    Malformed {
+        /// The message type.
+        message: &'static str,
+        /// What the decoder said.
+        reason: String,
+    },
+    /// The message could not be encoded.
+    #[error("{message}: cannot encode: {reason}")]
+    Encode {
+        /// The message type.
+        message: &'static str,
+        /// What the encoder said.
+        reason: String,
+    },
+}
+
+fn bincode_config() -> impl bincode::config::Config {
+    bincode::config::standard().with_limit::<MAX_MESSAGE_BYTES>()
+}
+
+/// Encodes `message` in `encoding`.
+///
+/// # Errors
+/// [`CodecError::Encode`] when serde refuses the value.
+pub fn encode<M: Message>(message: &M, encoding: WireEncoding) -> Result<Vec<u8>, CodecError> {
+    let err = |reason: String| CodecError::Encode {
+        message: M::NAME,
+        reason,
+    };
+    match encoding {
+        WireEncoding::Bincode => {
+            bincode::serde::encode_to_vec(message, bincode_config()).map_err(|e| err(e.to_string()))
+        }
+        WireEncoding::Json => serde_json::to_vec(message).map_err(|e| err(e.to_string())),
+    }
+}
+
+#[derive(Deserialize)]
+struct VersionOnly {
+    #[serde(default = "current")]
+    version: u32,
+}
+
+fn current() -> u32 {
+    PROTOCOL_VERSION
+}
+
+/// Decodes a `M` from `bytes` in `encoding`, checking the protocol version first.
+///
+/// # Errors
+/// [`CodecError::UnsupportedVersion`] or [`CodecError::Malformed`].
+pub fn decode<M: Message>(bytes: &[u8], encoding: WireEncoding) -> Result<M, CodecError> {
+    let malformed = |reason: String| CodecError::Malformed {
+        message: M::NAME,
+        reason,
+    };
+    if bytes.len() > MAX_MESSAGE_BYTES {
+        return Err(malformed(format!(
+            "{} bytes exceed the limit of {MAX_MESSAGE_BYTES}",
+            bytes.len()
+        )));
+    }
+    let version = match encoding {
+        WireEncoding::Bincode => {
+            bincode::serde::decode_from_slice::<u32, _>(bytes, bincode_config())
+                .map_err(|e| malformed(e.to_string()))?
+                .0
+        }
+        WireEncoding::Json => {
+            serde_json::from_slice::<VersionOnly>(bytes)
+                .map_err(|e| malformed(e.to_string()))?
+                .version
+        }
+    };
+    if version != PROTOCOL_VERSION {
+        return Err(CodecError::UnsupportedVersion {
+            message: M::NAME,
+            got: version,
+        });
+    }
+    match encoding {
+        WireEncoding::Bincode => {
+            let (m, used) = bincode::serde::decode_from_slice::<M, _>(bytes, bincode_config())
+                .map_err(|e| malformed(e.to_string()))?;
+            if used != bytes.len() {
+                return Err(malformed(format!("{} trailing bytes", bytes.len() - used)));
+            }
+            Ok(m)
+        }
+        WireEncoding::Json => serde_json::from_slice(bytes).map_err(|e| malformed(e.to_string())),
+    }
+}
+
+/// Decodes a `M` from a payload marked with the zenoh `encoding`.
+///
+/// # Errors
+/// [`CodecError::UnsupportedEncoding`] for an encoding that is not ours, else as [`decode`].
+pub fn decode_marked<M: Message>(
+    bytes: &[u8],
+    encoding: &Encoding,
+) -> Result<(M, WireEncoding), CodecError> {
+    let wire = WireEncoding::from_zenoh(encoding)
+        .ok_or_else(|| CodecError::UnsupportedEncoding(encoding.to_string()))?;
+    Ok((decode(bytes, wire)?, wire))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::*;
+    use crate::scenario::Obstacle;
+
+    fn request() -> PlanRequest {
+        PlanRequest {
+            algorithm: Some("de".into()),
+            seed: Some(3),
+            obstacles: Some(vec![
+                Obstacle::Circle {
+                    center: [1.0, 2.0],
+                    radius: 3.0,
+                },
+                Obstacle::Polygon {
+                    points: vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]],
+                },
+            ]),
+            ..PlanRequest::new("r1", [0.0, 0.0], [5.0, 5.0])
+        }
+    }
+
+    #[test]
+    fn both_encodings_round_trip() {
+        for e in [WireEncoding::Bincode, WireEncoding::Json] {
+            let bytes = encode(&request(), e).unwrap();
+            assert_eq!(
+                decode::<PlanRequest>(&bytes, e).unwrap(),
+                request(),
+                "{e:?}"
+            );
+            assert_eq!(WireEncoding::from_zenoh(&e.zenoh()), Some(e));
+        }
+    }
+
+    #[test]
+    fn json_is_the_documented_shape() {
+        let text = r#"{"robot":"r1","start":[0,0],"goal":[5,5],"obstacles":[{"shape":"circle","center":[1,2],"radius":3}]}"#;
+        let r: PlanRequest = decode(text.as_bytes(), WireEncoding::Json).unwrap();
+        assert_eq!(r.version, PROTOCOL_VERSION, "version may be left out");
+        assert_eq!(
+            r.obstacles.unwrap()[0],
+            Obstacle::Circle {
+                center: [1.0, 2.0],
+                radius: 3.0
+            }
+        );
+        let json: serde_json::Value = serde_json::from_slice(
+            &encode(
+                &PlanError::new(ErrorCode::Overloaded, "busy"),
+                WireEncoding::Json,
+            )
+            .unwrap(),
+        )
+        .unwrap();
+        assert_eq!(json["error"], "overloaded");
+    }
+
+    #[test]
+    fn other_versions_and_garbage_are_rejected() {
+        let mut r = request();
+        r.version = 7;
+        for e in [WireEncoding::Bincode, WireEncoding::Json] {
+            let bytes = encode(&r, e).unwrap();
+            assert!(matches!(
+                decode::<PlanRequest>(&bytes, e),
+                Err(CodecError::UnsupportedVersion { got: 7, .. })
+            ));
+            assert!(matches!(
+                decode::<PlanRequest>(b"\xff\xfe garbage", e),
+                Err(CodecError::Malformed { .. })
+            ));
+        }
+        let json = br#"{"version":2,"robot":"r1"}"#;
+        assert!(matches!(
+            decode::<PlanRequest>(json, WireEncoding::Json),
+            Err(CodecError::UnsupportedVersion { got: 2, .. })
+        ));
+        // A bincode length prefix claiming a huge vector fails cleanly.
+        let mut huge = encode(
+            &PlanRequest::new("r", [0.0; 2], [1.0; 2]),
+            WireEncoding::Bincode,
+        )
+        .unwrap();
+        huge.truncate(2);
+        huge.extend([0xfd, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f]);
+        assert!(decode::<PlanRequest>(&huge, WireEncoding::Bincode).is_err());
+        assert!(matches!(
+            decode_marked::<PlanRequest>(b"{}", &zenoh::bytes::Encoding::TEXT_PLAIN),
+            Err(CodecError::UnsupportedEncoding(_))
+        ));
+    }
+}

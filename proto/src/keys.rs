@@ -1,0 +1,173 @@
+//! Key expressions, built in one place. iceoryx2 service names mirror them.
+//!
+//! Everything of a fleet lives under `fleet/<ns>/`, so several fleets share one zenoh network.
+
+use std::fmt;
+
+/// Why a namespace or id cannot be part of a key expression.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{value}` is not a valid {what}: use 1–64 characters of a–z, 0–9, `-` and `_`")]
+pub struct InvalidName {
+    /// What was being named.
+    pub what: &'static str,
+    /// The rejected value.
+    pub value: String,
+}
+
+fn check(what: &'static str, value: &str) -> Result<(), InvalidName> {
+    let ok = !value.is_empty()
+        && value.len() <= 64
+        && value
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_');
+    if ok {
+        Ok(())
+    } else {
+        Err(InvalidName {
+            what,
+            value: value.to_owned(),
+        })
+    }
+}
+
+/// The process roles that announce themselves with liveliness tokens.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The planner service.
+    Planner,
+    /// The simulator.
+    Simulator,
+    /// The obstacle tracker.
+    Tracker,
+    /// A robot agent.
+    Agent,
+    /// A client or tool.
+    Client,
+}
+
+impl fmt::Display for Role {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Role::Planner => "planner",
+            Role::Simulator => "simulator",
+            Role::Tracker => "tracker",
+            Role::Agent => "agent",
+            Role::Client => "client",
+        })
+    }
+}
+
+/// The key expressions of one fleet namespace.
+///
+/// # Example
+/// ```
+/// let keys = proto::keys::Keys::new("demo").unwrap();
+/// assert_eq!(keys.plan(), "fleet/demo/planner/plan");
+/// assert_eq!(keys.robot_state("r1").unwrap(), "fleet/demo/robots/r1/state");
+/// ```
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Keys {
+    root: String,
+}
+
+impl Keys {
+    /// The keys of namespace `ns`.
+    ///
+    /// # Errors
+    /// [`InvalidName`] when `ns` is not lowercase letters, digits, `-` and `_`.
+    pub fn new(ns: &str) -> Result<Keys, InvalidName> {
+        check("namespace", ns)?;
+        Ok(Keys {
+            root: format!("fleet/{ns}"),
+        })
+    }
+
+    /// `fleet/<ns>`.
+    pub fn root(&self) -> &str {
+        &self.root
+    }
+
+    /// The planner's queryable: `fleet/<ns>/planner/plan`.
+    pub fn plan(&self) -> String {
+        format!("{}/planner/plan", self.root)
+    }
+
+    /// Detections of one source: `fleet/<ns>/detections/<source>`.
+    ///
+    /// # Errors
+    /// [`InvalidName`] for a bad source name.
+    pub fn detections(&self, source: &str) -> Result<String, InvalidName> {
+        check("source", source)?;
+        Ok(format!("{}/detections/{source}", self.root))
+    }
+
+    /// Detections of every source: `fleet/<ns>/detections/**`.
+    pub fn all_detections(&self) -> String {
+        format!("{}/detections/**", self.root)
+    }
+
+    /// Tracks: `fleet/<ns>/tracks`.
+    pub fn tracks(&self) -> String {
+        format!("{}/tracks", self.root)
+    }
+
+    /// A robot's state: `fleet/<ns>/robots/<id>/state`.
+    ///
+    /// # Errors
+    /// [`InvalidName`] for a bad robot id.
+    pub fn robot_state(&self, id: &str) -> Result<String, InvalidName> {
+        check("robot id", id)?;
+        Ok(format!("{}/robots/{id}/state", self.root))
+    }
+
+    /// Every robot's state: `fleet/<ns>/robots/*/state`.
+    pub fn all_robot_states(&self) -> String {
+        format!("{}/robots/*/state", self.root)
+    }
+
+    /// The clock: `fleet/<ns>/clock`.
+    pub fn clock(&self) -> String {
+        format!("{}/clock", self.root)
+    }
+
+    /// A liveliness token: `fleet/<ns>/alive/<role>/<id>`.
+    ///
+    /// # Errors
+    /// [`InvalidName`] for a bad id.
+    pub fn alive(&self, role: Role, id: &str) -> Result<String, InvalidName> {
+        check("process id", id)?;
+        Ok(format!("{}/alive/{role}/{id}", self.root))
+    }
+
+    /// Every liveliness token of a role: `fleet/<ns>/alive/<role>/*`.
+    pub fn all_alive(&self, role: Role) -> String {
+        format!("{}/alive/{role}/*", self.root)
+    }
+
+    /// The iceoryx2 service name of a key: the key itself.
+    pub fn shm_service(key: &str) -> String {
+        key.to_owned()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_are_lowercase_and_namespaced() {
+        let k = Keys::new("ns-1").unwrap();
+        assert_eq!(k.detections("sim").unwrap(), "fleet/ns-1/detections/sim");
+        assert_eq!(k.all_detections(), "fleet/ns-1/detections/**");
+        assert_eq!(k.tracks(), "fleet/ns-1/tracks");
+        assert_eq!(k.clock(), "fleet/ns-1/clock");
+        assert_eq!(
+            k.alive(Role::Planner, "p1").unwrap(),
+            "fleet/ns-1/alive/planner/p1"
+        );
+        assert_eq!(k.all_alive(Role::Agent), "fleet/ns-1/alive/agent/*");
+        assert!(Keys::new("Bad/ns").is_err());
+        assert!(Keys::new("").is_err());
+        assert!(k.robot_state("r*").is_err());
+    }
+}

@@ -1,0 +1,334 @@
+//! The messages of the fleet. Their JSON shapes are a public contract (`docs/protocol.md`).
+//!
+//! Every message carries `version`, the protocol version. In JSON it may be left out and then
+//! means [`PROTOCOL_VERSION`], so a hand-written client stays simple; a receiver rejects any
+//! other value ([`crate::codec::CodecError::UnsupportedVersion`]).
+//!
+//! Fields are never skipped when serialising: bincode is not self-describing, so both sides must
+//! see the same fields in the same order.
+
+use serde::{Deserialize, Serialize};
+
+use crate::Point;
+use crate::scenario::{Algorithm, Obstacle, UnknownAlgorithm};
+
+/// The protocol version this build speaks.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+fn current_version() -> u32 {
+    PROTOCOL_VERSION
+}
+
+/// A message with a protocol version.
+pub trait Message: Serialize + for<'de> Deserialize<'de> {
+    /// The message's name, for logs and errors.
+    const NAME: &'static str;
+    /// The protocol version it carries.
+    fn version(&self) -> u32;
+}
+
+macro_rules! message {
+    ($t:ty, $name:literal) => {
+        impl Message for $t {
+            const NAME: &'static str = $name;
+            fn version(&self) -> u32 {
+                self.version
+            }
+        }
+    };
+}
+
+/// A request for a global path (`fleet/<ns>/planner/plan`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanRequest {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// The robot the path is for (echoed in the reply).
+    pub robot: String,
+    /// Start `[x, y]`.
+    pub start: Point,
+    /// Goal `[x, y]`.
+    pub goal: Point,
+    /// The optimizer's name (`isahs`, `nghs`, `hs`, `pso`, `de`); the service's default when
+    /// absent. A string on the wire, so that an unknown name gets its own error code.
+    #[serde(default)]
+    pub algorithm: Option<String>,
+    /// The seed; the service's default when absent.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Static obstacles, as in the scenario file; the service's loaded map when absent.
+    #[serde(default)]
+    pub obstacles: Option<Vec<Obstacle>>,
+    /// The robot's radius (obstacles are inflated by it); 0 when absent.
+    #[serde(default)]
+    pub radius: Option<f64>,
+    /// T, iterations of the harmony family; the service's default when absent, capped by the
+    /// service.
+    #[serde(default)]
+    pub iterations: Option<usize>,
+    /// The faithful optimizer alone (no graph, no restarts, no tightening).
+    #[serde(default)]
+    pub raw: Option<bool>,
+}
+message!(PlanRequest, "PlanRequest");
+
+impl PlanRequest {
+    /// The requested algorithm, if any.
+    ///
+    /// # Errors
+    /// [`UnknownAlgorithm`] for a name that is not one of the five.
+    pub fn algorithm(&self) -> Result<Option<Algorithm>, UnknownAlgorithm> {
+        self.algorithm.as_deref().map(str::parse).transpose()
+    }
+
+    /// A request with only the required fields.
+    pub fn new(robot: impl Into<String>, start: Point, goal: Point) -> Self {
+        PlanRequest {
+            version: PROTOCOL_VERSION,
+            robot: robot.into(),
+            start,
+            goal,
+            algorithm: None,
+            seed: None,
+            obstacles: None,
+            radius: None,
+            iterations: None,
+            raw: None,
+        }
+    }
+}
+
+/// Which stage of the planner produced a path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// The optimizer's best key-point path, untouched (raw mode).
+    Raw,
+    /// The optimizer's best path after tightening.
+    Optimizer,
+    /// The visibility graph's shortest path after tightening.
+    VisibilityGraph,
+    /// No collision-free path: the optimizer's best attempt, which collides.
+    Infeasible,
+}
+
+/// A planned path: the reply to a [`PlanRequest`], and a line of `planner plan`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanReply {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// The robot.
+    pub robot: String,
+    /// The optimizer used.
+    pub algorithm: Algorithm,
+    /// Which stage produced `waypoints`.
+    pub method: Method,
+    /// The seed of the run.
+    pub seed: u64,
+    /// From start to goal.
+    pub waypoints: Vec<Point>,
+    /// Length of `waypoints`.
+    pub length: f64,
+    /// Length of the optimizer's own best key-point path.
+    pub length_raw: f64,
+    /// f (eq. 6) of the optimizer's best.
+    pub cost: f64,
+    /// Whether `waypoints` is collision-free.
+    pub feasible: bool,
+    /// Iterations (harmony family) or generations (PSO, DE) per optimizer run.
+    pub iterations: usize,
+    /// Planning time, milliseconds.
+    pub elapsed_ms: f64,
+}
+message!(PlanReply, "PlanReply");
+
+/// Stable codes of [`PlanError`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorCode {
+    /// The payload could not be decoded or a field is out of range.
+    InvalidRequest,
+    /// The sample's encoding is neither JSON nor bincode.
+    UnsupportedEncoding,
+    /// The message's protocol version is not the receiver's.
+    UnsupportedVersion,
+    /// The algorithm name is unknown.
+    UnknownAlgorithm,
+    /// The iteration budget is beyond the service's cap.
+    BudgetExceeded,
+    /// The start is inside an (inflated) obstacle.
+    StartInObstacle,
+    /// The start is outside the world bounds.
+    StartOutOfBounds,
+    /// The goal is inside an (inflated) obstacle.
+    GoalInObstacle,
+    /// The goal is outside the world bounds.
+    GoalOutOfBounds,
+    /// No collision-free path exists.
+    NoFeasiblePath,
+    /// The service's queue is full; try again later.
+    Overloaded,
+    /// A fault of the service.
+    Internal,
+}
+
+impl ErrorCode {
+    /// The snake_case name used on the wire.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ErrorCode::InvalidRequest => "invalid_request",
+            ErrorCode::UnsupportedEncoding => "unsupported_encoding",
+            ErrorCode::UnsupportedVersion => "unsupported_version",
+            ErrorCode::UnknownAlgorithm => "unknown_algorithm",
+            ErrorCode::BudgetExceeded => "budget_exceeded",
+            ErrorCode::StartInObstacle => "start_in_obstacle",
+            ErrorCode::StartOutOfBounds => "start_out_of_bounds",
+            ErrorCode::GoalInObstacle => "goal_in_obstacle",
+            ErrorCode::GoalOutOfBounds => "goal_out_of_bounds",
+            ErrorCode::NoFeasiblePath => "no_feasible_path",
+            ErrorCode::Overloaded => "overloaded",
+            ErrorCode::Internal => "internal",
+        }
+    }
+}
+
+impl std::fmt::Display for ErrorCode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// An error reply (a zenoh error reply to a query).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanError {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// The stable code.
+    pub error: ErrorCode,
+    /// A human-readable explanation.
+    pub message: String,
+}
+message!(PlanError, "PlanError");
+
+impl PlanError {
+    /// An error with this code and message.
+    pub fn new(error: ErrorCode, message: impl Into<String>) -> Self {
+        PlanError {
+            version: PROTOCOL_VERSION,
+            error,
+            message: message.into(),
+        }
+    }
+}
+
+/// One detection of a sensor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    /// Position `[x, y]`.
+    pub position: Point,
+    /// Size (radius).
+    pub radius: f64,
+    /// An id, when the source already tracks; raw sensors have none.
+    #[serde(default)]
+    pub id: Option<String>,
+}
+
+/// The detections of one source at one time (`fleet/<ns>/detections/<source>`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DetectionBatch {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// The source's name.
+    pub source: String,
+    /// Seconds on the fleet clock.
+    pub stamp: f64,
+    /// The detections.
+    pub detections: Vec<Detection>,
+}
+message!(DetectionBatch, "DetectionBatch");
+
+/// One tracked obstacle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Track {
+    /// Stable id.
+    pub id: u64,
+    /// Position `[x, y]`.
+    pub position: Point,
+    /// Velocity `[vx, vy]`.
+    pub velocity: Point,
+    /// Size (radius).
+    pub radius: f64,
+    /// Position covariance `[xx, xy, yx, yy]`, when known.
+    #[serde(default)]
+    pub covariance: Option<[f64; 4]>,
+}
+
+/// All tracks at one time (`fleet/<ns>/tracks`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackBatch {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// Seconds on the fleet clock.
+    pub stamp: f64,
+    /// The tracks.
+    pub tracks: Vec<Track>,
+}
+message!(TrackBatch, "TrackBatch");
+
+/// What a robot is doing.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RobotMode {
+    /// Waiting for a path.
+    #[default]
+    Idle,
+    /// Following its global path.
+    Following,
+    /// A moving obstacle is inside the rolling window.
+    EarlyWarning,
+    /// Avoiding a predicted collision (Morphin).
+    Avoiding,
+    /// Stopped (blocked or stale input).
+    Stopped,
+    /// At its goal.
+    Arrived,
+}
+
+/// A robot's state (`fleet/<ns>/robots/<id>/state`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotState {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// The robot's id.
+    pub robot: String,
+    /// Seconds on the fleet clock.
+    pub stamp: f64,
+    /// Position `[x, y]`.
+    pub position: Point,
+    /// Velocity `[vx, vy]`.
+    pub velocity: Point,
+    /// Heading, radians from the x axis.
+    pub heading: f64,
+    /// What it is doing.
+    pub mode: RobotMode,
+}
+message!(RobotState, "RobotState");
+
+/// A tick of the fleet clock (`fleet/<ns>/clock`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// The tick number.
+    pub tick: u64,
+    /// Seconds on the fleet clock.
+    pub stamp: f64,
+}
+message!(Clock, "Clock");

@@ -1,0 +1,440 @@
+//! The planner service as deployed: the real `planner serve` process, clients over zenoh.
+
+use std::process::Command;
+use std::time::Duration;
+
+use proto::codec::{self, WireEncoding};
+use proto::keys::Role;
+use proto::msg::{ErrorCode, PlanError, PlanReply, PlanRequest};
+use proto::transport::{Bus, PlanCallError, TransportConfig};
+use tests::{Child, TempDir, binary, unique_namespace, workspace_root};
+use zenoh::bytes::Encoding;
+
+const DEADLINE: Duration = Duration::from_secs(30);
+
+fn serve(ns: &str, endpoint: &str, extra: &[&str]) -> Child {
+    let mut cmd = Command::new(binary("planner", "planner"));
+    cmd.current_dir(workspace_root())
+        .args([
+            "serve",
+            "--scenario",
+            "scenarios/env2.toml",
+            "--namespace",
+            ns,
+            "--listen",
+            endpoint,
+        ])
+        .args(extra);
+    Child::spawn(cmd)
+}
+
+async fn client(ns: &str, endpoint: &str, encoding: WireEncoding) -> Bus {
+    let mut config = TransportConfig::new(ns);
+    config.connect = vec![endpoint.to_owned()];
+    config.encoding = encoding;
+    config.shm = false;
+    Bus::open(config, Role::Client).await.expect("client bus")
+}
+
+fn request() -> PlanRequest {
+    PlanRequest {
+        iterations: Some(2000),
+        ..PlanRequest::new("r1", [30.0, 30.0], [160.0, 160.0])
+    }
+}
+
+/// Sends raw bytes with a raw encoding; returns Ok(reply payload) or Err(error payload).
+async fn raw_query(
+    bus: &Bus,
+    payload: &[u8],
+    encoding: Encoding,
+) -> Result<(Vec<u8>, Encoding), (Vec<u8>, Encoding)> {
+    let replies = bus
+        .session()
+        .get(bus.keys().plan())
+        .payload(payload.to_vec())
+        .encoding(encoding)
+        .timeout(DEADLINE)
+        .await
+        .expect("query");
+    let reply = replies.recv_async().await.expect("a reply, not a timeout");
+    match reply.result() {
+        Ok(s) => Ok((s.payload().to_bytes().into_owned(), s.encoding().clone())),
+        Err(e) => Err((e.payload().to_bytes().into_owned(), e.encoding().clone())),
+    }
+}
+
+fn rejected(result: Result<PlanReply, PlanCallError>) -> ErrorCode {
+    match result {
+        Err(PlanCallError::Rejected(e)) => e.error,
+        other => panic!("expected an error reply, got {other:?}"),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn rust_and_json_clients_get_plans() {
+    let dir = TempDir::new("svc-clients");
+    let (ns, ep) = (unique_namespace("clients"), dir.endpoint("z"));
+    let _planner = serve(&ns, &ep, &[]);
+    let bus = client(&ns, &ep, WireEncoding::Bincode).await;
+    bus.wait_for(Role::Planner, DEADLINE)
+        .await
+        .expect("planner alive");
+
+    let reply = bus.request_plan(&request(), DEADLINE).await.expect("plan");
+    assert!(reply.feasible);
+    assert_eq!(reply.robot, "r1");
+    assert_eq!(reply.waypoints.first(), Some(&[30.0, 30.0]));
+    assert_eq!(reply.waypoints.last(), Some(&[160.0, 160.0]));
+
+    // A JSON client: hand-written JSON, no version, answered in JSON.
+    let text = br#"{"robot": "py", "start": [30, 30], "goal": [160, 160], "algorithm": "hs", "iterations": 1500}"#;
+    let (payload, encoding) = raw_query(&bus, text, Encoding::APPLICATION_JSON)
+        .await
+        .expect("a plan");
+    assert_eq!(encoding, Encoding::APPLICATION_JSON);
+    let json: serde_json::Value = serde_json::from_slice(&payload).expect("JSON reply");
+    for key in [
+        "robot",
+        "algorithm",
+        "method",
+        "seed",
+        "waypoints",
+        "length",
+        "length_raw",
+        "cost",
+        "feasible",
+        "iterations",
+        "elapsed_ms",
+    ] {
+        assert!(json.get(key).is_some(), "missing {key}: {json}");
+    }
+    assert_eq!(json["robot"], "py");
+    assert_eq!(json["algorithm"], "hs");
+
+    // Custom obstacles instead of the loaded map.
+    let mut r = request();
+    r.obstacles = Some(vec![proto::Obstacle::Circle {
+        center: [95.0, 95.0],
+        radius: 20.0,
+    }]);
+    let reply = bus
+        .request_plan(&r, DEADLINE)
+        .await
+        .expect("plan around the disc");
+    assert!(reply.feasible && reply.length > 183.9);
+
+    // The command-line client.
+    let out = Command::new(binary("planner", "planner"))
+        .args([
+            "request",
+            "--start",
+            "30,30",
+            "--goal",
+            "160,160",
+            "--json",
+            "--iterations",
+            "1000",
+            "--namespace",
+            &ns,
+            "--connect",
+            &ep,
+        ])
+        .output()
+        .expect("planner request runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(json["feasible"], true);
+    bus.close().await;
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn every_bad_input_gets_an_error_code_and_the_service_keeps_serving() {
+    let dir = TempDir::new("svc-bad");
+    let (ns, ep) = (unique_namespace("bad"), dir.endpoint("z"));
+    let _planner = serve(&ns, &ep, &["--max-iterations", "20000"]);
+    let bus = client(&ns, &ep, WireEncoding::Bincode).await;
+    bus.wait_for(Role::Planner, DEADLINE)
+        .await
+        .expect("planner alive");
+
+    let code_of = |r: Result<(Vec<u8>, Encoding), (Vec<u8>, Encoding)>| -> ErrorCode {
+        let (payload, encoding) = r.expect_err("an error reply");
+        codec::decode_marked::<PlanError>(&payload, &encoding)
+            .expect("a PlanError")
+            .0
+            .error
+    };
+    // Garbage bytes, in both encodings. In bincode the first byte reads as the version, so
+    // arbitrary garbage may look like another version; after a valid version it is malformed.
+    let code = code_of(
+        raw_query(
+            &bus,
+            b"\xde\xad\xbe\xef garbage",
+            WireEncoding::Bincode.zenoh(),
+        )
+        .await,
+    );
+    assert!(
+        matches!(
+            code,
+            ErrorCode::InvalidRequest | ErrorCode::UnsupportedVersion
+        ),
+        "{code}"
+    );
+    assert_eq!(
+        code_of(
+            raw_query(
+                &bus,
+                b"\x01\xff\xff\xff\xff garbage",
+                WireEncoding::Bincode.zenoh()
+            )
+            .await
+        ),
+        ErrorCode::InvalidRequest
+    );
+    assert_eq!(
+        code_of(raw_query(&bus, b"", WireEncoding::Bincode.zenoh()).await),
+        ErrorCode::InvalidRequest
+    );
+    assert_eq!(
+        code_of(raw_query(&bus, b"{not json", Encoding::APPLICATION_JSON).await),
+        ErrorCode::InvalidRequest
+    );
+    // A wrong encoding: answered in JSON.
+    let (payload, encoding) = raw_query(&bus, b"hello", Encoding::TEXT_PLAIN)
+        .await
+        .expect_err("error");
+    assert_eq!(encoding, Encoding::APPLICATION_JSON);
+    let e: PlanError = serde_json::from_slice(&payload).expect("JSON error");
+    assert_eq!(e.error, ErrorCode::UnsupportedEncoding);
+    // A wrong protocol version.
+    let v2 = br#"{"version": 2, "robot": "r", "start": [30, 30], "goal": [160, 160]}"#;
+    assert_eq!(
+        code_of(raw_query(&bus, v2, Encoding::APPLICATION_JSON).await),
+        ErrorCode::UnsupportedVersion
+    );
+    let mut r = request();
+    r.version = 9;
+    assert_eq!(
+        rejected(bus.request_plan(&r, DEADLINE).await),
+        ErrorCode::UnsupportedVersion
+    );
+    // NaN and ∞ (bincode carries them; JSON cannot).
+    for bad in [[f64::NAN, 30.0], [30.0, f64::INFINITY]] {
+        let r = PlanRequest {
+            start: bad,
+            ..request()
+        };
+        assert_eq!(
+            rejected(bus.request_plan(&r, DEADLINE).await),
+            ErrorCode::InvalidRequest
+        );
+    }
+    // Start or goal inside an obstacle or out of bounds (env2 has a disc at (95, 85), r 14).
+    let cases = [
+        (
+            PlanRequest {
+                start: [95.0, 85.0],
+                ..request()
+            },
+            ErrorCode::StartInObstacle,
+        ),
+        (
+            PlanRequest {
+                goal: [95.0, 85.0],
+                ..request()
+            },
+            ErrorCode::GoalInObstacle,
+        ),
+        (
+            PlanRequest {
+                start: [-5.0, 30.0],
+                ..request()
+            },
+            ErrorCode::StartOutOfBounds,
+        ),
+        (
+            PlanRequest {
+                goal: [160.0, 260.0],
+                ..request()
+            },
+            ErrorCode::GoalOutOfBounds,
+        ),
+        (
+            PlanRequest {
+                algorithm: Some("gradient-descent".into()),
+                ..request()
+            },
+            ErrorCode::UnknownAlgorithm,
+        ),
+        (
+            PlanRequest {
+                iterations: Some(1_000_000),
+                ..request()
+            },
+            ErrorCode::BudgetExceeded,
+        ),
+        (
+            PlanRequest {
+                radius: Some(-1.0),
+                ..request()
+            },
+            ErrorCode::InvalidRequest,
+        ),
+        (
+            PlanRequest {
+                obstacles: Some(vec![proto::Obstacle::Polygon {
+                    points: vec![[0.0, 0.0], [1.0, 1.0]],
+                }]),
+                ..request()
+            },
+            ErrorCode::InvalidRequest,
+        ),
+        (
+            // A wall across the world: no path.
+            PlanRequest {
+                obstacles: Some(vec![proto::Obstacle::Polygon {
+                    points: vec![[-10.0, 90.0], [210.0, 90.0], [210.0, 95.0], [-10.0, 95.0]],
+                }]),
+                ..request()
+            },
+            ErrorCode::NoFeasiblePath,
+        ),
+    ];
+    for (r, code) in cases {
+        assert_eq!(
+            rejected(bus.request_plan(&r, DEADLINE).await),
+            code,
+            "{r:?}"
+        );
+    }
+    // And a valid request still gets a valid plan.
+    let reply = bus.request_plan(&request(), DEADLINE).await.expect("plan");
+    assert!(reply.feasible);
+    bus.close().await;
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn past_the_queue_requests_get_overloaded_at_once() {
+    let dir = TempDir::new("svc-load");
+    let (ns, ep) = (unique_namespace("load"), dir.endpoint("z"));
+    let _planner = serve(&ns, &ep, &["--workers", "1", "--queue", "1"]);
+    let bus = std::sync::Arc::new(client(&ns, &ep, WireEncoding::Bincode).await);
+    bus.wait_for(Role::Planner, DEADLINE)
+        .await
+        .expect("planner alive");
+    let heavy = PlanRequest {
+        iterations: Some(60_000),
+        ..request()
+    };
+    let mut tasks = Vec::new();
+    for _ in 0..8 {
+        let (bus, heavy) = (bus.clone(), heavy.clone());
+        tasks.push(tokio::spawn(async move {
+            bus.request_plan(&heavy, DEADLINE).await
+        }));
+    }
+    let (mut plans, mut overloaded) = (0, 0);
+    for t in tasks {
+        match t.await.expect("task") {
+            Ok(_) => plans += 1,
+            Err(PlanCallError::Rejected(e)) if e.error == ErrorCode::Overloaded => overloaded += 1,
+            Err(e) => panic!("every request gets an answer: {e}"),
+        }
+    }
+    assert!(
+        plans >= 1 && overloaded >= 1,
+        "{plans} plans, {overloaded} overloaded"
+    );
+    assert_eq!(plans + overloaded, 8);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_killed_service_is_found_again_after_a_restart() {
+    let dir = TempDir::new("svc-restart");
+    let ns = unique_namespace("restart");
+    // The client listens; the services connect to it, so the client outlives them.
+    let ep = dir.endpoint("client");
+    let mut config = TransportConfig::new(&ns);
+    config.listen = vec![ep.clone()];
+    config.shm = false;
+    let bus = Bus::open(config, Role::Client).await.expect("bus");
+    let start = |id: &str| {
+        let mut cmd = Command::new(binary("planner", "planner"));
+        cmd.current_dir(workspace_root()).args([
+            "serve",
+            "--scenario",
+            "scenarios/env2.toml",
+            "--namespace",
+            &ns,
+            "--connect",
+            &ep,
+            "--id",
+            id,
+        ]);
+        Child::spawn(cmd)
+    };
+    let mut first = start("first");
+    assert_eq!(
+        bus.wait_for(Role::Planner, DEADLINE).await.expect("alive"),
+        vec!["first".to_owned()]
+    );
+    first.kill();
+    // The token disappears with the process.
+    let until = std::time::Instant::now() + DEADLINE;
+    while !bus.alive(Role::Planner).await.expect("query").is_empty() {
+        assert!(
+            std::time::Instant::now() < until,
+            "the dead service's token stayed"
+        );
+    }
+    let _second = start("second");
+    assert_eq!(
+        bus.wait_for(Role::Planner, DEADLINE)
+            .await
+            .expect("alive again"),
+        vec!["second".to_owned()]
+    );
+    assert!(
+        bus.request_plan(&request(), DEADLINE)
+            .await
+            .expect("plan")
+            .feasible
+    );
+    bus.close().await;
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn namespaces_do_not_see_each_other() {
+    let dir = TempDir::new("svc-ns");
+    let (a, b, ep) = (
+        unique_namespace("ns-a"),
+        unique_namespace("ns-b"),
+        dir.endpoint("z"),
+    );
+    let _planner = serve(&a, &ep, &[]);
+    let in_a = client(&a, &ep, WireEncoding::Bincode).await;
+    let in_b = client(&b, &ep, WireEncoding::Json).await;
+    in_a.wait_for(Role::Planner, DEADLINE)
+        .await
+        .expect("planner in a");
+    assert!(in_b.alive(Role::Planner).await.expect("query").is_empty());
+    match in_b
+        .request_plan(&request(), Duration::from_millis(800))
+        .await
+    {
+        Err(PlanCallError::Transport(proto::transport::TransportError::Timeout(_))) => {}
+        other => panic!("namespace b must get no answer: {other:?}"),
+    }
+    assert!(
+        in_a.request_plan(&request(), DEADLINE)
+            .await
+            .expect("plan in a")
+            .feasible
+    );
+}
