@@ -223,6 +223,18 @@ impl HotMessage for RobotState {
     }
 }
 
+/// The number of dead iceoryx2 nodes (of crashed processes) on this host.
+pub fn dead_nodes() -> usize {
+    let mut dead = 0;
+    let _ = Node::<S>::list(Config::global_config(), |state| {
+        if matches!(state, NodeState::Dead(_)) {
+            dead += 1;
+        }
+        CallbackProgression::Continue
+    });
+    dead
+}
+
 /// The iceoryx2 node of a process.
 pub struct Shm {
     node: Node<S>,

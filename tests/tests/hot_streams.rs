@@ -1,0 +1,151 @@
+//! Hot streams across processes: iceoryx2 on the host, zenoh otherwise, each sample once; and a
+//! clean restart after `kill -9`.
+
+use std::collections::BTreeMap;
+use std::process::Command;
+use std::time::Duration;
+
+use proto::keys::Role;
+use proto::msg::TrackBatch;
+use proto::transport::{Bus, TransportConfig};
+use tests::{Child, TempDir, binary, unique_namespace};
+
+const DEADLINE: Duration = Duration::from_secs(30);
+
+fn publisher(ns: &str, endpoint: &str, count: u64, shm: bool, after: &str) -> Child {
+    let mut cmd = Command::new(binary("proto", "fleet-bus"));
+    cmd.args(["--namespace", ns, "--connect", endpoint, "--id", "pub"]);
+    if !shm {
+        cmd.arg("--no-shm");
+    }
+    cmd.args([
+        "publish-tracks",
+        "--count",
+        &count.to_string(),
+        "--interval-ms",
+        "5",
+        "--tracks",
+        "8",
+        "--after",
+        after,
+    ]);
+    Child::spawn(cmd)
+}
+
+async fn subscriber_bus(ns: &str, endpoint: &str, shm: bool) -> Bus {
+    let mut config = TransportConfig::new(ns);
+    config.listen = vec![endpoint.to_owned()];
+    config.shm = shm;
+    Bus::open(config, Role::Client).await.expect("bus")
+}
+
+/// Receives until `count` distinct stamps arrived, then a little longer to catch duplicates;
+/// returns stamp → (deliveries, via_shm of the first).
+async fn collect(bus: &Bus, count: usize, publisher_shm: bool) -> BTreeMap<u64, (usize, bool)> {
+    let mut sub = bus
+        .hot_subscriber::<TrackBatch>(&bus.keys().tracks())
+        .await
+        .expect("subscriber");
+    let _token = bus.announce(Role::Client, "listener").await.expect("token");
+    let mut seen: BTreeMap<u64, (usize, bool)> = BTreeMap::new();
+    let mut child = publisher(
+        bus.keys().root().trim_start_matches("fleet/"),
+        &bus.config().listen[0],
+        count as u64,
+        publisher_shm,
+        "listener",
+    );
+    let until = tokio::time::Instant::now() + DEADLINE;
+    while seen.len() < count {
+        let r = tokio::time::timeout_at(until, sub.recv())
+            .await
+            .expect("all samples in time")
+            .expect("open");
+        seen.entry(r.message.stamp as u64)
+            .or_insert((0, r.via_shm))
+            .0 += 1;
+    }
+    // The publisher exits after its last sample; anything duplicated arrives before that.
+    let _ = tokio::task::spawn_blocking(move || child.0.wait()).await;
+    while let Ok(Some(r)) = tokio::time::timeout(Duration::from_millis(300), sub.recv()).await {
+        seen.entry(r.message.stamp as u64)
+            .or_insert((0, r.via_shm))
+            .0 += 1;
+    }
+    seen
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn each_sample_arrives_once_through_the_right_side() {
+    let dir = TempDir::new("hot-once");
+    for (sub_shm, pub_shm, expect_shm) in [
+        (true, true, true),
+        (false, true, false),
+        (true, false, false),
+    ] {
+        let ns = unique_namespace("hot");
+        let bus = subscriber_bus(&ns, &dir.endpoint(&ns), sub_shm).await;
+        let seen = collect(&bus, 40, pub_shm).await;
+        assert_eq!(seen.len(), 40, "sub shm {sub_shm}, pub shm {pub_shm}");
+        for (stamp, (n, via_shm)) in &seen {
+            assert_eq!(
+                *n, 1,
+                "stamp {stamp} delivered {n} times (sub shm {sub_shm}, pub shm {pub_shm})"
+            );
+            assert_eq!(
+                *via_shm, expect_shm,
+                "stamp {stamp} (sub shm {sub_shm}, pub shm {pub_shm})"
+            );
+        }
+        bus.close().await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
+    let dir = TempDir::new("hot-kill");
+    let ns = unique_namespace("kill");
+    let bus = subscriber_bus(&ns, &dir.endpoint("z"), true).await;
+    let mut sub = bus
+        .hot_subscriber::<TrackBatch>(&bus.keys().tracks())
+        .await
+        .expect("subscriber");
+    let _token = bus.announce(Role::Client, "listener").await.expect("token");
+    let endpoint = bus.config().listen[0].clone();
+    // A publisher that runs until killed.
+    let mut first = publisher(&ns, &endpoint, 0, true, "listener");
+    let r = tokio::time::timeout(DEADLINE, sub.recv())
+        .await
+        .expect("a sample")
+        .expect("open");
+    assert!(r.via_shm);
+    first.kill();
+    // It left its iceoryx2 node behind.
+    let until = std::time::Instant::now() + DEADLINE;
+    while proto::shm::dead_nodes() == 0 {
+        assert!(
+            std::time::Instant::now() < until,
+            "the killed node never showed as dead"
+        );
+        tokio::task::yield_now().await;
+    }
+    // The next start cleans it and publishes through shared memory again.
+    let mut second = publisher(&ns, &endpoint, 0, true, "listener");
+    let until = tokio::time::Instant::now() + DEADLINE;
+    loop {
+        let r = tokio::time::timeout_at(until, sub.recv())
+            .await
+            .expect("samples of the second")
+            .expect("open");
+        if r.via_shm && r.message.stamp < 5.0 {
+            break; // a fresh publisher's early sample, zero-copy
+        }
+    }
+    assert_eq!(
+        proto::shm::dead_nodes(),
+        0,
+        "the dead node's resources were removed"
+    );
+    second.kill();
+    bus.close().await;
+}
