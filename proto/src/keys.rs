@@ -143,11 +143,6 @@ impl Keys {
     pub fn all_alive(&self, role: Role) -> String {
         format!("{}/alive/{role}/*", self.root)
     }
-
-    /// The iceoryx2 service name of a key: the key itself.
-    pub fn shm_service(key: &str) -> String {
-        key.to_owned()
-    }
 }
 
 #[cfg(test)]

@@ -539,3 +539,82 @@ fn spawn_shm_reader<M: HotMessage>(
         .map(|_| ())
         .map_err(|e| shm_err("reader thread")(e.to_string()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_round_trip_and_refuse_what_does_not_fit() {
+        let batch = TrackBatch {
+            version: PROTOCOL_VERSION,
+            stamp: 1.5,
+            tracks: vec![
+                Track {
+                    id: 7,
+                    position: [1.0, 2.0],
+                    velocity: [0.5, -0.5],
+                    radius: 2.0,
+                    covariance: Some([1.0, 0.0, 0.0, 1.0]),
+                },
+                Track {
+                    id: 8,
+                    position: [3.0, 4.0],
+                    velocity: [0.0, 0.0],
+                    radius: 1.0,
+                    covariance: None,
+                },
+            ],
+        };
+        let sample = batch.to_sample().expect("fits");
+        assert_eq!(TrackBatch::from_sample(&sample), Some(batch.clone()));
+        let big = TrackBatch {
+            tracks: vec![batch.tracks[0].clone(); MAX_TRACKS + 1],
+            ..batch
+        };
+        assert!(big.to_sample().is_none(), "too many tracks: zenoh only");
+
+        let state = RobotState {
+            version: PROTOCOL_VERSION,
+            robot: "r-17".into(),
+            stamp: 3.0,
+            position: [1.0, 1.0],
+            velocity: [2.0, 0.0],
+            heading: 0.25,
+            mode: RobotMode::Avoiding,
+        };
+        let sample = state.to_sample().expect("fits");
+        assert_eq!(RobotState::from_sample(&sample), Some(state.clone()));
+        let long = RobotState {
+            robot: "x".repeat(MAX_ROBOT_ID + 1),
+            ..state
+        };
+        assert!(long.to_sample().is_none());
+        let mut broken = sample;
+        broken.mode = 99;
+        assert!(
+            RobotState::from_sample(&broken).is_none(),
+            "a nonsense mode is dropped"
+        );
+        broken.mode = 0;
+        broken.robot_len = 200;
+        assert!(
+            RobotState::from_sample(&broken).is_none(),
+            "a bad length is dropped"
+        );
+    }
+
+    #[test]
+    fn attachments_round_trip() {
+        assert_eq!(
+            parse_attachment(Some(&attachment(42, true))),
+            Some((42, true))
+        );
+        assert_eq!(
+            parse_attachment(Some(&attachment(7, false))),
+            Some((7, false))
+        );
+        assert_eq!(parse_attachment(Some(&ZBytes::from(vec![1u8, 2]))), None);
+        assert_eq!(parse_attachment(None), None);
+    }
+}

@@ -13,7 +13,6 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use tracing::debug;
-use zenoh::Wait;
 use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::liveliness::LivelinessToken;
 
@@ -365,11 +364,6 @@ impl Bus {
         if let Err(e) = self.session.close().await {
             debug!(cause = %e, "closing the zenoh session");
         }
-    }
-
-    /// Closes the session from synchronous code.
-    pub fn close_blocking(self) {
-        let _ = self.session.close().wait();
     }
 }
 
