@@ -18,6 +18,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -223,12 +224,17 @@ impl HotMessage for RobotState {
     }
 }
 
-/// The number of dead iceoryx2 nodes (of crashed processes) on this host.
-pub fn dead_nodes() -> usize {
-    let mut dead = 0;
+/// The process ids of the dead iceoryx2 nodes (of crashed processes) on this host, whose
+/// resources nobody has cleaned yet. A node whose details cannot be read is listed as 0.
+pub fn dead_nodes() -> Vec<i64> {
+    let mut dead = Vec::new();
     let _ = Node::<S>::list(Config::global_config(), |state| {
-        if matches!(state, NodeState::Dead(_)) {
-            dead += 1;
+        if let NodeState::Dead(view) = state {
+            let pid = view
+                .details()
+                .as_ref()
+                .map_or(0, |d| i64::from(d.process_id().value()));
+            dead.push(pid);
         }
         CallbackProgression::Continue
     });

@@ -74,7 +74,7 @@ impl Drop for TempDir {
     }
 }
 
-/// A child process that is killed when dropped, so a failing test leaves no orphan.
+/// A child process that is stopped when dropped, so a failing test leaves no orphan.
 pub struct Child(pub std::process::Child);
 
 impl Child {
@@ -111,7 +111,12 @@ impl Child {
 }
 
 impl Drop for Child {
+    /// Asks the process to stop (SIGINT) so that it removes its shared memory, and kills it
+    /// when it has not gone within two seconds.
     fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            self.interrupt(std::time::Duration::from_secs(2));
+        }
         self.kill();
     }
 }

@@ -119,10 +119,12 @@ async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
         .expect("a sample")
         .expect("open");
     assert!(r.via_shm);
+    let pid = i64::from(first.0.id());
     first.kill();
-    // It left its iceoryx2 node behind.
+    // It left its iceoryx2 node behind. Other tests run beside this one and may leave dead
+    // nodes of their own, so only the killed publisher's pid is looked at.
     let until = std::time::Instant::now() + DEADLINE;
-    while proto::shm::dead_nodes() == 0 {
+    while !proto::shm::dead_nodes().contains(&pid) {
         assert!(
             std::time::Instant::now() < until,
             "the killed node never showed as dead"
@@ -141,9 +143,8 @@ async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
             break; // a fresh publisher's early sample, zero-copy
         }
     }
-    assert_eq!(
-        proto::shm::dead_nodes(),
-        0,
+    assert!(
+        !proto::shm::dead_nodes().contains(&pid),
         "the dead node's resources were removed"
     );
     second.kill();
