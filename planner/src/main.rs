@@ -140,12 +140,7 @@ fn serve_command(args: ServeArgs) -> Result<ExitCode> {
                 .await
                 .context("opening the transport")?,
         );
-        let shutdown = tokio_util::sync::CancellationToken::new();
-        let signal = shutdown.clone();
-        tokio::spawn(async move {
-            shutdown_signal().await;
-            signal.cancel();
-        });
+        let shutdown = proto::cli::shutdown_token();
         let stats = std::sync::Arc::new(planner::service::ServiceStats::default());
         let result = planner::service::run(config, bus.clone(), shutdown, stats.clone()).await;
         use std::sync::atomic::Ordering::Relaxed;
@@ -161,29 +156,6 @@ fn serve_command(args: ServeArgs) -> Result<ExitCode> {
         result.context("planner service")?;
         Ok(ExitCode::SUCCESS)
     })
-}
-
-/// Resolves on Ctrl-C or SIGTERM.
-async fn shutdown_signal() {
-    #[cfg(unix)]
-    {
-        use tokio::signal::unix::{SignalKind, signal};
-        match signal(SignalKind::terminate()) {
-            Ok(mut term) => {
-                tokio::select! {
-                    _ = tokio::signal::ctrl_c() => {}
-                    _ = term.recv() => {}
-                }
-            }
-            Err(_) => {
-                let _ = tokio::signal::ctrl_c().await;
-            }
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
-    }
 }
 
 fn request_command(args: RequestArgs) -> Result<ExitCode> {
@@ -343,13 +315,7 @@ impl BenchArgs {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    proto::cli::init_tracing("warn");
     match run(Cli::parse()) {
         Ok(code) => code,
         Err(err) => {

@@ -125,6 +125,12 @@ impl Keys {
         format!("{}/robots/*/state", self.root)
     }
 
+    /// Ground truth of the simulator, for evaluation only (agents never read it):
+    /// `fleet/<ns>/truth`.
+    pub fn truth(&self) -> String {
+        format!("{}/truth", self.root)
+    }
+
     /// The clock: `fleet/<ns>/clock`.
     pub fn clock(&self) -> String {
         format!("{}/clock", self.root)

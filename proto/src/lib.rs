@@ -9,12 +9,16 @@
 //!   name the file, the field and the reason.
 //! - [`geometry`]: obstacles as parry2d shapes (circles, convex parts of simple polygons) and the
 //!   small polygon predicates validation needs.
+//! - [`motion`]: the dynamic tables: moving obstacles and where they are at any time, the
+//!   simulated sensors, the fleet clock.
 //! - [`msg`]: the messages (plan requests and replies, detections, tracks, robot states, clock).
 //! - [`keys`]: every key expression, under `fleet/<ns>/`.
 //! - [`codec`]: bincode and JSON on the wire, told apart by the zenoh encoding, with version
 //!   checks.
 //! - [`transport`]: the [`transport::Bus`] every binary opens: zenoh, and iceoryx2 shared memory
 //!   for the hot streams between processes on one host.
+//! - [`stream`]: typed zenoh publishers and subscribers for the other streams, and liveliness
+//!   watching.
 //!
 //! The whole workspace uses `f64` (parry2d-f64); points are `[x, y]` arrays in the schema and
 //! [`parry2d_f64::math::Vector`] (a glam `DVec2`) in geometry code.
@@ -24,9 +28,11 @@ pub mod cli;
 pub mod codec;
 pub mod geometry;
 pub mod keys;
+pub mod motion;
 pub mod msg;
 pub mod scenario;
 pub mod shm;
+pub mod stream;
 pub mod transport;
 
 pub use geometry::{ConvexPart, ObstacleShape};

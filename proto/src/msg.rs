@@ -332,3 +332,47 @@ pub struct Clock {
     pub stamp: f64,
 }
 message!(Clock, "Clock");
+
+/// A moving obstacle as it really is (ground truth).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthObstacle {
+    /// The scenario's id.
+    pub id: String,
+    /// Reference point `[x, y]`.
+    pub position: Point,
+    /// Velocity `[vx, vy]`.
+    pub velocity: Point,
+    /// Bounding radius.
+    pub radius: f64,
+}
+
+/// A contact between a robot and another body, found by the physics engine.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Contact {
+    /// Seconds on the fleet clock when it began.
+    pub stamp: f64,
+    /// The robot.
+    pub robot: String,
+    /// The other body: a moving obstacle's id, `robot:<id>`, or `obstacle:<index>` for a
+    /// static obstacle of the scenario.
+    pub other: String,
+    /// The robot's position then.
+    pub position: Point,
+}
+
+/// The simulator's ground truth (`fleet/<ns>/truth`), for evaluation and tests only.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GroundTruth {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// The tick.
+    pub tick: u64,
+    /// Seconds on the fleet clock.
+    pub stamp: f64,
+    /// Every moving obstacle.
+    pub obstacles: Vec<TruthObstacle>,
+    /// The contacts that began since the previous ground truth.
+    pub contacts: Vec<Contact>,
+}
+message!(GroundTruth, "GroundTruth");

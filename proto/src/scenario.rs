@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::Point;
 use crate::geometry::{ObstacleShape, polygon_defect};
+use crate::motion::{ClockSettings, MovingObstacle, Sensors};
 
 /// Why a scenario could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -131,6 +132,15 @@ pub struct Scenario {
     /// Overrides of the planner's defaults (the paper's settings).
     #[serde(default)]
     pub planner: PlannerSettings,
+    /// Moving obstacles, which the robots know only through detections and tracks.
+    #[serde(default)]
+    pub moving: Vec<MovingObstacle>,
+    /// The simulated sensors.
+    #[serde(default)]
+    pub sensors: Sensors,
+    /// The fleet clock.
+    #[serde(default)]
+    pub clock: ClockSettings,
 }
 
 /// The world rectangle. Paths may not leave it.
@@ -416,7 +426,24 @@ impl Scenario {
         }
         self.planner
             .validate()
-            .map_err(|(name, reason)| invalid(format!("planner.{name}"), reason))
+            .map_err(|(name, reason)| invalid(format!("planner.{name}"), reason))?;
+        let mut seen = std::collections::HashSet::new();
+        for (i, m) in self.moving.iter().enumerate() {
+            m.validate()
+                .map_err(|(name, reason)| invalid(format!("moving[{i}].{name}"), reason))?;
+            if !seen.insert(m.id.as_str()) {
+                return Err(invalid(
+                    format!("moving[{i}].id"),
+                    format!("duplicate moving obstacle id `{}`", m.id),
+                ));
+            }
+        }
+        self.sensors
+            .validate()
+            .map_err(|(name, reason)| invalid(format!("sensors.{name}"), reason))?;
+        self.clock
+            .validate()
+            .map_err(|(name, reason)| invalid(format!("clock.{name}"), reason))
     }
 }
 
@@ -634,6 +661,63 @@ algorithm = "isahs"
     fn obstacles_may_extend_past_the_bounds() {
         let text = BASE.replace("center = [120.0, 50.0]", "center = [200.0, 50.0]");
         Scenario::from_toml(&text, "test.toml").expect("walls may stick out");
+    }
+
+    #[test]
+    fn the_dynamic_tables_load_and_are_checked() {
+        let dynamic = r#"
+[[moving]]
+id = "A"
+radius = 2.0
+path = [[90.0, 150.0], [90.0, 130.0]]
+speed = 1.1
+mode = "ping-pong"
+[[moving]]
+id = "B"
+shape = "polygon"
+points = [[-1.0, -1.0], [1.0, -1.0], [0.0, 1.0]]
+path = [[20.0, 20.0]]
+speed = 0.0
+[sensors]
+rate_hz = 10.0
+noise_std = 0.5
+dropout = 0.1
+[clock]
+mode = "scaled"
+factor = 4.0
+step = 0.1
+"#;
+        let s = Scenario::from_toml(&format!("{BASE}{dynamic}"), "t.toml").expect("valid");
+        assert_eq!(s.moving.len(), 2);
+        assert_eq!(s.clock.wall_period(), Some(0.025));
+        assert!((s.moving[1].bounding_radius() - 2f64.sqrt()).abs() < 1e-12);
+        for (bad, field) in [
+            (
+                "[[moving]]\nid = \"A\"\npath = [[1.0, 1.0]]\nspeed = 1.0\n",
+                "moving[0].radius",
+            ),
+            (
+                "[[moving]]\nid = \"A\"\nradius = 1.0\npath = []\nspeed = 1.0\n",
+                "moving[0].path",
+            ),
+            (
+                "[[moving]]\nid = \"A\"\nradius = 1.0\npath = [[1.0, 1.0]]\nspeed = nan\n",
+                "moving[0].speed",
+            ),
+            (
+                "[[moving]]\nid = \"A\"\nradius = 1.0\npath = [[1.0, 1.0]]\nspeed = 1.0\n[[moving]]\nid = \"A\"\nradius = 1.0\npath = [[1.0, 1.0]]\nspeed = 1.0\n",
+                "moving[1].id",
+            ),
+            ("[sensors]\ndropout = 1.5\n", "sensors.dropout"),
+            ("[sensors]\nrate_hz = 0.0\n", "sensors.rate_hz"),
+            ("[clock]\nmode = \"scaled\"\n", "clock.factor"),
+            ("[clock]\nstep = -1.0\n", "clock.step"),
+        ] {
+            let e = err(&format!("{BASE}{bad}"));
+            assert!(e.contains(field), "{field}: {e}");
+        }
+        assert!(err(&format!("{BASE}[clock]\nmode = \"fast\"\n")).contains("fast"));
+        assert!(err(&format!("{BASE}[sensors]\nrange = 3.0\n")).contains("range"));
     }
 
     #[test]

@@ -1,6 +1,19 @@
-//! The simulator: a rapier2d world of moving obstacles and robots that publishes detections and
-//! owns the fleet clock.
+//! The fleet's simulated world.
 //!
-//! Not built yet: this crate reserves its place in the workspace. It will read the same
-//! scenario files as the planner ([`proto`](../proto/index.html)'s schema), extended with
-//! `[[moving]]`, `[sensors]` and `[clock]` tables.
+//! A rapier2d world holds the scenario's static obstacles, its moving obstacles (kinematic
+//! bodies following their paths) and the robots (kinematic bodies at the poses their agents
+//! report). It produces what a real robot would get from its sensors — noisy, incomplete
+//! detections of the moving obstacles — plus ground truth for evaluation, and it owns the
+//! fleet clock.
+//!
+//! # Layout
+//! - [`world`]: the rapier2d world and its contacts.
+//! - [`sensor`]: simulated detections (noise, dropout, optional ids), seeded.
+//! - [`service`]: the process on the bus: clock ticks, the lockstep barrier, publishing.
+
+pub mod sensor;
+pub mod service;
+pub mod world;
+
+pub use service::{SimConfig, SimError, SimStats, run};
+pub use world::SimWorld;

@@ -1,0 +1,209 @@
+//! Plain (zenoh-only) typed streams and liveliness watching on the [`Bus`].
+//!
+//! The hot streams go through [`crate::shm`]; everything else (detections, ground truth, the
+//! clock) is a zenoh publication decoded by its encoding. A subscriber hands the receiver
+//! every sample, well-formed or not, so that the receiver counts and logs what it drops: bad
+//! input from outside is never silently swallowed and never a panic.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use tokio::sync::mpsc;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::SampleKind;
+
+use crate::codec::{self, CodecError, WireEncoding};
+use crate::keys::Role;
+use crate::msg::Message;
+use crate::transport::{Bus, TransportError};
+
+fn zenoh_err(what: &'static str) -> impl Fn(zenoh::Error) -> TransportError {
+    move |e| TransportError::Zenoh {
+        what,
+        reason: e.to_string(),
+    }
+}
+
+/// Publishes one message type on one key, in the bus's encoding.
+pub struct MessagePublisher<M> {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    encoding: WireEncoding,
+    _message: std::marker::PhantomData<fn(&M)>,
+}
+
+impl<M: Message> MessagePublisher<M> {
+    /// Publishes `message`.
+    ///
+    /// # Errors
+    /// An encoding or zenoh failure.
+    pub async fn put(&self, message: &M) -> Result<(), TransportError> {
+        let payload = codec::encode(message, self.encoding)?;
+        self.publisher
+            .put(payload)
+            .encoding(self.encoding.zenoh())
+            .await
+            .map_err(zenoh_err("put"))
+    }
+}
+
+/// One sample of a subscription: a message, or why its payload could not be read.
+#[derive(Debug)]
+pub enum Incoming<M> {
+    /// A well-formed message.
+    Message {
+        /// The key it came on.
+        key: String,
+        /// The message.
+        message: M,
+    },
+    /// A payload that is not a readable `M` (garbage, wrong encoding, wrong version).
+    Malformed {
+        /// The key it came on.
+        key: String,
+        /// Why.
+        error: CodecError,
+    },
+}
+
+/// The receiving end of [`Bus::subscribe`].
+pub struct Inbox<M> {
+    rx: mpsc::Receiver<Incoming<M>>,
+    overflow: Arc<AtomicU64>,
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+}
+
+impl<M> Inbox<M> {
+    /// The next sample; `None` once the session is closed.
+    pub async fn recv(&mut self) -> Option<Incoming<M>> {
+        self.rx.recv().await
+    }
+
+    /// Samples dropped because the receiver fell behind by more than the capacity.
+    pub fn overflowed(&self) -> u64 {
+        self.overflow.load(Ordering::Relaxed)
+    }
+}
+
+/// A change of the processes alive in one role.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Liveliness {
+    /// A process announced itself (or was already there when the watch began).
+    Up(String),
+    /// Its token went away: it stopped or died.
+    Down(String),
+}
+
+/// The receiving end of [`Bus::watch_alive`].
+pub struct AliveWatch {
+    rx: mpsc::UnboundedReceiver<Liveliness>,
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+}
+
+impl AliveWatch {
+    /// The next change; `None` once the session is closed.
+    pub async fn recv(&mut self) -> Option<Liveliness> {
+        self.rx.recv().await
+    }
+
+    /// A change that is already waiting, if any.
+    pub fn try_recv(&mut self) -> Option<Liveliness> {
+        self.rx.try_recv().ok()
+    }
+}
+
+impl Bus {
+    /// A publisher of `M` on `key`. It blocks rather than drops when the network is congested:
+    /// these streams (detections, clock, ground truth) are the inputs of a reproducible run.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn publisher<M: Message>(
+        &self,
+        key: &str,
+    ) -> Result<MessagePublisher<M>, TransportError> {
+        let publisher = self
+            .session()
+            .declare_publisher(key.to_owned())
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(zenoh_err("publisher"))?;
+        Ok(MessagePublisher {
+            publisher,
+            encoding: self.encoding(),
+            _message: std::marker::PhantomData,
+        })
+    }
+
+    /// Subscribes to `key` (wildcards allowed), decoding each sample by its encoding. At most
+    /// `capacity` samples wait for the receiver; past that they are dropped and counted
+    /// ([`Inbox::overflowed`]).
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn subscribe<M: Message + Send + 'static>(
+        &self,
+        key: &str,
+        capacity: usize,
+    ) -> Result<Inbox<M>, TransportError> {
+        let (tx, rx) = mpsc::channel(capacity.max(1));
+        let overflow = Arc::new(AtomicU64::new(0));
+        let counter = overflow.clone();
+        let subscriber = self
+            .session()
+            .declare_subscriber(key.to_owned())
+            .callback(move |sample| {
+                let key = sample.key_expr().as_str().to_owned();
+                let incoming = match codec::decode_marked::<M>(
+                    &sample.payload().to_bytes(),
+                    sample.encoding(),
+                ) {
+                    Ok((message, _)) => Incoming::Message { key, message },
+                    Err(error) => Incoming::Malformed { key, error },
+                };
+                if tx.try_send(incoming).is_err() {
+                    counter.fetch_add(1, Ordering::Relaxed);
+                }
+            })
+            .await
+            .map_err(zenoh_err("subscriber"))?;
+        Ok(Inbox {
+            rx,
+            overflow,
+            _subscriber: subscriber,
+        })
+    }
+
+    /// Watches the liveliness tokens of `role`: first an [`Liveliness::Up`] for each process
+    /// alive now, then every change.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn watch_alive(&self, role: Role) -> Result<AliveWatch, TransportError> {
+        let (tx, rx) = mpsc::unbounded_channel();
+        let subscriber = self
+            .session()
+            .liveliness()
+            .declare_subscriber(self.keys().all_alive(role))
+            .history(true)
+            .callback(move |sample| {
+                let id = sample
+                    .key_expr()
+                    .as_str()
+                    .rsplit('/')
+                    .next()
+                    .unwrap_or_default()
+                    .to_owned();
+                let change = match sample.kind() {
+                    SampleKind::Put => Liveliness::Up(id),
+                    SampleKind::Delete => Liveliness::Down(id),
+                };
+                let _ = tx.send(change);
+            })
+            .await
+            .map_err(zenoh_err("liveliness subscriber"))?;
+        Ok(AliveWatch {
+            rx,
+            _subscriber: subscriber,
+        })
+    }
+}

@@ -1,0 +1,107 @@
+//! `simulator`: the simulated world of a scenario on the fleet bus.
+//!
+//! ```text
+//! simulator --scenario scenarios/dynamic.toml [--until 60] [--wait-agents 30]
+//! ```
+//!
+//! It publishes detections on `fleet/<ns>/detections/sim`, ground truth on `fleet/<ns>/truth`
+//! and the clock on `fleet/<ns>/clock`, and reads the robots' states. Ctrl-C stops it.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::Ordering::Relaxed;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use proto::Scenario;
+use proto::keys::Role;
+use proto::transport::{Bus, TransportConfig};
+use simulator::{SimConfig, SimStats};
+
+#[derive(Parser)]
+#[command(
+    name = "simulator",
+    version,
+    about = "The simulated world of a fleet scenario"
+)]
+struct Cli {
+    /// The scenario file.
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Stop at this fleet time, in seconds (default: run until Ctrl-C).
+    #[arg(long)]
+    until: Option<f64>,
+    /// Before the first tick, wait this many seconds for an agent of every robot.
+    #[arg(long)]
+    wait_agents: Option<f64>,
+    /// The detection source's name.
+    #[arg(long, default_value = "sim")]
+    source: String,
+    #[command(flatten)]
+    transport: proto::cli::TransportArgs,
+}
+
+fn run(cli: Cli) -> Result<ExitCode> {
+    let scenario = Scenario::load(&cli.scenario)?;
+    let mut config = SimConfig::new(scenario);
+    config.source = cli.source;
+    if let Some(u) = cli.until {
+        if !(u.is_finite() && u >= 0.0) {
+            bail!("--until must be a number of seconds >= 0");
+        }
+        config.until = Some(u);
+    }
+    if let Some(w) = cli.wait_agents {
+        if !(w.is_finite() && w >= 0.0) {
+            bail!("--wait-agents must be a number of seconds >= 0");
+        }
+        config.wait_agents = Some(Duration::from_secs_f64(w));
+    }
+    let transport = TransportConfig::from(&cli.transport);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    runtime.block_on(async move {
+        let bus = Arc::new(
+            Bus::open(transport, Role::Simulator)
+                .await
+                .context("opening the transport")?,
+        );
+        let stats = Arc::new(SimStats::default());
+        let result = simulator::run(
+            config,
+            bus.clone(),
+            proto::cli::shutdown_token(),
+            stats.clone(),
+        )
+        .await;
+        tracing::info!(
+            ticks = stats.ticks.load(Relaxed),
+            readings = stats.readings.load(Relaxed),
+            states = stats.states.load(Relaxed),
+            rejected = stats.rejected.load(Relaxed),
+            timeouts = stats.timeouts.load(Relaxed),
+            contacts = stats.contacts.load(Relaxed),
+            "simulator stopped"
+        );
+        if let Ok(bus) = Arc::try_unwrap(bus) {
+            bus.close().await;
+        }
+        result.context("simulator")?;
+        Ok(ExitCode::SUCCESS)
+    })
+}
+
+fn main() -> ExitCode {
+    proto::cli::init_tracing("warn");
+    match run(Cli::parse()) {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("simulator: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

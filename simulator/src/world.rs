@@ -1,0 +1,380 @@
+//! The rapier2d world of a scenario.
+//!
+//! Static obstacles are fixed colliders (one convex part per collider, as the planner sees
+//! them). Moving obstacles are kinematic position-based bodies driven along their paths by
+//! [`proto::motion::MovingObstacle::state_at`]. Robots are kinematic bodies too; each enters the
+//! world with its first reported [`RobotState`] and then moves to every pose it reports. Rapier
+//! finds the contacts: robot colliders enable collision events against kinematic and fixed
+//! bodies (they are sensors: nothing is pushed, every overlap is reported), and each event that
+//! starts becomes a [`Contact`].
+
+use std::collections::HashMap;
+use std::sync::mpsc;
+
+use proto::msg::{Contact, RobotState, TruthObstacle};
+use proto::{ObstacleShape, Scenario};
+use rapier2d_f64::prelude::*;
+
+/// Smallest collider radius given to a point robot, so that rapier can see it.
+const POINT_ROBOT_RADIUS: f64 = 1e-3;
+
+/// What a collider belongs to.
+#[derive(Clone, Debug, PartialEq, Eq)]
+enum Owner {
+    Static(usize),
+    Moving(usize),
+    Robot(String),
+}
+
+impl Owner {
+    fn name(&self) -> String {
+        match self {
+            Owner::Static(i) => format!("obstacle:{i}"),
+            Owner::Moving(_) => String::new(),
+            Owner::Robot(id) => format!("robot:{id}"),
+        }
+    }
+}
+
+struct RobotBody {
+    body: RigidBodyHandle,
+    position: [f64; 2],
+}
+
+/// The simulated world: where everything is at the current tick.
+pub struct SimWorld {
+    physics: PhysicsWorld,
+    scenario: Scenario,
+    moving: Vec<RigidBodyHandle>,
+    robots: HashMap<String, RobotBody>,
+    owners: HashMap<ColliderHandle, Owner>,
+    events: mpsc::Receiver<CollisionEvent>,
+    collector: ChannelEventCollector,
+    step: f64,
+    tick: u64,
+    contacts: Vec<Contact>,
+}
+
+impl std::fmt::Debug for SimWorld {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SimWorld")
+            .field("tick", &self.tick)
+            .field("robots", &self.robots.len())
+            .field("moving", &self.moving.len())
+            .finish_non_exhaustive()
+    }
+}
+
+fn v(p: [f64; 2]) -> Vector {
+    Vector::new(p[0], p[1])
+}
+
+impl SimWorld {
+    /// Builds the world of a (validated) scenario at time 0.
+    pub fn new(scenario: &Scenario) -> SimWorld {
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::ZERO;
+        physics.integration_parameters.dt = scenario.clock.step;
+        let mut owners = HashMap::new();
+        for (i, shape) in scenario.obstacle_shapes().iter().enumerate() {
+            let parts = match shape {
+                ObstacleShape::Circle { part, .. } => std::slice::from_ref(part),
+                ObstacleShape::Polygon { parts, .. } => parts.as_slice(),
+            };
+            let body = physics.insert_body(RigidBodyBuilder::fixed());
+            for part in parts {
+                let collider = ColliderBuilder::new(part.shape.clone()).position(part.pose);
+                let handle =
+                    physics
+                        .colliders
+                        .insert_with_parent(collider, body, &mut physics.bodies);
+                owners.insert(handle, Owner::Static(i));
+            }
+        }
+        let mut moving = Vec::new();
+        for (i, m) in scenario.moving.iter().enumerate() {
+            let start = m.state_at(0.0).position;
+            let body = RigidBodyBuilder::kinematic_position_based().translation(v(start));
+            let collider = match (&m.points, m.is_polygon()) {
+                (Some(points), true) => {
+                    let pts: Vec<Vector> = points.iter().copied().map(v).collect();
+                    moving_polygon(&pts)
+                }
+                _ => ColliderBuilder::ball(m.radius.unwrap_or(0.0)),
+            };
+            let (handle, collider) = physics.insert(body, collider);
+            owners.insert(collider, Owner::Moving(i));
+            moving.push(handle);
+        }
+        let (tx, events) = mpsc::channel();
+        let (force_tx, _) = mpsc::channel();
+        let (tear_tx, _) = mpsc::channel();
+        SimWorld {
+            physics,
+            scenario: scenario.clone(),
+            moving,
+            robots: HashMap::new(),
+            owners,
+            events,
+            collector: ChannelEventCollector::new(tx, force_tx, tear_tx),
+            step: scenario.clock.step,
+            tick: 0,
+            contacts: Vec::new(),
+        }
+    }
+
+    /// The current tick.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Seconds on the fleet clock now.
+    pub fn time(&self) -> f64 {
+        self.tick as f64 * self.step
+    }
+
+    /// The robots that have entered the world.
+    pub fn robots(&self) -> impl Iterator<Item = (&str, [f64; 2])> {
+        self.robots.iter().map(|(id, r)| (id.as_str(), r.position))
+    }
+
+    /// Moves a robot to the pose it reported; its first report puts it into the world. A
+    /// robot the scenario does not know, or a non-finite pose, is refused.
+    ///
+    /// # Errors
+    /// Why the state was refused.
+    pub fn set_robot(&mut self, state: &RobotState) -> Result<(), String> {
+        let Some(robot) = self.scenario.robot(&state.robot) else {
+            return Err(format!("robot `{}` is not in the scenario", state.robot));
+        };
+        if !(state.position[0].is_finite() && state.position[1].is_finite()) {
+            return Err(format!("robot `{}`: position is not finite", state.robot));
+        }
+        let radius = robot.radius.max(POINT_ROBOT_RADIUS);
+        match self.robots.get_mut(&state.robot) {
+            Some(r) => {
+                r.position = state.position;
+                if let Some(body) = self.physics.bodies.get_mut(r.body) {
+                    body.set_next_kinematic_translation(v(state.position));
+                }
+            }
+            None => {
+                let body =
+                    RigidBodyBuilder::kinematic_position_based().translation(v(state.position));
+                // A sensor: rapier reports its intersections with any body type and nothing
+                // is pushed around (poses come from the agents).
+                let collider = ColliderBuilder::ball(radius)
+                    .sensor(true)
+                    .active_events(ActiveEvents::COLLISION_EVENTS)
+                    .active_collision_types(ActiveCollisionTypes::all());
+                let (handle, collider) = self.physics.insert(body, collider);
+                self.owners
+                    .insert(collider, Owner::Robot(state.robot.clone()));
+                self.robots.insert(
+                    state.robot.clone(),
+                    RobotBody {
+                        body: handle,
+                        position: state.position,
+                    },
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Advances one tick: moving obstacles to where their paths put them, robots to their
+    /// last reported poses; records the contacts that begin.
+    ///
+    /// Rapier detects contacts at the start of a step, on the poses of the current tick: a
+    /// contact is stamped with that tick's time and the robot's pose then.
+    pub fn step(&mut self) {
+        let now = self.time();
+        let next = (self.tick + 1) as f64 * self.step;
+        let poses: HashMap<String, [f64; 2]> = self
+            .robots
+            .iter()
+            .filter_map(|(id, r)| {
+                let p = self.physics.bodies.get(r.body)?.translation();
+                Some((id.clone(), [p.x, p.y]))
+            })
+            .collect();
+        for (m, &handle) in self.scenario.moving.iter().zip(&self.moving) {
+            if let Some(body) = self.physics.bodies.get_mut(handle) {
+                body.set_next_kinematic_translation(v(m.state_at(next).position));
+            }
+        }
+        self.physics.step_with_events(&(), &self.collector);
+        self.tick += 1;
+        while let Ok(event) = self.events.try_recv() {
+            let CollisionEvent::Started(a, b, _) = event else {
+                continue;
+            };
+            for (robot, other) in [(a, b), (b, a)] {
+                let (Some(Owner::Robot(id)), Some(other)) =
+                    (self.owners.get(&robot), self.owners.get(&other))
+                else {
+                    continue;
+                };
+                // A robot-robot contact is reported once, by the smaller id.
+                if let Owner::Robot(o) = other
+                    && o < id
+                {
+                    continue;
+                }
+                let other = match other {
+                    Owner::Moving(i) => self.scenario.moving[*i].id.clone(),
+                    o => o.name(),
+                };
+                let position = poses.get(id).copied().unwrap_or([0.0; 2]);
+                self.contacts.push(Contact {
+                    stamp: now,
+                    robot: id.clone(),
+                    other,
+                    position,
+                });
+            }
+        }
+    }
+
+    /// The moving obstacles as they are now.
+    pub fn truth(&self) -> Vec<TruthObstacle> {
+        let t = self.time();
+        self.scenario
+            .moving
+            .iter()
+            .zip(&self.moving)
+            .map(|(m, &handle)| {
+                let position =
+                    self.physics
+                        .bodies
+                        .get(handle)
+                        .map_or(m.state_at(t).position, |b| {
+                            let p = b.translation();
+                            [p.x, p.y]
+                        });
+                TruthObstacle {
+                    id: m.id.clone(),
+                    position,
+                    velocity: m.state_at(t).velocity,
+                    radius: m.bounding_radius(),
+                }
+            })
+            .collect()
+    }
+
+    /// The contacts recorded since the last [`SimWorld::take_contacts`], left in place.
+    pub fn pending_contacts(&self) -> &[Contact] {
+        &self.contacts
+    }
+
+    /// The contacts recorded since the last call.
+    pub fn take_contacts(&mut self) -> Vec<Contact> {
+        std::mem::take(&mut self.contacts)
+    }
+}
+
+/// A collider for a polygonal moving obstacle: its convex hull when convex, its convex parts
+/// otherwise (vertices relative to the body).
+fn moving_polygon(points: &[Vector]) -> ColliderBuilder {
+    match ObstacleShape::polygon(points) {
+        Some(ObstacleShape::Polygon { parts, .. }) if parts.len() > 1 => {
+            ColliderBuilder::compound(parts.into_iter().map(|p| (p.pose, p.shape)).collect())
+        }
+        _ => ColliderBuilder::convex_hull(points).unwrap_or_else(|| ColliderBuilder::ball(0.0)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proto::msg::{PROTOCOL_VERSION, RobotMode};
+
+    fn scenario() -> Scenario {
+        Scenario::from_toml(
+            r#"
+[world]
+bounds = [0.0, 0.0, 100.0, 100.0]
+[[obstacles]]
+shape = "polygon"
+points = [[40.0, 0.0], [60.0, 0.0], [60.0, 10.0], [40.0, 10.0]]
+[[robots]]
+id = "r1"
+start = [10.0, 50.0]
+goal = [90.0, 50.0]
+radius = 1.0
+[[moving]]
+id = "A"
+radius = 2.0
+path = [[50.0, 80.0], [50.0, 20.0]]
+speed = 10.0
+[clock]
+step = 0.1
+"#,
+            "t.toml",
+        )
+        .expect("valid")
+    }
+
+    fn state(position: [f64; 2]) -> RobotState {
+        RobotState {
+            version: PROTOCOL_VERSION,
+            robot: "r1".into(),
+            stamp: 0.0,
+            position,
+            velocity: [0.0, 0.0],
+            heading: 0.0,
+            mode: RobotMode::Following,
+        }
+    }
+
+    #[test]
+    fn moving_obstacles_follow_their_paths() {
+        let s = scenario();
+        let mut w = SimWorld::new(&s);
+        for _ in 0..25 {
+            w.step();
+        }
+        let truth = w.truth();
+        assert!((truth[0].position[1] - 55.0).abs() < 1e-6, "{truth:?}");
+        assert!((truth[0].velocity[1] + 10.0).abs() < 1e-9);
+        assert!((w.time() - 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rapier_reports_the_contacts_of_a_robot() {
+        let s = scenario();
+        let mut w = SimWorld::new(&s);
+        // The robot waits in the moving obstacle's way, then stands inside the static wall.
+        w.set_robot(&state([50.0, 50.0])).expect("known robot");
+        for _ in 0..40 {
+            w.step();
+        }
+        let contacts = w.take_contacts();
+        assert_eq!(contacts.len(), 1, "{contacts:?}");
+        assert_eq!(contacts[0].other, "A");
+        assert!(contacts[0].stamp > 2.0 && contacts[0].stamp < 3.0);
+        w.set_robot(&state([50.0, 5.0])).expect("known robot");
+        w.step();
+        w.step();
+        let contacts = w.take_contacts();
+        assert!(
+            contacts.iter().any(|c| c.other == "obstacle:0"),
+            "{contacts:?}"
+        );
+        assert!(w.set_robot(&state([f64::NAN, 0.0])).is_err());
+        let mut other = state([1.0, 1.0]);
+        other.robot = "ghost".into();
+        assert!(w.set_robot(&other).is_err());
+    }
+
+    #[test]
+    fn a_robot_in_free_space_has_no_contact() {
+        let s = scenario();
+        let mut w = SimWorld::new(&s);
+        w.set_robot(&state([10.0, 50.0])).expect("known robot");
+        for _ in 0..100 {
+            w.step();
+        }
+        assert!(w.take_contacts().is_empty());
+    }
+}
