@@ -15,7 +15,7 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use obstacle_tracker::{ServiceStats, TrackerConfig, TrackerService};
 use proto::keys::Role;
-use proto::transport::{Bus, TransportConfig};
+use proto::transport::TransportConfig;
 
 #[derive(Parser)]
 #[command(
@@ -84,31 +84,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
         id: cli.id,
     };
     let transport = TransportConfig::from(&cli.transport);
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("starting the tokio runtime")?;
-    runtime.block_on(async move {
-        let bus = Arc::new(
-            Bus::open(transport, Role::Tracker)
-                .await
-                .context("opening the transport")?,
-        );
+    proto::cli::run_with_bus(transport, Role::Tracker, |bus, shutdown| async move {
         let stats = Arc::new(ServiceStats::default());
-        let result = obstacle_tracker::run(
-            config,
-            bus.clone(),
-            proto::cli::shutdown_token(),
-            stats.clone(),
-        )
-        .await;
-        tracing::info!(
-            batches = stats.batches.load(Relaxed),
-            published = stats.published.load(Relaxed),
-            malformed = stats.malformed.load(Relaxed),
-            rejected = stats.rejected.load(Relaxed),
-            "obstacle tracker stopped"
-        );
+        let result = obstacle_tracker::run(config, bus, shutdown, stats.clone()).await;
         eprintln!(
             "obstacle-tracker: {} batches, {} published, {} malformed, {} refused",
             stats.batches.load(Relaxed),
@@ -116,9 +94,6 @@ fn run(cli: Cli) -> Result<ExitCode> {
             stats.malformed.load(Relaxed),
             stats.rejected.load(Relaxed)
         );
-        if let Ok(bus) = Arc::try_unwrap(bus) {
-            bus.close().await;
-        }
         result.context("obstacle tracker")?;
         Ok(ExitCode::SUCCESS)
     })

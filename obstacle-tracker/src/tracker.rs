@@ -47,7 +47,7 @@ impl Default for TrackerConfig {
     fn default() -> Self {
         TrackerConfig {
             measurement_std: 0.5,
-            process_noise: 0.5,
+            process_noise: 0.05,
             initial_speed_std: 5.0,
             gate: 13.8,
             birth_hits: 3,

@@ -87,3 +87,36 @@ pub fn shutdown_token() -> tokio_util::sync::CancellationToken {
     });
     token
 }
+
+/// Runs `body` on a multi-threaded tokio runtime with an open [`Bus`] of `role` and a
+/// shutdown token cancelled by Ctrl-C or SIGTERM; closes the bus afterwards.
+///
+/// # Errors
+/// The runtime or the bus cannot start, or `body` fails.
+pub fn run_with_bus<T, F, Fut>(
+    transport: crate::transport::TransportConfig,
+    role: crate::keys::Role,
+    body: F,
+) -> anyhow::Result<T>
+where
+    F: FnOnce(std::sync::Arc<crate::transport::Bus>, tokio_util::sync::CancellationToken) -> Fut,
+    Fut: std::future::Future<Output = anyhow::Result<T>>,
+{
+    use anyhow::Context;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    runtime.block_on(async move {
+        let bus = std::sync::Arc::new(
+            crate::transport::Bus::open(transport, role)
+                .await
+                .context("opening the transport")?,
+        );
+        let result = body(bus.clone(), shutdown_token()).await;
+        if let Ok(bus) = std::sync::Arc::try_unwrap(bus) {
+            bus.close().await;
+        }
+        result
+    })
+}

@@ -17,7 +17,7 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use proto::Scenario;
 use proto::keys::Role;
-use proto::transport::{Bus, TransportConfig};
+use proto::transport::TransportConfig;
 use simulator::{SimConfig, SimStats};
 
 #[derive(Parser)]
@@ -60,24 +60,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
         config.wait_agents = Some(Duration::from_secs_f64(w));
     }
     let transport = TransportConfig::from(&cli.transport);
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("starting the tokio runtime")?;
-    runtime.block_on(async move {
-        let bus = Arc::new(
-            Bus::open(transport, Role::Simulator)
-                .await
-                .context("opening the transport")?,
-        );
+    proto::cli::run_with_bus(transport, Role::Simulator, |bus, shutdown| async move {
         let stats = Arc::new(SimStats::default());
-        let result = simulator::run(
-            config,
-            bus.clone(),
-            proto::cli::shutdown_token(),
-            stats.clone(),
-        )
-        .await;
+        let result = simulator::run(config, bus, shutdown, stats.clone()).await;
         tracing::info!(
             ticks = stats.ticks.load(Relaxed),
             readings = stats.readings.load(Relaxed),
@@ -87,9 +72,6 @@ fn run(cli: Cli) -> Result<ExitCode> {
             contacts = stats.contacts.load(Relaxed),
             "simulator stopped"
         );
-        if let Ok(bus) = Arc::try_unwrap(bus) {
-            bus.close().await;
-        }
         result.context("simulator")?;
         Ok(ExitCode::SUCCESS)
     })

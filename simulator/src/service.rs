@@ -133,7 +133,8 @@ pub async fn run(
             }
         }));
     }
-    drop(state_tx);
+    // Kept, so that the channel stays open with no robot at all.
+    let _state_tx = state_tx;
     let mut alive = bus.watch_alive(Role::Agent).await?;
     let _token = bus.announce(Role::Simulator, &config.source).await?;
     let known: HashSet<&str> = scenario.robots.iter().map(|r| r.id.as_str()).collect();

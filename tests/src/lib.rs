@@ -37,6 +37,28 @@ pub fn binary(package: &str, name: &str) -> PathBuf {
     path
 }
 
+/// The path of example `name` of `package`. `cargo test --workspace` builds the examples too.
+///
+/// # Panics
+/// When the example is missing; the message says how to build it.
+pub fn example(package: &str, name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let path = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .map(|p| {
+            p.join("examples")
+                .join(format!("{name}{}", std::env::consts::EXE_SUFFIX))
+        })
+        .expect("target/<profile> folder");
+    assert!(
+        path.exists(),
+        "{} is missing: run `cargo test --workspace` (or `cargo build -p {package} --examples`) first",
+        path.display()
+    );
+    path
+}
+
 /// A namespace no other test uses: `<name>-<pid>-<n>`.
 pub fn unique_namespace(name: &str) -> String {
     use std::sync::atomic::{AtomicUsize, Ordering};
