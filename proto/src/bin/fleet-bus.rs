@@ -57,6 +57,9 @@ enum Command {
         /// Stop after this many seconds.
         #[arg(long, default_value_t = 30.0)]
         timeout: f64,
+        /// Print each whole batch (the TrackBatch JSON) instead of the latency line.
+        #[arg(long)]
+        full: bool,
     },
 }
 
@@ -131,13 +134,21 @@ async fn run(cli: Cli) -> Result<()> {
             // Let the last samples leave before the session closes.
             tokio::time::sleep(Duration::from_millis(200)).await;
         }
-        Command::ListenTracks { count, timeout } => {
+        Command::ListenTracks {
+            count,
+            timeout,
+            full,
+        } => {
             let mut subscriber = bus.hot_subscriber::<TrackBatch>(&key).await?;
             let _token = bus.announce(Role::Client, &cli.id).await?;
             let until = tokio::time::Instant::now() + Duration::from_secs_f64(timeout.max(0.0));
             let mut n = 0;
             while n < count {
                 match tokio::time::timeout_at(until, subscriber.recv()).await {
+                    Ok(Some(r)) if full => {
+                        println!("{}", serde_json::to_string(&r.message)?);
+                        n += 1;
+                    }
                     Ok(Some(r)) => {
                         let sent = r.message.tracks.first().map(|t| t.id).unwrap_or(0);
                         let latency_us = now_ns().saturating_sub(sent) as f64 / 1e3;
