@@ -167,6 +167,8 @@ pub async fn run(
     let lockstep = scenario.clock.mode == ClockMode::Lockstep;
     let period = scenario.clock.wall_period().map(Duration::from_secs_f64);
     let mut members: HashMap<String, Member> = HashMap::new();
+    // Robots dropped after the timeout: out of the barrier until they report again.
+    let mut silent: HashSet<String> = HashSet::new();
     let mut latest: HashMap<String, RobotState> = HashMap::new();
     let started = Instant::now();
     info!(
@@ -174,6 +176,9 @@ pub async fn run(
         robots = scenario.robots.len(), "simulator running"
     );
     'ticks: loop {
+        if shutdown.is_cancelled() {
+            break;
+        }
         let (tick, now) = (world.tick(), world.time());
         if sensor.due(now) {
             detections
@@ -202,6 +207,13 @@ pub async fn run(
         }
         let next = now + step;
         let tick_start = Instant::now();
+        // Every live agent's robot is in the barrier, unless it went silent.
+        for id in up.iter().filter(|id| !silent.contains(*id)) {
+            members.entry(id.clone()).or_insert(Member {
+                reported: latest.get(id).map_or(f64::NEG_INFINITY, |s| s.stamp),
+                since: tick_start,
+            });
+        }
         for m in members.values_mut() {
             m.since = tick_start;
         }
@@ -233,6 +245,7 @@ pub async fn run(
                             info!(robot = %id, "agent gone; dropped from the lockstep barrier");
                         }
                         up.remove(&id);
+                        silent.remove(&id);
                     }
                     None => break 'ticks,
                 },
@@ -250,6 +263,7 @@ pub async fn run(
                     }
                     stats.states.fetch_add(1, Ordering::Relaxed);
                     if up.contains(&state.robot) {
+                        silent.remove(&state.robot);
                         let m = members.entry(state.robot.clone()).or_insert(Member {
                             reported: f64::NEG_INFINITY,
                             since: tick_start,
@@ -269,6 +283,7 @@ pub async fn run(
                         .collect();
                     for id in late {
                         members.remove(&id);
+                        silent.insert(id.clone());
                         stats.timeouts.fetch_add(1, Ordering::Relaxed);
                         warn!(robot = %id, tick, ?timeout, "agent silent; dropped from the lockstep barrier until it reports again");
                     }

@@ -1,0 +1,148 @@
+//! The simulator's fleet clock with a stand-in agent (this test process): lockstep waits for
+//! the agent, a silent agent is dropped after the timeout and rejoins, a vanished agent frees
+//! the clock, and rapier reports the robot's contact with a wall.
+
+use std::process::Command;
+use std::time::Duration;
+
+use proto::keys::Role;
+use proto::msg::{Clock, GroundTruth, PROTOCOL_VERSION, RobotMode, RobotState};
+use proto::stream::{Inbox, Incoming};
+use proto::transport::{Bus, TransportConfig};
+use tests::{Child, TempDir, binary, unique_namespace};
+
+const DEADLINE: Duration = Duration::from_secs(60);
+
+const SCENARIO: &str = r#"
+[world]
+bounds = [0.0, 0.0, 100.0, 100.0]
+[[obstacles]]
+shape = "polygon"
+points = [[40.0, 0.0], [60.0, 0.0], [60.0, 10.0], [40.0, 10.0]]
+[[robots]]
+id = "r1"
+start = [50.0, 30.0]
+goal = [90.0, 50.0]
+radius = 0.5
+[[moving]]
+id = "A"
+radius = 2.0
+path = [[10.0, 90.0], [90.0, 90.0]]
+speed = 2.0
+[clock]
+mode = "lockstep"
+step = 0.1
+agent_timeout = 1.0
+"#;
+
+async fn next_tick(clock: &mut Inbox<Clock>, within: Duration) -> Option<Clock> {
+    match tokio::time::timeout(within, clock.recv()).await {
+        Ok(Some(Incoming::Message { message, .. })) => Some(message),
+        Ok(Some(Incoming::Malformed { error, .. })) => panic!("bad clock sample: {error}"),
+        Ok(None) | Err(_) => None,
+    }
+}
+
+fn state(stamp: f64, position: [f64; 2]) -> RobotState {
+    RobotState {
+        version: PROTOCOL_VERSION,
+        robot: "r1".into(),
+        stamp,
+        position,
+        velocity: [0.0, -10.0],
+        heading: -std::f64::consts::FRAC_PI_2,
+        mode: RobotMode::Following,
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn lockstep_waits_for_agents_and_survives_a_silent_or_dead_one() {
+    let dir = TempDir::new("sim-clock");
+    let ns = unique_namespace("clock");
+    let endpoint = dir.endpoint("z");
+    let scenario = dir.0.join("lockstep.toml");
+    std::fs::write(&scenario, SCENARIO).expect("scenario");
+    let mut config = TransportConfig::new(&ns);
+    config.listen = vec![endpoint.clone()];
+    let bus = Bus::open(config, Role::Client).await.expect("bus");
+    let mut clock = bus
+        .subscribe::<Clock>(&bus.keys().clock(), 100_000)
+        .await
+        .expect("clock");
+    let mut truth = bus
+        .subscribe::<GroundTruth>(&bus.keys().truth(), 100_000)
+        .await
+        .expect("truth");
+    let states = bus
+        .hot_publisher::<RobotState>(&bus.keys().robot_state("r1").expect("key"))
+        .await
+        .expect("state publisher");
+    let token = bus.announce(Role::Agent, "r1").await.expect("agent token");
+    let mut cmd = Command::new(binary("simulator", "simulator"));
+    cmd.args([
+        "--namespace",
+        &ns,
+        "--connect",
+        &endpoint,
+        "--wait-agents",
+        "30",
+    ])
+    .arg("--scenario")
+    .arg(&scenario);
+    let mut sim = Child::spawn(cmd);
+
+    // Ticks 0..=4: the agent answers each; the clock follows, one tick per answer. The robot
+    // walks down 5 units a tick from (50, 30) into the wall (y <= 10).
+    let position = |k: u64| [50.0, 30.0 - 5.0 * k as f64];
+    for k in 0..=4u64 {
+        let tick = next_tick(&mut clock, DEADLINE).await.expect("a tick");
+        assert_eq!(tick.tick, k, "ticks in order, none skipped");
+        assert!((tick.stamp - k as f64 * 0.1).abs() < 1e-9);
+        states
+            .publish(&state((k + 1) as f64 * 0.1, position(k + 1)))
+            .await
+            .expect("publish");
+    }
+    // Tick 5 comes; the agent stays silent: no tick 6 before the 1 s agent timeout ...
+    assert_eq!(next_tick(&mut clock, DEADLINE).await.expect("tick").tick, 5);
+    let waited = std::time::Instant::now();
+    assert!(
+        next_tick(&mut clock, Duration::from_millis(500))
+            .await
+            .is_none(),
+        "lockstep went on without the agent"
+    );
+    // ... then the simulator drops it from the barrier and the clock runs free.
+    let t6 = next_tick(&mut clock, DEADLINE)
+        .await
+        .expect("tick after the timeout");
+    assert_eq!(t6.tick, 6);
+    assert!(waited.elapsed() >= Duration::from_millis(500));
+    // The robot entered the wall at tick 4 (y = 10, radius 0.5): rapier saw it.
+    let until = tokio::time::Instant::now() + DEADLINE;
+    let contact = loop {
+        match tokio::time::timeout_at(until, truth.recv()).await {
+            Ok(Some(Incoming::Message { message, .. })) => {
+                if let Some(c) = message.contacts.into_iter().find(|c| c.robot == "r1") {
+                    break c;
+                }
+            }
+            other => panic!("no contact in the ground truth: {other:?}"),
+        }
+    };
+    assert_eq!(contact.other, "obstacle:0");
+    assert!((contact.stamp - 0.4).abs() < 1e-9, "{contact:?}");
+    assert_eq!(contact.position, position(4));
+    // The agent vanishes (its token goes): the clock keeps running, fast.
+    drop(token);
+    let mut last = t6.tick;
+    while last < 200 {
+        last = next_tick(&mut clock, DEADLINE).await.expect("ticks").tick;
+    }
+    let status = sim.interrupt(Duration::from_secs(10));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "simulator exits cleanly: {status:?}"
+    );
+    bus.close().await;
+}
