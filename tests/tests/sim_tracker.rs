@@ -114,6 +114,7 @@ async fn tracks_from_the_simulator_match_ground_truth() {
         .expect("tracker up");
     let mut cmd = Command::new(binary("simulator", "simulator"));
     cmd.args(["--namespace", &ns, "--connect", &endpoint, "--until", "12"])
+        .args(["--encoding", "json"]) // the tracker reads either
         .arg("--scenario")
         .arg(&scenario);
     let mut sim = Child::spawn(cmd);
