@@ -151,6 +151,11 @@ impl Keys {
     }
 }
 
+/// The id at the end of a liveliness key `fleet/<ns>/alive/<role>/<id>`.
+pub fn id_of(key: &str) -> String {
+    key.rsplit('/').next().unwrap_or_default().to_owned()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

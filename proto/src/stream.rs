@@ -186,13 +186,7 @@ impl Bus {
             .declare_subscriber(self.keys().all_alive(role))
             .history(true)
             .callback(move |sample| {
-                let id = sample
-                    .key_expr()
-                    .as_str()
-                    .rsplit('/')
-                    .next()
-                    .unwrap_or_default()
-                    .to_owned();
+                let id = crate::keys::id_of(sample.key_expr().as_str());
                 let change = match sample.kind() {
                     SampleKind::Put => Liveliness::Up(id),
                     SampleKind::Delete => Liveliness::Down(id),

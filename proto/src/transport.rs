@@ -238,12 +238,8 @@ impl Bus {
             .map_err(zenoh_err("liveliness query"))?;
         let mut ids = Vec::new();
         while let Ok(reply) = replies.recv_async().await {
-            if let Some(id) = reply
-                .result()
-                .ok()
-                .and_then(|s| s.key_expr().as_str().rsplit('/').next())
-            {
-                ids.push(id.to_owned());
+            if let Ok(sample) = reply.result() {
+                ids.push(crate::keys::id_of(sample.key_expr().as_str()));
             }
         }
         ids.sort();
@@ -275,14 +271,7 @@ impl Bus {
             }
             match tokio::time::timeout_at(until, subscriber.recv_async()).await {
                 Ok(Ok(sample)) if sample.kind() == zenoh::sample::SampleKind::Put => {
-                    let id = sample
-                        .key_expr()
-                        .as_str()
-                        .rsplit('/')
-                        .next()
-                        .unwrap_or_default()
-                        .to_owned();
-                    return Ok(vec![id]);
+                    return Ok(vec![crate::keys::id_of(sample.key_expr().as_str())]);
                 }
                 Ok(_) => continue,
                 Err(_) => {
