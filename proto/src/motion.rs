@@ -348,6 +348,105 @@ impl ClockSettings {
     }
 }
 
+/// Local avoidance with Morphin (`[morphin]`, section III.B of the paper).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MorphinSettings {
+    /// Radius of the rolling window: tracks inside it put the robot on early warning.
+    #[serde(default = "default_window")]
+    pub window_radius: f64,
+    /// d_c: the predicted centre-to-boundary distance below which a collision is predicted.
+    #[serde(default = "default_collision_distance")]
+    pub collision_distance: f64,
+    /// Number of predicted arc paths in the fan (odd, so that straight ahead is one of them).
+    #[serde(default = "default_arcs")]
+    pub arcs: usize,
+    /// The largest steering angle of the fan, degrees either side.
+    #[serde(default = "default_max_steering")]
+    pub max_steering: f64,
+    /// How far ahead an arc is predicted, seconds.
+    #[serde(default = "default_horizon")]
+    pub horizon: f64,
+    /// γ1, γ2, γ3 of eq. (8).
+    #[serde(default = "default_gammas")]
+    pub weights: [f64; 3],
+}
+
+fn default_window() -> f64 {
+    12.0
+}
+fn default_collision_distance() -> f64 {
+    5.0
+}
+fn default_arcs() -> usize {
+    15
+}
+fn default_max_steering() -> f64 {
+    90.0
+}
+fn default_horizon() -> f64 {
+    3.0
+}
+fn default_gammas() -> [f64; 3] {
+    [0.98, 0.02, 0.0]
+}
+
+impl Default for MorphinSettings {
+    fn default() -> Self {
+        MorphinSettings {
+            window_radius: default_window(),
+            collision_distance: default_collision_distance(),
+            arcs: default_arcs(),
+            max_steering: default_max_steering(),
+            horizon: default_horizon(),
+            weights: default_gammas(),
+        }
+    }
+}
+
+impl MorphinSettings {
+    pub(crate) fn validate(&self) -> Result<(), (&'static str, String)> {
+        let positive = |name: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err((name, format!("must be a finite number > 0, got {v}")))
+            }
+        };
+        positive("window_radius", self.window_radius)?;
+        positive("collision_distance", self.collision_distance)?;
+        positive("horizon", self.horizon)?;
+        if self.window_radius <= self.collision_distance {
+            return Err((
+                "window_radius",
+                format!(
+                    "must be greater than collision_distance ({}), got {}",
+                    self.collision_distance, self.window_radius
+                ),
+            ));
+        }
+        if !(1..=181).contains(&self.arcs) {
+            return Err(("arcs", format!("must be in 1..=181, got {}", self.arcs)));
+        }
+        if !(self.max_steering.is_finite()
+            && self.max_steering >= 0.0
+            && self.max_steering <= 180.0)
+        {
+            return Err((
+                "max_steering",
+                format!("must be in [0, 180] degrees, got {}", self.max_steering),
+            ));
+        }
+        if self.weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
+            return Err((
+                "weights",
+                format!("must be finite numbers >= 0, got {:?}", self.weights),
+            ));
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

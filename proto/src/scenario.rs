@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::Point;
 use crate::geometry::{ObstacleShape, polygon_defect};
-use crate::motion::{ClockSettings, MovingObstacle, Sensors};
+use crate::motion::{ClockSettings, MorphinSettings, MovingObstacle, Sensors};
 
 /// Why a scenario could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -141,6 +141,9 @@ pub struct Scenario {
     /// The fleet clock.
     #[serde(default)]
     pub clock: ClockSettings,
+    /// Local avoidance (Morphin).
+    #[serde(default)]
+    pub morphin: MorphinSettings,
 }
 
 /// The world rectangle. Paths may not leave it.
@@ -443,7 +446,10 @@ impl Scenario {
             .map_err(|(name, reason)| invalid(format!("sensors.{name}"), reason))?;
         self.clock
             .validate()
-            .map_err(|(name, reason)| invalid(format!("clock.{name}"), reason))
+            .map_err(|(name, reason)| invalid(format!("clock.{name}"), reason))?;
+        self.morphin
+            .validate()
+            .map_err(|(name, reason)| invalid(format!("morphin.{name}"), reason))
     }
 }
 
@@ -726,6 +732,8 @@ step = 0.1
             ("[sensors]\nrate_hz = 0.0\n", "sensors.rate_hz"),
             ("[clock]\nmode = \"scaled\"\n", "clock.factor"),
             ("[clock]\nstep = -1.0\n", "clock.step"),
+            ("[morphin]\nwindow_radius = 4.0\n", "morphin.window_radius"),
+            ("[morphin]\narcs = 0\n", "morphin.arcs"),
         ] {
             let e = err(&format!("{BASE}{bad}"));
             assert!(e.contains(field), "{field}: {e}");
