@@ -123,19 +123,23 @@ async fn measure(shm: bool, count: u64, interval_us: u64) -> (usize, f64, f64, f
         .expect("publisher");
     let started = std::time::Instant::now();
     let mut latencies = Vec::new();
-    let mut first = None;
+    let (mut first, mut last) = (None, None);
     while let Ok(Some(r)) = tokio::time::timeout(Duration::from_secs(5), sub.recv()).await {
         let sent = r.message.tracks.first().map(|t| t.id).unwrap_or(0);
         latencies.push(now_ns().saturating_sub(sent) as f64 / 1e3);
         first.get_or_insert_with(std::time::Instant::now);
+        last = Some(std::time::Instant::now());
         if latencies.len() as u64 == count {
             break;
         }
     }
-    let span = first
-        .map(|f| f.elapsed().as_secs_f64())
-        .unwrap_or(0.0)
-        .max(1e-9);
+    // From the first sample to the last one received (not to the end of the wait for samples
+    // that were dropped).
+    let span = match (first, last) {
+        (Some(f), Some(l)) => (l - f).as_secs_f64(),
+        _ => 0.0,
+    }
+    .max(1e-9);
     let _ = child.wait();
     let _ = started;
     bus.close().await;
