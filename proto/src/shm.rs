@@ -368,6 +368,7 @@ impl<M: HotMessage> HotPublisher<M> {
 pub struct HotSubscriber<M: HotMessage> {
     rx: mpsc::Receiver<Received<M>>,
     stop: Arc<AtomicBool>,
+    reader: Option<std::thread::JoinHandle<()>>,
     _zenoh: zenoh::pubsub::Subscriber<()>,
 }
 
@@ -388,8 +389,13 @@ impl<M: HotMessage> HotSubscriber<M> {
 }
 
 impl<M: HotMessage> Drop for HotSubscriber<M> {
+    /// Stops the shared-memory reader and waits for it (at most one 50 ms wait), so that its
+    /// iceoryx2 ports are released before the node goes: nothing is left in /dev/shm.
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+        if let Some(reader) = self.reader.take() {
+            let _ = reader.join();
+        }
     }
 }
 
@@ -453,6 +459,7 @@ impl Bus {
         let exact = !key.contains('*');
         let shm = self.shm().filter(|_| exact);
         let local_shm = shm.is_some();
+        let mut reader = None;
         if let Some(shm) = shm {
             {
                 let (pubsub, event) = shm.pubsub::<M::Sample>(key)?;
@@ -464,13 +471,13 @@ impl Bus {
                     .listener_builder()
                     .create()
                     .map_err(|e| shm_err("listener")(format!("{e:?}")))?;
-                spawn_shm_reader::<M>(
+                reader = Some(spawn_shm_reader::<M>(
                     subscriber,
                     listener,
                     tx.clone(),
                     stop.clone(),
                     key.to_owned(),
-                )?;
+                )?);
             }
         }
         let host = host_id();
@@ -496,6 +503,7 @@ impl Bus {
         Ok(HotSubscriber {
             rx,
             stop,
+            reader,
             _zenoh: subscriber,
         })
     }
@@ -507,7 +515,7 @@ fn spawn_shm_reader<M: HotMessage>(
     tx: mpsc::Sender<Received<M>>,
     stop: Arc<AtomicBool>,
     key: String,
-) -> Result<(), TransportError> {
+) -> Result<std::thread::JoinHandle<()>, TransportError> {
     std::thread::Builder::new()
         .name("shm-reader".into())
         .spawn(move || {
@@ -542,7 +550,6 @@ fn spawn_shm_reader<M: HotMessage>(
                 }
             }
         })
-        .map(|_| ())
         .map_err(|e| shm_err("reader thread")(e.to_string()))
 }
 

@@ -147,6 +147,11 @@ async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
         !proto::shm::dead_nodes().contains(&pid),
         "the dead node's resources were removed"
     );
-    second.kill();
+    // A graceful stop (SIGINT) removes the publisher's shared memory.
+    let status = second.interrupt(DEADLINE);
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "fleet-bus stops on SIGINT: {status:?}"
+    );
     bus.close().await;
 }

@@ -97,6 +97,7 @@ async fn run(cli: Cli) -> Result<()> {
         .await
         .context("opening the transport")?;
     let key = bus.keys().tracks();
+    let shutdown = proto::cli::shutdown_token();
     match cli.command {
         Command::PublishTracks {
             count,
@@ -111,7 +112,7 @@ async fn run(cli: Cli) -> Result<()> {
             }
             let interval = Duration::from_secs_f64(interval_ms.max(0.0) / 1e3);
             let mut i = 0u64;
-            while count == 0 || i < count {
+            while (count == 0 || i < count) && !shutdown.is_cancelled() {
                 let batch = TrackBatch {
                     version: PROTOCOL_VERSION,
                     stamp: i as f64,
@@ -128,7 +129,10 @@ async fn run(cli: Cli) -> Result<()> {
                 publisher.publish(&batch).await?;
                 i += 1;
                 if !interval.is_zero() {
-                    tokio::time::sleep(interval).await;
+                    tokio::select! {
+                        _ = tokio::time::sleep(interval) => {}
+                        _ = shutdown.cancelled() => {}
+                    }
                 }
             }
             // Let the last samples leave before the session closes.
@@ -144,7 +148,11 @@ async fn run(cli: Cli) -> Result<()> {
             let until = tokio::time::Instant::now() + Duration::from_secs_f64(timeout.max(0.0));
             let mut n = 0;
             while n < count {
-                match tokio::time::timeout_at(until, subscriber.recv()).await {
+                let received = tokio::select! {
+                    r = tokio::time::timeout_at(until, subscriber.recv()) => r,
+                    _ = shutdown.cancelled() => break,
+                };
+                match received {
                     Ok(Some(r)) if full => {
                         println!("{}", serde_json::to_string(&r.message)?);
                         n += 1;
