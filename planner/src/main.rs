@@ -134,28 +134,23 @@ fn serve_command(args: ServeArgs) -> Result<ExitCode> {
         config.id = id;
     }
     let transport = proto::transport::TransportConfig::from(&args.transport);
-    runtime()?.block_on(async move {
-        let bus = std::sync::Arc::new(
-            proto::transport::Bus::open(transport, proto::keys::Role::Planner)
-                .await
-                .context("opening the transport")?,
-        );
-        let shutdown = proto::cli::shutdown_token();
-        let stats = std::sync::Arc::new(planner::service::ServiceStats::default());
-        let result = planner::service::run(config, bus.clone(), shutdown, stats.clone()).await;
-        use std::sync::atomic::Ordering::Relaxed;
-        tracing::info!(
-            served = stats.served.load(Relaxed),
-            rejected = stats.rejected.load(Relaxed),
-            overloaded = stats.overloaded.load(Relaxed),
-            "planner service stopped"
-        );
-        if let Ok(bus) = std::sync::Arc::try_unwrap(bus) {
-            bus.close().await;
-        }
-        result.context("planner service")?;
-        Ok(ExitCode::SUCCESS)
-    })
+    proto::cli::run_with_bus(
+        transport,
+        proto::keys::Role::Planner,
+        |bus, shutdown| async move {
+            let stats = std::sync::Arc::new(planner::service::ServiceStats::default());
+            let result = planner::service::run(config, bus, shutdown, stats.clone()).await;
+            use std::sync::atomic::Ordering::Relaxed;
+            tracing::info!(
+                served = stats.served.load(Relaxed),
+                rejected = stats.rejected.load(Relaxed),
+                overloaded = stats.overloaded.load(Relaxed),
+                "planner service stopped"
+            );
+            result.context("planner service")?;
+            Ok(ExitCode::SUCCESS)
+        },
+    )
 }
 
 fn request_command(args: RequestArgs) -> Result<ExitCode> {

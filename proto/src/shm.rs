@@ -30,7 +30,7 @@ use zenoh::bytes::ZBytes;
 
 use crate::codec::{self, WireEncoding};
 use crate::msg::{Message, PROTOCOL_VERSION, RobotMode, RobotState, Track, TrackBatch};
-use crate::transport::{Bus, TransportError};
+use crate::transport::{Bus, TransportError, zenoh_err};
 
 type S = ipc_threadsafe::Service;
 
@@ -357,10 +357,7 @@ impl<M: HotMessage> HotPublisher<M> {
             .encoding(self.encoding.zenoh())
             .attachment(attachment(self.host, via_shm))
             .await
-            .map_err(|e| TransportError::Zenoh {
-                what: "put",
-                reason: e.to_string(),
-            })
+            .map_err(zenoh_err("put"))
     }
 }
 
@@ -433,10 +430,7 @@ impl Bus {
             .session()
             .declare_publisher(key.to_owned())
             .await
-            .map_err(|e| TransportError::Zenoh {
-                what: "publisher",
-                reason: e.to_string(),
-            })?;
+            .map_err(zenoh_err("publisher"))?;
         Ok(HotPublisher {
             zenoh,
             shm,
@@ -499,7 +493,7 @@ impl Bus {
                 }
             })
             .await
-            .map_err(|e| TransportError::Zenoh { what: "subscriber", reason: e.to_string() })?;
+            .map_err(zenoh_err("subscriber"))?;
         Ok(HotSubscriber {
             rx,
             stop,

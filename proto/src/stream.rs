@@ -15,14 +15,7 @@ use zenoh::sample::SampleKind;
 use crate::codec::{self, CodecError, WireEncoding};
 use crate::keys::Role;
 use crate::msg::Message;
-use crate::transport::{Bus, TransportError};
-
-fn zenoh_err(what: &'static str) -> impl Fn(zenoh::Error) -> TransportError {
-    move |e| TransportError::Zenoh {
-        what,
-        reason: e.to_string(),
-    }
-}
+use crate::transport::{Bus, TransportError, zenoh_err};
 
 /// Publishes one message type on one key, in the bus's encoding.
 pub struct MessagePublisher<M> {

@@ -59,7 +59,8 @@ pub enum TransportError {
     Timeout(String),
 }
 
-fn zenoh_err(what: &'static str) -> impl Fn(zenoh::Error) -> TransportError {
+/// Maps a zenoh error of operation `what` into [`TransportError::Zenoh`].
+pub(crate) fn zenoh_err(what: &'static str) -> impl Fn(zenoh::Error) -> TransportError {
     move |e| TransportError::Zenoh {
         what,
         reason: e.to_string(),

@@ -180,9 +180,10 @@ pub async fn run(
             break;
         }
         let (tick, now) = (world.tick(), world.time());
+        let obstacles = world.truth();
         if sensor.due(now) {
             detections
-                .put(&sensor.read(&config.source, now, &world.truth()))
+                .put(&sensor.read(&config.source, now, &obstacles))
                 .await?;
             stats.readings.fetch_add(1, Ordering::Relaxed);
         }
@@ -191,7 +192,7 @@ pub async fn run(
                 version: PROTOCOL_VERSION,
                 tick,
                 stamp: now,
-                obstacles: world.truth(),
+                obstacles,
                 contacts: world.take_contacts(),
             })
             .await?;

@@ -27,10 +27,11 @@ enum Owner {
 }
 
 impl Owner {
-    fn name(&self) -> String {
+    /// Its name in a [`Contact`]: a moving obstacle's id, `robot:<id>`, `obstacle:<index>`.
+    fn name(&self, scenario: &Scenario) -> String {
         match self {
             Owner::Static(i) => format!("obstacle:{i}"),
-            Owner::Moving(_) => String::new(),
+            Owner::Moving(i) => scenario.moving[*i].id.clone(),
             Owner::Robot(id) => format!("robot:{id}"),
         }
     }
@@ -221,10 +222,7 @@ impl SimWorld {
                 {
                     continue;
                 }
-                let other = match other {
-                    Owner::Moving(i) => self.scenario.moving[*i].id.clone(),
-                    o => o.name(),
-                };
+                let other = other.name(&self.scenario);
                 let position = poses.get(id).copied().unwrap_or([0.0; 2]);
                 self.contacts.push(Contact {
                     stamp: now,
@@ -244,18 +242,15 @@ impl SimWorld {
             .iter()
             .zip(&self.moving)
             .map(|(m, &handle)| {
-                let position =
-                    self.physics
-                        .bodies
-                        .get(handle)
-                        .map_or(m.state_at(t).position, |b| {
-                            let p = b.translation();
-                            [p.x, p.y]
-                        });
+                let state = m.state_at(t);
+                let position = self.physics.bodies.get(handle).map_or(state.position, |b| {
+                    let p = b.translation();
+                    [p.x, p.y]
+                });
                 TruthObstacle {
                     id: m.id.clone(),
                     position,
-                    velocity: m.state_at(t).velocity,
+                    velocity: state.velocity,
                     radius: m.bounding_radius(),
                 }
             })

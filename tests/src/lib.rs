@@ -59,6 +59,16 @@ pub fn example(package: &str, name: &str) -> PathBuf {
     path
 }
 
+/// The test process's own bus, listening on `endpoint` for the processes it starts.
+pub async fn listening_bus(ns: &str, endpoint: &str, shm: bool) -> proto::transport::Bus {
+    let mut config = proto::transport::TransportConfig::new(ns);
+    config.listen = vec![endpoint.to_owned()];
+    config.shm = shm;
+    proto::transport::Bus::open(config, proto::keys::Role::Client)
+        .await
+        .expect("bus")
+}
+
 /// A namespace no other test uses: `<name>-<pid>-<n>`.
 pub fn unique_namespace(name: &str) -> String {
     use std::sync::atomic::{AtomicUsize, Ordering};

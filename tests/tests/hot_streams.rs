@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use proto::keys::Role;
 use proto::msg::TrackBatch;
-use proto::transport::{Bus, TransportConfig};
-use tests::{Child, TempDir, binary, unique_namespace};
+use proto::transport::Bus;
+use tests::{Child, TempDir, binary, listening_bus, unique_namespace};
 
 const DEADLINE: Duration = Duration::from_secs(30);
 
@@ -30,13 +30,6 @@ fn publisher(ns: &str, endpoint: &str, count: u64, shm: bool, after: &str) -> Ch
         after,
     ]);
     Child::spawn(cmd)
-}
-
-async fn subscriber_bus(ns: &str, endpoint: &str, shm: bool) -> Bus {
-    let mut config = TransportConfig::new(ns);
-    config.listen = vec![endpoint.to_owned()];
-    config.shm = shm;
-    Bus::open(config, Role::Client).await.expect("bus")
 }
 
 /// Receives until `count` distinct stamps arrived, then a little longer to catch duplicates;
@@ -84,7 +77,7 @@ async fn each_sample_arrives_once_through_the_right_side() {
         (true, false, false),
     ] {
         let ns = unique_namespace("hot");
-        let bus = subscriber_bus(&ns, &dir.endpoint(&ns), sub_shm).await;
+        let bus = listening_bus(&ns, &dir.endpoint(&ns), sub_shm).await;
         let seen = collect(&bus, 40, pub_shm).await;
         assert_eq!(seen.len(), 40, "sub shm {sub_shm}, pub shm {pub_shm}");
         for (stamp, (n, via_shm)) in &seen {
@@ -105,7 +98,7 @@ async fn each_sample_arrives_once_through_the_right_side() {
 async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
     let dir = TempDir::new("hot-kill");
     let ns = unique_namespace("kill");
-    let bus = subscriber_bus(&ns, &dir.endpoint("z"), true).await;
+    let bus = listening_bus(&ns, &dir.endpoint("z"), true).await;
     let mut sub = bus
         .hot_subscriber::<TrackBatch>(&bus.keys().tracks())
         .await

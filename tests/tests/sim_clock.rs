@@ -8,8 +8,7 @@ use std::time::Duration;
 use proto::keys::Role;
 use proto::msg::{Clock, GroundTruth, PROTOCOL_VERSION, RobotMode, RobotState};
 use proto::stream::{Inbox, Incoming};
-use proto::transport::{Bus, TransportConfig};
-use tests::{Child, TempDir, binary, unique_namespace};
+use tests::{Child, TempDir, binary, listening_bus, unique_namespace};
 
 const DEADLINE: Duration = Duration::from_secs(60);
 
@@ -62,9 +61,7 @@ async fn lockstep_waits_for_agents_and_survives_a_silent_or_dead_one() {
     let endpoint = dir.endpoint("z");
     let scenario = dir.0.join("lockstep.toml");
     std::fs::write(&scenario, SCENARIO).expect("scenario");
-    let mut config = TransportConfig::new(&ns);
-    config.listen = vec![endpoint.clone()];
-    let bus = Bus::open(config, Role::Client).await.expect("bus");
+    let bus = listening_bus(&ns, &endpoint, true).await;
     let mut clock = bus
         .subscribe::<Clock>(&bus.keys().clock(), 100_000)
         .await

@@ -8,8 +8,7 @@ use std::time::Duration;
 use proto::keys::Role;
 use proto::msg::{Detection, DetectionBatch, GroundTruth, PROTOCOL_VERSION, Track, TrackBatch};
 use proto::stream::Incoming;
-use proto::transport::{Bus, TransportConfig};
-use tests::{Child, TempDir, binary, example, unique_namespace};
+use tests::{Child, TempDir, binary, example, listening_bus, unique_namespace};
 use zenoh::bytes::Encoding;
 
 const DEADLINE: Duration = Duration::from_secs(60);
@@ -43,12 +42,6 @@ mode = "scaled"
 factor = 4.0
 step = 0.1
 "#;
-
-async fn listening_bus(ns: &str, endpoint: &str) -> Bus {
-    let mut config = TransportConfig::new(ns);
-    config.listen = vec![endpoint.to_owned()];
-    Bus::open(config, Role::Client).await.expect("bus")
-}
 
 fn tracker(ns: &str, endpoint: &str) -> Child {
     let mut cmd = Command::new(binary("obstacle-tracker", "obstacle-tracker"));
@@ -99,7 +92,7 @@ async fn tracks_from_the_simulator_match_ground_truth() {
     let endpoint = dir.endpoint("z");
     let scenario = dir.0.join("dynamic.toml");
     std::fs::write(&scenario, SCENARIO).expect("scenario");
-    let bus = listening_bus(&ns, &endpoint).await;
+    let bus = listening_bus(&ns, &endpoint, true).await;
     let mut truth = bus
         .subscribe::<GroundTruth>(&bus.keys().truth(), 4096)
         .await
@@ -196,7 +189,7 @@ async fn a_live_json_source_replaces_the_simulator_and_bad_input_is_dropped() {
     let dir = TempDir::new("live-track");
     let ns = unique_namespace("live");
     let endpoint = dir.endpoint("z");
-    let bus = listening_bus(&ns, &endpoint).await;
+    let bus = listening_bus(&ns, &endpoint, true).await;
     let mut tracks = bus
         .hot_subscriber::<TrackBatch>(&bus.keys().tracks())
         .await
