@@ -57,44 +57,61 @@ fn nearest(tracks: &[Track], p: [f64; 2]) -> Option<&Track> {
     })
 }
 
+/// Velocity errors (relative to the speed) after 2 s of a straight mover at `velocity`,
+/// one per seed: noise_std = 0.5, 10 % dropout, 10 Hz.
+fn velocity_errors(velocity: [f64; 2], seeds: std::ops::RangeInclusive<u64>) -> Vec<f64> {
+    let speed = velocity[0].hypot(velocity[1]);
+    seeds
+        .map(|seed| {
+            let mut sensor = Sensor::new(seed, 0.5, 0.1);
+            let mut tracker = Tracker::new(TrackerConfig::default());
+            let mut t = 0.0;
+            while t <= 2.0 + 1e-9 {
+                let p = [50.0 + velocity[0] * t, 80.0 + velocity[1] * t];
+                tracker.update(&sensor.read(t, &[p])).expect("valid");
+                t += 1.0 / RATE;
+            }
+            let tracks = tracker.tracks(2.0);
+            assert_eq!(tracks.len(), 1, "seed {seed}: {tracks:?}");
+            assert!(tracks[0].covariance.is_some());
+            let v = tracks[0].velocity;
+            (v[0] - velocity[0]).hypot(v[1] - velocity[1]) / speed
+        })
+        .collect()
+}
+
 #[test]
 fn velocity_of_a_straight_mover_is_within_10_percent_after_2_s() {
-    // noise_std = 0.5, 10 % dropout, 10 Hz, 5 units/s, 20 seeds. After 2 s (about 18
-    // detections) no estimator can know the velocity better than about σ·√(12 / (N·T²)) ≈ 0.2
-    // units/s per axis (the least-squares slope), so single unlucky seeds reach 12 %: the
-    // requirement is held on the RMS error over the seeds, and no seed may be off by 20 %.
-    let velocity: [f64; 2] = [4.0, -3.0];
-    let speed = velocity[0].hypot(velocity[1]);
-    let mut errors = Vec::new();
-    for seed in 1..=20 {
-        let mut sensor = Sensor::new(seed, 0.5, 0.1);
-        let mut tracker = Tracker::new(TrackerConfig::default());
-        let mut t = 0.0;
-        while t <= 2.0 + 1e-9 {
-            let p = [50.0 + velocity[0] * t, 80.0 + velocity[1] * t];
-            tracker.update(&sensor.read(t, &[p])).expect("valid");
-            t += 1.0 / RATE;
-        }
-        let tracks = tracker.tracks(2.0);
-        assert_eq!(tracks.len(), 1, "seed {seed}: {tracks:?}");
-        assert!(tracks[0].covariance.is_some());
-        let v = tracks[0].velocity;
-        let error = (v[0] - velocity[0]).hypot(v[1] - velocity[1]) / speed;
-        assert!(
-            error < 0.20,
-            "seed {seed}: velocity {v:?}, error {:.1} %",
-            error * 100.0
-        );
-        errors.push(error);
+    // 5 units/s, 20 seeds. After 2 s (about 18 detections) no estimator can know the velocity
+    // better than about σ·√(12 / (N·T²)) ≈ 0.2 units/s per axis (the least-squares slope), so
+    // single unlucky seeds reach 12 %: here the requirement is held on the RMS error over the
+    // seeds, and no seed may be off by 20 %.
+    let errors = velocity_errors([4.0, -3.0], 1..=20);
+    for (seed, e) in errors.iter().enumerate() {
+        assert!(*e < 0.20, "seed {}: error {:.1} %", seed + 1, e * 100.0);
     }
     let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
     let worst = errors.iter().copied().fold(0.0, f64::max);
     eprintln!(
-        "velocity error after 2 s over 20 seeds: RMS {:.1} %, worst {:.1} %",
+        "5 units/s: velocity error after 2 s over 20 seeds: RMS {:.1} %, worst {:.1} %",
         rms * 100.0,
         worst * 100.0
     );
     assert!(rms < 0.10, "RMS velocity error {:.1} %", rms * 100.0);
+}
+
+#[test]
+fn at_8_units_per_second_every_run_is_within_10_percent_after_2_s() {
+    // Fast enough that the bound above is far inside 10 %: every seed must pass.
+    let errors = velocity_errors([6.4, 4.8], 1..=20);
+    let worst = errors.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "8 units/s: worst velocity error after 2 s over 20 seeds: {:.1} %",
+        worst * 100.0
+    );
+    for (seed, e) in errors.iter().enumerate() {
+        assert!(*e < 0.10, "seed {}: error {:.1} %", seed + 1, e * 100.0);
+    }
 }
 
 #[test]
