@@ -7,11 +7,11 @@
 //!     --center 100,100 --radius 20 --period 20 --rate 10 --connect tcp/127.0.0.1:7447
 //! ```
 //!
-//! The stamp is seconds of wall time since the program started (a fleet without simulator runs
-//! on the wall clock). The payload is plain JSON: any zenoh client in any language can send
+//! The stamp is UNIX time in seconds: a fleet without simulator (`fleet run --no-sim`) runs on
+//! that clock. The payload is plain JSON: any zenoh client in any language can send
 //! the same bytes.
 
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -81,6 +81,9 @@ async fn main() -> Result<()> {
             _ = tokio::signal::ctrl_c() => break,
         }
         let t = start.elapsed().as_secs_f64();
+        let stamp = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
         if cli.duration.is_some_and(|d| t > d) {
             break;
         }
@@ -95,7 +98,7 @@ async fn main() -> Result<()> {
             ""
         };
         let json = format!(
-            r#"{{"source": "{}", "stamp": {t}, "detections": [{{"position": [{x}, {y}], "radius": {}{id}}}]}}"#,
+            r#"{{"source": "{}", "stamp": {stamp}, "detections": [{{"position": [{x}, {y}], "radius": {}{id}}}]}}"#,
             cli.source, cli.size
         );
         bus.put_raw(

@@ -1,4 +1,74 @@
-//! The fleet launcher: `fleet run scenario.toml` starts the planner, simulator, tracker and agents
-//! as processes and supervises them.
+//! The fleet launcher: `fleet run scenario.toml` starts the planner service, the obstacle
+//! tracker, one agent per robot and the simulator as child processes, supervises them, and
+//! writes what happened.
 //!
-//! Not built yet: this crate reserves its place in the workspace.
+//! # Layout
+//! - [`run`]: one run from start to finish (start-up order, endpoints, the end of a run).
+//! - [`launch`]: the child processes: logs, early deaths, graceful stop.
+//! - [`record`]: trajectories, distances to moving obstacles (Table 5's measure), contacts,
+//!   and `report.json`.
+//! - [`figure`]: `run.svg` in the style of the paper's Fig. 10.
+
+use std::path::{Path, PathBuf};
+
+pub mod figure;
+pub mod launch;
+pub mod record;
+pub mod run;
+
+pub use record::{Ending, Report, RobotReport};
+pub use run::{Outcome, RunOptions, run};
+
+/// Errors of the launcher.
+#[derive(Debug, thiserror::Error)]
+pub enum FleetError {
+    /// The scenario is invalid.
+    #[error(transparent)]
+    Scenario(#[from] proto::ScenarioError),
+    /// The bus failed.
+    #[error(transparent)]
+    Transport(#[from] proto::transport::TransportError),
+    /// A file or folder of the run could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A binary of the fleet is not where it should be.
+    #[error(
+        "`{name}` is not in {dir}: build every binary first (`cargo build --release --bins`), or say where they are with --bin-dir"
+    )]
+    MissingBinary {
+        /// The binary.
+        name: String,
+        /// Where it was looked for.
+        dir: PathBuf,
+    },
+    /// A child did not start.
+    #[error("starting {name}: {source}")]
+    Spawn {
+        /// The child.
+        name: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// `run.svg` could not be drawn.
+    #[error("{path}: {message}")]
+    Figure {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
+}
+
+impl FleetError {
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> FleetError {
+        FleetError::Io {
+            path: path.to_owned(),
+            source,
+        }
+    }
+}

@@ -49,6 +49,16 @@ impl WireEncoding {
     }
 }
 
+impl std::fmt::Display for WireEncoding {
+    /// The name `FromStr` reads: `bincode` or `json`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            WireEncoding::Bincode => "bincode",
+            WireEncoding::Json => "json",
+        })
+    }
+}
+
 /// The error of parsing an encoding name.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("unknown encoding `{0}` (expected json or bincode)")]

@@ -125,6 +125,21 @@ impl Keys {
         format!("{}/robots/*/state", self.root)
     }
 
+    /// A robot's global path, as its agent got it from the planner (a `PlanReply`, again after
+    /// every replan): `fleet/<ns>/robots/<id>/path`.
+    ///
+    /// # Errors
+    /// [`InvalidName`] for a bad robot id.
+    pub fn robot_path(&self, id: &str) -> Result<String, InvalidName> {
+        check("robot id", id)?;
+        Ok(format!("{}/robots/{id}/path", self.root))
+    }
+
+    /// Every robot's global path: `fleet/<ns>/robots/*/path`.
+    pub fn all_robot_paths(&self) -> String {
+        format!("{}/robots/*/path", self.root)
+    }
+
     /// Ground truth of the simulator, for evaluation only (agents never read it):
     /// `fleet/<ns>/truth`.
     pub fn truth(&self) -> String {

@@ -47,6 +47,10 @@ pub struct MovingObstacle {
     /// `ping-pong` (default) or `loop`.
     #[serde(default)]
     pub mode: MotionMode,
+    /// Seconds of its motion already done at fleet time 0 (default 0: it starts at the first
+    /// waypoint), to set where along its path it is when the run begins.
+    #[serde(default)]
+    pub phase: f64,
 }
 
 /// Where a moving obstacle is and how fast it goes.
@@ -70,6 +74,24 @@ impl MovingObstacle {
         match (&self.points, self.is_polygon()) {
             (Some(points), true) => points.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max),
             _ => self.radius.unwrap_or(0.0),
+        }
+    }
+
+    /// The centre-to-boundary distance from `point` to the obstacle at time `t` (negative
+    /// inside a disc, 0 inside a polygon): the measure of the paper's Table 5.
+    pub fn distance_at(&self, point: Point, t: f64) -> f64 {
+        let at = self.state_at(t).position;
+        match (&self.points, self.is_polygon()) {
+            (Some(points), true) => {
+                let pts: Vec<_> = points
+                    .iter()
+                    .map(|p| crate::scenario::to_vector([at[0] + p[0], at[1] + p[1]]))
+                    .collect();
+                crate::ObstacleShape::polygon(&pts)
+                    .map(|shape| shape.distance_to_point(crate::scenario::to_vector(point)))
+                    .unwrap_or_else(|| (point[0] - at[0]).hypot(point[1] - at[1]))
+            }
+            _ => (point[0] - at[0]).hypot(point[1] - at[1]) - self.radius.unwrap_or(0.0),
         }
     }
 
@@ -109,7 +131,7 @@ impl MovingObstacle {
         if legs.is_empty() || self.speed <= 0.0 || cycle <= 0.0 || !t.is_finite() {
             return still;
         }
-        let mut s = (t.max(0.0) * self.speed).rem_euclid(cycle);
+        let mut s = ((t.max(0.0) + self.phase) * self.speed).rem_euclid(cycle);
         for (a, b) in &legs {
             let len = (b[0] - a[0]).hypot(b[1] - a[1]);
             if s <= len {
@@ -179,6 +201,12 @@ impl MovingObstacle {
             return Err((
                 "path",
                 format!("waypoint {i} is not finite: {:?}", self.path[i]),
+            ));
+        }
+        if !(self.phase.is_finite() && self.phase >= 0.0) {
+            return Err((
+                "phase",
+                format!("must be a finite number >= 0, got {}", self.phase),
             ));
         }
         if !(self.speed.is_finite() && self.speed >= 0.0) {
@@ -254,6 +282,38 @@ impl Sensors {
             ));
         }
         Ok(())
+    }
+}
+
+/// When readings of a `[sensors]` table fall due on the fleet clock: at 0 and then once per
+/// `1 / rate_hz`, checked at the ticks. The simulator publishes a reading when one is due, and
+/// a lockstep agent uses the same schedule to know when to wait for the tracks of a tick.
+#[derive(Clone, Debug)]
+pub struct ReadingSchedule {
+    period: f64,
+    next: f64,
+}
+
+impl ReadingSchedule {
+    /// The schedule of these (validated) settings.
+    pub fn new(settings: &Sensors) -> ReadingSchedule {
+        ReadingSchedule {
+            period: 1.0 / settings.rate_hz,
+            next: 0.0,
+        }
+    }
+
+    /// Whether a reading is due at fleet time `t` (ticks in increasing order); if so, the
+    /// next one is scheduled.
+    pub fn due(&mut self, t: f64) -> bool {
+        // A little slack so that 0.1 s steps hit a 10 Hz rate despite rounding.
+        if t + 1e-9 < self.next {
+            return false;
+        }
+        while self.next <= t + 1e-9 {
+            self.next += self.period;
+        }
+        true
     }
 }
 
@@ -460,7 +520,17 @@ mod tests {
             path,
             speed: 1.0,
             mode,
+            phase: 0.0,
         }
+    }
+
+    #[test]
+    fn a_phase_starts_the_motion_part_way() {
+        let mut m = moving(vec![[0.0, 0.0], [10.0, 0.0]], MotionMode::PingPong);
+        m.phase = 4.0;
+        assert!(close(m.state_at(0.0).position, [4.0, 0.0]));
+        assert!(close(m.state_at(8.0).position, [8.0, 0.0]));
+        assert!(close(m.state_at(8.0).velocity, [-1.0, 0.0]));
     }
 
     fn close(a: Point, b: Point) -> bool {
@@ -496,5 +566,38 @@ mod tests {
         let m = moving(vec![[3.0, 4.0]], MotionMode::Loop);
         assert_eq!(m.state_at(7.0).position, [3.0, 4.0]);
         assert_eq!(m.state_at(7.0).velocity, [0.0, 0.0]);
+    }
+}
+
+/// How long a fleet run may take (`[run]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSettings {
+    /// Seconds of fleet clock by which every robot must have arrived.
+    #[serde(default = "default_time_limit")]
+    pub time_limit: f64,
+}
+
+fn default_time_limit() -> f64 {
+    300.0
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            time_limit: default_time_limit(),
+        }
+    }
+}
+
+impl RunSettings {
+    pub(crate) fn validate(&self) -> Result<(), (&'static str, String)> {
+        if !(self.time_limit.is_finite() && self.time_limit > 0.0) {
+            return Err((
+                "time_limit",
+                format!("must be a finite number > 0, got {}", self.time_limit),
+            ));
+        }
+        Ok(())
     }
 }

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::Point;
 use crate::geometry::{ObstacleShape, polygon_defect};
-use crate::motion::{ClockSettings, MorphinSettings, MovingObstacle, Sensors};
+use crate::motion::{ClockSettings, MorphinSettings, MovingObstacle, RunSettings, Sensors};
 
 /// Why a scenario could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -144,6 +144,9 @@ pub struct Scenario {
     /// Local avoidance (Morphin).
     #[serde(default)]
     pub morphin: MorphinSettings,
+    /// The run's limits.
+    #[serde(default)]
+    pub run: RunSettings,
 }
 
 /// The world rectangle. Paths may not leave it.
@@ -449,7 +452,10 @@ impl Scenario {
             .map_err(|(name, reason)| invalid(format!("clock.{name}"), reason))?;
         self.morphin
             .validate()
-            .map_err(|(name, reason)| invalid(format!("morphin.{name}"), reason))
+            .map_err(|(name, reason)| invalid(format!("morphin.{name}"), reason))?;
+        self.run
+            .validate()
+            .map_err(|(name, reason)| invalid(format!("run.{name}"), reason))
     }
 }
 

@@ -5,7 +5,7 @@
 //! the obstacle's id only when `ids = true` (a source that already tracks). All of it comes
 //! from one PCG stream seeded by `seed`, so a run is reproducible.
 
-use proto::motion::Sensors;
+use proto::motion::{ReadingSchedule, Sensors};
 use proto::msg::{Detection, DetectionBatch, PROTOCOL_VERSION, TruthObstacle};
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
@@ -17,7 +17,7 @@ pub struct Sensor {
     settings: Sensors,
     rng: Pcg64Mcg,
     noise: Option<Normal<f64>>,
-    next: f64,
+    schedule: ReadingSchedule,
 }
 
 impl Sensor {
@@ -29,21 +29,13 @@ impl Sensor {
             noise: (settings.noise_std > 0.0)
                 .then(|| Normal::new(0.0, settings.noise_std).ok())
                 .flatten(),
-            next: 0.0,
+            schedule: ReadingSchedule::new(settings),
         }
     }
 
     /// Whether a reading is due at fleet time `t`; if so, the next is scheduled.
     pub fn due(&mut self, t: f64) -> bool {
-        // A little slack so that 0.1 s steps hit a 10 Hz rate despite rounding.
-        if t + 1e-9 < self.next {
-            return false;
-        }
-        let period = 1.0 / self.settings.rate_hz;
-        while self.next <= t + 1e-9 {
-            self.next += period;
-        }
-        true
+        self.schedule.due(t)
     }
 
     /// One reading of `truth` at time `stamp`, published as source `source`.

@@ -238,13 +238,15 @@ async fn a_live_json_source_replaces_the_simulator_and_bad_input_is_dropped() {
         batch.tracks[0].id
     };
     let until = tokio::time::Instant::now() + DEADLINE;
-    // Wait for the track to settle (1 s of the source's time).
+    // Wait for the track to settle (1 s of the source's time, which is UNIX time).
+    let mut first: Option<f64> = None;
     let (id, now) = loop {
         let r = tokio::time::timeout_at(until, tracks.recv())
             .await
             .expect("tracks in time")
             .expect("open");
-        if r.message.stamp > 1.0 && !r.message.tracks.is_empty() {
+        let since = r.message.stamp - *first.get_or_insert(r.message.stamp);
+        if since > 1.0 && !r.message.tracks.is_empty() {
             break (check(&r.message), r.message.stamp);
         }
     };

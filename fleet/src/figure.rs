@@ -1,0 +1,147 @@
+//! `run.svg`, in the style of the paper's Fig. 10: the static obstacles, each moving
+//! obstacle's sweep (its path, dashed, and its outline at a few times), each robot's initial
+//! global path (black, dashed) and the path it drove (coloured, solid).
+
+use std::path::Path;
+
+use plotters::prelude::*;
+use proto::{Point, Scenario};
+
+use crate::FleetError;
+
+const COLOURS: [RGBColor; 8] = [
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+];
+
+/// Draws the run into `path` under `title`: `paths` holds, per robot, its id, its initial path and the
+/// positions it drove; `until` is the fleet time the sweeps are drawn to.
+///
+/// # Errors
+/// [`FleetError::Figure`] when the file cannot be written.
+pub fn run_svg(
+    path: &Path,
+    title: &str,
+    scenario: &Scenario,
+    paths: &[(String, Vec<Point>, Vec<Point>)],
+    until: f64,
+) -> Result<(), FleetError> {
+    let err = |e: String| FleetError::Figure {
+        path: path.to_owned(),
+        message: e,
+    };
+    let [x0, y0, x1, y1] = scenario.world.bounds;
+    let root = SVGBackend::new(path, (760, 760)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    let area = chart.plotting_area().clone();
+    for o in &scenario.obstacles {
+        area.draw(&Polygon::new(
+            planner::report::outline(o),
+            RGBColor(120, 160, 220).filled(),
+        ))
+        .map_err(|e| err(e.to_string()))?;
+    }
+    let blue = RGBColor(31, 119, 180);
+    for m in &scenario.moving {
+        let sweep: Vec<(f64, f64)> = m.path.iter().map(|p| (p[0], p[1])).collect();
+        if sweep.len() > 1 {
+            chart
+                .draw_series(DashedLineSeries::new(sweep, 6, 4, blue.stroke_width(2)))
+                .map_err(|e| err(e.to_string()))?;
+        }
+        // The outline every 10 s.
+        let shots = ((until / 10.0).ceil() as usize).clamp(1, 60);
+        for k in 0..=shots {
+            let t = k as f64 * until / shots as f64;
+            let at = m.state_at(t).position;
+            let outline: Vec<(f64, f64)> = match (&m.points, m.is_polygon()) {
+                (Some(points), true) => points
+                    .iter()
+                    .map(|p| (at[0] + p[0], at[1] + p[1]))
+                    .collect(),
+                _ => {
+                    let r = m.radius.unwrap_or(1.0);
+                    (0..36)
+                        .map(|i| {
+                            let a = i as f64 * std::f64::consts::TAU / 36.0;
+                            (at[0] + r * a.cos(), at[1] + r * a.sin())
+                        })
+                        .collect()
+                }
+            };
+            let mut closed = outline;
+            if let Some(&first) = closed.first() {
+                closed.push(first);
+            }
+            area.draw(&PathElement::new(closed, blue.mix(0.5).stroke_width(1)))
+                .map_err(|e| err(e.to_string()))?;
+        }
+        if let Some(p) = m.path.first() {
+            area.draw(&Text::new(
+                m.id.clone(),
+                (p[0] + 2.0, p[1] + 2.0),
+                ("sans-serif", 16).into_font().color(&blue),
+            ))
+            .map_err(|e| err(e.to_string()))?;
+        }
+    }
+    for (i, (id, initial, driven)) in paths.iter().enumerate() {
+        let colour = COLOURS[i % COLOURS.len()];
+        if initial.len() > 1 {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    initial.iter().map(|p| (p[0], p[1])),
+                    5,
+                    4,
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(|e| err(e.to_string()))?;
+        }
+        chart
+            .draw_series(LineSeries::new(
+                driven.iter().map(|p| (p[0], p[1])),
+                colour.stroke_width(2),
+            ))
+            .map_err(|e| err(e.to_string()))?
+            .label(id.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+        if let Some(robot) = scenario.robot(id) {
+            for (p, filled) in [(robot.start, false), (robot.goal, true)] {
+                let style = if filled {
+                    colour.filled()
+                } else {
+                    colour.stroke_width(2)
+                };
+                area.draw(&Circle::new((p[0], p[1]), 4, style))
+                    .map_err(|e| err(e.to_string()))?;
+            }
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(e.to_string()))
+}

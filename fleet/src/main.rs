@@ -1,0 +1,142 @@
+//! `fleet`: runs a whole scenario with one command.
+//!
+//! ```text
+//! fleet run SCENARIO [--namespace NS] [--out DIR] [--no-sim] [--robots-per-agent N]
+//! ```
+//!
+//! Exit status: 0 when every robot arrived without a collision within `[run] time_limit`, 1
+//! when not (the report says why), 2 on an error before or outside the run, 130 on Ctrl-C.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use fleet::{Ending, RunOptions};
+use proto::codec::WireEncoding;
+
+#[derive(Parser)]
+#[command(name = "fleet", version, about = "Runs a fleet scenario end to end")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario: planner, tracker, agents and simulator as child processes.
+    Run(RunArgs),
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// The scenario file.
+    scenario: PathBuf,
+    /// The fleet namespace (default: the scenario's name and this process's id).
+    #[arg(long)]
+    namespace: Option<String>,
+    /// Where report.json, trajectory.csv, run.svg and logs/ go (default runs/<scenario>-<time>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// No simulator: the agents drive on live tracks, the clock is real time (UNIX seconds).
+    #[arg(long)]
+    no_sim: bool,
+    /// Robots driven by one agent process.
+    #[arg(long, default_value_t = 1)]
+    robots_per_agent: usize,
+    /// Where the fleet's binaries are (default: beside this one).
+    #[arg(long)]
+    bin_dir: Option<PathBuf>,
+    /// Do not use iceoryx2 shared memory (zenoh only).
+    #[arg(long)]
+    no_shm: bool,
+    /// Encoding of what the processes send.
+    #[arg(long, default_value = "bincode")]
+    encoding: WireEncoding,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn run(args: RunArgs) -> Result<ExitCode> {
+    let mut options = RunOptions::new(args.scenario);
+    options.namespace = args.namespace;
+    options.out = args.out;
+    options.no_sim = args.no_sim;
+    options.robots_per_agent = args.robots_per_agent.max(1);
+    options.bin_dir = args.bin_dir;
+    options.no_shm = args.no_shm;
+    options.encoding = args.encoding;
+    options.progress = !args.quiet;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    let outcome = runtime.block_on(async {
+        let shutdown = proto::cli::shutdown_token();
+        fleet::run(options, shutdown).await
+    })?;
+    let r = &outcome.report;
+    println!(
+        "{}: {:?} after {:.1} s of fleet time ({:.1} s wall)",
+        r.scenario, r.ending, r.fleet_time, r.wall_time
+    );
+    for robot in &r.robots {
+        let distances: Vec<String> = robot
+            .min_distance
+            .iter()
+            .map(|(id, d)| {
+                let initial = r
+                    .initial
+                    .robots
+                    .get(&robot.id)
+                    .and_then(|i| i.min_distance.get(id))
+                    .map_or(String::new(), |d| format!(" (initial path {d:.2})"));
+                format!("{id} {d:.2}{initial}")
+            })
+            .collect();
+        println!(
+            "  {}: {}, {:.1} s, driven {:.1}, {} collisions, min distance: {}",
+            robot.id,
+            if robot.arrived {
+                "arrived"
+            } else {
+                "NOT arrived"
+            },
+            robot.time,
+            robot.length,
+            robot.collisions,
+            if distances.is_empty() {
+                "-".into()
+            } else {
+                distances.join(", ")
+            }
+        );
+    }
+    if let Some(d) = r.min_robot_distance {
+        println!("  smallest robot-robot distance: {d:.2}");
+    }
+    for p in &r.problems {
+        println!("  problem: {p}");
+    }
+    println!("  written to {}", outcome.dir.display());
+    Ok(match (r.success, r.ending) {
+        (true, _) => ExitCode::SUCCESS,
+        (false, Ending::Interrupted) => ExitCode::from(130),
+        (false, _) => ExitCode::from(1),
+    })
+}
+
+fn main() -> ExitCode {
+    proto::cli::init_tracing("warn");
+    let Cli { command } = Cli::parse();
+    match command {
+        Command::Run(args) => match run(args) {
+            Ok(code) => code,
+            Err(err) => {
+                eprintln!("fleet: {err:#}");
+                ExitCode::from(2)
+            }
+        },
+    }
+}

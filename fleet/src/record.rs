@@ -1,0 +1,386 @@
+//! What a run leaves behind: every robot state (streamed to `trajectory.csv` as it comes), the
+//! contacts of the simulator and the paths of the planner, and from them `report.json`.
+//!
+//! Distances to moving obstacles are measured the way the paper's Table 5 does: from the
+//! robot's centre to the obstacle's boundary, with the obstacle where the scenario's motion
+//! model puts it at the state's stamp ([`proto::motion::MovingObstacle::distance_at`]), so
+//! they do not depend on the tracker's estimates.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use proto::msg::{Contact, PlanReply, RobotMode, RobotState};
+use proto::{Point, Scenario};
+use serde::Serialize;
+
+use crate::FleetError;
+
+/// One robot in `report.json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RobotReport {
+    /// The robot's id.
+    pub id: String,
+    /// Whether it reached its goal.
+    pub arrived: bool,
+    /// Fleet seconds until it arrived (the last state's stamp when it did not).
+    pub time: f64,
+    /// The length it drove.
+    pub length: f64,
+    /// Moving obstacle id → the smallest centre-to-boundary distance seen.
+    pub min_distance: BTreeMap<String, f64>,
+    /// Other robot id → the smallest boundary-to-boundary distance seen.
+    pub min_robot_distance: BTreeMap<String, f64>,
+    /// Contacts with anything, found by the simulator.
+    pub collisions: usize,
+    /// Replans after the first path.
+    pub replans: usize,
+    /// The length of its first global path.
+    pub planned_length: f64,
+}
+
+/// The initial global path of one robot, driven without avoiding (Table 5's first row).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct InitialPath {
+    /// Its length.
+    pub length: f64,
+    /// Moving obstacle id → the smallest centre-to-boundary distance.
+    pub min_distance: BTreeMap<String, f64>,
+}
+
+/// The initial paths: per obstacle the smallest over all robots, and each robot's own.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Initial {
+    /// Moving obstacle id → the smallest centre-to-boundary distance of any robot.
+    pub min_distance: BTreeMap<String, f64>,
+    /// Robot id → its initial path.
+    pub robots: BTreeMap<String, InitialPath>,
+}
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ending {
+    /// Every robot arrived.
+    Completed,
+    /// The fleet clock reached `[run] time_limit` first.
+    TimeLimit,
+    /// Stopped by Ctrl-C (SIGINT) or SIGTERM.
+    Interrupted,
+    /// A child process died.
+    ChildDied,
+}
+
+/// `report.json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Report {
+    /// The scenario file.
+    pub scenario: String,
+    /// The fleet namespace.
+    pub namespace: String,
+    /// How the run ended.
+    pub ending: Ending,
+    /// Whether every robot arrived without a collision within the time limit.
+    pub success: bool,
+    /// The last fleet time seen.
+    pub fleet_time: f64,
+    /// Wall seconds of the run.
+    pub wall_time: f64,
+    /// The smallest boundary-to-boundary distance between any two robots (absent with one).
+    pub min_robot_distance: Option<f64>,
+    /// Every robot.
+    pub robots: Vec<RobotReport>,
+    /// The initial global paths driven without avoiding.
+    pub initial: Initial,
+    /// Every contact.
+    pub contacts: Vec<Contact>,
+    /// Anything that went wrong (a child that died, a robot without a path).
+    pub problems: Vec<String>,
+}
+
+/// A robot's track record.
+#[derive(Debug, Default)]
+struct Track {
+    last: Option<RobotState>,
+    length: f64,
+    arrived_at: Option<f64>,
+    min_distance: BTreeMap<String, f64>,
+    min_robot: BTreeMap<String, f64>,
+    paths: Vec<PlanReply>,
+    trajectory: Vec<Point>,
+}
+
+/// Collects a run.
+pub struct Recorder {
+    scenario: Scenario,
+    csv: BufWriter<File>,
+    robots: BTreeMap<String, Track>,
+    /// The positions of every robot at a stamp, until all have reported it.
+    by_stamp: BTreeMap<i64, HashMap<String, Point>>,
+    contacts: Vec<Contact>,
+    fleet_time: f64,
+}
+
+fn key(stamp: f64) -> i64 {
+    (stamp * 1e6).round() as i64
+}
+
+fn min_into(map: &mut BTreeMap<String, f64>, id: &str, d: f64) {
+    let e = map.entry(id.to_owned()).or_insert(f64::INFINITY);
+    *e = e.min(d);
+}
+
+impl Recorder {
+    /// A recorder writing `trajectory.csv` into `dir`.
+    ///
+    /// # Errors
+    /// The file cannot be created.
+    pub fn new(scenario: &Scenario, dir: &Path) -> Result<Recorder, FleetError> {
+        let path = dir.join("trajectory.csv");
+        let file = File::create(&path).map_err(|e| FleetError::io(&path, e))?;
+        let mut csv = BufWriter::new(file);
+        writeln!(csv, "stamp,robot,x,y,vx,vy,heading,mode")
+            .map_err(|e| FleetError::io(&path, e))?;
+        Ok(Recorder {
+            scenario: scenario.clone(),
+            csv,
+            robots: scenario
+                .robots
+                .iter()
+                .map(|r| (r.id.clone(), Track::default()))
+                .collect(),
+            by_stamp: BTreeMap::new(),
+            contacts: Vec::new(),
+            fleet_time: 0.0,
+        })
+    }
+
+    /// Records a robot state; states of unknown robots, with non-finite values or older than
+    /// the robot's last one are ignored (returns false).
+    pub fn state(&mut self, s: &RobotState) -> bool {
+        let ok = s.stamp.is_finite()
+            && s.position.iter().chain(&s.velocity).all(|v| v.is_finite())
+            && s.heading.is_finite();
+        let Some(track) = self.robots.get_mut(&s.robot) else {
+            return false;
+        };
+        if !ok || track.last.as_ref().is_some_and(|l| s.stamp <= l.stamp) {
+            return false;
+        }
+        let _ = writeln!(
+            self.csv,
+            "{},{},{},{},{},{},{},{}",
+            s.stamp,
+            s.robot,
+            s.position[0],
+            s.position[1],
+            s.velocity[0],
+            s.velocity[1],
+            s.heading,
+            mode_name(s.mode)
+        );
+        if let Some(l) = &track.last {
+            track.length += (s.position[0] - l.position[0]).hypot(s.position[1] - l.position[1]);
+        }
+        if s.mode == RobotMode::Arrived && track.arrived_at.is_none() {
+            track.arrived_at = Some(s.stamp);
+        }
+        for m in &self.scenario.moving {
+            min_into(
+                &mut track.min_distance,
+                &m.id,
+                m.distance_at(s.position, s.stamp),
+            );
+        }
+        track.trajectory.push(s.position);
+        track.last = Some(s.clone());
+        self.fleet_time = self.fleet_time.max(s.stamp);
+        // Robot to robot, at equal stamps.
+        let at = self.by_stamp.entry(key(s.stamp)).or_default();
+        at.insert(s.robot.clone(), s.position);
+        let radius = |id: &str| self.scenario.robot(id).map_or(0.0, |r| r.radius);
+        let me = radius(&s.robot);
+        let pairs: Vec<(String, f64)> = at
+            .iter()
+            .filter(|(id, _)| **id != s.robot)
+            .map(|(id, p)| {
+                let d = (p[0] - s.position[0]).hypot(p[1] - s.position[1]) - me - radius(id);
+                (id.clone(), d)
+            })
+            .collect();
+        let complete = at.len() == self.robots.len();
+        for (other, d) in pairs {
+            if let Some(t) = self.robots.get_mut(&s.robot) {
+                min_into(&mut t.min_robot, &other, d);
+            }
+            if let Some(t) = self.robots.get_mut(&other) {
+                min_into(&mut t.min_robot, &s.robot, d);
+            }
+        }
+        if complete {
+            let k = key(s.stamp);
+            self.by_stamp.retain(|&stamp, _| stamp > k);
+        }
+        // Bound the memory when a robot has stopped reporting.
+        while self.by_stamp.len() > 10_000 {
+            self.by_stamp.pop_first();
+        }
+        true
+    }
+
+    /// Records a path an agent published.
+    pub fn path(&mut self, reply: &PlanReply) {
+        if let Some(t) = self.robots.get_mut(&reply.robot) {
+            t.paths.push(reply.clone());
+        }
+    }
+
+    /// Records contacts from the ground truth.
+    pub fn contacts(&mut self, contacts: &[Contact]) {
+        self.contacts.extend_from_slice(contacts);
+    }
+
+    /// Notes the fleet time of a clock tick.
+    pub fn tick(&mut self, stamp: f64) {
+        if stamp.is_finite() {
+            self.fleet_time = self.fleet_time.max(stamp);
+        }
+    }
+
+    /// The latest fleet time.
+    pub fn fleet_time(&self) -> f64 {
+        self.fleet_time
+    }
+
+    /// How many robots have arrived.
+    pub fn arrived(&self) -> usize {
+        self.robots
+            .values()
+            .filter(|t| t.arrived_at.is_some())
+            .count()
+    }
+
+    /// Whether every robot has arrived.
+    pub fn all_arrived(&self) -> bool {
+        self.arrived() == self.robots.len()
+    }
+
+    /// Whether every robot has its first path.
+    pub fn all_planned(&self) -> bool {
+        self.robots.values().all(|t| !t.paths.is_empty())
+    }
+
+    /// The first path of each robot, and the path it drove.
+    pub fn paths(&self) -> Vec<(String, Vec<Point>, Vec<Point>)> {
+        self.robots
+            .iter()
+            .map(|(id, t)| {
+                (
+                    id.clone(),
+                    t.paths
+                        .first()
+                        .map(|p| p.waypoints.clone())
+                        .unwrap_or_default(),
+                    t.trajectory.clone(),
+                )
+            })
+            .collect()
+    }
+
+    /// Flushes `trajectory.csv`.
+    ///
+    /// # Errors
+    /// The write fails.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.csv.flush()
+    }
+
+    /// The report of the run so far.
+    pub fn report(
+        &self,
+        scenario_file: &str,
+        namespace: &str,
+        ending: Ending,
+        wall_time: f64,
+        mut problems: Vec<String>,
+    ) -> Report {
+        let limit = self.scenario.run.time_limit;
+        let mut robots = Vec::new();
+        let mut initial = Initial {
+            min_distance: BTreeMap::new(),
+            robots: BTreeMap::new(),
+        };
+        for (id, t) in &self.robots {
+            let collisions = self.contacts.iter().filter(|c| c.robot == *id).count();
+            robots.push(RobotReport {
+                id: id.clone(),
+                arrived: t.arrived_at.is_some_and(|a| a <= limit + 1e-9),
+                time: t
+                    .arrived_at
+                    .or(t.last.as_ref().map(|l| l.stamp))
+                    .unwrap_or(0.0),
+                length: t.length,
+                min_distance: t.min_distance.clone(),
+                min_robot_distance: t.min_robot.clone(),
+                collisions,
+                replans: t.paths.len().saturating_sub(1),
+                planned_length: t.paths.first().map_or(0.0, |p| p.length),
+            });
+            let (Some(first), Some(robot)) = (t.paths.first(), self.scenario.robot(id)) else {
+                problems.push(format!("robot {id} never got a global path"));
+                continue;
+            };
+            let driven =
+                robot_agent::drive_without_avoiding(robot, &self.scenario, &first.waypoints, limit);
+            let mut min = BTreeMap::new();
+            for (stamp, p) in &driven {
+                for m in &self.scenario.moving {
+                    min_into(&mut min, &m.id, m.distance_at(*p, *stamp));
+                }
+            }
+            for (m, d) in &min {
+                min_into(&mut initial.min_distance, m, *d);
+            }
+            initial.robots.insert(
+                id.clone(),
+                InitialPath {
+                    length: first.length,
+                    min_distance: min,
+                },
+            );
+        }
+        let min_robot_distance = robots
+            .iter()
+            .flat_map(|r| r.min_robot_distance.values().copied())
+            .reduce(f64::min);
+        let success = ending == Ending::Completed
+            && robots.iter().all(|r| r.arrived && r.collisions == 0)
+            && problems.is_empty();
+        Report {
+            scenario: scenario_file.to_owned(),
+            namespace: namespace.to_owned(),
+            ending,
+            success,
+            fleet_time: self.fleet_time,
+            wall_time,
+            min_robot_distance,
+            robots,
+            initial,
+            contacts: self.contacts.clone(),
+            problems,
+        }
+    }
+}
+
+/// The snake_case name of a mode, as in the JSON protocol.
+pub fn mode_name(mode: RobotMode) -> &'static str {
+    match mode {
+        RobotMode::Idle => "idle",
+        RobotMode::Following => "following",
+        RobotMode::EarlyWarning => "early_warning",
+        RobotMode::Avoiding => "avoiding",
+        RobotMode::Stopped => "stopped",
+        RobotMode::Arrived => "arrived",
+    }
+}

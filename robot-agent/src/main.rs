@@ -1,0 +1,114 @@
+//! `robot-agent`: drives one robot of a scenario (or several, with `--robots`).
+//!
+//! ```text
+//! robot-agent --scenario F [--robots r1,r2] [--realtime] [--namespace NS] [--connect ...]
+//! ```
+//!
+//! Gets the robot's global path from the planner service, then answers the fleet clock with
+//! its state, avoiding moving obstacles and the other robots with Morphin. Ctrl-C stops it; it
+//! prints its counters then.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::Ordering::Relaxed;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use proto::Scenario;
+use proto::keys::Role;
+use proto::transport::TransportConfig;
+use robot_agent::{AgentConfig, AgentStats};
+
+#[derive(Parser)]
+#[command(
+    name = "robot-agent",
+    version,
+    about = "A robot of the fleet: global path, Morphin avoidance"
+)]
+struct Cli {
+    /// The scenario (the same file the other processes read).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// The robots this process drives, comma-separated (default: the scenario's only robot).
+    #[arg(long, value_delimiter = ',')]
+    robots: Vec<String>,
+    /// The clock is real time (live trackers, no simulator): never wait for a tick's inputs.
+    #[arg(long)]
+    realtime: bool,
+    /// Tracks older than this many seconds of fleet time are stale: the robot stops.
+    #[arg(long, default_value_t = 0.5)]
+    stale_after: f64,
+    /// Seconds of fleet time blocked (every arc colliding) before asking for a new path.
+    #[arg(long, default_value_t = 3.0)]
+    replan_after: f64,
+    /// Wall seconds to keep trying to get the first path.
+    #[arg(long, default_value_t = 120.0)]
+    plan_patience: f64,
+    #[command(flatten)]
+    transport: proto::cli::TransportArgs,
+}
+
+fn run(cli: Cli) -> Result<ExitCode> {
+    let scenario = Scenario::load(&cli.scenario)?;
+    let robots = if cli.robots.is_empty() {
+        match scenario.robots.as_slice() {
+            [only] => vec![only.id.clone()],
+            [] => bail!("{}: the scenario has no robot", cli.scenario.display()),
+            _ => bail!(
+                "{}: the scenario has {} robots; say which with --robots",
+                cli.scenario.display(),
+                scenario.robots.len()
+            ),
+        }
+    } else {
+        cli.robots.clone()
+    };
+    if let Some(unknown) = robots.iter().find(|id| scenario.robot(id).is_none()) {
+        bail!(
+            "{}: robot `{unknown}` is not in the scenario",
+            cli.scenario.display()
+        );
+    }
+    for (name, v) in [
+        ("--stale-after", cli.stale_after),
+        ("--replan-after", cli.replan_after),
+        ("--plan-patience", cli.plan_patience),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{name} must be a finite number > 0, got {v}");
+        }
+    }
+    let mut config = AgentConfig::new(scenario, robots);
+    config.realtime |= cli.realtime;
+    config.stale_after = cli.stale_after;
+    config.driver.replan_after = cli.replan_after;
+    config.plan_patience = std::time::Duration::from_secs_f64(cli.plan_patience);
+    let transport = TransportConfig::from(&cli.transport);
+    proto::cli::run_with_bus(transport, Role::Agent, |bus, shutdown| async move {
+        let stats = Arc::new(AgentStats::default());
+        let result = robot_agent::run(config, bus, shutdown, stats.clone()).await;
+        eprintln!(
+            "robot-agent: {} ticks, {} plans, {} replans, {} malformed, {} stale, {} late inputs",
+            stats.ticks.load(Relaxed),
+            stats.plans.load(Relaxed),
+            stats.replans.load(Relaxed),
+            stats.malformed.load(Relaxed),
+            stats.stale.load(Relaxed),
+            stats.late_inputs.load(Relaxed),
+        );
+        result.context("robot agent")?;
+        Ok(ExitCode::SUCCESS)
+    })
+}
+
+fn main() -> ExitCode {
+    proto::cli::init_tracing("warn");
+    match run(Cli::parse()) {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("robot-agent: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

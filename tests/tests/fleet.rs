@@ -1,0 +1,193 @@
+//! The whole fleet through the launcher, in lockstep: the paper's dynamic scenario (Table 5's
+//! finding), eight robots swapping places through moving obstacles, and Ctrl-C leaving
+//! nothing behind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use tests::{Child, TempDir, binary, unique_namespace, workspace_root};
+
+/// Far more than a run takes on 2 cores; only a hung run gets near it.
+const DEADLINE: Duration = Duration::from_secs(900);
+
+fn fleet(scenario: &str, out: &Path, ns: &str, extra: &[&str]) -> Command {
+    let bin = binary("fleet", "fleet");
+    let mut cmd = Command::new(&bin);
+    cmd.current_dir(workspace_root())
+        .args(["run", scenario, "--quiet", "--namespace", ns, "--out"])
+        .arg(out)
+        .args(extra)
+        .stdin(Stdio::null());
+    cmd
+}
+
+fn wait(child: &mut Child, deadline: Duration) -> ExitStatus {
+    let until = Instant::now() + deadline;
+    loop {
+        if let Ok(Some(status)) = child.0.try_wait() {
+            return status;
+        }
+        assert!(
+            Instant::now() < until,
+            "the run did not end within {deadline:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn report(out: &Path) -> Value {
+    let text = std::fs::read_to_string(out.join("report.json")).expect("report.json written");
+    serde_json::from_str(&text).expect("report.json is JSON")
+}
+
+fn num(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+/// The children the launcher started, from `logs/pids.txt`.
+fn child_pids(out: &Path) -> Vec<(String, i64)> {
+    std::fs::read_to_string(out.join("logs/pids.txt"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| {
+            let (name, pid) = l.split_once(' ')?;
+            Some((name.to_owned(), pid.trim().parse().ok()?))
+        })
+        .collect()
+}
+
+fn alive(pid: i64) -> bool {
+    // A zombie is gone for our purposes; /proc/<pid>/stat says "Z".
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| {
+            s.rsplit_once(')')
+                .is_some_and(|(_, rest)| !rest.trim_start().starts_with('Z'))
+        })
+        .unwrap_or(false)
+}
+
+fn assert_nothing_left(out: &Path) {
+    let pids = child_pids(out);
+    assert!(pids.len() >= 4, "children recorded: {pids:?}");
+    for (name, pid) in &pids {
+        assert!(!alive(*pid), "{name} (pid {pid}) is still running");
+    }
+    let dead = proto::shm::dead_nodes();
+    for (name, pid) in &pids {
+        assert!(
+            !dead.contains(pid),
+            "{name} (pid {pid}) left iceoryx2 resources behind"
+        );
+    }
+}
+
+#[test]
+fn the_paper_scenario_avoids_both_obstacles_that_the_initial_path_hits() {
+    let dir = TempDir::new("fleet-paper");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("paper");
+    let mut child = Child(
+        fleet("scenarios/paper-dynamic.toml", &out, &ns, &[])
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("fleet starts"),
+    );
+    let status = wait(&mut child, DEADLINE);
+    let r = report(&out);
+    assert!(status.success(), "fleet run failed ({status}): {r:#}");
+    assert_eq!(r["ending"], "completed");
+    let robot = &r["robots"][0];
+    assert_eq!(robot["id"], "r1");
+    assert_eq!(robot["arrived"], true);
+    assert_eq!(robot["collisions"], 0);
+    let d_c = 5.0;
+    for id in ["A", "B"] {
+        let initial = num(&r["initial"]["min_distance"][id]);
+        let driven = num(&robot["min_distance"][id]);
+        assert!(
+            initial < d_c,
+            "the initial path passes {id} at {initial}, not within d_c"
+        );
+        assert!(
+            driven >= d_c,
+            "the driven path came within {driven} of {id}"
+        );
+    }
+    assert!(num(&robot["length"]) > num(&robot["planned_length"]) * 0.99);
+    assert!(out.join("trajectory.csv").is_file());
+    let svg = std::fs::read_to_string(out.join("run.svg")).expect("run.svg");
+    assert!(svg.contains("<svg"));
+    assert_nothing_left(&out);
+}
+
+#[test]
+fn eight_robots_swap_places_through_moving_obstacles_without_a_contact() {
+    let dir = TempDir::new("fleet-eight");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("eight");
+    // Two robots per agent process: 4 agents, which also exercises --robots.
+    let mut child = Child(
+        fleet(
+            "scenarios/crossing-8.toml",
+            &out,
+            &ns,
+            &["--robots-per-agent", "2"],
+        )
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("fleet starts"),
+    );
+    let status = wait(&mut child, DEADLINE);
+    let r = report(&out);
+    assert!(status.success(), "fleet run failed ({status}): {r:#}");
+    let robots = r["robots"].as_array().expect("robots");
+    assert_eq!(robots.len(), 8);
+    for robot in robots {
+        assert_eq!(robot["arrived"], true, "{robot:#}");
+        assert_eq!(robot["collisions"], 0, "{robot:#}");
+    }
+    assert!(r["contacts"].as_array().is_some_and(Vec::is_empty));
+    let closest = num(&r["min_robot_distance"]);
+    assert!(closest > 0.0, "robots touched: {closest}");
+    assert_nothing_left(&out);
+}
+
+#[test]
+fn ctrl_c_stops_every_child_and_still_writes_the_report() {
+    let dir = TempDir::new("fleet-sigint");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("sigint");
+    let mut child = Child(
+        fleet("scenarios/paper-dynamic.toml", &out, &ns, &[])
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("fleet starts"),
+    );
+    // Wait until the robot is on its way: a few lines of trajectory.
+    let until = Instant::now() + Duration::from_secs(300);
+    let csv: PathBuf = out.join("trajectory.csv");
+    loop {
+        let lines = std::fs::read_to_string(&csv)
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if lines > 3 && child_pids(&out).iter().any(|(n, _)| n == "simulator") {
+            break;
+        }
+        assert!(
+            child.0.try_wait().ok().flatten().is_none(),
+            "fleet ended early"
+        );
+        assert!(Instant::now() < until, "the run did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let status = child
+        .interrupt(Duration::from_secs(60))
+        .expect("fleet stops after SIGINT");
+    assert_eq!(status.code(), Some(130), "exit status {status}");
+    let r = report(&out);
+    assert_eq!(r["ending"], "interrupted");
+    assert_eq!(r["success"], false);
+    assert_nothing_left(&out);
+}
