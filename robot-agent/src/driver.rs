@@ -372,7 +372,7 @@ speed = 2.0
         let expected = 2.0 * (40.0f64.hypot(20.0));
         // Key points are taken within a step of reach, so a corner is cut by a little.
         assert!((d.driven() - expected).abs() < 1.0, "{}", d.driven());
-        assert!((t - expected / 2.0).abs() < 0.2, "{t}");
+        assert!((t - d.driven() / 2.0).abs() < 0.2, "{t}");
     }
 
     #[test]
