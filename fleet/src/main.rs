@@ -47,6 +47,13 @@ struct RunArgs {
     /// Where the fleet's binaries are (default: beside this one).
     #[arg(long)]
     bin_dir: Option<PathBuf>,
+    /// A zenoh endpoint the launcher connects to besides its own socket, e.g. a zenohd router
+    /// or a live source's listener (repeatable). The children reach it through the launcher.
+    #[arg(long)]
+    connect: Vec<String>,
+    /// A zenoh JSON5 configuration file for the launcher's session.
+    #[arg(long)]
+    config: Option<PathBuf>,
     /// Do not use iceoryx2 shared memory (zenoh only).
     #[arg(long)]
     no_shm: bool,
@@ -66,6 +73,8 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     options.robots_per_agent = args.robots_per_agent.max(1);
     options.bin_dir = args.bin_dir;
     options.no_shm = args.no_shm;
+    options.connect = args.connect;
+    options.zenoh_config = args.config;
     options.encoding = args.encoding;
     options.progress = !args.quiet;
     let runtime = tokio::runtime::Builder::new_multi_thread()

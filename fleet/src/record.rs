@@ -120,6 +120,9 @@ pub struct Recorder {
     by_stamp: BTreeMap<i64, HashMap<String, Point>>,
     contacts: Vec<Contact>,
     fleet_time: f64,
+    /// The fleet time the run began: 0 with the simulator, the first tick's UNIX time on a
+    /// live run. Times in the report and the motion of the moving obstacles count from it.
+    origin: Option<f64>,
 }
 
 fn key(stamp: f64) -> i64 {
@@ -153,6 +156,7 @@ impl Recorder {
             by_stamp: BTreeMap::new(),
             contacts: Vec::new(),
             fleet_time: 0.0,
+            origin: None,
         })
     }
 
@@ -168,6 +172,7 @@ impl Recorder {
         if !ok || track.last.as_ref().is_some_and(|l| s.stamp <= l.stamp) {
             return false;
         }
+        let origin = *self.origin.get_or_insert(s.stamp);
         let _ = writeln!(
             self.csv,
             "{},{},{},{},{},{},{},{}",
@@ -190,7 +195,7 @@ impl Recorder {
             min_into(
                 &mut track.min_distance,
                 &m.id,
-                m.distance_at(s.position, s.stamp),
+                m.distance_at(s.position, s.stamp - origin),
             );
         }
         track.trajectory.push(s.position);
@@ -244,13 +249,14 @@ impl Recorder {
     /// Notes the fleet time of a clock tick.
     pub fn tick(&mut self, stamp: f64) {
         if stamp.is_finite() {
+            self.origin.get_or_insert(stamp);
             self.fleet_time = self.fleet_time.max(stamp);
         }
     }
 
-    /// The latest fleet time.
+    /// The latest fleet time, from the start of the run.
     pub fn fleet_time(&self) -> f64 {
-        self.fleet_time
+        self.fleet_time - self.origin.unwrap_or(0.0)
     }
 
     /// How many robots have arrived.
@@ -306,6 +312,7 @@ impl Recorder {
         mut problems: Vec<String>,
     ) -> Report {
         let limit = self.scenario.run.time_limit;
+        let origin = self.origin.unwrap_or(0.0);
         let mut robots = Vec::new();
         let mut initial = Initial {
             min_distance: BTreeMap::new(),
@@ -315,11 +322,11 @@ impl Recorder {
             let collisions = self.contacts.iter().filter(|c| c.robot == *id).count();
             robots.push(RobotReport {
                 id: id.clone(),
-                arrived: t.arrived_at.is_some_and(|a| a <= limit + 1e-9),
+                arrived: t.arrived_at.is_some_and(|a| a - origin <= limit + 1e-9),
                 time: t
                     .arrived_at
                     .or(t.last.as_ref().map(|l| l.stamp))
-                    .unwrap_or(0.0),
+                    .map_or(0.0, |a| a - origin),
                 length: t.length,
                 min_distance: t.min_distance.clone(),
                 min_robot_distance: t.min_robot.clone(),
@@ -362,7 +369,7 @@ impl Recorder {
             namespace: namespace.to_owned(),
             ending,
             success,
-            fleet_time: self.fleet_time,
+            fleet_time: self.fleet_time(),
             wall_time,
             min_robot_distance,
             robots,

@@ -49,6 +49,10 @@ pub struct RunOptions {
     pub robots_per_agent: usize,
     /// iceoryx2 off.
     pub no_shm: bool,
+    /// Endpoints the launcher connects to besides its own socket (a router, a live source).
+    pub connect: Vec<String>,
+    /// A zenoh configuration file for the launcher's session.
+    pub zenoh_config: Option<PathBuf>,
     /// What the processes send.
     pub encoding: WireEncoding,
     /// Show a progress bar (on a terminal).
@@ -68,6 +72,8 @@ impl RunOptions {
             bin_dir: None,
             robots_per_agent: 1,
             no_shm: false,
+            connect: Vec::new(),
+            zenoh_config: None,
             encoding: WireEncoding::Bincode,
             progress: true,
             startup: Duration::from_secs(60),
@@ -232,6 +238,8 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
     let endpoint = format!("unixsock-stream/{}", socket.display());
     let mut config = TransportConfig::new(namespace.clone());
     config.listen = vec![endpoint.clone()];
+    config.connect = options.connect.clone();
+    config.zenoh_config = options.zenoh_config.clone();
     config.shm = !options.no_shm;
     config.encoding = options.encoding;
     let bus = Arc::new(Bus::open(config, Role::Client).await?);

@@ -21,7 +21,7 @@
 //! Tracks older than `stale_after` seconds of fleet time are stale: the robots stop until
 //! fresh tracks come.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -124,8 +124,14 @@ enum Input {
 /// What the agent knows of the world besides its own robots.
 struct Inputs {
     tracks: Option<TrackBatch>,
-    peers: HashMap<String, RobotState>,
+    /// The latest few states of each other robot, oldest first. A quick peer may already have
+    /// answered the tick being handled; its state at the tick is the one used, so that the
+    /// outcome does not depend on who was faster.
+    peers: BTreeMap<String, VecDeque<RobotState>>,
 }
+
+/// States kept per peer.
+const PEER_HISTORY: usize = 4;
 
 fn finite(p: [f64; 2]) -> bool {
     p[0].is_finite() && p[1].is_finite()
@@ -160,12 +166,12 @@ impl Inputs {
                     warn!(robot = %state.robot, "refused a robot state with non-finite values");
                     return;
                 }
-                let newer = self
-                    .peers
-                    .get(&state.robot)
-                    .is_none_or(|s| state.stamp >= s.stamp);
-                if newer {
-                    self.peers.insert(state.robot.clone(), state);
+                let history = self.peers.entry(state.robot.clone()).or_default();
+                if history.back().is_none_or(|s| state.stamp > s.stamp) {
+                    history.push_back(state);
+                    if history.len() > PEER_HISTORY {
+                        history.pop_front();
+                    }
                 }
             }
         }
@@ -176,7 +182,20 @@ impl Inputs {
     }
 
     fn peer_at(&self, id: &str, t: f64) -> bool {
-        self.peers.get(id).is_some_and(|s| s.stamp >= t - 1e-9)
+        self.peers
+            .get(id)
+            .and_then(VecDeque::back)
+            .is_some_and(|s| s.stamp >= t - 1e-9)
+    }
+
+    /// Each peer's state at `t`: the latest stamped at or before it (else its oldest).
+    fn peers_at(&self, t: f64) -> impl Iterator<Item = &RobotState> {
+        self.peers.values().filter_map(move |h| {
+            h.iter()
+                .rev()
+                .find(|s| s.stamp <= t + 1e-9)
+                .or_else(|| h.front())
+        })
     }
 }
 
@@ -388,7 +407,7 @@ pub async fn run(
 
     let mut inputs = Inputs {
         tracks: None,
-        peers: HashMap::new(),
+        peers: BTreeMap::new(),
     };
     let mut peers_up: HashSet<String> = HashSet::new();
     let mut trackers_up: HashSet<String> = HashSet::new();
@@ -503,8 +522,7 @@ pub async fn run(
         // Every robot's mover at time t: remote peers from their states, hosted ones from the
         // drivers before any of them steps.
         let mut robots: Vec<(String, Mover)> = inputs
-            .peers
-            .values()
+            .peers_at(t)
             .map(|s| {
                 let age = (t - s.stamp).max(0.0);
                 let v = to_vector(s.velocity);
@@ -523,6 +541,8 @@ pub async fn run(
                 .iter()
                 .map(|h| (h.driver.id().to_owned(), h.driver.as_mover())),
         );
+        // The same order however the robots are spread over processes.
+        robots.sort_by(|a, b| a.0.cmp(&b.0));
         let fresh = inputs
             .tracks
             .as_ref()

@@ -70,7 +70,7 @@ fn alive(pid: i64) -> bool {
 
 fn assert_nothing_left(out: &Path) {
     let pids = child_pids(out);
-    assert!(pids.len() >= 4, "children recorded: {pids:?}");
+    assert!(pids.len() >= 3, "children recorded: {pids:?}");
     for (name, pid) in &pids {
         assert!(!alive(*pid), "{name} (pid {pid}) is still running");
     }
@@ -189,5 +189,98 @@ fn ctrl_c_stops_every_child_and_still_writes_the_report() {
     let r = report(&out);
     assert_eq!(r["ending"], "interrupted");
     assert_eq!(r["success"], false);
+    assert_nothing_left(&out);
+}
+
+#[test]
+fn the_same_scenario_twice_drives_the_same_trajectory() {
+    let dir = TempDir::new("fleet-twice");
+    let mut trajectories = Vec::new();
+    for k in 0..2 {
+        let out = dir.0.join(format!("run{k}"));
+        let ns = unique_namespace("twice");
+        let mut child = Child(
+            fleet("scenarios/paper-dynamic.toml", &out, &ns, &["--no-shm"])
+                .stdout(Stdio::null())
+                .spawn()
+                .expect("fleet starts"),
+        );
+        assert!(wait(&mut child, DEADLINE).success());
+        // Up to the arrival: the launcher may see a few more ticks on one run than the other.
+        let text = std::fs::read_to_string(out.join("trajectory.csv")).expect("trajectory");
+        let rows: Vec<String> = text
+            .lines()
+            .take_while(|l| !l.ends_with(",arrived"))
+            .map(str::to_owned)
+            .collect();
+        assert!(rows.len() > 100);
+        trajectories.push(rows);
+    }
+    assert_eq!(trajectories[0], trajectories[1], "lockstep runs differ");
+}
+
+#[test]
+fn without_the_simulator_the_fleet_drives_on_live_tracks_in_real_time() {
+    let dir = TempDir::new("fleet-live");
+    let ns = unique_namespace("live");
+    let scenario = dir.0.join("live.toml");
+    std::fs::write(
+        &scenario,
+        r#"
+[world]
+bounds = [0.0, 0.0, 200.0, 200.0]
+[[robots]]
+id = "r1"
+start = [20.0, 100.0]
+goal = [44.0, 100.0]
+speed = 6.0
+[clock]
+mode = "realtime"
+step = 0.1
+[run]
+time_limit = 120.0
+"#,
+    )
+    .expect("scenario");
+    // A live source (the circle example, JSON, UNIX-time stamps) on a listener of its own
+    // network, which the launcher joins with --connect.
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    let endpoint = dir.endpoint("site");
+    let _site = rt.block_on(tests::listening_bus(&ns, &endpoint, false));
+    let mut source =
+        std::process::Command::new(tests::example("obstacle-tracker", "circle_obstacle"));
+    source.args([
+        "--namespace",
+        &ns,
+        "--connect",
+        &endpoint,
+        "--center",
+        "150,150",
+        "--radius",
+        "10",
+        "--source",
+        "lidar",
+    ]);
+    let _source = Child::spawn(source);
+    let out = dir.0.join("run");
+    let mut child = Child(
+        fleet(
+            scenario.to_str().expect("utf-8 path"),
+            &out,
+            &ns,
+            &["--no-sim", "--connect", &endpoint],
+        )
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("fleet starts"),
+    );
+    let status = wait(&mut child, DEADLINE);
+    let r = report(&out);
+    assert!(status.success(), "fleet run failed ({status}): {r:#}");
+    assert_eq!(r["ending"], "completed");
+    assert_eq!(r["robots"][0]["arrived"], true);
+    // Real time: about 4 s of driving, on UNIX-time stamps relative to the first tick.
+    let t = num(&r["robots"][0]["time"]);
+    assert!(t > 3.0 && t < 120.0, "arrival time {t}");
     assert_nothing_left(&out);
 }
