@@ -36,29 +36,9 @@ pub fn run_svg(
         path: path.to_owned(),
         message: e,
     };
-    let [x0, y0, x1, y1] = scenario.world.bounds;
     let root = SVGBackend::new(path, (760, 760)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(30)
-        .y_label_area_size(40)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| err(e.to_string()))?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .draw()
-        .map_err(|e| err(e.to_string()))?;
+    let mut chart = planner::report::map_chart(&root, title, scenario).map_err(err)?;
     let area = chart.plotting_area().clone();
-    for o in &scenario.obstacles {
-        area.draw(&Polygon::new(
-            planner::report::outline(o),
-            RGBColor(120, 160, 220).filled(),
-        ))
-        .map_err(|e| err(e.to_string()))?;
-    }
     let blue = RGBColor(31, 119, 180);
     for m in &scenario.moving {
         let sweep: Vec<(f64, f64)> = m.path.iter().map(|p| (p[0], p[1])).collect();

@@ -101,11 +101,5 @@ fn run(cli: Cli) -> Result<ExitCode> {
 
 fn main() -> ExitCode {
     proto::cli::init_tracing("warn");
-    match run(Cli::parse()) {
-        Ok(code) => code,
-        Err(err) => {
-            eprintln!("obstacle-tracker: {err:#}");
-            ExitCode::FAILURE
-        }
-    }
+    proto::cli::exit_code("obstacle-tracker", run(Cli::parse()))
 }

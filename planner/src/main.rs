@@ -311,13 +311,7 @@ impl BenchArgs {
 
 fn main() -> ExitCode {
     proto::cli::init_tracing("warn");
-    match run(Cli::parse()) {
-        Ok(code) => code,
-        Err(err) => {
-            eprintln!("planner: {err:#}");
-            ExitCode::FAILURE
-        }
-    }
+    proto::cli::exit_code("planner", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {

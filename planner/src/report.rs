@@ -25,7 +25,40 @@ fn report_error(path: &Path) -> impl Fn(String) -> Error + '_ {
     }
 }
 
-type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+/// A chart of the scenario plane, drawn into an SVG.
+pub type Chart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart of `scenario`'s world under `title`, with axes and the static obstacles drawn.
+///
+/// # Errors
+/// The drawing backend's message.
+pub fn map_chart<'a, 'b>(
+    root: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+    scenario: &Scenario,
+) -> Result<Chart<'a, 'b>, String> {
+    let [x0, y0, x1, y1] = scenario.world.bounds;
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let area = chart.plotting_area().clone();
+    for o in &scenario.obstacles {
+        area.draw(&Polygon::new(outline(o), RGBColor(120, 160, 220).filled()))
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(chart)
+}
 
 /// Draws the legend and writes the file.
 fn finish<'a, 'b: 'a>(
@@ -61,33 +94,18 @@ pub fn outline(obstacle: &Obstacle) -> Vec<(f64, f64)> {
 /// [`Error::Report`] when the file cannot be written.
 pub fn environment_svg(path: &Path, scenario: &Scenario, rows: &[PathRow]) -> Result<(), Error> {
     let err = report_error(path);
-    let [x0, y0, x1, y1] = scenario.world.bounds;
     let root = SVGBackend::new(path, (720, 720)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let title = rows
         .first()
         .map(|r| r.environment.clone())
         .unwrap_or_default();
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("{title}: best path of each algorithm"),
-            ("sans-serif", 20),
-        )
-        .margin(10)
-        .x_label_area_size(30)
-        .y_label_area_size(40)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| err(e.to_string()))?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .draw()
-        .map_err(|e| err(e.to_string()))?;
+    let mut chart = map_chart(
+        &root,
+        &format!("{title}: best path of each algorithm"),
+        scenario,
+    )
+    .map_err(&err)?;
     let area = chart.plotting_area().clone();
-    for o in &scenario.obstacles {
-        area.draw(&Polygon::new(outline(o), RGBColor(120, 160, 220).filled()))
-            .map_err(|e| err(e.to_string()))?;
-    }
     for (i, r) in rows.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         chart

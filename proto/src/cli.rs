@@ -54,6 +54,18 @@ pub fn init_tracing(default: &str) {
         .init();
 }
 
+/// The exit code of a binary's `run`: its own, or failure after printing the error chain as
+/// `name: error: cause: ...` on stderr.
+pub fn exit_code(
+    name: &str,
+    result: anyhow::Result<std::process::ExitCode>,
+) -> std::process::ExitCode {
+    result.unwrap_or_else(|err| {
+        eprintln!("{name}: {err:#}");
+        std::process::ExitCode::FAILURE
+    })
+}
+
 /// Resolves on Ctrl-C (SIGINT) or SIGTERM: the signal of a graceful stop.
 pub async fn shutdown_signal() {
     #[cfg(unix)]

@@ -104,11 +104,5 @@ fn run(cli: Cli) -> Result<ExitCode> {
 
 fn main() -> ExitCode {
     proto::cli::init_tracing("warn");
-    match run(Cli::parse()) {
-        Ok(code) => code,
-        Err(err) => {
-            eprintln!("robot-agent: {err:#}");
-            ExitCode::FAILURE
-        }
-    }
+    proto::cli::exit_code("robot-agent", run(Cli::parse()))
 }

@@ -79,11 +79,5 @@ fn run(cli: Cli) -> Result<ExitCode> {
 
 fn main() -> ExitCode {
     proto::cli::init_tracing("warn");
-    match run(Cli::parse()) {
-        Ok(code) => code,
-        Err(err) => {
-            eprintln!("simulator: {err:#}");
-            ExitCode::FAILURE
-        }
-    }
+    proto::cli::exit_code("simulator", run(Cli::parse()))
 }

@@ -23,6 +23,25 @@ fn fleet(scenario: &str, out: &Path, ns: &str, extra: &[&str]) -> Command {
     cmd
 }
 
+/// Starts `fleet run` in the background.
+fn start(scenario: &str, out: &Path, ns: &str, extra: &[&str]) -> Child {
+    Child(
+        fleet(scenario, out, ns, extra)
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("fleet starts"),
+    )
+}
+
+/// Runs `fleet run` to its end; asserts it succeeded and returns the report.
+fn run_ok(scenario: &str, out: &Path, ns: &str, extra: &[&str]) -> Value {
+    let mut child = start(scenario, out, ns, extra);
+    let status = wait(&mut child, DEADLINE);
+    let r = report(out);
+    assert!(status.success(), "fleet run failed ({status}): {r:#}");
+    r
+}
+
 fn wait(child: &mut Child, deadline: Duration) -> ExitStatus {
     let until = Instant::now() + deadline;
     loop {
@@ -88,15 +107,7 @@ fn the_paper_scenario_avoids_both_obstacles_that_the_initial_path_hits() {
     let dir = TempDir::new("fleet-paper");
     let out = dir.0.join("run");
     let ns = unique_namespace("paper");
-    let mut child = Child(
-        fleet("scenarios/paper-dynamic.toml", &out, &ns, &[])
-            .stdout(Stdio::null())
-            .spawn()
-            .expect("fleet starts"),
-    );
-    let status = wait(&mut child, DEADLINE);
-    let r = report(&out);
-    assert!(status.success(), "fleet run failed ({status}): {r:#}");
+    let r = run_ok("scenarios/paper-dynamic.toml", &out, &ns, &[]);
     assert_eq!(r["ending"], "completed");
     let robot = &r["robots"][0];
     assert_eq!(robot["id"], "r1");
@@ -128,20 +139,12 @@ fn eight_robots_swap_places_through_moving_obstacles_without_a_contact() {
     let out = dir.0.join("run");
     let ns = unique_namespace("eight");
     // Two robots per agent process: 4 agents, which also exercises --robots.
-    let mut child = Child(
-        fleet(
-            "scenarios/crossing-8.toml",
-            &out,
-            &ns,
-            &["--robots-per-agent", "2"],
-        )
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("fleet starts"),
+    let r = run_ok(
+        "scenarios/crossing-8.toml",
+        &out,
+        &ns,
+        &["--robots-per-agent", "2"],
     );
-    let status = wait(&mut child, DEADLINE);
-    let r = report(&out);
-    assert!(status.success(), "fleet run failed ({status}): {r:#}");
     let robots = r["robots"].as_array().expect("robots");
     assert_eq!(robots.len(), 8);
     for robot in robots {
@@ -159,12 +162,7 @@ fn ctrl_c_stops_every_child_and_still_writes_the_report() {
     let dir = TempDir::new("fleet-sigint");
     let out = dir.0.join("run");
     let ns = unique_namespace("sigint");
-    let mut child = Child(
-        fleet("scenarios/paper-dynamic.toml", &out, &ns, &[])
-            .stdout(Stdio::null())
-            .spawn()
-            .expect("fleet starts"),
-    );
+    let mut child = start("scenarios/paper-dynamic.toml", &out, &ns, &[]);
     // Wait until the robot is on its way: a few lines of trajectory.
     let until = Instant::now() + Duration::from_secs(300);
     let csv: PathBuf = out.join("trajectory.csv");
@@ -199,13 +197,7 @@ fn the_same_scenario_twice_drives_the_same_trajectory() {
     for k in 0..2 {
         let out = dir.0.join(format!("run{k}"));
         let ns = unique_namespace("twice");
-        let mut child = Child(
-            fleet("scenarios/paper-dynamic.toml", &out, &ns, &["--no-shm"])
-                .stdout(Stdio::null())
-                .spawn()
-                .expect("fleet starts"),
-        );
-        assert!(wait(&mut child, DEADLINE).success());
+        run_ok("scenarios/paper-dynamic.toml", &out, &ns, &["--no-shm"]);
         // Up to the arrival: the launcher may see a few more ticks on one run than the other.
         let text = std::fs::read_to_string(out.join("trajectory.csv")).expect("trajectory");
         let rows: Vec<String> = text
@@ -263,20 +255,12 @@ time_limit = 120.0
     ]);
     let _source = Child::spawn(source);
     let out = dir.0.join("run");
-    let mut child = Child(
-        fleet(
-            scenario.to_str().expect("utf-8 path"),
-            &out,
-            &ns,
-            &["--no-sim", "--connect", &endpoint],
-        )
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("fleet starts"),
+    let r = run_ok(
+        scenario.to_str().expect("utf-8 path"),
+        &out,
+        &ns,
+        &["--no-sim", "--connect", &endpoint],
     );
-    let status = wait(&mut child, DEADLINE);
-    let r = report(&out);
-    assert!(status.success(), "fleet run failed ({status}): {r:#}");
     assert_eq!(r["ending"], "completed");
     assert_eq!(r["robots"][0]["arrived"], true);
     // Real time: about 4 s of driving, on UNIX-time stamps relative to the first tick.
