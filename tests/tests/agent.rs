@@ -68,9 +68,8 @@ async fn the_robot_stops_without_fresh_tracks_and_drives_on_when_they_return() {
         .hot_subscriber::<RobotState>(&bus.keys().robot_state("r1").expect("key"))
         .await
         .expect("states");
-    // The agent first, the planner later: the agent keeps asking until it answers.
+    // The agent first, the planner after it: the agent keeps asking until one answers.
     let _agent = process("robot-agent", &ns, &endpoint, &["--scenario", s]);
-    tokio::time::sleep(Duration::from_millis(300)).await;
     let _planner = process("planner", &ns, &endpoint, &["serve", "--scenario", s]);
     bus.wait_for(Role::Agent, DEADLINE)
         .await
