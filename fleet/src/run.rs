@@ -466,10 +466,13 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
             "killed after the grace period: {}",
             killed.join(", ")
         ));
-        // What the killed ones left in /dev/shm goes with the next node's start.
-        if !options.no_shm {
-            let _ = proto::shm::Shm::open();
-        }
+    }
+    // A child that was killed (by us, or by someone else: the death that ended the run) left
+    // its iceoryx2 resources behind; opening a node removes those of dead nodes.
+    if !options.no_shm
+        && let Err(e) = proto::shm::Shm::open()
+    {
+        warn!(error = %e, "could not clean up after dead iceoryx2 nodes");
     }
     // States still in flight.
     while let Ok(event) = events.try_recv() {

@@ -268,3 +268,59 @@ time_limit = 120.0
     assert!(t > 3.0 && t < 120.0, "arrival time {t}");
     assert_nothing_left(&out);
 }
+
+#[test]
+fn a_child_that_dies_ends_the_run_and_the_others_are_stopped() {
+    let dir = TempDir::new("fleet-death");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("death");
+    let mut child = start("scenarios/crossing-8.toml", &out, &ns, &[]);
+    // Wait for the simulator (the last child), then kill an agent as a crash would.
+    let until = Instant::now() + Duration::from_secs(300);
+    let agent = loop {
+        let pids = child_pids(&out);
+        if pids.iter().any(|(n, _)| n == "simulator") {
+            break pids
+                .into_iter()
+                .find(|(n, _)| n == "agent-r3")
+                .expect("agent-r3 started");
+        }
+        assert!(Instant::now() < until, "the run did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let _ = Command::new("kill")
+        .args(["-KILL", &agent.1.to_string()])
+        .status();
+    let status = wait(&mut child, DEADLINE);
+    assert_eq!(status.code(), Some(1), "exit status {status}");
+    let r = report(&out);
+    assert_eq!(r["ending"], "child_died");
+    let problems = r["problems"].to_string();
+    assert!(problems.contains("agent-r3"), "{problems}");
+    assert_nothing_left(&out);
+}
+
+#[test]
+fn a_robot_that_is_not_there_in_time_fails_the_run() {
+    let dir = TempDir::new("fleet-late");
+    let scenario = dir.0.join("late.toml");
+    let text = std::fs::read_to_string(workspace_root().join("scenarios/paper-dynamic.toml"))
+        .expect("scenario")
+        .replace("time_limit = 200.0", "time_limit = 10.0");
+    std::fs::write(&scenario, text).expect("write");
+    let out = dir.0.join("run");
+    let mut child = start(
+        scenario.to_str().expect("utf-8 path"),
+        &out,
+        &unique_namespace("late"),
+        &[],
+    );
+    let status = wait(&mut child, DEADLINE);
+    assert_eq!(status.code(), Some(1), "exit status {status}");
+    let r = report(&out);
+    assert_eq!(r["ending"], "time_limit");
+    assert_eq!(r["success"], false);
+    assert_eq!(r["robots"][0]["arrived"], false);
+    assert!(num(&r["fleet_time"]) >= 10.0);
+    assert_nothing_left(&out);
+}
