@@ -86,7 +86,19 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-async fn measure(shm: bool, count: u64, interval_us: u64) -> (usize, f64, f64, f64) {
+/// How the subscriber reads.
+#[derive(Clone, Copy, PartialEq)]
+enum Path {
+    /// iceoryx2 through the `HotSubscriber` (reader thread woken by an event, then a channel).
+    Shm,
+    /// iceoryx2 through a `HotPoller` that this thread spins on: no wake-up at all.
+    ShmPolled,
+    /// zenoh only.
+    Zenoh,
+}
+
+async fn measure(path: Path, count: u64, interval_us: u64) -> (usize, f64, f64, f64) {
+    let shm = path != Path::Zenoh;
     let dir = std::env::temp_dir().join(format!(
         "fleet-bench-{}-{shm}-{interval_us}",
         std::process::id()
@@ -105,6 +117,10 @@ async fn measure(shm: bool, count: u64, interval_us: u64) -> (usize, f64, f64, f
         .hot_subscriber::<TrackBatch>(&bus.keys().tracks())
         .await
         .expect("subscriber");
+    let poller = (path == Path::ShmPolled).then(|| {
+        bus.hot_poller::<TrackBatch>(&bus.keys().tracks())
+            .expect("poller")
+    });
     let _token = bus
         .announce(Role::Client, "bench-sub")
         .await
@@ -124,8 +140,26 @@ async fn measure(shm: bool, count: u64, interval_us: u64) -> (usize, f64, f64, f
     let started = std::time::Instant::now();
     let mut latencies = Vec::new();
     let (mut first, mut last) = (None, None);
-    while let Ok(Some(r)) = tokio::time::timeout(Duration::from_secs(5), sub.recv()).await {
-        let sent = r.message.tracks.first().map(|t| t.id).unwrap_or(0);
+    let mut quiet = std::time::Instant::now();
+    loop {
+        let message = match &poller {
+            Some(p) => match p.try_recv() {
+                Some(m) => {
+                    quiet = std::time::Instant::now();
+                    m
+                }
+                None if quiet.elapsed() > Duration::from_secs(5) => break,
+                None => {
+                    std::hint::spin_loop();
+                    continue;
+                }
+            },
+            None => match tokio::time::timeout(Duration::from_secs(5), sub.recv()).await {
+                Ok(Some(r)) => r.message,
+                _ => break,
+            },
+        };
+        let sent = message.tracks.first().map(|t| t.id).unwrap_or(0);
         latencies.push(now_ns().saturating_sub(sent) as f64 / 1e3);
         first.get_or_insert_with(std::time::Instant::now);
         last = Some(std::time::Instant::now());
@@ -172,19 +206,17 @@ fn main() {
         "{:<9} {:<14} {:>8} {:>10} {:>10} {:>12}",
         "path", "rate", "received", "p50 µs", "p99 µs", "achieved Hz"
     );
-    for shm in [true, false] {
+    for (name, path) in [
+        ("iceoryx2", Path::Shm),
+        ("iox2-poll", Path::ShmPolled),
+        ("zenoh", Path::Zenoh),
+    ] {
         for (label, count, interval_us) in [("10 Hz", 60u64, 100_000u64), ("back-to-back", 3000, 0)]
         {
-            let (n, p50, p99, rate) = runtime.block_on(measure(shm, count, interval_us));
+            let (n, p50, p99, rate) = runtime.block_on(measure(path, count, interval_us));
             println!(
                 "{:<9} {:<14} {:>4}/{:<4} {:>10.1} {:>10.1} {:>12.0}",
-                if shm { "iceoryx2" } else { "zenoh" },
-                label,
-                n,
-                count,
-                p50,
-                p99,
-                rate
+                name, label, n, count, p50, p99, rate
             );
         }
     }

@@ -396,6 +396,42 @@ impl<M: HotMessage> Drop for HotSubscriber<M> {
     }
 }
 
+/// A shared-memory-only reader of one hot stream that the caller polls: no reader thread, no
+/// channel, no wake-up. For a control loop that runs its own cadence (or spins) on a host
+/// where the publisher is local. Samples from other hosts do not come this way; pair it with
+/// a [`HotSubscriber`] for those, or use a [`HotSubscriber`] alone.
+pub struct HotPoller<M: HotMessage> {
+    subscriber: Subscriber<S, M::Sample, ()>,
+    key: String,
+}
+
+impl<M: HotMessage> HotPoller<M> {
+    /// The next local sample, if one is waiting; malformed and other-version samples are
+    /// logged and skipped.
+    pub fn try_recv(&self) -> Option<M> {
+        loop {
+            match self.subscriber.receive() {
+                Ok(Some(sample)) => {
+                    let payload = *sample.payload();
+                    if M::sample_version(&payload) != PROTOCOL_VERSION {
+                        warn!(key = %self.key, "dropped a shared-memory sample of another protocol version");
+                        continue;
+                    }
+                    match M::from_sample(&payload) {
+                        Some(message) => return Some(message),
+                        None => warn!(key = %self.key, "dropped a malformed shared-memory sample"),
+                    }
+                }
+                Ok(None) => return None,
+                Err(e) => {
+                    warn!(key = %self.key, cause = ?e, "iceoryx2 receive");
+                    return None;
+                }
+            }
+        }
+    }
+}
+
 impl Bus {
     /// Whether this bus moves hot streams through iceoryx2.
     pub fn shm_enabled(&self) -> bool {
@@ -436,6 +472,25 @@ impl Bus {
             shm,
             encoding: self.encoding(),
             host: host_id(),
+        })
+    }
+
+    /// A polled shared-memory reader of the hot stream on `key` (an exact key).
+    ///
+    /// # Errors
+    /// [`TransportError::Shm`]-like failures, or shared memory is off on this bus.
+    pub fn hot_poller<M: HotMessage>(&self, key: &str) -> Result<HotPoller<M>, TransportError> {
+        let shm = self
+            .shm()
+            .ok_or_else(|| shm_err("poller")("shared memory is off on this bus".into()))?;
+        let (pubsub, _) = shm.pubsub::<M::Sample>(key)?;
+        let subscriber = pubsub
+            .subscriber_builder()
+            .create()
+            .map_err(|e| shm_err("subscriber")(format!("{e:?}")))?;
+        Ok(HotPoller {
+            subscriber,
+            key: key.to_owned(),
         })
     }
 
