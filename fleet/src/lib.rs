@@ -25,6 +25,9 @@ pub enum FleetError {
     /// The scenario is invalid.
     #[error(transparent)]
     Scenario(#[from] proto::ScenarioError),
+    /// The scenario has no robot to run.
+    #[error("{}: the scenario has no [[robots]] to run", .0.display())]
+    NoRobots(PathBuf),
     /// The bus failed.
     #[error(transparent)]
     Transport(#[from] proto::transport::TransportError),

@@ -216,6 +216,9 @@ fn forward<M: Send + 'static>(
 pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Outcome, FleetError> {
     let started = Instant::now();
     let scenario = Scenario::load(&options.scenario)?;
+    if scenario.robots.is_empty() {
+        return Err(FleetError::NoRobots(options.scenario.clone()));
+    }
     let stem = options
         .scenario
         .file_stem()

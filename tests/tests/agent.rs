@@ -92,8 +92,29 @@ async fn the_robot_stops_without_fresh_tracks_and_drives_on_when_they_return() {
     .await;
     assert!(moving.velocity[0] > 0.0);
 
+    // Garbage on the agent's inputs is refused and it drives on.
+    let json = zenoh::bytes::Encoding::APPLICATION_JSON;
+    for key in [bus.keys().clock(), bus.keys().tracks()] {
+        bus.put_raw(&key, b"{\"not\": \"a message\"}".to_vec(), json.clone())
+            .await
+            .expect("put");
+        bus.put_raw(
+            &key,
+            b"\x00\x01garbage".to_vec(),
+            proto::codec::WireEncoding::Bincode.zenoh(),
+        )
+        .await
+        .expect("put");
+    }
+    let later = until_state(&mut states, "moving after garbage", |m| {
+        m.stamp > moving.stamp + 1.0
+    })
+    .await;
+    assert_eq!(later.mode, RobotMode::Following);
+    assert!(later.position[0] > moving.position[0]);
+
     // The tracker goes: within the staleness limit the robot stops again, where it is.
-    let gone = moving.stamp;
+    let gone = later.stamp;
     tracker.interrupt(Duration::from_secs(10));
     let stopped = until_state(&mut states, "stopped after the tracker left", |m| {
         m.mode == RobotMode::Stopped && m.stamp > gone
