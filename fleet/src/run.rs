@@ -411,6 +411,18 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
             tokio::select! {
                 _ = shutdown.cancelled() => break Ending::Interrupted,
                 exit = children.next_exit() => {
+                    // Ctrl-C on a terminal reaches the children too.
+                    if shutdown.is_cancelled() {
+                        break Ending::Interrupted;
+                    }
+                    // The simulator ends by itself only at `--until`, past the time limit; the
+                    // ticks that say so may still be queued behind its exit.
+                    if let Some(exit) = &exit
+                        && exit.name == "simulator"
+                        && exit.status.is_some_and(|s| s.success())
+                    {
+                        break Ending::TimeLimit;
+                    }
                     if let Some(exit) = exit {
                         problems.push(format!(
                             "{} exited ({}) before the run ended; see {}",

@@ -51,6 +51,16 @@ pub enum AgentError {
     /// A robot named on the command line is not in the scenario.
     #[error("robot `{0}` is not in the scenario")]
     UnknownRobot(String),
+    /// No planner answered in time.
+    #[error(
+        "no path for robot `{robot}` from the planner within {patience:?} (is `planner serve` running in this namespace?)"
+    )]
+    NoPath {
+        /// The robot.
+        robot: String,
+        /// How long the agent tried.
+        patience: Duration,
+    },
     /// The planner refused a robot's mission for good.
     #[error("the planner refused robot `{robot}`: {code}: {message}")]
     Refused {
@@ -207,7 +217,7 @@ struct Hosted {
 }
 
 /// Asks for a path for `driver` from where it is, retrying while the planner is not up or
-/// overloaded, for at most `patience`.
+/// overloaded, for at most `patience`; `None` on shutdown.
 async fn plan(
     bus: &Bus,
     driver: &Driver,
@@ -229,12 +239,10 @@ async fn plan(
         }
         let left = until.saturating_duration_since(Instant::now());
         if left.is_zero() {
-            warn!(
-                robot = driver.id(),
-                ?patience,
-                "no path from the planner in time"
-            );
-            return Ok(None);
+            return Err(AgentError::NoPath {
+                robot: driver.id().to_owned(),
+                patience,
+            });
         }
         let attempt = async {
             bus.wait_for(Role::Planner, left).await?;

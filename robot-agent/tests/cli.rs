@@ -45,3 +45,22 @@ fn an_unknown_robot_or_a_bad_setting_is_refused() {
     assert!(!ok);
     assert!(err.contains("--stale-after"), "{err}");
 }
+
+#[test]
+fn without_a_planner_the_agent_gives_up_after_its_patience() {
+    let dir = std::env::temp_dir().join(format!("agent-cli-{}-alone", std::process::id()));
+    let (ok, err) = agent(
+        TWO,
+        &[
+            "--robots",
+            "r1",
+            "--plan-patience",
+            "1",
+            "--no-shm",
+            "--listen",
+            &format!("unixsock-stream/{}.sock", dir.display()),
+        ],
+    );
+    assert!(!ok);
+    assert!(err.contains("no path for robot `r1`"), "{err}");
+}
