@@ -36,6 +36,7 @@ pub struct Children {
     bin_dir: PathBuf,
     logs: PathBuf,
     common: Vec<String>,
+    parent: String,
     running: Vec<Running>,
     exits_tx: mpsc::UnboundedSender<Exit>,
     exits: mpsc::UnboundedReceiver<Exit>,
@@ -43,17 +44,24 @@ pub struct Children {
 
 impl Children {
     /// Children of the binaries in `bin_dir`, logging into `logs`, each given the `common`
-    /// arguments (namespace, endpoint, transport flags).
+    /// arguments (namespace, endpoint, transport flags) and told to follow the liveliness token
+    /// `parent` ([`proto::cli::PARENT_ENV`]).
     ///
     /// # Errors
     /// The logs folder cannot be made.
-    pub fn new(bin_dir: &Path, logs: &Path, common: Vec<String>) -> Result<Children, FleetError> {
+    pub fn new(
+        bin_dir: &Path,
+        logs: &Path,
+        common: Vec<String>,
+        parent: String,
+    ) -> Result<Children, FleetError> {
         std::fs::create_dir_all(logs).map_err(|e| FleetError::io(logs, e))?;
         let (exits_tx, exits) = mpsc::unbounded_channel();
         Ok(Children {
             bin_dir: bin_dir.to_owned(),
             logs: logs.to_owned(),
             common,
+            parent,
             running: Vec::new(),
             exits_tx,
             exits,
@@ -91,6 +99,7 @@ impl Children {
         command
             .args(args)
             .args(&self.common)
+            .env(proto::cli::PARENT_ENV, &self.parent)
             .stdin(Stdio::null())
             .stdout(Stdio::from(log))
             .stderr(Stdio::from(err_log))

@@ -247,6 +247,9 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
     config.encoding = options.encoding;
     let bus = Arc::new(Bus::open(config, Role::Client).await?);
     let keys = bus.keys().clone();
+    // The children follow this token: if the launcher dies, even by SIGKILL, they stop.
+    let parent = format!("launcher-{}", std::process::id());
+    let _parent_token = bus.announce(Role::Client, &parent).await?;
 
     let (tx, mut events) = mpsc::channel::<Event>(65_536);
     for robot in &scenario.robots {
@@ -293,7 +296,7 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
     if options.no_shm {
         common.push("--no-shm".into());
     }
-    let mut children = Children::new(&bin_dir, &dir.join("logs"), common)?;
+    let mut children = Children::new(&bin_dir, &dir.join("logs"), common, parent.clone())?;
     // Check them all before starting any.
     for b in ["planner", "obstacle-tracker", "robot-agent", "simulator"] {
         children.binary(b)?;

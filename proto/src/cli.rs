@@ -100,8 +100,52 @@ pub fn shutdown_token() -> tokio_util::sync::CancellationToken {
     token
 }
 
+/// The environment variable that names a parent process's liveliness token (role `client`).
+/// A process started with it stops gracefully when that token goes away: the launcher sets it,
+/// so that its children do not outlive it even when it is killed with SIGKILL.
+pub const PARENT_ENV: &str = "FLEET_PARENT";
+
+/// How long a process waits to see its parent's token before it takes the parent for gone.
+const PARENT_GRACE: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Cancels `shutdown` when the `client` token `parent` goes away, or is not seen within
+/// [`PARENT_GRACE`].
+async fn watch_parent(
+    bus: &crate::transport::Bus,
+    parent: String,
+    shutdown: tokio_util::sync::CancellationToken,
+) {
+    let mut watch = match bus.watch_alive(crate::keys::Role::Client).await {
+        Ok(w) => w,
+        Err(e) => {
+            tracing::warn!(error = %e, "cannot watch the parent process; it will not be followed");
+            return;
+        }
+    };
+    tokio::spawn(async move {
+        // A parent that is never seen (it died before this process could reach it) is gone too.
+        let grace = tokio::time::sleep(PARENT_GRACE);
+        tokio::pin!(grace);
+        let mut seen = false;
+        loop {
+            tokio::select! {
+                change = watch.recv() => match change {
+                    Some(crate::stream::Liveliness::Up(id)) if id == parent => seen = true,
+                    Some(crate::stream::Liveliness::Down(id)) if id == parent => break,
+                    Some(_) => {}
+                    None => return,
+                },
+                _ = &mut grace, if !seen => break,
+            }
+        }
+        tracing::warn!(%parent, seen, "the parent process is gone; stopping");
+        shutdown.cancel();
+    });
+}
+
 /// Runs `body` on a multi-threaded tokio runtime with an open [`Bus`] of `role` and a
-/// shutdown token cancelled by Ctrl-C or SIGTERM; closes the bus afterwards.
+/// shutdown token cancelled by Ctrl-C, SIGTERM, or the end of the parent named by
+/// [`PARENT_ENV`]; closes the bus afterwards.
 ///
 /// # Errors
 /// The runtime or the bus cannot start, or `body` fails.
@@ -125,7 +169,11 @@ where
                 .await
                 .context("opening the transport")?,
         );
-        let result = body(bus.clone(), shutdown_token()).await;
+        let shutdown = shutdown_token();
+        if let Ok(parent) = std::env::var(PARENT_ENV) {
+            watch_parent(&bus, parent, shutdown.clone()).await;
+        }
+        let result = body(bus.clone(), shutdown).await;
         if let Ok(bus) = std::sync::Arc::try_unwrap(bus) {
             bus.close().await;
         }

@@ -324,3 +324,31 @@ fn a_robot_that_is_not_there_in_time_fails_the_run() {
     assert!(num(&r["fleet_time"]) >= 10.0);
     assert_nothing_left(&out);
 }
+
+#[test]
+fn children_stop_by_themselves_when_the_launcher_is_killed() {
+    let dir = TempDir::new("fleet-orphans");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("orphans");
+    let mut child = start("scenarios/crossing-8.toml", &out, &ns, &[]);
+    let until = Instant::now() + Duration::from_secs(300);
+    while !child_pids(&out).iter().any(|(n, _)| n == "simulator") {
+        assert!(Instant::now() < until, "the run did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.kill();
+    // Each child sees the launcher's liveliness token go and stops gracefully.
+    let until = Instant::now() + Duration::from_secs(60);
+    loop {
+        let left: Vec<(String, i64)> = child_pids(&out)
+            .into_iter()
+            .filter(|(_, pid)| alive(*pid))
+            .collect();
+        if left.is_empty() {
+            break;
+        }
+        assert!(Instant::now() < until, "still running: {left:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_nothing_left(&out);
+}
