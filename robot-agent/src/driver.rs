@@ -11,8 +11,9 @@
 //! 5. Morphin ([`Morphin::decide`]) picks the best arc of the fan around the current heading,
 //!    scored by eq. (8) towards the target key point, and the robot drives it for one tick.
 //! 6. When every arc collides at cruise speed, the fan is tried at half speed; when that fails
-//!    too the robot stops, and asks for a new global path after `replan_after` seconds
-//!    blocked.
+//!    too the robot stops. After `replan_after` seconds without progress along its path
+//!    (stopped, or dodging back and forth in front of an obstacle it cannot pass), it asks for
+//!    a new global path.
 //!
 //! The same driver with no movers drives the initial path "without avoiding", which is how the
 //! launcher measures Table 5's first row.
@@ -24,6 +25,9 @@ use proto::scenario::to_vector;
 use proto::{Point, Robot, Scenario};
 
 use crate::morphin::{Morphin, Motion, Mover, Threat, assess};
+
+/// How much closer to its target key point a robot must get to count as making progress.
+pub const PROGRESS: f64 = 1.0;
 
 /// What a driver needs besides the scenario's `[morphin]` table.
 #[derive(Clone, Debug, PartialEq)]
@@ -64,7 +68,10 @@ pub struct Driver {
     heading: f64,
     velocity: Vector,
     mode: RobotMode,
-    blocked_since: Option<f64>,
+    /// No progress since this fleet time: `(since, target, best)`, the target key point and
+    /// the smallest distance to it seen since. Progress is a new target or getting
+    /// [`PROGRESS`] closer to it.
+    stall: Option<(f64, usize, f64)>,
     driven: f64,
 }
 
@@ -88,7 +95,7 @@ impl Driver {
             heading: d.y.atan2(d.x),
             velocity: Vector::ZERO,
             mode: RobotMode::Idle,
-            blocked_since: None,
+            stall: None,
             driven: 0.0,
         }
     }
@@ -129,15 +136,30 @@ impl Driver {
     }
 
     /// Whether it has been blocked long enough at fleet time `t` to want a new global path.
+    /// Blocked means no progress along the path (no new key point, not [`PROGRESS`] closer to
+    /// the target one): stopped because every arc collides, or dodging back and forth in front
+    /// of an obstacle that the arcs can avoid but not pass.
     pub fn wants_replan(&self, t: f64) -> bool {
-        self.blocked_since
-            .is_some_and(|since| t - since >= self.settings.replan_after - 1e-9)
+        self.stall
+            .is_some_and(|(since, _, _)| t - since >= self.settings.replan_after - 1e-9)
     }
 
     /// A replan at fleet time `t` did not help: wait another `replan_after` before the next.
     pub fn retry_later(&mut self, t: f64) {
-        if self.blocked_since.is_some() {
-            self.blocked_since = Some(t);
+        if let Some((since, _, _)) = &mut self.stall {
+            *since = t;
+        }
+    }
+
+    /// Notes a step at time `t`: the stall clock restarts on progress only.
+    fn note_progress(&mut self, t: f64) {
+        let Some(target) = self.path.get(self.target) else {
+            return;
+        };
+        let d = (*target - self.position).length();
+        match self.stall {
+            Some((_, k, best)) if k == self.target && d > best - PROGRESS => {}
+            _ => self.stall = Some((t, self.target, d)),
         }
     }
 
@@ -149,7 +171,7 @@ impl Driver {
             self.path.push(self.goal);
         }
         self.target = 0;
-        self.blocked_since = None;
+        self.stall = None;
         if self.mode == RobotMode::Idle || self.mode == RobotMode::Stopped {
             self.mode = RobotMode::Following;
         }
@@ -222,6 +244,7 @@ impl Driver {
         if !fresh {
             // Stale input is unsafe input: stop where we are. Not "blocked": no replan.
             self.halt(RobotMode::Stopped);
+            self.stall = None;
             return self.state(next);
         }
         self.rejoin();
@@ -259,7 +282,7 @@ impl Driver {
         match threat {
             Threat::Clear | Threat::EarlyWarning if straight_free => {
                 self.advance(direct, step_len, dt);
-                self.blocked_since = None;
+                self.note_progress(t);
                 self.mode = if threat == Threat::Clear {
                     RobotMode::Following
                 } else {
@@ -282,12 +305,12 @@ impl Driver {
             if let Some(arc) = self.morphin.decide(&motion, target, movers, &self.map) {
                 self.advance(arc.heading, speed * dt, dt);
                 self.mode = RobotMode::Avoiding;
-                self.blocked_since = None;
+                self.note_progress(t);
                 return;
             }
         }
         self.halt(RobotMode::Stopped);
-        self.blocked_since.get_or_insert(t);
+        self.note_progress(t);
     }
 
     fn advance(&mut self, heading: f64, length: f64, dt: f64) {

@@ -352,3 +352,26 @@ fn children_stop_by_themselves_when_the_launcher_is_killed() {
     }
     assert_nothing_left(&out);
 }
+
+#[test]
+fn a_robot_that_cannot_pass_replans_through_the_planner_and_arrives() {
+    let dir = TempDir::new("fleet-corridor");
+    let out = dir.0.join("run");
+    let r = run_ok(
+        "scenarios/blocked-corridor.toml",
+        &out,
+        &unique_namespace("corridor"),
+        &[],
+    );
+    let robot = &r["robots"][0];
+    assert_eq!(robot["arrived"], true);
+    assert_eq!(robot["collisions"], 0);
+    assert!(
+        robot["replans"].as_u64().is_some_and(|n| n >= 1),
+        "{robot:#}"
+    );
+    // The initial path runs through the obstacle; the robot never came near it.
+    assert!(num(&r["initial"]["min_distance"]["X"]) < 0.0);
+    assert!(num(&robot["min_distance"]["X"]) >= 5.0);
+    assert_nothing_left(&out);
+}
