@@ -117,11 +117,5 @@ pub fn run_svg(
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(e.to_string()))?;
-    root.present().map_err(|e| err(e.to_string()))
+    planner::report::legend_and_present(&mut chart, &root).map_err(err)
 }

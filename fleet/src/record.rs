@@ -123,6 +123,8 @@ pub struct Recorder {
     /// The fleet time the run began: 0 with the simulator, the first tick's UNIX time on a
     /// live run. Times in the report and the motion of the moving obstacles count from it.
     origin: Option<f64>,
+    /// The first clock tick's stamp.
+    first_tick: Option<f64>,
 }
 
 fn key(stamp: f64) -> i64 {
@@ -157,6 +159,7 @@ impl Recorder {
             contacts: Vec::new(),
             fleet_time: 0.0,
             origin: None,
+            first_tick: None,
         })
     }
 
@@ -183,7 +186,7 @@ impl Recorder {
             s.velocity[0],
             s.velocity[1],
             s.heading,
-            mode_name(s.mode)
+            s.mode.as_str()
         );
         if let Some(l) = &track.last {
             track.length += (s.position[0] - l.position[0]).hypot(s.position[1] - l.position[1]);
@@ -246,12 +249,15 @@ impl Recorder {
         self.contacts.extend_from_slice(contacts);
     }
 
-    /// Notes the fleet time of a clock tick.
-    pub fn tick(&mut self, stamp: f64) {
-        if stamp.is_finite() {
-            self.origin.get_or_insert(stamp);
-            self.fleet_time = self.fleet_time.max(stamp);
+    /// Notes the fleet time of a clock tick; returns the seconds since the first tick.
+    pub fn tick(&mut self, stamp: f64) -> f64 {
+        if !stamp.is_finite() {
+            return 0.0;
         }
+        self.first_tick.get_or_insert(stamp);
+        self.origin.get_or_insert(stamp);
+        self.fleet_time = self.fleet_time.max(stamp);
+        stamp - self.first_tick.unwrap_or(stamp)
     }
 
     /// The latest fleet time, from the start of the run.
@@ -377,17 +383,5 @@ impl Recorder {
             contacts: self.contacts.clone(),
             problems,
         }
-    }
-}
-
-/// The snake_case name of a mode, as in the JSON protocol.
-pub fn mode_name(mode: RobotMode) -> &'static str {
-    match mode {
-        RobotMode::Idle => "idle",
-        RobotMode::Following => "following",
-        RobotMode::EarlyWarning => "early_warning",
-        RobotMode::Avoiding => "avoiding",
-        RobotMode::Stopped => "stopped",
-        RobotMode::Arrived => "arrived",
     }
 }

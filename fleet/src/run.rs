@@ -98,6 +98,41 @@ enum Event {
     Malformed(String),
 }
 
+/// What [`record`] did with an event.
+enum Recorded {
+    /// A clock tick, this many seconds into the run.
+    Tick(f64),
+    /// A robot state.
+    State,
+    /// A sample that could not be read (logged).
+    Malformed,
+    /// A path or contacts.
+    Other,
+}
+
+/// Hands `event` to the recorder.
+fn record(recorder: &mut Recorder, event: Event) -> Recorded {
+    match event {
+        Event::State(s) => {
+            recorder.state(&s);
+            Recorded::State
+        }
+        Event::Path(p) => {
+            recorder.path(&p);
+            Recorded::Other
+        }
+        Event::Truth(t) => {
+            recorder.contacts(&t.contacts);
+            Recorded::Other
+        }
+        Event::Tick(c) => Recorded::Tick(recorder.tick(c.stamp)),
+        Event::Malformed(what) => {
+            warn!(%what, "refused a malformed sample");
+            Recorded::Malformed
+        }
+    }
+}
+
 /// A namespace-safe form of `s`: lowercase letters, digits and `-`.
 fn slug(s: &str) -> String {
     let mut out: String = s
@@ -406,7 +441,6 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
         } else {
             ProgressBar::hidden()
         };
-        let mut origin: Option<f64> = None;
         let mut malformed = 0u64;
         let mut last_shown = Instant::now();
         let total = scenario.robots.len();
@@ -438,19 +472,8 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
                 }
                 event = events.recv() => {
                     let Some(event) = event else { break Ending::Interrupted };
-                    match event {
-                        Event::State(s) => {
-                            recorder.state(&s);
-                            if recorder.all_arrived() {
-                                break Ending::Completed;
-                            }
-                        }
-                        Event::Path(p) => recorder.path(&p),
-                        Event::Truth(t) => recorder.contacts(&t.contacts),
-                        Event::Tick(c) => {
-                            let o = *origin.get_or_insert(c.stamp);
-                            recorder.tick(c.stamp);
-                            let t = c.stamp - o;
+                    match record(&mut recorder, event) {
+                        Recorded::Tick(t) => {
                             if last_shown.elapsed() > Duration::from_millis(100) {
                                 bar.set_position((t * 10.0) as u64);
                                 bar.set_message(format!("{t:6.1} s, {}/{total} arrived", recorder.arrived()));
@@ -460,10 +483,9 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
                                 break Ending::TimeLimit;
                             }
                         }
-                        Event::Malformed(what) => {
-                            malformed += 1;
-                            warn!(%what, "refused a malformed sample");
-                        }
+                        Recorded::State if recorder.all_arrived() => break Ending::Completed,
+                        Recorded::Malformed => malformed += 1,
+                        Recorded::State | Recorded::Other => {}
                     }
                 }
             }
@@ -494,15 +516,7 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
     }
     // States still in flight.
     while let Ok(event) = events.try_recv() {
-        match event {
-            Event::State(s) => {
-                recorder.state(&s);
-            }
-            Event::Path(p) => recorder.path(&p),
-            Event::Truth(t) => recorder.contacts(&t.contacts),
-            Event::Tick(c) => recorder.tick(c.stamp),
-            Event::Malformed(_) => {}
-        }
+        record(&mut recorder, event);
     }
     let report = recorder.report(
         &options.scenario.display().to_string(),

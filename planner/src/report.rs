@@ -66,13 +66,24 @@ fn finish<'a, 'b: 'a>(
     root: &DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
     err: &impl Fn(String) -> Error,
 ) -> Result<(), Error> {
+    legend_and_present(chart, root).map_err(err)
+}
+
+/// Draws the chart's legend and writes the file.
+///
+/// # Errors
+/// The drawing backend's message.
+pub fn legend_and_present<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    root: &DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+) -> Result<(), String> {
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
-        .map_err(|e| err(e.to_string()))?;
-    root.present().map_err(|e| err(e.to_string()))
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())
 }
 
 /// The outline of an obstacle as a closed list of points (circles as 72-gons).

@@ -299,6 +299,20 @@ pub enum RobotMode {
     Arrived,
 }
 
+impl RobotMode {
+    /// The snake_case name used on the wire.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RobotMode::Idle => "idle",
+            RobotMode::Following => "following",
+            RobotMode::EarlyWarning => "early_warning",
+            RobotMode::Avoiding => "avoiding",
+            RobotMode::Stopped => "stopped",
+            RobotMode::Arrived => "arrived",
+        }
+    }
+}
+
 /// A robot's state (`fleet/<ns>/robots/<id>/state`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RobotState {

@@ -303,6 +303,14 @@ fn replan_obstacles(scenario: &Scenario, driver: &Driver, movers: &[Mover]) -> V
     obstacles
 }
 
+/// Applies a liveliness change to the set of processes alive.
+fn follow(alive: &mut HashSet<String>, change: Liveliness) {
+    match change {
+        Liveliness::Up(id) => alive.insert(id),
+        Liveliness::Down(id) => alive.remove(&id),
+    };
+}
+
 /// Runs the agent until shutdown or the bus closes.
 ///
 /// # Errors
@@ -453,16 +461,14 @@ pub async fn run(
             }
             change = agents_alive.recv() => {
                 match change {
-                    Some(Liveliness::Up(id)) => { peers_up.insert(id); }
-                    Some(Liveliness::Down(id)) => { peers_up.remove(&id); }
+                    Some(change) => follow(&mut peers_up, change),
                     None => break,
                 }
                 continue;
             }
             change = trackers_alive.recv() => {
                 match change {
-                    Some(Liveliness::Up(id)) => { trackers_up.insert(id); }
-                    Some(Liveliness::Down(id)) => { trackers_up.remove(&id); }
+                    Some(change) => follow(&mut trackers_up, change),
                     None => break,
                 }
                 continue;
@@ -484,10 +490,7 @@ pub async fn run(
             let deadline = Instant::now() + wait;
             loop {
                 while let Some(change) = agents_alive.try_recv() {
-                    match change {
-                        Liveliness::Up(id) => peers_up.insert(id),
-                        Liveliness::Down(id) => peers_up.remove(&id),
-                    };
+                    follow(&mut peers_up, change);
                 }
                 let missing_peers: Vec<&String> = peer_ids
                     .iter()
