@@ -16,7 +16,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use anyhow::{Context, Result};
 use clap::Parser;
 use proto::keys::Role;
-use proto::transport::{Bus, TransportConfig};
+use transport::{Bus, TransportConfig};
 
 #[derive(Parser)]
 #[command(about = "Publish a synthetic obstacle moving in a circle")]
@@ -46,7 +46,7 @@ struct Cli {
     #[arg(long)]
     with_id: bool,
     #[command(flatten)]
-    transport: proto::cli::TransportArgs,
+    transport: cli::TransportArgs,
 }
 
 fn point(s: &str) -> Result<[f64; 2], String> {

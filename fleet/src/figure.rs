@@ -4,21 +4,11 @@
 
 use std::path::Path;
 
+use map::figure::{colour, legend_and_present, map_chart};
 use plotters::prelude::*;
 use proto::{Point, Scenario};
 
 use crate::FleetError;
-
-const COLOURS: [RGBColor; 8] = [
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(188, 189, 34),
-];
 
 /// Draws the run into `path` under `title`: `paths` holds, per robot, its id, its initial path and the
 /// positions it drove; `until` is the fleet time the sweeps are drawn to.
@@ -37,7 +27,8 @@ pub fn run_svg(
         message: e,
     };
     let root = SVGBackend::new(path, (760, 760)).into_drawing_area();
-    let mut chart = planner::report::map_chart(&root, title, scenario).map_err(err)?;
+    let mut chart =
+        map_chart(&root, title, scenario.world.bounds, &scenario.obstacles).map_err(err)?;
     let area = chart.plotting_area().clone();
     let blue = RGBColor(31, 119, 180);
     for m in &scenario.moving {
@@ -51,22 +42,7 @@ pub fn run_svg(
         let shots = ((until / 10.0).ceil() as usize).clamp(1, 60);
         for k in 0..=shots {
             let t = k as f64 * until / shots as f64;
-            let at = m.state_at(t).position;
-            let outline: Vec<(f64, f64)> = match (&m.points, m.is_polygon()) {
-                (Some(points), true) => points
-                    .iter()
-                    .map(|p| (at[0] + p[0], at[1] + p[1]))
-                    .collect(),
-                _ => {
-                    let r = m.radius.unwrap_or(1.0);
-                    (0..36)
-                        .map(|i| {
-                            let a = i as f64 * std::f64::consts::TAU / 36.0;
-                            (at[0] + r * a.cos(), at[1] + r * a.sin())
-                        })
-                        .collect()
-                }
-            };
+            let outline = map::figure::outline(&m.shape_at(t));
             let mut closed = outline;
             if let Some(&first) = closed.first() {
                 closed.push(first);
@@ -84,7 +60,7 @@ pub fn run_svg(
         }
     }
     for (i, (id, initial, driven)) in paths.iter().enumerate() {
-        let colour = COLOURS[i % COLOURS.len()];
+        let colour = colour(i);
         if initial.len() > 1 {
             chart
                 .draw_series(DashedLineSeries::new(
@@ -117,5 +93,5 @@ pub fn run_svg(
             }
         }
     }
-    planner::report::legend_and_present(&mut chart, &root).map_err(err)
+    legend_and_present(&mut chart, &root).map_err(err)
 }

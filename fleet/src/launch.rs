@@ -45,7 +45,7 @@ pub struct Children {
 impl Children {
     /// Children of the binaries in `bin_dir`, logging into `logs`, each given the `common`
     /// arguments (namespace, endpoint, transport flags) and told to follow the liveliness token
-    /// `parent` ([`proto::cli::PARENT_ENV`]).
+    /// `parent` ([`transport::harness::PARENT_ENV`]).
     ///
     /// # Errors
     /// The logs folder cannot be made.
@@ -99,7 +99,7 @@ impl Children {
         command
             .args(args)
             .args(&self.common)
-            .env(proto::cli::PARENT_ENV, &self.parent)
+            .env(transport::harness::PARENT_ENV, &self.parent)
             .stdin(Stdio::null())
             .stdout(Stdio::from(log))
             .stderr(Stdio::from(err_log))

@@ -30,7 +30,7 @@ pub enum FleetError {
     NoRobots(PathBuf),
     /// The bus failed.
     #[error(transparent)]
-    Transport(#[from] proto::transport::TransportError),
+    Transport(#[from] transport::TransportError),
     /// A file or folder of the run could not be written.
     #[error("{path}: {source}")]
     Io {

@@ -82,7 +82,7 @@ fn run(args: RunArgs) -> Result<ExitCode> {
         .build()
         .context("starting the tokio runtime")?;
     let outcome = runtime.block_on(async {
-        let shutdown = proto::cli::shutdown_token();
+        let shutdown = transport::harness::shutdown_token();
         fleet::run(options, shutdown).await
     })?;
     let r = &outcome.report;
@@ -137,7 +137,7 @@ fn run(args: RunArgs) -> Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    proto::cli::init_tracing("warn");
+    cli::init_tracing("warn");
     let Cli { command } = Cli::parse();
     match command {
         Command::Run(args) => match run(args) {

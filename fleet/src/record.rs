@@ -3,7 +3,7 @@
 //!
 //! Distances to moving obstacles are measured the way the paper's Table 5 does: from the
 //! robot's centre to the obstacle's boundary, with the obstacle where the scenario's motion
-//! model puts it at the state's stamp ([`proto::motion::MovingObstacle::distance_at`]), so
+//! model puts it at the state's stamp ([`proto::MovingObstacle::distance_at`]), so
 //! they do not depend on the tracker's estimates.
 
 use std::collections::{BTreeMap, HashMap};
@@ -11,7 +11,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use proto::msg::{Contact, PlanReply, RobotMode, RobotState};
+use proto::msg::{Contact, Plan, RobotMode, RobotState};
 use proto::{Point, Scenario};
 use serde::Serialize;
 
@@ -107,7 +107,7 @@ struct Track {
     arrived_at: Option<f64>,
     min_distance: BTreeMap<String, f64>,
     min_robot: BTreeMap<String, f64>,
-    paths: Vec<PlanReply>,
+    paths: Vec<Plan>,
     trajectory: Vec<Point>,
 }
 
@@ -238,7 +238,7 @@ impl Recorder {
     }
 
     /// Records a path an agent published.
-    pub fn path(&mut self, reply: &PlanReply) {
+    pub fn path(&mut self, reply: &Plan) {
         if let Some(t) = self.robots.get_mut(&reply.robot) {
             t.paths.push(reply.clone());
         }

@@ -21,12 +21,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use proto::Scenario;
 use proto::codec::WireEncoding;
 use proto::keys::Role;
-use proto::msg::{Clock, GroundTruth, PROTOCOL_VERSION, PlanReply, RobotState};
-use proto::stream::Incoming;
-use proto::transport::{Bus, TransportConfig, TransportError};
+use proto::msg::{Clock, GroundTruth, PROTOCOL_VERSION, Plan, RobotState};
 use tokio::sync::mpsc;
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
+use transport::Incoming;
+use transport::{Bus, TransportConfig, TransportError};
 
 use crate::FleetError;
 use crate::launch::Children;
@@ -92,7 +92,7 @@ pub struct Outcome {
 
 enum Event {
     State(RobotState),
-    Path(PlanReply),
+    Path(Plan),
     Truth(GroundTruth),
     Tick(Clock),
     Malformed(String),
@@ -225,7 +225,7 @@ fn write_outputs(
 
 /// Forwards a subscription into the event channel.
 fn forward<M: Send + 'static>(
-    mut inbox: proto::stream::Inbox<M>,
+    mut inbox: transport::Inbox<M>,
     tx: mpsc::Sender<Event>,
     wrap: fn(M) -> Event,
 ) {
@@ -303,8 +303,7 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
         });
     }
     forward(
-        bus.subscribe::<PlanReply>(&keys.all_robot_paths(), 1024)
-            .await?,
+        bus.subscribe::<Plan>(&keys.all_robot_paths(), 1024).await?,
         tx.clone(),
         Event::Path,
     );
@@ -510,7 +509,7 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
     // A child that was killed (by us, or by someone else: the death that ended the run) left
     // its iceoryx2 resources behind; opening a node removes those of dead nodes.
     if !options.no_shm
-        && let Err(e) = proto::shm::Shm::open()
+        && let Err(e) = transport::shm::Shm::open()
     {
         warn!(error = %e, "could not clean up after dead iceoryx2 nodes");
     }

@@ -15,7 +15,7 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use obstacle_tracker::{ServiceStats, TrackerConfig, TrackerService};
 use proto::keys::Role;
-use proto::transport::TransportConfig;
+use transport::TransportConfig;
 
 #[derive(Parser)]
 #[command(
@@ -52,7 +52,7 @@ struct Cli {
     #[arg(long, default_value = "tracker")]
     id: String,
     #[command(flatten)]
-    transport: proto::cli::TransportArgs,
+    transport: cli::TransportArgs,
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
@@ -84,7 +84,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         id: cli.id,
     };
     let transport = TransportConfig::from(&cli.transport);
-    proto::cli::run_with_bus(transport, Role::Tracker, |bus, shutdown| async move {
+    cli::run_with_bus(transport, Role::Tracker, |bus, shutdown| async move {
         let stats = Arc::new(ServiceStats::default());
         let result = obstacle_tracker::run(config, bus, shutdown, stats.clone()).await;
         eprintln!(
@@ -100,6 +100,6 @@ fn run(cli: Cli) -> Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    proto::cli::init_tracing("warn");
-    proto::cli::exit_code("obstacle-tracker", run(Cli::parse()))
+    cli::init_tracing("warn");
+    cli::exit_code("obstacle-tracker", run(Cli::parse()))
 }

@@ -13,10 +13,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use proto::keys::Role;
 use proto::msg::{DetectionBatch, PROTOCOL_VERSION, TrackBatch};
-use proto::stream::Incoming;
-use proto::transport::{Bus, TransportError};
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
+use transport::Incoming;
+use transport::{Bus, TransportError};
 
 use crate::tracker::{Tracker, TrackerConfig};
 

@@ -6,10 +6,9 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use planner::optim::{self, Objective, Params, RunOptions};
+use planner::optim::{self, Objective, Params, RunSetup};
 use planner::path::PathModel;
-use planner::plan::{self, PlanMode, PlanRequest};
-use planner::world::CollisionWorld;
+use planner::plan::{self, PlanOptions};
 use proto::{Algorithm, Scenario};
 
 fn env2() -> Scenario {
@@ -22,12 +21,9 @@ fn env2() -> Scenario {
 
 fn benches(c: &mut Criterion) {
     let s = env2();
-    let world = CollisionWorld::from_scenario(&s, 0.0);
+    let world = s.collision_world(0.0);
     let r = &s.robots[0];
-    let (start, goal) = (
-        proto::scenario::to_vector(r.start),
-        proto::scenario::to_vector(r.goal),
-    );
+    let (start, goal) = (map::to_vector(r.start), map::to_vector(r.goal));
     let settings = s.planner.clone();
     let model = PathModel::new(&world, start, goal, 20, (-100.0, 100.0), (0.9, 0.1));
     let y: Vec<f64> = (0..20).map(|k| 25.0 * ((k as f64) * 0.7).sin()).collect();
@@ -42,7 +38,7 @@ fn benches(c: &mut Criterion) {
     group.bench_function("isahs raw (D = 20, T = 9000, HMS = 60, env2)", |b| {
         b.iter(|| {
             seed += 1;
-            let opts = RunOptions {
+            let opts = RunSetup {
                 iterations: 9000,
                 population: 60,
                 seed,
@@ -55,15 +51,11 @@ fn benches(c: &mut Criterion) {
     group.bench_function("complete plan (4 restarts, env2)", |b| {
         b.iter(|| {
             seed += 1;
-            let request = PlanRequest {
-                start,
-                goal,
-                settings: settings.clone(),
-                seed,
-                mode: PlanMode::Complete,
-                curve_stride: 0,
-            };
-            plan::plan(&world, &request).expect("plan").length
+            let options = PlanOptions::new(settings.clone(), seed);
+            plan::plan(&world, start, goal, &options)
+                .expect("plan")
+                .plan
+                .length
         })
     });
     group.finish();

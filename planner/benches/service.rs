@@ -12,7 +12,7 @@ use proto::Scenario;
 use proto::codec::WireEncoding;
 use proto::keys::Role;
 use proto::msg::PlanRequest;
-use proto::transport::{Bus, TransportConfig};
+use transport::{Bus, TransportConfig};
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]

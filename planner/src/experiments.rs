@@ -12,10 +12,9 @@ use serde::Serialize;
 
 use crate::Error;
 use crate::functions::Function;
-use crate::optim::{self, CurvePoint, IsahsParams, Params, RunOptions};
+use crate::optim::{self, CurvePoint, IsahsParams, Params, RunSetup};
 use crate::path::PathModel;
-use crate::plan::{self, PlanMode, PlanRequest};
-use crate::world::CollisionWorld;
+use crate::plan::{self, PlanOptions};
 
 /// Best, mean and standard deviation of a sample.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -126,7 +125,7 @@ pub fn bench_functions(
         .par_iter()
         .map(|(f, a, r)| {
             let objective = f.objective(cfg.dim);
-            let opts = RunOptions {
+            let opts = RunSetup {
                 iterations: cfg.iterations,
                 population: cfg.population,
                 seed: cfg.seed + *r as u64,
@@ -244,11 +243,8 @@ pub fn bench_paths(
         .robots
         .first()
         .ok_or_else(|| Error::UnknownRobot("(first)".into()))?;
-    let world = CollisionWorld::from_scenario(scenario, robot.radius);
-    let (start, goal) = (
-        proto::scenario::to_vector(robot.start),
-        proto::scenario::to_vector(robot.goal),
-    );
+    let world = scenario.collision_world(robot.radius);
+    let (start, goal) = (map::to_vector(robot.start), map::to_vector(robot.goal));
     let shortest = plan::reference_shortest(&world, start, goal)
         .map(|p| PathModel::length(&p))
         .unwrap_or(f64::INFINITY);
@@ -271,7 +267,7 @@ pub fn bench_paths(
             .into_par_iter()
             .map(|r| {
                 let t = Instant::now();
-                let opts = RunOptions {
+                let opts = RunSetup {
                     iterations: settings.iterations,
                     population: settings.population,
                     seed: cfg.seed + r as u64,
@@ -292,13 +288,12 @@ pub fn bench_paths(
             .collect();
         let costs: Vec<f64> = raw.iter().map(|r| r.cost).collect();
         let s = Stats::of(&costs);
-        let best_run =
-            raw.iter()
-                .min_by(|a, b| a.cost.total_cmp(&b.cost))
-                .ok_or(Error::InvalidSettings {
-                    field: "runs",
-                    reason: "must be at least 1".into(),
-                })?;
+        let best_run = raw
+            .iter()
+            .min_by(|a, b| a.cost.total_cmp(&b.cost))
+            .ok_or_else(|| {
+                Error::InvalidSettings(proto::Invalid::new("runs", "must be at least 1"))
+            })?;
         let best_path = model.waypoints(&best_run.best);
         let best_length = raw
             .iter()
@@ -312,17 +307,10 @@ pub fn bench_paths(
             mut complete_time_ms,
         ) = (0, f64::NAN, f64::NAN, f64::NAN);
         if cfg.complete {
-            let plans: Vec<plan::Plan> = (0..cfg.runs)
+            let plans: Vec<proto::msg::Plan> = (0..cfg.runs)
                 .map(|r| {
-                    let request = PlanRequest {
-                        start,
-                        goal,
-                        settings: settings.clone(),
-                        seed: cfg.seed + r as u64,
-                        mode: PlanMode::Complete,
-                        curve_stride: 0,
-                    };
-                    plan::plan(&world, &request)
+                    let options = PlanOptions::new(settings.clone(), cfg.seed + r as u64);
+                    plan::plan(&world, start, goal, &options).map(|p| p.plan)
                 })
                 .collect::<Result<_, _>>()?;
             complete_success = plans.iter().filter(|p| p.feasible).count();
@@ -347,7 +335,7 @@ pub fn bench_paths(
             complete_worst_ratio,
             complete_time_ms,
             curve: best_run.curve.clone(),
-            best_path: best_path.iter().map(|p| [p.x, p.y]).collect(),
+            best_path: best_path.iter().copied().map(map::to_point).collect(),
         });
     }
     Ok(rows)

@@ -1,21 +1,25 @@
 //! Global path planning for the fleet: the path model and optimizers of the paper (ISAHS and its
 //! baselines) and a complete planner built on them.
 //!
+//! The static map it searches (obstacles inflated by the robot radius, segment queries) is the
+//! `map` crate's [`map::CollisionWorld`], which the robot agents share.
+//!
 //! # Layout
-//! - [`world`]: static obstacles as parry2d shapes inflated by the robot radius, a BVH broad
-//!   phase, and segment collision checks.
 //! - [`path`]: the path model of section II.A, eqs. (1)–(6).
 //! - [`optim`]: one optimizer framework over the [`optim::Objective`] trait: HS, NGHS, ISAHS
 //!   (eqs. 9–13), PSO and DE/rand/1/bin.
 //! - [`functions`]: the ten benchmark functions of Table 1.
 //! - [`visibility`]: visibility-graph shortest paths and polyline tightening.
-//! - [`plan`]: the planner a user calls (graph, seeded restarts, tightening) and the raw mode.
+//! - [`plan`]: the planner a user calls (graph, seeded restarts, tightening) and the raw mode;
+//!   it returns the wire's [`proto::msg::Plan`].
 //! - [`experiments`]: the reproductions of Tables 1–3 and the planner's quality benchmark.
-//! - [`report`]: SVG pictures of environments, paths and convergence curves.
-//! - [`service`]: the planner service answering plan queries over zenoh.
+//! - [`report`]: SVG pictures of environments, paths and convergence curves (on the map chart
+//!   of `map::figure`).
+//! - [`service`]: the planner service answering plan queries over zenoh: validation, the
+//!   worker pool, overload.
 //!
-//! Everything here is synchronous and free of I/O except [`report`]'s file writing; the
-//! `planner` binary and, later, the planner service call it.
+//! Everything but [`service`] is synchronous and free of I/O except [`report`]'s file writing;
+//! the `planner` binary and the service call it.
 
 pub mod experiments;
 pub mod functions;
@@ -25,7 +29,6 @@ pub mod plan;
 pub mod report;
 pub mod service;
 pub mod visibility;
-pub mod world;
 
 /// Errors of the planner library.
 #[derive(Debug, thiserror::Error)]
@@ -47,13 +50,8 @@ pub enum Error {
         point: [f64; 2],
     },
     /// A planner setting is out of range.
-    #[error("planner setting `{field}`: {reason}")]
-    InvalidSettings {
-        /// The setting.
-        field: &'static str,
-        /// What is wrong.
-        reason: String,
-    },
+    #[error("planner setting {0}")]
+    InvalidSettings(proto::Invalid),
     /// A scenario has no robot of this id.
     #[error("no robot `{0}` in the scenario")]
     UnknownRobot(String),

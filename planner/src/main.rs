@@ -15,8 +15,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use planner::experiments::{self, FunctionBench, FunctionRow, PathBench, PathRow};
 use planner::functions::Function;
 use planner::optim::{IsahsParams, ParSchedule};
-use planner::plan::{self, PlanMode, PlanRequest};
-use planner::world::CollisionWorld;
+use planner::plan::{self, PlanMode, PlanOptions};
 use proto::{Algorithm, Scenario};
 
 #[derive(Parser)]
@@ -62,7 +61,7 @@ struct ServeArgs {
     #[arg(long)]
     id: Option<String>,
     #[command(flatten)]
-    transport: proto::cli::TransportArgs,
+    transport: cli::TransportArgs,
 }
 
 #[derive(Args)]
@@ -98,7 +97,7 @@ struct RequestArgs {
     #[arg(long, default_value_t = 10.0)]
     timeout: f64,
     #[command(flatten)]
-    transport: proto::cli::TransportArgs,
+    transport: cli::TransportArgs,
 }
 
 fn parse_point(s: &str) -> Result<[f64; 2], String> {
@@ -133,8 +132,8 @@ fn serve_command(args: ServeArgs) -> Result<ExitCode> {
     if let Some(id) = args.id {
         config.id = id;
     }
-    let transport = proto::transport::TransportConfig::from(&args.transport);
-    proto::cli::run_with_bus(
+    let transport = transport::TransportConfig::from(&args.transport);
+    cli::run_with_bus(
         transport,
         proto::keys::Role::Planner,
         |bus, shutdown| async move {
@@ -158,7 +157,7 @@ fn request_command(args: RequestArgs) -> Result<ExitCode> {
         bail!("--timeout must be a positive number of seconds");
     }
     let timeout = std::time::Duration::from_secs_f64(args.timeout);
-    let transport = proto::transport::TransportConfig::from(&args.transport);
+    let transport = transport::TransportConfig::from(&args.transport);
     let mut request = proto::msg::PlanRequest::new(args.robot, args.start, args.goal);
     request.algorithm = args.algorithm;
     request.seed = args.seed;
@@ -166,7 +165,7 @@ fn request_command(args: RequestArgs) -> Result<ExitCode> {
     request.radius = args.radius;
     request.raw = args.raw.then_some(true);
     runtime()?.block_on(async move {
-        let bus = proto::transport::Bus::open(transport, proto::keys::Role::Client)
+        let bus = transport::Bus::open(transport, proto::keys::Role::Client)
             .await
             .context("opening the transport")?;
         let found = bus.wait_for(proto::keys::Role::Planner, timeout).await;
@@ -199,7 +198,7 @@ fn request_command(args: RequestArgs) -> Result<ExitCode> {
                 }
                 Ok(ExitCode::SUCCESS)
             }
-            Err(proto::transport::PlanCallError::Rejected(e)) => {
+            Err(transport::PlanCallError::Rejected(e)) => {
                 if args.json {
                     println!("{}", serde_json::to_string(&e)?);
                 }
@@ -310,8 +309,8 @@ impl BenchArgs {
 }
 
 fn main() -> ExitCode {
-    proto::cli::init_tracing("warn");
-    proto::cli::exit_code("planner", run(Cli::parse()))
+    cli::init_tracing("warn");
+    cli::exit_code("planner", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
@@ -412,28 +411,22 @@ fn plan_command(args: PlanArgs) -> Result<ExitCode> {
     let mut out = std::io::stdout().lock();
     let mut all_feasible = true;
     for robot in robots {
-        let world = CollisionWorld::from_scenario(&scenario, robot.radius);
+        let world = scenario.collision_world(robot.radius);
+        let (start, goal) = (map::to_vector(robot.start), map::to_vector(robot.goal));
         for run in 0..args.runs {
-            let request = PlanRequest {
-                start: proto::scenario::to_vector(robot.start),
-                goal: proto::scenario::to_vector(robot.goal),
-                settings: settings.clone(),
-                seed: seed + run as u64,
+            let options = PlanOptions {
                 mode: if args.raw {
                     PlanMode::Raw
                 } else {
                     PlanMode::Complete
                 },
-                curve_stride: 0,
+                ..PlanOptions::new(settings.clone(), seed + run as u64)
             };
-            let plan =
-                plan::plan(&world, &request).with_context(|| format!("robot {}", robot.id))?;
+            let plan = plan::plan(&world, start, goal, &options)
+                .with_context(|| format!("robot {}", robot.id))?
+                .for_robot(&robot.id);
             all_feasible &= plan.feasible;
-            writeln!(
-                out,
-                "{}",
-                serde_json::to_string(&plan.into_reply(&robot.id))?
-            )?;
+            writeln!(out, "{}", serde_json::to_string(&plan)?)?;
         }
     }
     out.flush()?;

@@ -10,7 +10,7 @@
 use parry2d_f64::math::Vector;
 
 use crate::optim::Objective;
-use crate::world::CollisionWorld;
+use map::CollisionWorld;
 
 /// The path model for one start and goal in one world.
 #[derive(Clone, Debug)]
@@ -215,7 +215,7 @@ impl Objective for PathModel<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use proto::ObstacleShape;
+    use map::ObstacleShape;
 
     fn v(x: f64, y: f64) -> Vector {
         Vector::new(x, y)
@@ -288,7 +288,7 @@ mod tests {
 
     #[test]
     fn stopping_early_changes_no_optimizer_result() {
-        use crate::optim::{Params, RunOptions, run};
+        use crate::optim::{Params, RunSetup, run};
         /// The same model without the early stop.
         struct Full<'a>(PathModel<'a>);
         impl Objective for Full<'_> {
@@ -309,7 +309,7 @@ mod tests {
         let w = CollisionWorld::new(v(0., 0.), v(100., 100.), discs, 0.0);
         let m = PathModel::new(&w, v(10., 10.), v(90., 90.), 6, (-50., 50.), (0.9, 0.1));
         for a in proto::Algorithm::ALL {
-            let o = RunOptions {
+            let o = RunSetup {
                 iterations: 3000,
                 population: 30,
                 seed: 3,

@@ -15,18 +15,16 @@
 
 use std::time::Instant;
 
-use parry2d_f64::math::Vector;
-use proto::{Algorithm, PlannerSettings};
+use map::world::Placement;
+use map::{CollisionWorld, Vector, to_point};
+use proto::msg::{Method, PROTOCOL_VERSION, Plan};
+use proto::{Invalid, PlannerSettings};
 use rayon::prelude::*;
-use serde::Serialize;
 
 use crate::Error;
-use crate::optim::{self, CurvePoint, Params, RunOptions, RunResult};
+use crate::optim::{self, CurvePoint, Params, RunResult, RunSetup};
 use crate::path::PathModel;
 use crate::visibility::{self, GraphOptions};
-use crate::world::CollisionWorld;
-
-pub use proto::msg::Method;
 
 /// Whether to run the complete planner or the faithful optimizer alone.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -37,13 +35,11 @@ pub enum PlanMode {
     Raw,
 }
 
-/// What to plan and how.
+/// How to plan: the settings, the seed and the mode. Where from and where to are arguments
+/// of [`plan`]; the request on the wire is [`proto::msg::PlanRequest`], which the service
+/// resolves into these.
 #[derive(Clone, Debug)]
-pub struct PlanRequest {
-    /// Start of the robot's centre.
-    pub start: Vector,
-    /// Goal of the robot's centre.
-    pub goal: Vector,
+pub struct PlanOptions {
     /// Algorithm, D, T, HMS, range, weights and restarts (the seed is `seed` below).
     pub settings: PlannerSettings,
     /// The run's seed.
@@ -54,51 +50,35 @@ pub struct PlanRequest {
     pub curve_stride: usize,
 }
 
-/// A planned path.
-#[derive(Clone, Debug, Serialize)]
-pub struct Plan {
-    /// The optimizer used.
-    pub algorithm: Algorithm,
-    /// Which stage produced `waypoints`.
-    pub method: Method,
-    /// The seed of the run.
-    pub seed: u64,
-    /// From start to goal.
-    pub waypoints: Vec<[f64; 2]>,
-    /// Length of `waypoints`.
-    pub length: f64,
-    /// Length of the optimizer's own best key-point path.
-    pub length_raw: f64,
-    /// f (eq. 6) of the optimizer's best.
-    pub cost: f64,
-    /// Whether `waypoints` is collision-free. Never true when any segment collides.
-    pub feasible: bool,
-    /// Iterations (harmony family) or generations (PSO, DE) per optimizer run.
-    pub iterations: usize,
-    /// Wall time of the plan.
-    pub elapsed_ms: f64,
-    /// The best run's convergence curve, when asked for.
-    #[serde(skip)]
+impl PlanOptions {
+    /// The complete planner with `settings` and `seed`, no curve.
+    pub fn new(settings: PlannerSettings, seed: u64) -> PlanOptions {
+        PlanOptions {
+            settings,
+            seed,
+            mode: PlanMode::Complete,
+            curve_stride: 0,
+        }
+    }
+}
+
+/// What [`plan`] found: the plan (the wire's [`Plan`], also a line of `planner plan`, with
+/// an empty `robot` for the caller to fill) and the best run's convergence curve, when asked
+/// for.
+#[derive(Clone, Debug)]
+pub struct Planned {
+    /// The plan.
+    pub plan: Plan,
+    /// The best run's convergence curve (empty unless `curve_stride` > 0).
     pub curve: Vec<CurvePoint>,
 }
 
-impl Plan {
-    /// The plan as the wire's [`PlanReply`](proto::msg::PlanReply) for `robot` (also a line of
-    /// `planner plan`).
-    pub fn into_reply(self, robot: &str) -> proto::msg::PlanReply {
-        proto::msg::PlanReply {
-            version: proto::msg::PROTOCOL_VERSION,
+impl Planned {
+    /// The plan, for `robot`.
+    pub fn for_robot(self, robot: &str) -> Plan {
+        Plan {
             robot: robot.to_owned(),
-            algorithm: self.algorithm,
-            method: self.method,
-            seed: self.seed,
-            waypoints: self.waypoints,
-            length: self.length,
-            length_raw: self.length_raw,
-            cost: self.cost,
-            feasible: self.feasible,
-            iterations: self.iterations,
-            elapsed_ms: self.elapsed_ms,
+            ..self.plan
         }
     }
 }
@@ -111,30 +91,29 @@ pub fn derive_seed(seed: u64, index: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn to_points(p: &[Vector]) -> Vec<[f64; 2]> {
-    p.iter().map(|v| [v.x, v.y]).collect()
-}
-
-/// Plans a path from `request.start` to `request.goal` in `world`.
+/// Plans a path from `start` to `goal` in `world`.
 ///
 /// # Errors
 /// [`Error::StartBlocked`] / [`Error::GoalBlocked`] when an end point is inside an inflated
 /// obstacle or outside the bounds, [`Error::InvalidSettings`] for settings out of range. A map
 /// with no collision-free path is not an error: the plan has `feasible: false`.
-pub fn plan(world: &CollisionWorld, request: &PlanRequest) -> Result<Plan, Error> {
+pub fn plan(
+    world: &CollisionWorld,
+    start: Vector,
+    goal: Vector,
+    request: &PlanOptions,
+) -> Result<Planned, Error> {
     let started = Instant::now();
     let s = &request.settings;
-    s.validate()
-        .map_err(|(field, reason)| Error::InvalidSettings { field, reason })?;
-    let (start, goal) = (request.start, request.goal);
-    if !(start.is_finite() && world.point_free(start)) {
+    s.check().map_err(Error::InvalidSettings)?;
+    if world.place(start) != Placement::Free {
         return Err(Error::StartBlocked {
-            point: [start.x, start.y],
+            point: to_point(start),
         });
     }
-    if !(goal.is_finite() && world.point_free(goal)) {
+    if world.place(goal) != Placement::Free {
         return Err(Error::GoalBlocked {
-            point: [goal.x, goal.y],
+            point: to_point(goal),
         });
     }
     let model = PathModel::new(
@@ -147,7 +126,7 @@ pub fn plan(world: &CollisionWorld, request: &PlanRequest) -> Result<Plan, Error
     );
     let params = Params::paper(s.algorithm);
     let run_one = |seed: u64, initial: &[Vec<f64>]| {
-        let opts = RunOptions {
+        let opts = RunSetup {
             iterations: s.iterations,
             population: s.population,
             seed,
@@ -159,17 +138,21 @@ pub fn plan(world: &CollisionWorld, request: &PlanRequest) -> Result<Plan, Error
     let finish = |best: &RunResult, method: Method, path: Vec<Vector>| {
         let raw = model.waypoints(&best.best);
         let feasible = path.windows(2).all(|w| world.segment_free(w[0], w[1]));
-        Plan {
-            algorithm: s.algorithm,
-            method: if feasible { method } else { Method::Infeasible },
-            seed: request.seed,
-            length: PathModel::length(&path),
-            waypoints: to_points(&path),
-            length_raw: PathModel::length(&raw),
-            cost: best.best_f,
-            feasible,
-            iterations: best.iterations,
-            elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
+        Planned {
+            plan: Plan {
+                version: PROTOCOL_VERSION,
+                robot: String::new(),
+                algorithm: s.algorithm,
+                method: if feasible { method } else { Method::Infeasible },
+                seed: request.seed,
+                length: PathModel::length(&path),
+                waypoints: path.iter().copied().map(to_point).collect(),
+                length_raw: PathModel::length(&raw),
+                cost: best.best_f,
+                feasible,
+                iterations: best.iterations,
+                elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
+            },
             curve: best.curve.clone(),
         }
     };
@@ -197,10 +180,7 @@ pub fn plan(world: &CollisionWorld, request: &PlanRequest) -> Result<Plan, Error
     let best = runs
         .iter()
         .reduce(|a, b| if b.best_f < a.best_f { b } else { a })
-        .ok_or(Error::InvalidSettings {
-            field: "restarts",
-            reason: "must be at least 1".into(),
-        })?;
+        .ok_or_else(|| Error::InvalidSettings(Invalid::new("restarts", "must be at least 1")))?;
     let mut candidates: Vec<(Method, Vec<Vector>)> = Vec::new();
     for run in &runs {
         let path = model.waypoints(&run.best);

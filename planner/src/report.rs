@@ -3,20 +3,12 @@
 
 use std::path::Path;
 
-use plotters::coord::types::RangedCoordf64;
+use map::figure::{Chart, colour, legend_and_present, map_chart};
 use plotters::prelude::*;
-use proto::{Obstacle, Scenario};
+use proto::Scenario;
 
 use crate::Error;
 use crate::experiments::PathRow;
-
-const COLOURS: [RGBColor; 5] = [
-    RGBColor(214, 39, 40),
-    RGBColor(31, 119, 180),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-];
 
 fn report_error(path: &Path) -> impl Fn(String) -> Error + '_ {
     move |message| Error::Report {
@@ -25,78 +17,13 @@ fn report_error(path: &Path) -> impl Fn(String) -> Error + '_ {
     }
 }
 
-/// A chart of the scenario plane, drawn into an SVG.
-pub type Chart<'a, 'b> =
-    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
-
-/// A chart of `scenario`'s world under `title`, with axes and the static obstacles drawn.
-///
-/// # Errors
-/// The drawing backend's message.
-pub fn map_chart<'a, 'b>(
-    root: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
-    title: &str,
-    scenario: &Scenario,
-) -> Result<Chart<'a, 'b>, String> {
-    let [x0, y0, x1, y1] = scenario.world.bounds;
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(30)
-        .y_label_area_size(40)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .draw()
-        .map_err(|e| e.to_string())?;
-    let area = chart.plotting_area().clone();
-    for o in &scenario.obstacles {
-        area.draw(&Polygon::new(outline(o), RGBColor(120, 160, 220).filled()))
-            .map_err(|e| e.to_string())?;
-    }
-    Ok(chart)
-}
-
 /// Draws the legend and writes the file.
 fn finish<'a, 'b: 'a>(
     chart: &mut Chart<'a, 'b>,
-    root: &DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    root: &map::figure::Root<'b>,
     err: &impl Fn(String) -> Error,
 ) -> Result<(), Error> {
     legend_and_present(chart, root).map_err(err)
-}
-
-/// Draws the chart's legend and writes the file.
-///
-/// # Errors
-/// The drawing backend's message.
-pub fn legend_and_present<'a, 'b: 'a>(
-    chart: &mut Chart<'a, 'b>,
-    root: &DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
-) -> Result<(), String> {
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| e.to_string())?;
-    root.present().map_err(|e| e.to_string())
-}
-
-/// The outline of an obstacle as a closed list of points (circles as 72-gons).
-pub fn outline(obstacle: &Obstacle) -> Vec<(f64, f64)> {
-    match obstacle {
-        Obstacle::Circle { center, radius } => (0..72)
-            .map(|k| {
-                let a = k as f64 * std::f64::consts::TAU / 72.0;
-                (center[0] + radius * a.cos(), center[1] + radius * a.sin())
-            })
-            .collect(),
-        Obstacle::Polygon { points } => points.iter().map(|p| (p[0], p[1])).collect(),
-    }
 }
 
 /// Draws `scenario`'s obstacles, start and goal, and each row's best path into `path`.
@@ -113,12 +40,13 @@ pub fn environment_svg(path: &Path, scenario: &Scenario, rows: &[PathRow]) -> Re
     let mut chart = map_chart(
         &root,
         &format!("{title}: best path of each algorithm"),
-        scenario,
+        scenario.world.bounds,
+        &scenario.obstacles,
     )
     .map_err(&err)?;
     let area = chart.plotting_area().clone();
     for (i, r) in rows.iter().enumerate() {
-        let colour = COLOURS[i % COLOURS.len()];
+        let colour = colour(i);
         chart
             .draw_series(LineSeries::new(
                 r.best_path.iter().map(|p| (p[0], p[1])),
@@ -186,7 +114,7 @@ pub fn convergence_svg(path: &Path, title: &str, rows: &[PathRow]) -> Result<(),
         .draw()
         .map_err(|e| err(e.to_string()))?;
     for (i, r) in rows.iter().enumerate() {
-        let colour = COLOURS[i % COLOURS.len()];
+        let colour = colour(i);
         chart
             .draw_series(LineSeries::new(
                 r.curve

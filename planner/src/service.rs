@@ -1,9 +1,9 @@
 //! The planner service: answers `fleet/<ns>/planner/plan` queries with plans.
 //!
-//! Requests are decoded by the encoding they carry and answered in it (JSON for a payload whose
-//! encoding is not ours, so any client can read the error). Validation happens on the async
-//! side and is cheap; planning runs on a dedicated pool of `workers` threads, never on the
-//! reactor. At most `workers + queue` requests are in flight: past that a request gets an
+//! The queries come from the transport's [`PlanServer`], decoded by the encoding they carry
+//! and with their values already checked, and are answered in that encoding. What the service
+//! checks is what only it knows (its map, its caps) and is cheap, on the async side; planning
+//! runs on a dedicated pool of `workers` threads, never on the reactor. At most `workers + queue` requests are in flight: past that a request gets an
 //! `overloaded` error at once instead of timing out silently. Every bad input gets an error
 //! reply with a stable code, is counted and logged, and the service keeps serving.
 
@@ -11,21 +11,18 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-use parry2d_f64::math::Vector;
-use proto::codec::{self, CodecError, WireEncoding};
+use map::world::Placement;
+use map::{CollisionWorld, Vector, to_vector};
 use proto::keys::Role;
-use proto::msg::{ErrorCode, PlanError, PlanRequest};
-use proto::scenario::{obstacle_shapes, to_vector};
-use proto::transport::{Bus, TransportError};
+use proto::msg::{ErrorCode, Plan, PlanError, PlanRequest};
 use proto::{PlannerSettings, Scenario};
 use tokio::sync::Semaphore;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 use tracing::{info, warn};
-use zenoh::query::Query;
+use transport::{Bus, PlanCall, PlanServer, TransportError};
 
-use crate::plan::{self, PlanMode};
-use crate::world::CollisionWorld;
+use crate::plan::{self, PlanMode, PlanOptions};
 
 /// Settings of the service.
 #[derive(Clone, Debug)]
@@ -79,28 +76,22 @@ pub enum ServiceError {
     /// The worker pool could not be built.
     #[error("cannot start the worker pool: {0}")]
     Pool(String),
-    /// The queryable could not be declared.
-    #[error("cannot declare the queryable on {key}: {reason}")]
-    Queryable {
-        /// The key.
-        key: String,
-        /// Why.
-        reason: String,
-    },
 }
 
 /// A validated request, ready for a worker.
 struct Job {
     world: Arc<CollisionWorld>,
-    request: plan::PlanRequest,
+    start: Vector,
+    goal: Vector,
+    options: PlanOptions,
     robot: String,
 }
 
 impl Job {
-    fn run(self) -> Result<proto::msg::PlanReply, PlanError> {
-        match plan::plan(&self.world, &self.request) {
-            Ok(p) if p.feasible => Ok(p.into_reply(&self.robot)),
-            Ok(p) => Err(PlanError::new(
+    fn run(self) -> Result<Plan, PlanError> {
+        match plan::plan(&self.world, self.start, self.goal, &self.options) {
+            Ok(p) if p.plan.feasible => Ok(p.for_robot(&self.robot)),
+            Ok(plan::Planned { plan: p, .. }) => Err(PlanError::new(
                 ErrorCode::NoFeasiblePath,
                 format!(
                     "no collision-free path from {:?} to {:?} (best attempt {:.3} long collides)",
@@ -122,23 +113,14 @@ struct Shared {
 }
 
 impl Shared {
-    /// Checks a request; the error is the reply to send.
+    /// Resolves a (decoded, checked) request against the service's map and caps; the error
+    /// is the reply to send.
     fn prepare(&self, r: PlanRequest) -> Result<Job, PlanError> {
         let invalid = |m: String| PlanError::new(ErrorCode::InvalidRequest, m);
         let algorithm = r
             .algorithm()
             .map_err(|e| PlanError::new(ErrorCode::UnknownAlgorithm, e.to_string()))?;
-        for (name, p) in [("start", r.start), ("goal", r.goal)] {
-            if !p.iter().all(|v| v.is_finite()) {
-                return Err(invalid(format!("{name} {p:?} is not a finite point")));
-            }
-        }
         let radius = r.radius.unwrap_or(0.0);
-        if !(radius.is_finite() && radius >= 0.0) {
-            return Err(invalid(format!(
-                "radius {radius} must be a finite number >= 0"
-            )));
-        }
         let mut settings: PlannerSettings = self.scenario.planner.clone();
         if let Some(a) = algorithm {
             settings.algorithm = a;
@@ -155,15 +137,13 @@ impl Shared {
             }
             settings.iterations = t;
         }
-        settings
-            .validate()
-            .map_err(|(field, reason)| invalid(format!("{field}: {reason}")))?;
+        settings.check().map_err(|e| invalid(e.to_string()))?;
         let world = match (&r.obstacles, radius > 0.0) {
             (None, false) => self.world0.clone(),
             (obstacles, _) => {
                 let shapes = match obstacles {
-                    Some(o) => obstacle_shapes(o)
-                        .map_err(|(f, reason)| invalid(format!("{f}: {reason}")))?,
+                    // Checked when the request was decoded.
+                    Some(o) => o.iter().filter_map(proto::Obstacle::shape).collect(),
                     None => self.scenario.obstacle_shapes(),
                 };
                 let w = &self.scenario.world;
@@ -188,9 +168,9 @@ impl Shared {
         let raw = r.raw.unwrap_or(false);
         Ok(Job {
             world,
-            request: plan::PlanRequest {
-                start,
-                goal,
+            start,
+            goal,
+            options: PlanOptions {
                 seed: r.seed.unwrap_or(settings.seed),
                 settings,
                 mode: if raw {
@@ -212,54 +192,57 @@ fn check_end(
     out: ErrorCode,
     inside: ErrorCode,
 ) -> Result<(), PlanError> {
-    if !world.in_bounds(p) {
-        let (lo, hi) = world.free_bounds();
-        return Err(PlanError::new(
-            out,
-            format!(
-                "{name} [{}, {}] is outside the world bounds [{}, {}, {}, {}] (shrunk by the robot radius)",
-                p.x, p.y, lo.x, lo.y, hi.x, hi.y
-            ),
-        ));
-    }
-    if !world.point_free(p) {
-        return Err(PlanError::new(
+    match world.place(p) {
+        Placement::Free => Ok(()),
+        Placement::OutOfBounds => {
+            let (lo, hi) = world.free_bounds();
+            Err(PlanError::new(
+                out,
+                format!(
+                    "{name} [{}, {}] is outside the world bounds [{}, {}, {}, {}] (shrunk by the robot radius)",
+                    p.x, p.y, lo.x, lo.y, hi.x, hi.y
+                ),
+            ))
+        }
+        Placement::InObstacle(j) => Err(PlanError::new(
             inside,
             format!(
-                "{name} [{}, {}] is inside an obstacle (inflated by the robot radius)",
+                "{name} [{}, {}] is inside obstacle {j} (inflated by the robot radius)",
                 p.x, p.y
             ),
-        ));
-    }
-    Ok(())
-}
-
-fn code_of(e: &CodecError) -> ErrorCode {
-    match e {
-        CodecError::UnsupportedEncoding(_) => ErrorCode::UnsupportedEncoding,
-        CodecError::UnsupportedVersion { .. } => ErrorCode::UnsupportedVersion,
-        CodecError::Malformed { .. } | CodecError::Encode { .. } => ErrorCode::InvalidRequest,
+        )),
     }
 }
 
-async fn reply_error(
-    query: &Query,
-    encoding: WireEncoding,
-    error: &PlanError,
-    stats: &ServiceStats,
-) {
+/// Answers `call` with `error`, counted and logged.
+async fn reject(call: PlanCall, error: &PlanError, stats: &ServiceStats) {
     stats.rejected.fetch_add(1, Ordering::Relaxed);
     if error.error == ErrorCode::Overloaded {
         stats.overloaded.fetch_add(1, Ordering::Relaxed);
     }
     warn!(code = %error.error, cause = %error.message, "plan request rejected");
-    match codec::encode(error, encoding) {
-        Ok(bytes) => {
-            if let Err(e) = query.reply_err(bytes).encoding(encoding.zenoh()).await {
-                warn!(cause = %e, "cannot send an error reply");
+    if let Err(e) = call.reject(error).await {
+        warn!(cause = %e, "cannot send an error reply");
+    }
+}
+
+/// Plans `job` on the pool and answers `call`.
+async fn answer(call: PlanCall, job: Job, pool: Arc<rayon::ThreadPool>, stats: Arc<ServiceStats>) {
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    pool.spawn(move || {
+        let _ = tx.send(job.run());
+    });
+    let result = rx
+        .await
+        .unwrap_or_else(|_| Err(PlanError::new(ErrorCode::Internal, "the worker stopped")));
+    match result {
+        Ok(plan) => match call.reply(&plan).await {
+            Ok(()) => {
+                stats.served.fetch_add(1, Ordering::Relaxed);
             }
-        }
-        Err(e) => warn!(cause = %e, "cannot encode an error reply"),
+            Err(e) => warn!(cause = %e, "cannot send a plan reply"),
+        },
+        Err(error) => reject(call, &error, &stats).await,
     }
 }
 
@@ -274,53 +257,34 @@ pub async fn run(
     shutdown: CancellationToken,
     stats: Arc<ServiceStats>,
 ) -> Result<(), ServiceError> {
-    let key = bus.keys().plan();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(config.workers.max(1))
         .thread_name(|i| format!("planner-worker-{i}"))
         .build()
         .map_err(|e| ServiceError::Pool(e.to_string()))?;
     let pool = Arc::new(pool);
-    let queryable =
-        bus.session()
-            .declare_queryable(&key)
-            .await
-            .map_err(|e| ServiceError::Queryable {
-                key: key.clone(),
-                reason: e.to_string(),
-            })?;
+    let server: PlanServer = bus.serve_plans().await?;
     let token = bus.announce(Role::Planner, &config.id).await?;
     let shared = Arc::new(Shared {
-        world0: Arc::new(CollisionWorld::from_scenario(&config.scenario, 0.0)),
+        world0: Arc::new(config.scenario.collision_world(0.0)),
         scenario: config.scenario,
         max_iterations: config.max_iterations,
     });
     let permits = Arc::new(Semaphore::new(config.workers.max(1) + config.queue));
     let tracker = TaskTracker::new();
-    info!(%key, workers = config.workers, queue = config.queue, "planner service ready");
+    info!(key = %server.key(), workers = config.workers, queue = config.queue, "planner service ready");
     loop {
-        let query = tokio::select! {
+        let mut call = tokio::select! {
             _ = shutdown.cancelled() => break,
-            q = queryable.recv_async() => match q {
-                Ok(q) => q,
-                Err(_) => break,
+            c = server.next() => match c {
+                Some(c) => c,
+                None => break,
             },
         };
-        // Decode by the encoding the request carries; answer in it (JSON if it is not ours).
-        let marked = query.encoding().cloned().unwrap_or_default();
-        let encoding = WireEncoding::from_zenoh(&marked).unwrap_or(WireEncoding::Json);
-        let bytes = query
-            .payload()
-            .map(|p| p.to_bytes().into_owned())
-            .unwrap_or_default();
-        let job = match codec::decode_marked::<PlanRequest>(&bytes, &marked) {
-            Ok((request, _)) => shared.prepare(request),
-            Err(e) => Err(PlanError::new(code_of(&e), e.to_string())),
-        };
-        let job = match job {
+        let job = match call.take_request().and_then(|r| shared.prepare(r)) {
             Ok(job) => job,
             Err(error) => {
-                reply_error(&query, encoding, &error, &stats).await;
+                reject(call, &error, &stats).await;
                 continue;
             }
         };
@@ -329,31 +293,13 @@ pub async fn run(
                 ErrorCode::Overloaded,
                 "the planner's queue is full; retry later",
             );
-            reply_error(&query, encoding, &error, &stats).await;
+            reject(call, &error, &stats).await;
             continue;
         };
-        let (pool, stats, key) = (pool.clone(), stats.clone(), key.clone());
+        let (pool, stats) = (pool.clone(), stats.clone());
         tracker.spawn(async move {
-            let (tx, rx) = tokio::sync::oneshot::channel();
-            pool.spawn(move || {
-                let _ = tx.send(job.run());
-            });
-            let result = rx
-                .await
-                .unwrap_or_else(|_| Err(PlanError::new(ErrorCode::Internal, "the worker stopped")));
+            answer(call, job, pool, stats).await;
             drop(permit);
-            match result.and_then(|reply| {
-                codec::encode(&reply, encoding)
-                    .map_err(|e| PlanError::new(ErrorCode::Internal, e.to_string()))
-            }) {
-                Ok(bytes) => {
-                    stats.served.fetch_add(1, Ordering::Relaxed);
-                    if let Err(e) = query.reply(key, bytes).encoding(encoding.zenoh()).await {
-                        warn!(cause = %e, "cannot send a plan reply");
-                    }
-                }
-                Err(error) => reply_error(&query, encoding, &error, &stats).await,
-            }
         });
     }
     info!("planner service stopping");
@@ -364,7 +310,7 @@ pub async fn run(
     {
         warn!("plans still running after 5 s; leaving them");
     }
-    if let Err(e) = queryable.undeclare().await {
+    if let Err(e) = server.close().await {
         warn!(cause = %e, "undeclaring the queryable");
     }
     if let Err(e) = token.undeclare().await {

@@ -14,11 +14,11 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::f64::consts::PI;
 
+use map::ObstacleShape;
 use parry2d_f64::math::Vector;
-use proto::ObstacleShape;
 
 use crate::path::PathModel;
-use crate::world::CollisionWorld;
+use map::CollisionWorld;
 
 /// How far outside the inflated boundary corner nodes sit, relative to the world's diagonal.
 pub const CLEARANCE_MARGIN: f64 = 1e-6;

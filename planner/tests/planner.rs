@@ -1,11 +1,12 @@
 //! API tests of the planner: the complete planner's guarantees, determinism, and ISAHS against HS.
 
+use map::CollisionWorld;
 use parry2d_f64::math::Vector;
 use planner::functions::Function;
-use planner::optim::{self, Params, RunOptions};
+use planner::optim::{self, Params, RunSetup};
 use planner::path::PathModel;
-use planner::plan::{self, Method, PlanMode, PlanRequest};
-use planner::world::CollisionWorld;
+use planner::plan::{self, PlanMode, PlanOptions};
+use proto::msg::{Method, Plan};
 use proto::{Algorithm, PlannerSettings, Scenario};
 
 fn scenario(name: &str) -> Scenario {
@@ -13,16 +14,27 @@ fn scenario(name: &str) -> Scenario {
     Scenario::load(&path).expect("shipped scenario loads")
 }
 
-fn request(s: &Scenario, settings: PlannerSettings, seed: u64, mode: PlanMode) -> PlanRequest {
+/// The first robot's start and goal, and how to plan.
+struct Request {
+    start: Vector,
+    goal: Vector,
+    options: PlanOptions,
+}
+
+fn request(s: &Scenario, settings: PlannerSettings, seed: u64, mode: PlanMode) -> Request {
     let r = &s.robots[0];
-    PlanRequest {
-        start: proto::scenario::to_vector(r.start),
-        goal: proto::scenario::to_vector(r.goal),
-        settings,
-        seed,
-        mode,
-        curve_stride: 0,
+    Request {
+        start: map::to_vector(r.start),
+        goal: map::to_vector(r.goal),
+        options: PlanOptions {
+            mode,
+            ..PlanOptions::new(settings, seed)
+        },
     }
+}
+
+fn go(world: &CollisionWorld, r: &Request) -> Result<Plan, planner::Error> {
+    plan::plan(world, r.start, r.goal, &r.options).map(|p| p.plan)
 }
 
 fn quick() -> PlannerSettings {
@@ -43,12 +55,9 @@ fn all_free(world: &CollisionWorld, waypoints: &[[f64; 2]]) -> bool {
 fn the_complete_planner_is_feasible_and_near_shortest_on_every_environment() {
     for env in ["env1", "env2", "env3"] {
         let s = scenario(env);
-        let world = CollisionWorld::from_scenario(&s, 0.0);
+        let world = s.collision_world(0.0);
         let r = &s.robots[0];
-        let (a, b) = (
-            proto::scenario::to_vector(r.start),
-            proto::scenario::to_vector(r.goal),
-        );
+        let (a, b) = (map::to_vector(r.start), map::to_vector(r.goal));
         let shortest =
             PathModel::length(&plan::reference_shortest(&world, a, b).expect("a path exists"));
         for algorithm in Algorithm::ALL {
@@ -57,8 +66,7 @@ fn the_complete_planner_is_feasible_and_near_shortest_on_every_environment() {
                     algorithm,
                     ..quick()
                 };
-                let p = plan::plan(&world, &request(&s, settings, seed, PlanMode::Complete))
-                    .expect("plan");
+                let p = go(&world, &request(&s, settings, seed, PlanMode::Complete)).expect("plan");
                 assert!(p.feasible, "{env} {algorithm} seed {seed}");
                 assert!(
                     all_free(&world, &p.waypoints),
@@ -80,13 +88,13 @@ fn the_complete_planner_is_feasible_and_near_shortest_on_every_environment() {
 #[test]
 fn plans_are_reproducible_from_the_seed() {
     let s = scenario("env2");
-    let world = CollisionWorld::from_scenario(&s, 0.0);
+    let world = s.collision_world(0.0);
     for mode in [PlanMode::Raw, PlanMode::Complete] {
-        let a = plan::plan(&world, &request(&s, quick(), 7, mode)).expect("plan");
-        let b = plan::plan(&world, &request(&s, quick(), 7, mode)).expect("plan");
+        let a = go(&world, &request(&s, quick(), 7, mode)).expect("plan");
+        let b = go(&world, &request(&s, quick(), 7, mode)).expect("plan");
         assert_eq!(a.waypoints, b.waypoints);
         assert_eq!(a.cost, b.cost);
-        let c = plan::plan(&world, &request(&s, quick(), 8, mode)).expect("plan");
+        let c = go(&world, &request(&s, quick(), 8, mode)).expect("plan");
         assert_ne!(a.cost, c.cost, "another seed explores differently");
     }
 }
@@ -94,14 +102,13 @@ fn plans_are_reproducible_from_the_seed() {
 #[test]
 fn raw_plans_report_the_truth_about_collisions() {
     let s = scenario("env1");
-    let world = CollisionWorld::from_scenario(&s, 0.0);
+    let world = s.collision_world(0.0);
     let settings = PlannerSettings {
         iterations: 200,
         ..quick()
     };
     for seed in 0..10 {
-        let p =
-            plan::plan(&world, &request(&s, settings.clone(), seed, PlanMode::Raw)).expect("plan");
+        let p = go(&world, &request(&s, settings.clone(), seed, PlanMode::Raw)).expect("plan");
         assert_eq!(p.feasible, all_free(&world, &p.waypoints), "seed {seed}");
         assert_eq!(
             p.method,
@@ -130,8 +137,8 @@ start = [10.0, 10.0]
 goal = [90.0, 90.0]
 "#;
     let s = Scenario::from_toml(text, "wall.toml").expect("valid");
-    let world = CollisionWorld::from_scenario(&s, 0.0);
-    let p = plan::plan(&world, &request(&s, quick(), 1, PlanMode::Complete)).expect("plan");
+    let world = s.collision_world(0.0);
+    let p = go(&world, &request(&s, quick(), 1, PlanMode::Complete)).expect("plan");
     assert!(!p.feasible);
     assert_eq!(p.method, Method::Infeasible);
     assert!(!all_free(&world, &p.waypoints));
@@ -140,22 +147,22 @@ goal = [90.0, 90.0]
 #[test]
 fn blocked_end_points_are_errors() {
     let s = scenario("env3");
-    let world = CollisionWorld::from_scenario(&s, 0.0);
+    let world = s.collision_world(0.0);
     let mut r = request(&s, quick(), 1, PlanMode::Complete);
     r.start = Vector::new(60.0, 55.0);
     assert!(matches!(
-        plan::plan(&world, &r),
+        go(&world, &r),
         Err(planner::Error::StartBlocked { .. })
     ));
     r.start = Vector::new(30.0, 30.0);
     r.goal = Vector::new(f64::NAN, 1.0);
     assert!(matches!(
-        plan::plan(&world, &r),
+        go(&world, &r),
         Err(planner::Error::GoalBlocked { .. })
     ));
     r.goal = Vector::new(300.0, 1.0);
     assert!(matches!(
-        plan::plan(&world, &r),
+        go(&world, &r),
         Err(planner::Error::GoalBlocked { .. })
     ));
 }
@@ -175,8 +182,8 @@ start = [60.0, 50.0]
 goal = [95.0, 50.0]
 "#;
     let s = Scenario::from_toml(text, "cup.toml").expect("valid");
-    let world = CollisionWorld::from_scenario(&s, 0.0);
-    let p = plan::plan(&world, &request(&s, quick(), 1, PlanMode::Complete)).expect("plan");
+    let world = s.collision_world(0.0);
+    let p = go(&world, &request(&s, quick(), 1, PlanMode::Complete)).expect("plan");
     assert!(p.feasible && all_free(&world, &p.waypoints));
     assert_eq!(p.method, Method::VisibilityGraph);
 }
@@ -184,8 +191,8 @@ goal = [95.0, 50.0]
 #[test]
 fn a_robot_radius_keeps_the_path_clear() {
     let s = scenario("env3");
-    let world = CollisionWorld::from_scenario(&s, 2.0);
-    let p = plan::plan(&world, &request(&s, quick(), 1, PlanMode::Complete)).expect("plan");
+    let world = s.collision_world(2.0);
+    let p = go(&world, &request(&s, quick(), 1, PlanMode::Complete)).expect("plan");
     assert!(p.feasible);
     for w in p.waypoints.windows(2) {
         for k in 0..=50 {
@@ -209,7 +216,7 @@ fn isahs_beats_hs_on_sphere() {
     let mean = |a: Algorithm| {
         (0..5)
             .map(|seed| {
-                let opts = RunOptions {
+                let opts = RunSetup {
                     iterations: 90_000,
                     population: 60,
                     seed,
@@ -232,7 +239,7 @@ fn isahs_beats_hs_on_sphere() {
 #[test]
 fn isahs_beats_hs_on_env1() {
     let s = scenario("env1");
-    let world = CollisionWorld::from_scenario(&s, 0.0);
+    let world = s.collision_world(0.0);
     let mean = |algorithm: Algorithm| {
         let settings = PlannerSettings {
             algorithm,
@@ -240,7 +247,7 @@ fn isahs_beats_hs_on_env1() {
         };
         (1..=10)
             .map(|seed| {
-                plan::plan(&world, &request(&s, settings.clone(), seed, PlanMode::Raw))
+                go(&world, &request(&s, settings.clone(), seed, PlanMode::Raw))
                     .expect("plan")
                     .cost
             })

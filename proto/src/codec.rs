@@ -1,18 +1,22 @@
-//! The two encodings on the wire, told apart by the zenoh `Encoding` of each sample, query and
-//! reply: bincode (the default, for Rust peers) and JSON (for any zenoh client).
+//! The two encodings on the wire, told apart by the encoding (a MIME type) each sample, query
+//! and reply carries: bincode (the default, for Rust peers) and JSON (for any zenoh client).
 //!
 //! Decoding checks the protocol version before anything else, so a message of another version
-//! gets [`CodecError::UnsupportedVersion`] rather than a confusing parse error.
+//! gets [`CodecError::UnsupportedVersion`] rather than a confusing parse error, and ends with
+//! the message's own value checks ([`Message::check`]), so a decoded message is a valid one.
 
 use std::str::FromStr;
 
 use serde::Deserialize;
-use zenoh::bytes::Encoding;
 
 use crate::msg::{Message, PROTOCOL_VERSION};
+use crate::validate::Invalid;
 
-/// The zenoh encoding string of bincode payloads.
+/// The MIME type of bincode payloads.
 pub const BINCODE_ENCODING: &str = "application/x-bincode";
+
+/// The MIME type of JSON payloads.
+pub const JSON_ENCODING: &str = "application/json";
 
 /// The largest payload a receiver decodes; larger ones are rejected as malformed.
 pub const MAX_MESSAGE_BYTES: usize = 8 << 20;
@@ -28,23 +32,21 @@ pub enum WireEncoding {
 }
 
 impl WireEncoding {
-    /// The zenoh encoding that marks it.
-    pub fn zenoh(self) -> Encoding {
+    /// The MIME type that marks it on the wire.
+    pub fn mime(self) -> &'static str {
         match self {
-            WireEncoding::Bincode => Encoding::from(BINCODE_ENCODING),
-            WireEncoding::Json => Encoding::APPLICATION_JSON,
+            WireEncoding::Bincode => BINCODE_ENCODING,
+            WireEncoding::Json => JSON_ENCODING,
         }
     }
 
-    /// The encoding a zenoh `Encoding` marks, if it is one of ours (`application/json` and
+    /// The encoding a MIME type marks, if it is one of ours (`application/json` and
     /// `text/json` are JSON).
-    pub fn from_zenoh(encoding: &Encoding) -> Option<WireEncoding> {
-        if *encoding == Encoding::APPLICATION_JSON || *encoding == Encoding::TEXT_JSON {
-            Some(WireEncoding::Json)
-        } else if encoding.to_string() == BINCODE_ENCODING {
-            Some(WireEncoding::Bincode)
-        } else {
-            None
+    pub fn from_mime(mime: &str) -> Option<WireEncoding> {
+        match mime {
+            JSON_ENCODING | "text/json" => Some(WireEncoding::Json),
+            BINCODE_ENCODING => Some(WireEncoding::Bincode),
+            _ => None,
         }
     }
 }
@@ -79,8 +81,8 @@ impl FromStr for WireEncoding {
 /// Why a payload could not be encoded or decoded.
 #[derive(Debug, thiserror::Error)]
 pub enum CodecError {
-    /// The zenoh encoding is neither JSON nor bincode.
-    #[error("unsupported encoding `{0}` (expected application/json or {BINCODE_ENCODING})")]
+    /// The encoding is neither JSON nor bincode.
+    #[error("unsupported encoding `{0}` (expected {JSON_ENCODING} or {BINCODE_ENCODING})")]
     UnsupportedEncoding(String),
     /// The payload carries another protocol version.
     #[error(
@@ -99,6 +101,14 @@ pub enum CodecError {
         message: &'static str,
         /// What the decoder said.
         reason: String,
+    },
+    /// The payload decoded, but a value is not acceptable (NaN, a negative radius, ...).
+    #[error("{message}: {invalid}")]
+    Invalid {
+        /// The message type.
+        message: &'static str,
+        /// The field and the reason.
+        invalid: Invalid,
     },
     /// The message could not be encoded.
     #[error("{message}: cannot encode: {reason}")]
@@ -181,30 +191,33 @@ pub fn decode<M: Message>(bytes: &[u8], encoding: WireEncoding) -> Result<M, Cod
             if used != bytes.len() {
                 return Err(malformed(format!("{} trailing bytes", bytes.len() - used)));
             }
-            Ok(m)
+            checked(m)
         }
-        WireEncoding::Json => serde_json::from_slice(bytes).map_err(|e| malformed(e.to_string())),
+        WireEncoding::Json => {
+            checked(serde_json::from_slice(bytes).map_err(|e| malformed(e.to_string()))?)
+        }
     }
 }
 
-/// Decodes a `M` from a payload marked with the zenoh `encoding`.
+/// `message` if its values pass [`Message::check`].
 ///
 /// # Errors
-/// [`CodecError::UnsupportedEncoding`] for an encoding that is not ours, else as [`decode`].
-pub fn decode_marked<M: Message>(
-    bytes: &[u8],
-    encoding: &Encoding,
-) -> Result<(M, WireEncoding), CodecError> {
-    let wire = WireEncoding::from_zenoh(encoding)
-        .ok_or_else(|| CodecError::UnsupportedEncoding(encoding.to_string()))?;
-    Ok((decode(bytes, wire)?, wire))
+/// [`CodecError::Invalid`].
+pub fn checked<M: Message>(message: M) -> Result<M, CodecError> {
+    match message.check() {
+        Ok(()) => Ok(message),
+        Err(invalid) => Err(CodecError::Invalid {
+            message: M::NAME,
+            invalid,
+        }),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::msg::*;
-    use crate::scenario::Obstacle;
+    use map::Obstacle;
 
     fn request() -> PlanRequest {
         PlanRequest {
@@ -232,7 +245,7 @@ mod tests {
                 request(),
                 "{e:?}"
             );
-            assert_eq!(WireEncoding::from_zenoh(&e.zenoh()), Some(e));
+            assert_eq!(WireEncoding::from_mime(e.mime()), Some(e));
         }
     }
 
@@ -288,9 +301,44 @@ mod tests {
         huge.truncate(2);
         huge.extend([0xfd, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f]);
         assert!(decode::<PlanRequest>(&huge, WireEncoding::Bincode).is_err());
+        assert_eq!(WireEncoding::from_mime("text/plain"), None);
+    }
+
+    #[test]
+    fn a_decoded_message_is_a_valid_one() {
+        let mut r = request();
+        r.start = [f64::NAN, 0.0];
+        let bytes = encode(&r, WireEncoding::Bincode).unwrap();
+        match decode::<PlanRequest>(&bytes, WireEncoding::Bincode) {
+            Err(CodecError::Invalid { invalid, .. }) => assert_eq!(invalid.field, "start"),
+            other => panic!("{other:?}"),
+        }
+        let mut s = RobotState {
+            version: PROTOCOL_VERSION,
+            robot: "r1".into(),
+            stamp: 1.0,
+            position: [0.0, 0.0],
+            velocity: [0.0, f64::INFINITY],
+            heading: 0.0,
+            mode: RobotMode::Following,
+        };
+        let bytes = encode(&s, WireEncoding::Bincode).unwrap();
         assert!(matches!(
-            decode_marked::<PlanRequest>(b"{}", &zenoh::bytes::Encoding::TEXT_PLAIN),
-            Err(CodecError::UnsupportedEncoding(_))
+            decode::<RobotState>(&bytes, WireEncoding::Bincode),
+            Err(CodecError::Invalid { .. })
         ));
+        s.velocity = [0.0, 1.0];
+        let bytes = encode(&s, WireEncoding::Bincode).unwrap();
+        assert_eq!(
+            decode::<RobotState>(&bytes, WireEncoding::Bincode).unwrap(),
+            s
+        );
+        let poly = r#"{"robot":"r1","start":[0,0],"goal":[5,5],"obstacles":[{"shape":"polygon","points":[[0,0],[1,1],[1,0],[0,1]]}]}"#;
+        match decode::<PlanRequest>(poly.as_bytes(), WireEncoding::Json) {
+            Err(CodecError::Invalid { invalid, .. }) => {
+                assert_eq!(invalid.field, "obstacles[0].points")
+            }
+            other => panic!("{other:?}"),
+        }
     }
 }

@@ -125,7 +125,7 @@ impl Keys {
         format!("{}/robots/*/state", self.root)
     }
 
-    /// A robot's global path, as its agent got it from the planner (a `PlanReply`, again after
+    /// A robot's global path, as its agent got it from the planner (a `Plan`, again after
     /// every replan): `fleet/<ns>/robots/<id>/path`.
     ///
     /// # Errors

@@ -1,42 +1,36 @@
-//! The fleet's shared vocabulary: the scenario schema and the geometry it describes.
+//! The fleet's vocabulary: what every process of the fleet reads, writes and sends, with no
+//! I/O of its own.
 //!
-//! Every process of the fleet (planner, simulator, obstacle tracker, robot agents, launcher)
-//! reads the same scenario file, so its schema, its validation and the conversion of its
-//! obstacles into parry2d shapes live here, once.
+//! Every process (planner, simulator, obstacle tracker, robot agents, launcher) reads the same
+//! scenario file and speaks the same messages, so their schemas, their validation, their key
+//! expressions and their encodings live here, once. The transport that carries them is the
+//! `transport` crate; the geometry they describe is the `map` crate.
 //!
 //! # Layout
 //! - [`scenario`]: the TOML scenario schema (serde), loading and validation with errors that
-//!   name the file, the field and the reason.
-//! - [`geometry`]: obstacles as parry2d shapes (circles, convex parts of simple polygons) and the
-//!   small polygon predicates validation needs.
-//! - [`motion`]: the dynamic tables: moving obstacles and where they are at any time, the
-//!   simulated sensors, the fleet clock.
-//! - [`msg`]: the messages (plan requests and replies, detections, tracks, robot states, clock).
+//!   name the file, the field and the reason; the static map of a robot.
+//! - [`moving`]: moving obstacles (`[[moving]]`) and where they are at any time.
+//! - [`settings`]: the settings tables (`[planner]` and its algorithms, `[sensors]`, `[clock]`,
+//!   `[morphin]`, `[run]`).
+//! - [`validate`]: [`validate::Invalid`] and the helpers every check uses.
+//! - [`msg`]: the messages (plan requests and plans, detections, tracks, robot states, clock,
+//!   ground truth); each checks itself when decoded.
 //! - [`keys`]: every key expression, under `fleet/<ns>/`.
-//! - [`codec`]: bincode and JSON on the wire, told apart by the zenoh encoding, with version
-//!   checks.
-//! - [`transport`]: the [`transport::Bus`] every binary opens: zenoh, and iceoryx2 shared memory
-//!   for the hot streams between processes on one host.
-//! - [`stream`]: typed zenoh publishers and subscribers for the other streams, and liveliness
-//!   watching.
+//! - [`codec`]: bincode and JSON, with version and value checks on decoding.
 //!
-//! The whole workspace uses `f64` (parry2d-f64); points are `[x, y]` arrays in the schema and
-//! [`parry2d_f64::math::Vector`] (a glam `DVec2`) in geometry code.
+//! The whole workspace uses `f64`; points are `[x, y]` arrays ([`Point`]) in the schema and
+//! the messages.
 
-#[cfg(feature = "cli")]
-pub mod cli;
 pub mod codec;
-pub mod geometry;
 pub mod keys;
-pub mod motion;
+pub mod moving;
 pub mod msg;
 pub mod scenario;
-pub mod shm;
-pub mod stream;
-pub mod transport;
+pub mod settings;
+pub mod validate;
 
-pub use geometry::{ConvexPart, ObstacleShape};
-pub use scenario::{Algorithm, Obstacle, PlannerSettings, Robot, Scenario, ScenarioError, World};
-
-/// A point of the scenario plane, `[x, y]`.
-pub type Point = [f64; 2];
+pub use map::{Obstacle, Point};
+pub use moving::MovingObstacle;
+pub use scenario::{Robot, Scenario, ScenarioError, World};
+pub use settings::{Algorithm, PlannerSettings};
+pub use validate::Invalid;

@@ -9,8 +9,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::Point;
-use crate::scenario::{Algorithm, Obstacle, UnknownAlgorithm};
+use map::{Obstacle, Point};
+
+use crate::settings::{Algorithm, UnknownAlgorithm};
+use crate::validate::{self, Invalid};
 
 /// The protocol version this build speaks.
 pub const PROTOCOL_VERSION: u32 = 1;
@@ -25,6 +27,15 @@ pub trait Message: Serialize + for<'de> Deserialize<'de> {
     const NAME: &'static str;
     /// The protocol version it carries.
     fn version(&self) -> u32;
+    /// Checks what serde cannot: finite numbers, radii >= 0, valid shapes. Decoding calls it
+    /// ([`crate::codec::decode`]), so a message a receiver holds is valid and consumers do not
+    /// check again.
+    ///
+    /// # Errors
+    /// The first field that is not acceptable.
+    fn check(&self) -> Result<(), Invalid> {
+        Ok(())
+    }
 }
 
 macro_rules! message {
@@ -33,6 +44,17 @@ macro_rules! message {
             const NAME: &'static str = $name;
             fn version(&self) -> u32 {
                 self.version
+            }
+        }
+    };
+    ($t:ty, $name:literal, $check:path) => {
+        impl Message for $t {
+            const NAME: &'static str = $name;
+            fn version(&self) -> u32 {
+                self.version
+            }
+            fn check(&self) -> Result<(), Invalid> {
+                $check(self)
             }
         }
     };
@@ -71,7 +93,23 @@ pub struct PlanRequest {
     #[serde(default)]
     pub raw: Option<bool>,
 }
-message!(PlanRequest, "PlanRequest");
+message!(PlanRequest, "PlanRequest", PlanRequest::check_values);
+
+impl PlanRequest {
+    fn check_values(&self) -> Result<(), Invalid> {
+        validate::finite("start", &self.start)?;
+        validate::finite("goal", &self.goal)?;
+        if let Some(r) = self.radius {
+            validate::non_negative("radius", r)?;
+        }
+        if let Some(obstacles) = &self.obstacles {
+            validate::each("obstacles", obstacles, |o| {
+                o.solid().map(drop).map_err(Invalid::from)
+            })?;
+        }
+        Ok(())
+    }
+}
 
 impl PlanRequest {
     /// The requested algorithm, if any.
@@ -115,7 +153,7 @@ pub enum Method {
 
 /// A planned path: the reply to a [`PlanRequest`], and a line of `planner plan`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct PlanReply {
+pub struct Plan {
     /// Protocol version.
     #[serde(default = "current_version")]
     pub version: u32,
@@ -142,7 +180,7 @@ pub struct PlanReply {
     /// Planning time, milliseconds.
     pub elapsed_ms: f64,
 }
-message!(PlanReply, "PlanReply");
+message!(Plan, "Plan");
 
 /// Stable codes of [`PlanError`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -249,7 +287,24 @@ pub struct DetectionBatch {
     /// The detections.
     pub detections: Vec<Detection>,
 }
-message!(DetectionBatch, "DetectionBatch");
+message!(
+    DetectionBatch,
+    "DetectionBatch",
+    DetectionBatch::check_values
+);
+
+impl DetectionBatch {
+    fn check_values(&self) -> Result<(), Invalid> {
+        validate::ensure(!self.source.is_empty(), "source", || {
+            "the source name is empty".into()
+        })?;
+        validate::all_finite([("stamp", self.stamp)])?;
+        validate::each("detections", &self.detections, |d| {
+            validate::finite("position", &d.position)?;
+            validate::non_negative("radius", d.radius)
+        })
+    }
+}
 
 /// One tracked obstacle.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -278,7 +333,18 @@ pub struct TrackBatch {
     /// The tracks.
     pub tracks: Vec<Track>,
 }
-message!(TrackBatch, "TrackBatch");
+message!(TrackBatch, "TrackBatch", TrackBatch::check_values);
+
+impl TrackBatch {
+    fn check_values(&self) -> Result<(), Invalid> {
+        validate::all_finite([("stamp", self.stamp)])?;
+        validate::each("tracks", &self.tracks, |t| {
+            validate::finite("position", &t.position)?;
+            validate::finite("velocity", &t.velocity)?;
+            validate::non_negative("radius", t.radius)
+        })
+    }
+}
 
 /// What a robot is doing.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -332,7 +398,18 @@ pub struct RobotState {
     /// What it is doing.
     pub mode: RobotMode,
 }
-message!(RobotState, "RobotState");
+message!(RobotState, "RobotState", RobotState::check_values);
+
+impl RobotState {
+    fn check_values(&self) -> Result<(), Invalid> {
+        validate::ensure(!self.robot.is_empty(), "robot", || {
+            "must not be empty".into()
+        })?;
+        validate::all_finite([("stamp", self.stamp), ("heading", self.heading)])?;
+        validate::finite("position", &self.position)?;
+        validate::finite("velocity", &self.velocity)
+    }
+}
 
 /// A tick of the fleet clock (`fleet/<ns>/clock`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -345,7 +422,13 @@ pub struct Clock {
     /// Seconds on the fleet clock.
     pub stamp: f64,
 }
-message!(Clock, "Clock");
+message!(Clock, "Clock", Clock::check_values);
+
+impl Clock {
+    fn check_values(&self) -> Result<(), Invalid> {
+        validate::all_finite([("stamp", self.stamp)])
+    }
+}
 
 /// A moving obstacle as it really is (ground truth).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -389,4 +472,17 @@ pub struct GroundTruth {
     /// The contacts that began since the previous ground truth.
     pub contacts: Vec<Contact>,
 }
-message!(GroundTruth, "GroundTruth");
+message!(GroundTruth, "GroundTruth", GroundTruth::check_values);
+
+impl GroundTruth {
+    fn check_values(&self) -> Result<(), Invalid> {
+        validate::all_finite([("stamp", self.stamp)])?;
+        validate::each("obstacles", &self.obstacles, |o| {
+            validate::finite("position", &o.position)?;
+            validate::finite("velocity", &o.velocity)
+        })?;
+        validate::each("contacts", &self.contacts, |c| {
+            validate::finite("position", &c.position)
+        })
+    }
+}

@@ -4,16 +4,16 @@
 //! simple; robots' starts and goals must lie inside the bounds and outside every obstacle
 //! inflated by the robot's radius. Errors name the file, the field and the reason.
 
-use std::fmt;
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
-use std::str::FromStr;
 
-use parry2d_f64::math::Vector;
+use map::world::Placement;
+use map::{CollisionWorld, Obstacle, ObstacleShape, Point, Vector, to_vector};
 use serde::{Deserialize, Serialize};
 
-use crate::Point;
-use crate::geometry::{ObstacleShape, polygon_defect};
-use crate::motion::{ClockSettings, MorphinSettings, MovingObstacle, RunSettings, Sensors};
+use crate::moving::MovingObstacle;
+use crate::settings::{ClockSettings, MorphinSettings, PlannerSettings, RunSettings, Sensors};
+use crate::validate::{self, Invalid};
 
 /// Why a scenario could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -47,73 +47,6 @@ pub enum ScenarioError {
     },
 }
 
-/// The optimizers the planner offers: ISAHS and the paper's baselines.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Algorithm {
-    /// Improved self-adaptive harmony search (the paper's section III.A).
-    #[default]
-    Isahs,
-    /// Novel global harmony search (Zou et al.).
-    Nghs,
-    /// Classic harmony search (Algorithm 1).
-    Hs,
-    /// Particle swarm optimization.
-    Pso,
-    /// Differential evolution, DE/rand/1/bin.
-    De,
-}
-
-impl Algorithm {
-    /// All algorithms, in the order of the paper's tables.
-    pub const ALL: [Algorithm; 5] = [
-        Algorithm::Isahs,
-        Algorithm::Nghs,
-        Algorithm::Hs,
-        Algorithm::Pso,
-        Algorithm::De,
-    ];
-
-    /// The lowercase name used in files, flags and JSON.
-    pub fn name(self) -> &'static str {
-        match self {
-            Algorithm::Isahs => "isahs",
-            Algorithm::Nghs => "nghs",
-            Algorithm::Hs => "hs",
-            Algorithm::Pso => "pso",
-            Algorithm::De => "de",
-        }
-    }
-
-    /// Whether the algorithm belongs to the harmony search family (one new vector per
-    /// iteration) rather than the population methods (a whole generation per iteration).
-    pub fn is_harmony(self) -> bool {
-        matches!(self, Algorithm::Isahs | Algorithm::Nghs | Algorithm::Hs)
-    }
-}
-
-impl fmt::Display for Algorithm {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// The error of parsing an unknown algorithm name.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown algorithm `{0}` (expected one of isahs, nghs, hs, pso, de)")]
-pub struct UnknownAlgorithm(pub String);
-
-impl FromStr for Algorithm {
-    type Err = UnknownAlgorithm;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Algorithm::ALL
-            .into_iter()
-            .find(|a| a.name().eq_ignore_ascii_case(s))
-            .ok_or_else(|| UnknownAlgorithm(s.to_owned()))
-    }
-}
-
 /// A whole scenario file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -133,7 +66,7 @@ pub struct Scenario {
     #[serde(default)]
     pub planner: PlannerSettings,
     /// Moving obstacles, which the robots know only through detections and tracks.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::moving::deserialize_all")]
     pub moving: Vec<MovingObstacle>,
     /// The simulated sensors.
     #[serde(default)]
@@ -169,99 +102,6 @@ impl World {
     }
 }
 
-/// A static obstacle.
-///
-/// In TOML and JSON it is internally tagged (`shape = "circle"`, `center`, `radius` or
-/// `shape = "polygon"`, `points`); in bincode, which cannot read internally tagged enums, it is
-/// externally tagged. [`serde::Serializer::is_human_readable`] tells the two apart.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Obstacle {
-    /// A disc.
-    Circle {
-        /// Centre `[x, y]`.
-        center: Point,
-        /// Radius, > 0.
-        radius: f64,
-    },
-    /// A simple polygon, convex or concave, in either orientation.
-    Polygon {
-        /// Vertices `[[x, y], ...]`, at least three, not closed (the last joins the first).
-        points: Vec<Point>,
-    },
-}
-
-/// The human-readable form of [`Obstacle`].
-#[derive(Serialize, Deserialize)]
-#[serde(tag = "shape", rename_all = "lowercase", deny_unknown_fields)]
-enum TaggedObstacle {
-    Circle { center: Point, radius: f64 },
-    Polygon { points: Vec<Point> },
-}
-
-/// The binary form of [`Obstacle`].
-#[derive(Serialize, Deserialize)]
-enum CompactObstacle {
-    Circle { center: Point, radius: f64 },
-    Polygon { points: Vec<Point> },
-}
-
-impl Serialize for Obstacle {
-    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        match (self, serializer.is_human_readable()) {
-            (Obstacle::Circle { center, radius }, true) => TaggedObstacle::Circle {
-                center: *center,
-                radius: *radius,
-            }
-            .serialize(serializer),
-            (Obstacle::Polygon { points }, true) => TaggedObstacle::Polygon {
-                points: points.clone(),
-            }
-            .serialize(serializer),
-            (Obstacle::Circle { center, radius }, false) => CompactObstacle::Circle {
-                center: *center,
-                radius: *radius,
-            }
-            .serialize(serializer),
-            (Obstacle::Polygon { points }, false) => CompactObstacle::Polygon {
-                points: points.clone(),
-            }
-            .serialize(serializer),
-        }
-    }
-}
-
-impl<'de> Deserialize<'de> for Obstacle {
-    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        Ok(if deserializer.is_human_readable() {
-            match TaggedObstacle::deserialize(deserializer)? {
-                TaggedObstacle::Circle { center, radius } => Obstacle::Circle { center, radius },
-                TaggedObstacle::Polygon { points } => Obstacle::Polygon { points },
-            }
-        } else {
-            match CompactObstacle::deserialize(deserializer)? {
-                CompactObstacle::Circle { center, radius } => Obstacle::Circle { center, radius },
-                CompactObstacle::Polygon { points } => Obstacle::Polygon { points },
-            }
-        })
-    }
-}
-
-impl Obstacle {
-    /// The obstacle as parry2d shapes. `None` only for an invalid obstacle, which a loaded
-    /// [`Scenario`] never holds.
-    pub fn shape(&self) -> Option<ObstacleShape> {
-        match self {
-            Obstacle::Circle { center, radius } => {
-                Some(ObstacleShape::circle(to_vector(*center), *radius))
-            }
-            Obstacle::Polygon { points } => {
-                let pts: Vec<Vector> = points.iter().copied().map(to_vector).collect();
-                ObstacleShape::polygon(&pts)
-            }
-        }
-    }
-}
-
 /// A robot and its mission.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -282,49 +122,6 @@ pub struct Robot {
 
 fn default_speed() -> f64 {
     1.0
-}
-
-/// Planner settings; every field defaults to the paper's value (section IV.B).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlannerSettings {
-    /// The optimizer.
-    pub algorithm: Algorithm,
-    /// D, the number of key points (eq. 1).
-    pub key_points: usize,
-    /// T, iterations of the harmony search family; PSO and DE get `iterations / population`
-    /// generations, the same number of evaluations (the paper's 9000 and 150).
-    pub iterations: usize,
-    /// HMS, the harmony memory size, and the population of PSO and DE.
-    pub population: usize,
-    /// `[y_L, y_U]`, the range of the key points' offsets from the start–goal line.
-    pub range: [f64; 2],
-    /// `[v1, v2]`, the weights of length and collision risk (eq. 6).
-    pub weights: [f64; 2],
-    /// Seed of the first run; run `i` uses `seed + i`.
-    pub seed: u64,
-    /// Independent optimizer restarts per plan (spread over the cores).
-    pub restarts: usize,
-}
-
-impl Default for PlannerSettings {
-    fn default() -> Self {
-        PlannerSettings {
-            algorithm: Algorithm::Isahs,
-            key_points: 20,
-            iterations: 9000,
-            population: 60,
-            range: [-100.0, 100.0],
-            weights: [0.9, 0.1],
-            seed: 1,
-            restarts: 4,
-        }
-    }
-}
-
-/// `[x, y]` as a parry vector.
-pub fn to_vector(p: Point) -> Vector {
-    Vector::new(p[0], p[1])
 }
 
 impl Scenario {
@@ -365,194 +162,101 @@ impl Scenario {
         self.robots.iter().find(|r| r.id == id)
     }
 
+    /// The static map for a robot of `radius`: the world bounds and the obstacles inflated by
+    /// it.
+    pub fn collision_world(&self, radius: f64) -> CollisionWorld {
+        CollisionWorld::new(
+            self.world.min(),
+            self.world.max(),
+            self.obstacle_shapes(),
+            radius,
+        )
+    }
+
     /// Checks every rule of the schema that serde cannot express.
     ///
     /// # Errors
     /// The first violation found, as [`ScenarioError::Invalid`].
     pub fn validate(&self, file: &Path) -> Result<(), ScenarioError> {
-        let invalid = |field: String, reason: String| ScenarioError::Invalid {
+        self.check().map_err(|e| ScenarioError::Invalid {
             file: file.to_owned(),
-            field,
-            reason,
-        };
-        let b = self.world.bounds;
-        finite(&b).map_err(|r| invalid("world.bounds".into(), r))?;
-        if !(b[0] < b[2] && b[1] < b[3]) {
-            return Err(invalid(
-                "world.bounds".into(),
-                "expected [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax".into(),
-            ));
-        }
-        let shapes = obstacle_shapes(&self.obstacles).map_err(|(f, r)| invalid(f, r))?;
-        let mut seen = std::collections::HashSet::new();
-        for (i, robot) in self.robots.iter().enumerate() {
-            let field = |name: &str| format!("robots[{i}].{name}");
-            if robot.id.trim().is_empty() {
-                return Err(invalid(field("id"), "must not be empty".into()));
-            }
-            if !seen.insert(robot.id.as_str()) {
-                return Err(invalid(
-                    field("id"),
-                    format!("duplicate robot id `{}`", robot.id),
-                ));
-            }
-            if !(robot.speed.is_finite() && robot.speed > 0.0) {
-                return Err(invalid(
-                    field("speed"),
-                    format!("must be a finite number > 0, got {}", robot.speed),
-                ));
-            }
-            if !(robot.radius.is_finite() && robot.radius >= 0.0) {
-                return Err(invalid(
-                    field("radius"),
-                    format!("must be a finite number >= 0, got {}", robot.radius),
-                ));
-            }
-            for (name, p) in [("start", robot.start), ("goal", robot.goal)] {
-                finite(&p).map_err(|r| invalid(field(name), r))?;
-                let r = robot.radius;
-                if p[0] - r < b[0] || p[0] + r > b[2] || p[1] - r < b[1] || p[1] + r > b[3] {
-                    return Err(invalid(
-                        field(name),
-                        format!("{p:?} is outside the world bounds {b:?} (robot radius {r})"),
-                    ));
-                }
-                if let Some(j) = shapes
-                    .iter()
-                    .position(|s| s.distance_to_point(to_vector(p)) <= r)
-                {
-                    return Err(invalid(
-                        field(name),
-                        format!(
-                            "{p:?} is inside obstacles[{j}] (inflated by the robot radius {r})"
-                        ),
-                    ));
-                }
-            }
-        }
-        self.planner
-            .validate()
-            .map_err(|(name, reason)| invalid(format!("planner.{name}"), reason))?;
-        let mut seen = std::collections::HashSet::new();
-        for (i, m) in self.moving.iter().enumerate() {
-            m.validate()
-                .map_err(|(name, reason)| invalid(format!("moving[{i}].{name}"), reason))?;
-            if !seen.insert(m.id.as_str()) {
-                return Err(invalid(
-                    format!("moving[{i}].id"),
-                    format!("duplicate moving obstacle id `{}`", m.id),
-                ));
-            }
-        }
-        self.sensors
-            .validate()
-            .map_err(|(name, reason)| invalid(format!("sensors.{name}"), reason))?;
-        self.clock
-            .validate()
-            .map_err(|(name, reason)| invalid(format!("clock.{name}"), reason))?;
-        self.morphin
-            .validate()
-            .map_err(|(name, reason)| invalid(format!("morphin.{name}"), reason))?;
-        self.run
-            .validate()
-            .map_err(|(name, reason)| invalid(format!("run.{name}"), reason))
+            field: e.field,
+            reason: e.reason,
+        })
     }
-}
 
-impl PlannerSettings {
-    /// Checks the settings' ranges; the error is `(field, reason)`.
-    ///
-    /// # Errors
-    /// The first field out of range.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
-        if !(1..=1000).contains(&self.key_points) {
-            return Err((
-                "key_points",
-                format!("must be in 1..=1000, got {}", self.key_points),
-            ));
-        }
-        if self.population < 4 {
-            return Err((
-                "population",
-                format!("must be at least 4, got {}", self.population),
-            ));
-        }
-        if self.iterations < self.population {
-            return Err((
-                "iterations",
-                format!(
-                    "must be at least the population ({}), got {}",
-                    self.population, self.iterations
-                ),
-            ));
-        }
-        if self.restarts == 0 || self.restarts > 1024 {
-            return Err((
-                "restarts",
-                format!("must be in 1..=1024, got {}", self.restarts),
-            ));
-        }
-        finite(&self.range).map_err(|r| ("range", r))?;
-        if self.range[0] >= self.range[1] {
-            return Err((
-                "range",
-                format!("expected [low, high] with low < high, got {:?}", self.range),
-            ));
-        }
-        finite(&self.weights).map_err(|r| ("weights", r))?;
-        if self.weights.iter().any(|w| *w < 0.0) || self.weights[0] + self.weights[1] <= 0.0 {
-            return Err((
-                "weights",
-                format!("must be >= 0 and not both 0, got {:?}", self.weights),
-            ));
-        }
-        Ok(())
-    }
-}
-
-/// Validates `obstacles` and builds their shapes; the error is `(field, reason)` with fields
-/// named `obstacles[i].…`.
-///
-/// # Errors
-/// The first obstacle that is not finite, has a non-positive radius or is not a simple polygon.
-pub fn obstacle_shapes(obstacles: &[Obstacle]) -> Result<Vec<ObstacleShape>, (String, String)> {
-    let mut shapes = Vec::with_capacity(obstacles.len());
-    for (i, obstacle) in obstacles.iter().enumerate() {
-        match obstacle {
-            Obstacle::Circle { center, radius } => {
-                finite(center).map_err(|r| (format!("obstacles[{i}].center"), r))?;
-                if !(radius.is_finite() && *radius > 0.0) {
-                    return Err((
-                        format!("obstacles[{i}].radius"),
-                        format!("must be a finite number > 0, got {radius}"),
-                    ));
-                }
-            }
-            Obstacle::Polygon { points } => {
-                let pts: Vec<Vector> = points.iter().copied().map(to_vector).collect();
-                if let Some(reason) = polygon_defect(&pts) {
-                    return Err((format!("obstacles[{i}].points"), reason));
-                }
-            }
-        }
-        let shape = obstacle.shape().ok_or_else(|| {
-            (
-                format!("obstacles[{i}].points"),
-                "the polygon cannot be triangulated (is it simple?)".to_owned(),
-            )
+    /// The rules of [`Scenario::validate`], with fields named from the top of the file.
+    fn check(&self) -> Result<(), Invalid> {
+        self.world.check().map_err(|e| e.within("world"))?;
+        validate::each("obstacles", &self.obstacles, |o| {
+            o.solid().map(drop).map_err(Invalid::from)
         })?;
-        shapes.push(shape);
+        let mut seen = HashSet::new();
+        validate::each("robots", &self.robots, |robot| {
+            robot.check()?;
+            validate::ensure(seen.insert(robot.id.as_str()), "id", || {
+                format!("duplicate robot id `{}`", robot.id)
+            })?;
+            let map = self.collision_world(robot.radius);
+            for (name, p) in [("start", robot.start), ("goal", robot.goal)] {
+                let (b, r) = (self.world.bounds, robot.radius);
+                match map.place(to_vector(p)) {
+                    Placement::Free => {}
+                    Placement::OutOfBounds => {
+                        return Err(Invalid::new(
+                            name,
+                            format!("{p:?} is outside the world bounds {b:?} (robot radius {r})"),
+                        ));
+                    }
+                    Placement::InObstacle(j) => {
+                        return Err(Invalid::new(
+                            name,
+                            format!(
+                                "{p:?} is inside obstacles[{j}] (inflated by the robot radius {r})"
+                            ),
+                        ));
+                    }
+                }
+            }
+            Ok(())
+        })?;
+        self.planner.check().map_err(|e| e.within("planner"))?;
+        let mut seen = HashSet::new();
+        validate::each("moving", &self.moving, |m| {
+            m.check()?;
+            validate::ensure(seen.insert(m.id.as_str()), "id", || {
+                format!("duplicate moving obstacle id `{}`", m.id)
+            })
+        })?;
+        self.sensors.check().map_err(|e| e.within("sensors"))?;
+        self.clock.check().map_err(|e| e.within("clock"))?;
+        self.morphin.check().map_err(|e| e.within("morphin"))?;
+        self.run.check().map_err(|e| e.within("run"))
     }
-    Ok(shapes)
 }
 
-fn finite(values: &[f64]) -> Result<(), String> {
-    match values.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(format!("element {i} is {}, not a finite number", values[i])),
-        None => Ok(()),
+impl World {
+    fn check(&self) -> Result<(), Invalid> {
+        let b = self.bounds;
+        validate::finite("bounds", &b)?;
+        validate::ensure(b[0] < b[2] && b[1] < b[3], "bounds", || {
+            "expected [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax".into()
+        })
     }
 }
 
+impl Robot {
+    /// The robot's own fields (the map is checked by the scenario).
+    fn check(&self) -> Result<(), Invalid> {
+        validate::ensure(!self.id.trim().is_empty(), "id", || {
+            "must not be empty".into()
+        })?;
+        validate::positive("speed", self.speed)?;
+        validate::non_negative("radius", self.radius)?;
+        validate::finite("start", &self.start)?;
+        validate::finite("goal", &self.goal)
+    }
+}
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -746,13 +450,5 @@ step = 0.1
         }
         assert!(err(&format!("{BASE}[clock]\nmode = \"fast\"\n")).contains("fast"));
         assert!(err(&format!("{BASE}[sensors]\nrange = 3.0\n")).contains("range"));
-    }
-
-    #[test]
-    fn algorithm_names_round_trip() {
-        for a in Algorithm::ALL {
-            assert_eq!(a.name().parse::<Algorithm>(), Ok(a));
-        }
-        assert!("sa".parse::<Algorithm>().is_err());
     }
 }

@@ -5,9 +5,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use parry2d_f64::math::Vector;
-use planner::world::CollisionWorld;
 use proto::Scenario;
-use proto::motion::MorphinSettings;
+use proto::settings::MorphinSettings;
 use robot_agent::morphin::{Morphin, Motion, Mover};
 
 /// A deterministic scatter of `n` movers in the ring `r0..r1` around (70, 105). `outward`:
@@ -31,7 +30,7 @@ fn movers(n: usize, r0: f64, r1: f64, outward: bool) -> Vec<Mover> {
 fn decide(c: &mut Criterion) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let scenario = Scenario::load(root.join("scenarios/env2.toml")).expect("env2");
-    let map = CollisionWorld::from_scenario(&scenario, 0.0);
+    let map = scenario.collision_world(0.0);
     let morphin = Morphin::new(MorphinSettings::default());
     let goal = Vector::new(160.0, 100.0);
     let robot = Motion {

@@ -18,10 +18,10 @@
 //! The same driver with no movers drives the initial path "without avoiding", which is how the
 //! launcher measures Table 5's first row.
 
+use map::CollisionWorld;
+use map::to_vector;
 use parry2d_f64::math::Vector;
-use planner::world::CollisionWorld;
 use proto::msg::{PROTOCOL_VERSION, RobotMode, RobotState};
-use proto::scenario::to_vector;
 use proto::{Point, Robot, Scenario};
 
 use crate::morphin::{Morphin, Motion, Mover, Threat, assess};
@@ -87,7 +87,7 @@ impl Driver {
             radius: robot.radius,
             goal,
             morphin: Morphin::new(scenario.morphin.clone()),
-            map: CollisionWorld::from_scenario(scenario, robot.radius),
+            map: scenario.collision_world(robot.radius),
             settings,
             path: Vec::new(),
             target: 0,

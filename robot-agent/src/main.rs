@@ -17,8 +17,8 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use proto::Scenario;
 use proto::keys::Role;
-use proto::transport::TransportConfig;
 use robot_agent::{AgentConfig, AgentStats};
+use transport::TransportConfig;
 
 #[derive(Parser)]
 #[command(
@@ -46,7 +46,7 @@ struct Cli {
     #[arg(long, default_value_t = 120.0)]
     plan_patience: f64,
     #[command(flatten)]
-    transport: proto::cli::TransportArgs,
+    transport: cli::TransportArgs,
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
@@ -85,7 +85,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
     config.driver.replan_after = cli.replan_after;
     config.plan_patience = std::time::Duration::from_secs_f64(cli.plan_patience);
     let transport = TransportConfig::from(&cli.transport);
-    proto::cli::run_with_bus(transport, Role::Agent, |bus, shutdown| async move {
+    cli::run_with_bus(transport, Role::Agent, |bus, shutdown| async move {
         let stats = Arc::new(AgentStats::default());
         let result = robot_agent::run(config, bus, shutdown, stats.clone()).await;
         eprintln!(
@@ -103,6 +103,6 @@ fn run(cli: Cli) -> Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    proto::cli::init_tracing("warn");
-    proto::cli::exit_code("robot-agent", run(Cli::parse()))
+    cli::init_tracing("warn");
+    cli::exit_code("robot-agent", run(Cli::parse()))
 }

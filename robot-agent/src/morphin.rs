@@ -25,9 +25,9 @@
 //! could mirror each other for ever. A small bias (`right_bias`, added to the score of arcs
 //! that steer left) makes both pass on the right, like ships and cars.
 
+use map::CollisionWorld;
 use parry2d_f64::math::Vector;
-use planner::world::CollisionWorld;
-use proto::motion::MorphinSettings;
+use proto::settings::MorphinSettings;
 
 /// A moving obstacle as the robot knows it: a track, or another robot's state.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -323,7 +323,7 @@ mod tests {
     fn boxed_in_there_is_no_arc_and_statics_count() {
         let m = Morphin::new(MorphinSettings::default());
         let rect = |x0: f64, y0: f64, x1: f64, y1: f64| {
-            proto::ObstacleShape::polygon(&[
+            map::ObstacleShape::polygon(&[
                 Vector::new(x0, y0),
                 Vector::new(x1, y0),
                 Vector::new(x1, y1),

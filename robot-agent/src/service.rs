@@ -26,18 +26,18 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
+use map::to_vector;
 use proto::keys::Role;
-use proto::motion::{ClockMode, ReadingSchedule};
-use proto::msg::{Clock, ErrorCode, PlanReply, PlanRequest, RobotState, TrackBatch};
-use proto::scenario::to_vector;
-use proto::shm::HotPublisher;
-use proto::stream::{Incoming, Liveliness, MessagePublisher};
-use proto::transport::{Bus, PlanCallError, TransportError};
+use proto::msg::{Clock, ErrorCode, Plan, PlanRequest, RobotState, TrackBatch};
+use proto::settings::{ClockMode, ReadingSchedule};
 use proto::{Obstacle, Scenario};
 use tokio::sync::mpsc;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
+use transport::HotPublisher;
+use transport::{Bus, PlanCallError, TransportError};
+use transport::{Incoming, Liveliness, MessagePublisher};
 
 use crate::driver::{Driver, DriverSettings};
 use crate::morphin::Mover;
@@ -213,7 +213,7 @@ impl Inputs {
 struct Hosted {
     driver: Driver,
     state: HotPublisher<RobotState>,
-    path: MessagePublisher<PlanReply>,
+    path: MessagePublisher<Plan>,
 }
 
 /// Asks for a path for `driver` from where it is, retrying while the planner is not up or
@@ -225,7 +225,7 @@ async fn plan(
     config: &AgentConfig,
     patience: Duration,
     shutdown: &CancellationToken,
-) -> Result<Option<PlanReply>, AgentError> {
+) -> Result<Option<Plan>, AgentError> {
     let p = driver.position();
     let g = driver.goal();
     let mut request = PlanRequest::new(driver.id(), [p.x, p.y], [g.x, g.y]);
@@ -399,7 +399,7 @@ pub async fn run(
             .hot_publisher::<RobotState>(&keys.robot_state(id).map_err(TransportError::from)?)
             .await?;
         let path = bus
-            .publisher::<PlanReply>(&keys.robot_path(id).map_err(TransportError::from)?)
+            .publisher::<Plan>(&keys.robot_path(id).map_err(TransportError::from)?)
             .await?;
         path.put(&reply).await?;
         hosted.push(Hosted {

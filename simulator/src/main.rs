@@ -17,8 +17,8 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use proto::Scenario;
 use proto::keys::Role;
-use proto::transport::TransportConfig;
 use simulator::{SimConfig, SimStats};
+use transport::TransportConfig;
 
 #[derive(Parser)]
 #[command(
@@ -40,7 +40,7 @@ struct Cli {
     #[arg(long, default_value = "sim")]
     source: String,
     #[command(flatten)]
-    transport: proto::cli::TransportArgs,
+    transport: cli::TransportArgs,
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
@@ -60,7 +60,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         config.wait_agents = Some(Duration::from_secs_f64(w));
     }
     let transport = TransportConfig::from(&cli.transport);
-    proto::cli::run_with_bus(transport, Role::Simulator, |bus, shutdown| async move {
+    cli::run_with_bus(transport, Role::Simulator, |bus, shutdown| async move {
         let stats = Arc::new(SimStats::default());
         let result = simulator::run(config, bus, shutdown, stats.clone()).await;
         tracing::info!(
@@ -78,6 +78,6 @@ fn run(cli: Cli) -> Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    proto::cli::init_tracing("warn");
-    proto::cli::exit_code("simulator", run(Cli::parse()))
+    cli::init_tracing("warn");
+    cli::exit_code("simulator", run(Cli::parse()))
 }

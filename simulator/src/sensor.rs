@@ -5,8 +5,8 @@
 //! the obstacle's id only when `ids = true` (a source that already tracks). All of it comes
 //! from one PCG stream seeded by `seed`, so a run is reproducible.
 
-use proto::motion::{ReadingSchedule, Sensors};
 use proto::msg::{Detection, DetectionBatch, PROTOCOL_VERSION, TruthObstacle};
+use proto::settings::{ReadingSchedule, Sensors};
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;

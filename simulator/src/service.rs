@@ -21,14 +21,14 @@ use std::time::Duration;
 
 use proto::Scenario;
 use proto::keys::Role;
-use proto::motion::ClockMode;
 use proto::msg::{Clock, DetectionBatch, GroundTruth, PROTOCOL_VERSION, RobotState};
-use proto::stream::Liveliness;
-use proto::transport::{Bus, TransportError};
+use proto::settings::ClockMode;
 use tokio::sync::mpsc;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
+use transport::Liveliness;
+use transport::{Bus, TransportError};
 
 use crate::sensor::Sensor;
 use crate::world::SimWorld;

@@ -2,7 +2,7 @@
 //!
 //! Static obstacles are fixed colliders (one convex part per collider, as the planner sees
 //! them). Moving obstacles are kinematic position-based bodies driven along their paths by
-//! [`proto::motion::MovingObstacle::state_at`]. Robots are kinematic bodies too; each enters the
+//! [`proto::MovingObstacle::state_at`]. Robots are kinematic bodies too; each enters the
 //! world with its first reported [`RobotState`] and then moves to every pose it reports. Rapier
 //! finds the contacts: robot colliders enable collision events against kinematic and fixed
 //! bodies (they are sensors: nothing is pushed, every overlap is reported), and each event that
@@ -11,8 +11,9 @@
 use std::collections::HashMap;
 use std::sync::mpsc;
 
+use map::{Obstacle, ObstacleShape};
+use proto::Scenario;
 use proto::msg::{Contact, RobotState, TruthObstacle};
-use proto::{ObstacleShape, Scenario};
 use rapier2d_f64::prelude::*;
 
 /// Smallest collider radius given to a point robot, so that rapier can see it.
@@ -96,12 +97,12 @@ impl SimWorld {
         for (i, m) in scenario.moving.iter().enumerate() {
             let start = m.state_at(0.0).position;
             let body = RigidBodyBuilder::kinematic_position_based().translation(v(start));
-            let collider = match (&m.points, m.is_polygon()) {
-                (Some(points), true) => {
+            let collider = match &m.shape {
+                Obstacle::Polygon { points } => {
                     let pts: Vec<Vector> = points.iter().copied().map(v).collect();
                     moving_polygon(&pts)
                 }
-                _ => ColliderBuilder::ball(m.radius.unwrap_or(0.0)),
+                Obstacle::Circle { radius, .. } => ColliderBuilder::ball(*radius),
             };
             let (handle, collider) = physics.insert(body, collider);
             owners.insert(collider, Owner::Moving(i));

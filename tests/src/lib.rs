@@ -60,11 +60,11 @@ pub fn example(package: &str, name: &str) -> PathBuf {
 }
 
 /// The test process's own bus, listening on `endpoint` for the processes it starts.
-pub async fn listening_bus(ns: &str, endpoint: &str, shm: bool) -> proto::transport::Bus {
-    let mut config = proto::transport::TransportConfig::new(ns);
+pub async fn listening_bus(ns: &str, endpoint: &str, shm: bool) -> transport::Bus {
+    let mut config = transport::TransportConfig::new(ns);
     config.listen = vec![endpoint.to_owned()];
     config.shm = shm;
-    proto::transport::Bus::open(config, proto::keys::Role::Client)
+    transport::Bus::open(config, proto::keys::Role::Client)
         .await
         .expect("bus")
 }

@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use proto::keys::Role;
 use proto::msg::{RobotMode, RobotState};
-use proto::shm::HotSubscriber;
 use tests::{Child, TempDir, binary, listening_bus, unique_namespace};
+use transport::HotSubscriber;
 
 const DEADLINE: Duration = Duration::from_secs(120);
 
@@ -101,7 +101,7 @@ async fn the_robot_stops_without_fresh_tracks_and_drives_on_when_they_return() {
         bus.put_raw(
             &key,
             b"\x00\x01garbage".to_vec(),
-            proto::codec::WireEncoding::Bincode.zenoh(),
+            transport::wire::encoding(proto::codec::WireEncoding::Bincode),
         )
         .await
         .expect("put");

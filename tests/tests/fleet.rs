@@ -93,7 +93,7 @@ fn assert_nothing_left(out: &Path) {
     for (name, pid) in &pids {
         assert!(!alive(*pid), "{name} (pid {pid}) is still running");
     }
-    let dead = proto::shm::dead_nodes();
+    let dead = transport::shm::dead_nodes();
     for (name, pid) in &pids {
         assert!(
             !dead.contains(pid),

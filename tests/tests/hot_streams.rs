@@ -7,13 +7,13 @@ use std::time::Duration;
 
 use proto::keys::Role;
 use proto::msg::TrackBatch;
-use proto::transport::Bus;
 use tests::{Child, TempDir, binary, listening_bus, unique_namespace};
+use transport::Bus;
 
 const DEADLINE: Duration = Duration::from_secs(30);
 
 fn publisher(ns: &str, endpoint: &str, count: u64, shm: bool, after: &str) -> Child {
-    let mut cmd = Command::new(binary("proto", "fleet-bus"));
+    let mut cmd = Command::new(binary("cli", "fleet-bus"));
     cmd.args(["--namespace", ns, "--connect", endpoint, "--id", "pub"]);
     if !shm {
         cmd.arg("--no-shm");
@@ -117,7 +117,7 @@ async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
     // It left its iceoryx2 node behind. Other tests run beside this one and may leave dead
     // nodes of their own, so only the killed publisher's pid is looked at.
     let until = std::time::Instant::now() + DEADLINE;
-    while !proto::shm::dead_nodes().contains(&pid) {
+    while !transport::shm::dead_nodes().contains(&pid) {
         assert!(
             std::time::Instant::now() < until,
             "the killed node never showed as dead"
@@ -137,7 +137,7 @@ async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
         }
     }
     assert!(
-        !proto::shm::dead_nodes().contains(&pid),
+        !transport::shm::dead_nodes().contains(&pid),
         "the dead node's resources were removed"
     );
     // A graceful stop (SIGINT) removes the publisher's shared memory.

@@ -3,11 +3,11 @@
 use std::process::Command;
 use std::time::Duration;
 
-use proto::codec::{self, WireEncoding};
+use proto::codec::WireEncoding;
 use proto::keys::Role;
-use proto::msg::{ErrorCode, PlanError, PlanReply, PlanRequest};
-use proto::transport::{Bus, PlanCallError, TransportConfig};
+use proto::msg::{ErrorCode, Plan, PlanError, PlanRequest};
 use tests::{Child, TempDir, binary, unique_namespace, workspace_root};
+use transport::{Bus, PlanCallError, TransportConfig};
 use zenoh::bytes::Encoding;
 
 const DEADLINE: Duration = Duration::from_secs(30);
@@ -64,7 +64,7 @@ async fn raw_query(
     }
 }
 
-fn rejected(result: Result<PlanReply, PlanCallError>) -> ErrorCode {
+fn rejected(result: Result<Plan, PlanCallError>) -> ErrorCode {
     match result {
         Err(PlanCallError::Rejected(e)) => e.error,
         other => panic!("expected an error reply, got {other:?}"),
@@ -164,7 +164,7 @@ async fn every_bad_input_gets_an_error_code_and_the_service_keeps_serving() {
 
     let code_of = |r: Result<(Vec<u8>, Encoding), (Vec<u8>, Encoding)>| -> ErrorCode {
         let (payload, encoding) = r.expect_err("an error reply");
-        codec::decode_marked::<PlanError>(&payload, &encoding)
+        transport::wire::decode_marked::<PlanError>(&payload, &encoding)
             .expect("a PlanError")
             .0
             .error
@@ -175,7 +175,7 @@ async fn every_bad_input_gets_an_error_code_and_the_service_keeps_serving() {
         raw_query(
             &bus,
             b"\xde\xad\xbe\xef garbage",
-            WireEncoding::Bincode.zenoh(),
+            transport::wire::encoding(WireEncoding::Bincode),
         )
         .await,
     );
@@ -191,14 +191,14 @@ async fn every_bad_input_gets_an_error_code_and_the_service_keeps_serving() {
             raw_query(
                 &bus,
                 b"\x01\xff\xff\xff\xff garbage",
-                WireEncoding::Bincode.zenoh()
+                transport::wire::encoding(WireEncoding::Bincode)
             )
             .await
         ),
         ErrorCode::InvalidRequest
     );
     assert_eq!(
-        code_of(raw_query(&bus, b"", WireEncoding::Bincode.zenoh()).await),
+        code_of(raw_query(&bus, b"", transport::wire::encoding(WireEncoding::Bincode)).await),
         ErrorCode::InvalidRequest
     );
     assert_eq!(
@@ -428,7 +428,7 @@ async fn namespaces_do_not_see_each_other() {
         .request_plan(&request(), Duration::from_millis(800))
         .await
     {
-        Err(PlanCallError::Transport(proto::transport::TransportError::Timeout(_))) => {}
+        Err(PlanCallError::Transport(transport::TransportError::Timeout(_))) => {}
         other => panic!("namespace b must get no answer: {other:?}"),
     }
     assert!(

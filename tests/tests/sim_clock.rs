@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use proto::keys::Role;
 use proto::msg::{Clock, GroundTruth, PROTOCOL_VERSION, RobotMode, RobotState};
-use proto::stream::{Inbox, Incoming};
 use tests::{Child, TempDir, binary, listening_bus, unique_namespace};
+use transport::{Inbox, Incoming};
 
 const DEADLINE: Duration = Duration::from_secs(60);
 

@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use proto::keys::Role;
 use proto::msg::{Detection, DetectionBatch, GroundTruth, PROTOCOL_VERSION, Track, TrackBatch};
-use proto::stream::Incoming;
 use tests::{Child, TempDir, binary, example, listening_bus, unique_namespace};
+use transport::Incoming;
 use zenoh::bytes::Encoding;
 
 const DEADLINE: Duration = Duration::from_secs(60);
@@ -254,7 +254,7 @@ async fn a_live_json_source_replaces_the_simulator_and_bad_input_is_dropped() {
     // Bad input on other sources, beside the valid stream.
     let bad = bus.keys().detections("bad").expect("key");
     let json = Encoding::APPLICATION_JSON;
-    let bincode = proto::codec::WireEncoding::Bincode.zenoh();
+    let bincode = transport::wire::encoding(proto::codec::WireEncoding::Bincode);
     bus.put_raw(&bad, b"\x00\xffgarbage".to_vec(), json.clone())
         .await
         .expect("put");

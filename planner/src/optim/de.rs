@@ -2,9 +2,7 @@
 
 use rand::RngExt;
 
-use super::{
-    CurveRecorder, Objective, Population, RunOptions, RunResult, SeededRng, clamp, new_rng,
-};
+use super::{CurveRecorder, Objective, Population, RunResult, RunSetup, SeededRng, clamp, new_rng};
 
 /// Parameters of DE (section IV.A: F = 0.5, CR = 0.9).
 #[derive(Clone, Debug, PartialEq)]
@@ -37,7 +35,7 @@ fn pick3(rng: &mut SeededRng, n: usize, target: usize) -> [usize; 3] {
 }
 
 /// Runs DE/rand/1/bin for `iterations / population` generations (population ≥ 4).
-pub fn run<O: Objective + ?Sized>(p: &DeParams, objective: &O, opts: &RunOptions<'_>) -> RunResult {
+pub fn run<O: Objective + ?Sized>(p: &DeParams, objective: &O, opts: &RunSetup<'_>) -> RunResult {
     let mut rng = new_rng(opts.seed);
     let (lo, hi) = objective.bounds();
     let dim = objective.dim();

@@ -7,7 +7,7 @@
 use rand::RngExt;
 
 use super::{
-    CurveRecorder, Objective, Population, RunOptions, RunResult, SeededRng, clamp, eval, new_rng,
+    CurveRecorder, Objective, Population, RunResult, RunSetup, SeededRng, clamp, eval, new_rng,
     uniform,
 };
 
@@ -41,7 +41,7 @@ pub trait Improviser {
 pub fn run<I: Improviser, O: Objective + ?Sized>(
     variant: &mut I,
     objective: &O,
-    opts: &RunOptions<'_>,
+    opts: &RunSetup<'_>,
 ) -> RunResult {
     let mut rng = new_rng(opts.seed);
     let bounds = objective.bounds();

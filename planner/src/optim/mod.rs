@@ -44,48 +44,81 @@ pub trait Objective: Sync {
     }
 }
 
-/// The parameters of one optimizer.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Params {
-    /// Classic harmony search.
-    Hs(HsParams),
-    /// Novel global harmony search.
-    Nghs(NghsParams),
-    /// Improved self-adaptive harmony search.
-    Isahs(IsahsParams),
-    /// Particle swarm optimization.
-    Pso(PsoParams),
-    /// DE/rand/1/bin.
-    De(DeParams),
+/// Declares [`Params`] from one table, the optimizer registry: each [`Algorithm`] with its
+/// parameter type (whose `Default` is the paper's setting) and how a run of it starts. A new
+/// optimizer is one line here, one in `proto`'s `algorithms!` table, and its module.
+macro_rules! optimizers {
+    ($($(#[$doc:meta])* $variant:ident($params:ty) => |$p:ident, $objective:ident, $opts:ident| $run:expr;)*) => {
+        /// The parameters of one optimizer.
+        #[derive(Clone, Debug, PartialEq)]
+        pub enum Params {
+            $($(#[$doc])* $variant($params),)*
+        }
+
+        impl Params {
+            /// The paper's parameters for `algorithm` (section IV.A).
+            pub fn paper(algorithm: Algorithm) -> Params {
+                match algorithm {
+                    $(Algorithm::$variant => Params::$variant(<$params>::default()),)*
+                }
+            }
+
+            /// Which algorithm these parameters drive.
+            pub fn algorithm(&self) -> Algorithm {
+                match self {
+                    $(Params::$variant(_) => Algorithm::$variant,)*
+                }
+            }
+        }
+
+        /// Runs the optimizer `params` on `objective`.
+        ///
+        /// # Example
+        /// ```
+        /// use planner::functions::Function;
+        /// use planner::optim::{run, Params, RunSetup};
+        /// use proto::Algorithm;
+        ///
+        /// let sphere = Function::Sphere.objective(5);
+        /// let opts = RunSetup { iterations: 20_000, population: 30, seed: 7, curve_stride: 0, initial: &[] };
+        /// let result = run(&Params::paper(Algorithm::Isahs), &sphere, &opts);
+        /// assert!(result.best_f < 1e-20);
+        /// ```
+        pub fn run<O: Objective + ?Sized>(
+            params: &Params,
+            objective: &O,
+            opts: &RunSetup<'_>,
+        ) -> RunResult {
+            match params {
+                $(Params::$variant($p) => {
+                    let ($objective, $opts) = (objective, opts);
+                    $run
+                })*
+            }
+        }
+    };
 }
 
-impl Params {
-    /// The paper's parameters for `algorithm` (section IV.A).
-    pub fn paper(algorithm: Algorithm) -> Params {
-        match algorithm {
-            Algorithm::Isahs => Params::Isahs(IsahsParams::default()),
-            Algorithm::Nghs => Params::Nghs(NghsParams::default()),
-            Algorithm::Hs => Params::Hs(HsParams::default()),
-            Algorithm::Pso => Params::Pso(PsoParams::default()),
-            Algorithm::De => Params::De(DeParams::default()),
-        }
-    }
-
-    /// Which algorithm these parameters drive.
-    pub fn algorithm(&self) -> Algorithm {
-        match self {
-            Params::Hs(_) => Algorithm::Hs,
-            Params::Nghs(_) => Algorithm::Nghs,
-            Params::Isahs(_) => Algorithm::Isahs,
-            Params::Pso(_) => Algorithm::Pso,
-            Params::De(_) => Algorithm::De,
-        }
-    }
+optimizers! {
+    /// Classic harmony search.
+    Hs(HsParams) => |p, objective, opts| harmony::run(&mut harmony::Hs(p.clone()), objective, opts);
+    /// Novel global harmony search.
+    Nghs(NghsParams) => |p, objective, opts| harmony::run(&mut harmony::Nghs(p.clone()), objective, opts);
+    /// Improved self-adaptive harmony search.
+    Isahs(IsahsParams) => |p, objective, opts| harmony::run(
+        &mut harmony::Isahs::new(p.clone(), opts.iterations),
+        objective,
+        opts,
+    );
+    /// Particle swarm optimization.
+    Pso(PsoParams) => |p, objective, opts| pso::run(p, objective, opts);
+    /// DE/rand/1/bin.
+    De(DeParams) => |p, objective, opts| de::run(p, objective, opts);
 }
 
 /// The budget and seed of one run.
 #[derive(Clone, Debug)]
-pub struct RunOptions<'a> {
+pub struct RunSetup<'a> {
     /// T: iterations of the harmony family; PSO and DE run `iterations / population`
     /// generations.
     pub iterations: usize,
@@ -121,37 +154,6 @@ pub struct RunResult {
     pub evaluations: usize,
     /// Best value against evaluations, when asked for.
     pub curve: Vec<CurvePoint>,
-}
-
-/// Runs the optimizer `params` on `objective`.
-///
-/// # Example
-/// ```
-/// use planner::functions::Function;
-/// use planner::optim::{run, Params, RunOptions};
-/// use proto::Algorithm;
-///
-/// let sphere = Function::Sphere.objective(5);
-/// let opts = RunOptions { iterations: 20_000, population: 30, seed: 7, curve_stride: 0, initial: &[] };
-/// let result = run(&Params::paper(Algorithm::Isahs), &sphere, &opts);
-/// assert!(result.best_f < 1e-20);
-/// ```
-pub fn run<O: Objective + ?Sized>(
-    params: &Params,
-    objective: &O,
-    opts: &RunOptions<'_>,
-) -> RunResult {
-    match params {
-        Params::Hs(p) => harmony::run(&mut harmony::Hs(p.clone()), objective, opts),
-        Params::Nghs(p) => harmony::run(&mut harmony::Nghs(p.clone()), objective, opts),
-        Params::Isahs(p) => harmony::run(
-            &mut harmony::Isahs::new(p.clone(), opts.iterations),
-            objective,
-            opts,
-        ),
-        Params::Pso(p) => pso::run(p, objective, opts),
-        Params::De(p) => de::run(p, objective, opts),
-    }
 }
 
 /// A row-major set of vectors with their objective values: the harmony memory (eq. 7) or a
@@ -306,8 +308,8 @@ mod tests {
     use super::*;
     use crate::functions::Function;
 
-    fn opts(seed: u64) -> RunOptions<'static> {
-        RunOptions {
+    fn opts(seed: u64) -> RunSetup<'static> {
+        RunSetup {
             iterations: 6000,
             population: 30,
             seed,
@@ -350,7 +352,7 @@ mod tests {
         let f = Function::Sphere.objective(4);
         let seed = vec![vec![0.0; 4]];
         for a in Algorithm::ALL {
-            let o = RunOptions {
+            let o = RunSetup {
                 iterations: 60,
                 population: 30,
                 seed: 1,

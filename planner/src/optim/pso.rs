@@ -3,7 +3,7 @@
 use rand::RngExt;
 
 use super::{
-    CurveRecorder, Objective, Population, RunOptions, RunResult, clamp, eval, new_rng, uniform,
+    CurveRecorder, Objective, Population, RunResult, RunSetup, clamp, eval, new_rng, uniform,
 };
 
 /// Parameters of PSO (section IV.A: c1 = c2 = 2, w = 0.6, v ∈ [−1, 1]).
@@ -34,11 +34,7 @@ impl Default for PsoParams {
 }
 
 /// Runs PSO for `iterations / population` generations.
-pub fn run<O: Objective + ?Sized>(
-    p: &PsoParams,
-    objective: &O,
-    opts: &RunOptions<'_>,
-) -> RunResult {
+pub fn run<O: Objective + ?Sized>(p: &PsoParams, objective: &O, opts: &RunSetup<'_>) -> RunResult {
     let mut rng = new_rng(opts.seed);
     let (lo, hi) = objective.bounds();
     let dim = objective.dim();

@@ -10,10 +10,10 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use proto::cli::TransportArgs;
+use cli::TransportArgs;
 use proto::keys::Role;
 use proto::msg::{PROTOCOL_VERSION, Track, TrackBatch};
-use proto::transport::{Bus, TransportConfig};
+use transport::{Bus, TransportConfig};
 
 #[derive(Parser)]
 #[command(
@@ -71,7 +71,7 @@ fn now_ns() -> u64 {
 }
 
 fn main() -> ExitCode {
-    proto::cli::init_tracing("warn");
+    cli::init_tracing("warn");
     let cli = Cli::parse();
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -97,7 +97,7 @@ async fn run(cli: Cli) -> Result<()> {
         .await
         .context("opening the transport")?;
     let key = bus.keys().tracks();
-    let shutdown = proto::cli::shutdown_token();
+    let shutdown = transport::harness::shutdown_token();
     match cli.command {
         Command::PublishTracks {
             count,

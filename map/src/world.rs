@@ -9,10 +9,22 @@ use parry2d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry2d_f64::math::{Pose, Vector};
 use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy};
 use parry2d_f64::shape::Segment;
-use proto::{ObstacleShape, Scenario};
+
+use crate::shape::{ObstacleShape, segments_intersect};
 
 /// Distances below this count as touching.
 pub const TOUCH_TOLERANCE: f64 = 1e-9;
+
+/// Where a point is, for a robot's centre: see [`CollisionWorld::place`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Placement {
+    /// The robot may be there.
+    Free,
+    /// Outside the bounds shrunk by the radius, or not a finite point.
+    OutOfBounds,
+    /// Inside (or touching) this obstacle inflated by the radius.
+    InObstacle(usize),
+}
 
 /// Static obstacles and bounds, ready for segment and point queries.
 #[derive(Clone, Debug)]
@@ -49,16 +61,6 @@ enum Narrow {
 const LINEAR_SCAN_PARTS: usize = 32;
 
 impl CollisionWorld {
-    /// The world of `scenario` for a robot of `radius`.
-    pub fn from_scenario(scenario: &Scenario, radius: f64) -> CollisionWorld {
-        CollisionWorld::new(
-            scenario.world.min(),
-            scenario.world.max(),
-            scenario.obstacle_shapes(),
-            radius,
-        )
-    }
-
     /// A world with bounds `[min, max]`, `obstacles` and a robot of `radius`.
     pub fn new(
         min: Vector,
@@ -160,14 +162,47 @@ impl CollisionWorld {
         self.in_bounds(p) && !self.segment_hits_any(p, p, 0.0)
     }
 
+    /// Where the robot's centre at `p` is: free, outside the bounds (shrunk by the radius, or
+    /// not a finite point), or inside an inflated obstacle (the first one, by index). The one
+    /// check of a start or a goal, for the scenario, the planner and its service.
+    ///
+    /// # Example
+    /// ```
+    /// use map::{CollisionWorld, ObstacleShape, Vector};
+    /// use map::world::Placement;
+    ///
+    /// let disc = ObstacleShape::circle(Vector::new(5.0, 0.0), 1.0);
+    /// let world = CollisionWorld::new(Vector::new(-10.0, -10.0), Vector::new(10.0, 10.0), vec![disc], 0.5);
+    /// assert_eq!(world.place(Vector::new(3.6, 0.0)), Placement::InObstacle(0));
+    /// assert_eq!(world.place(Vector::new(3.4, 0.0)), Placement::Free);
+    /// assert_eq!(world.place(Vector::new(9.8, 0.0)), Placement::OutOfBounds);
+    /// ```
+    pub fn place(&self, p: Vector) -> Placement {
+        if !(p.is_finite() && self.in_bounds(p)) {
+            return Placement::OutOfBounds;
+        }
+        let segment = Segment::new(p, p);
+        let mut first = None;
+        self.any_candidate(p, p, 0.0, |leaf, o| {
+            let hit = self.part_hit(&segment, leaf, 0.0);
+            if hit {
+                first = Some(first.map_or(o, |f: u32| f.min(o)));
+            }
+            false
+        });
+        match first {
+            Some(o) => Placement::InObstacle(o as usize),
+            None => Placement::Free,
+        }
+    }
+
     /// Whether the segment `ab` is collision-free: inside the bounds and clear of every
     /// inflated obstacle.
     ///
     /// # Example
     /// ```
     /// use parry2d_f64::math::Vector;
-    /// use planner::world::CollisionWorld;
-    /// use proto::ObstacleShape;
+    /// use map::{CollisionWorld, ObstacleShape};
     ///
     /// let disc = ObstacleShape::circle(Vector::new(5.0, 0.0), 1.0);
     /// let world = CollisionWorld::new(Vector::new(-10.0, -10.0), Vector::new(10.0, 10.0), vec![disc], 0.5);
@@ -303,7 +338,7 @@ fn segment_near_convex(
 
 /// Distance between segments `ab` and `cd`.
 fn segment_distance(a: Vector, b: Vector, c: Vector, d: Vector) -> f64 {
-    if proto::geometry::segments_intersect(a, b, c, d) {
+    if segments_intersect(a, b, c, d) {
         return 0.0;
     }
     point_segment_distance(a, c, d)

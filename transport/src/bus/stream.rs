@@ -1,6 +1,6 @@
 //! Plain (zenoh-only) typed streams and liveliness watching on the [`Bus`].
 //!
-//! The hot streams go through [`crate::shm`]; everything else (detections, ground truth, the
+//! The hot streams go through [`super::hot`]; everything else (detections, ground truth, the
 //! clock) is a zenoh publication decoded by its encoding. A subscriber hands the receiver
 //! every sample, well-formed or not, so that the receiver counts and logs what it drops: bad
 //! input from outside is never silently swallowed and never a panic.
@@ -12,10 +12,12 @@ use tokio::sync::mpsc;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 
-use crate::codec::{self, CodecError, WireEncoding};
-use crate::keys::Role;
-use crate::msg::Message;
-use crate::transport::{Bus, TransportError, zenoh_err};
+use proto::codec::{self, CodecError, WireEncoding};
+use proto::keys::Role;
+use proto::msg::Message;
+
+use crate::wire;
+use crate::{Bus, TransportError, zenoh_err};
 
 /// Publishes one message type on one key, in the bus's encoding.
 pub struct MessagePublisher<M> {
@@ -33,7 +35,7 @@ impl<M: Message> MessagePublisher<M> {
         let payload = codec::encode(message, self.encoding)?;
         self.publisher
             .put(payload)
-            .encoding(self.encoding.zenoh())
+            .encoding(wire::encoding(self.encoding))
             .await
             .map_err(zenoh_err("put"))
     }
@@ -146,13 +148,12 @@ impl Bus {
             .declare_subscriber(key.to_owned())
             .callback(move |sample| {
                 let key = sample.key_expr().as_str().to_owned();
-                let incoming = match codec::decode_marked::<M>(
-                    &sample.payload().to_bytes(),
-                    sample.encoding(),
-                ) {
-                    Ok((message, _)) => Incoming::Message { key, message },
-                    Err(error) => Incoming::Malformed { key, error },
-                };
+                let incoming =
+                    match wire::decode_marked::<M>(&sample.payload().to_bytes(), sample.encoding())
+                    {
+                        Ok((message, _)) => Incoming::Message { key, message },
+                        Err(error) => Incoming::Malformed { key, error },
+                    };
                 if tx.try_send(incoming).is_err() {
                     counter.fetch_add(1, Ordering::Relaxed);
                 }
@@ -179,7 +180,7 @@ impl Bus {
             .declare_subscriber(self.keys().all_alive(role))
             .history(true)
             .callback(move |sample| {
-                let id = crate::keys::id_of(sample.key_expr().as_str());
+                let id = proto::keys::id_of(sample.key_expr().as_str());
                 let change = match sample.kind() {
                     SampleKind::Put => Liveliness::Up(id),
                     SampleKind::Delete => Liveliness::Down(id),

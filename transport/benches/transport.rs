@@ -10,7 +10,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use proto::keys::Role;
 use proto::msg::{PROTOCOL_VERSION, Track, TrackBatch};
-use proto::transport::{Bus, TransportConfig};
+use transport::{Bus, TransportConfig};
 
 const ROLE: &str = "FLEET_BENCH_PUBLISHER";
 

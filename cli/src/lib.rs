@@ -1,0 +1,104 @@
+//! What every binary of the fleet shares on its command line and around its `main`: the
+//! transport flags (`--namespace`, `--listen`, `--connect`, `--config`, `--no-shm`,
+//! `--encoding`) flattened into each binary's clap parser, logging, the runtime with the bus
+//! and the signals, and the exit code. This is the one library whose job is the command line,
+//! so the other libraries never depend on clap; it also holds the `fleet-bus` tool.
+
+use std::future::Future;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use anyhow::Context;
+use proto::codec::WireEncoding;
+use proto::keys::Role;
+use tokio_util::sync::CancellationToken;
+use transport::{Bus, TransportConfig, harness};
+
+/// Transport flags.
+#[derive(Clone, Debug, clap::Args)]
+pub struct TransportArgs {
+    /// The fleet namespace (keys live under fleet/<ns>/).
+    #[arg(long, default_value = "default")]
+    pub namespace: String,
+    /// A zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable).
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// A zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable).
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// A zenoh JSON5 configuration file (e.g. to reach a zenohd router).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Do not use iceoryx2 shared memory (zenoh only), for hosts without /dev/shm.
+    #[arg(long)]
+    pub no_shm: bool,
+    /// Encoding of what this process sends.
+    #[arg(long, default_value = "bincode")]
+    pub encoding: WireEncoding,
+}
+
+impl From<&TransportArgs> for TransportConfig {
+    fn from(a: &TransportArgs) -> Self {
+        TransportConfig {
+            namespace: a.namespace.clone(),
+            listen: a.listen.clone(),
+            connect: a.connect.clone(),
+            zenoh_config: a.config.clone(),
+            shm: !a.no_shm,
+            encoding: a.encoding,
+        }
+    }
+}
+
+/// Logs to stderr, filtered by `RUST_LOG` (default `warn`, or `default` when given).
+pub fn init_tracing(default: &str) {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default)),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+}
+
+/// The exit code of a binary's `run`: its own, or failure after printing the error chain as
+/// `name: error: cause: ...` on stderr.
+pub fn exit_code(name: &str, result: anyhow::Result<ExitCode>) -> ExitCode {
+    result.unwrap_or_else(|err| {
+        eprintln!("{name}: {err:#}");
+        ExitCode::FAILURE
+    })
+}
+
+/// Runs `body` on a multi-threaded tokio runtime with an open [`Bus`] of `role` and a
+/// shutdown token cancelled by Ctrl-C, SIGTERM, or the end of the parent named by
+/// [`harness::PARENT_ENV`]; closes the bus afterwards.
+///
+/// # Errors
+/// The runtime or the bus cannot start, or `body` fails.
+pub fn run_with_bus<T, F, Fut>(transport: TransportConfig, role: Role, body: F) -> anyhow::Result<T>
+where
+    F: FnOnce(Arc<Bus>, CancellationToken) -> Fut,
+    Fut: Future<Output = anyhow::Result<T>>,
+{
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    runtime.block_on(async move {
+        let bus = Arc::new(
+            Bus::open(transport, role)
+                .await
+                .context("opening the transport")?,
+        );
+        let shutdown = harness::shutdown_token();
+        harness::follow_parent_from_env(&bus, shutdown.clone()).await;
+        let result = body(bus.clone(), shutdown.clone()).await;
+        shutdown.cancel();
+        if let Ok(bus) = Arc::try_unwrap(bus) {
+            bus.close().await;
+        }
+        result
+    })
+}

@@ -1,0 +1,464 @@
+//! The settings tables of a scenario: the planner (`[planner]`) and its algorithms, the
+//! simulated sensors (`[sensors]`) and their reading schedule, the fleet clock (`[clock]`),
+//! local avoidance (`[morphin]`) and the run's limits (`[run]`). Every field has a default;
+//! each table checks its own ranges.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::validate::{self, Invalid};
+
+/// Declares [`Algorithm`] from one table: each optimizer's variant, wire name and family. A
+/// new optimizer is one line here and one in the planner's `optimizers!` table.
+macro_rules! algorithms {
+    ($($(#[$doc:meta])* $variant:ident = $name:literal, harmony: $harmony:literal;)*) => {
+        /// The optimizers the planner offers: ISAHS and the paper's baselines.
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        pub enum Algorithm {
+            $($(#[$doc])* #[serde(rename = $name)] $variant,)*
+        }
+
+        impl Algorithm {
+            /// All algorithms, in the order of the paper's tables.
+            pub const ALL: [Algorithm; [$($name),*].len()] = [$(Algorithm::$variant),*];
+
+            /// The lowercase name used in files, flags and JSON.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Algorithm::$variant => $name,)*
+                }
+            }
+
+            /// Whether the algorithm belongs to the harmony search family (one new vector per
+            /// iteration) rather than the population methods (a whole generation per
+            /// iteration).
+            pub fn is_harmony(self) -> bool {
+                match self {
+                    $(Algorithm::$variant => $harmony,)*
+                }
+            }
+        }
+    };
+}
+
+algorithms! {
+    /// Improved self-adaptive harmony search (the paper's section III.A).
+    #[default]
+    Isahs = "isahs", harmony: true;
+    /// Novel global harmony search (Zou et al.).
+    Nghs = "nghs", harmony: true;
+    /// Classic harmony search (Algorithm 1).
+    Hs = "hs", harmony: true;
+    /// Particle swarm optimization.
+    Pso = "pso", harmony: false;
+    /// Differential evolution, DE/rand/1/bin.
+    De = "de", harmony: false;
+}
+
+impl fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The error of parsing an unknown algorithm name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown algorithm `{name}` (expected one of {list})", name = .0, list = Algorithm::ALL.map(Algorithm::name).join(", "))]
+pub struct UnknownAlgorithm(pub String);
+
+impl FromStr for Algorithm {
+    type Err = UnknownAlgorithm;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Algorithm::ALL
+            .into_iter()
+            .find(|a| a.name().eq_ignore_ascii_case(s))
+            .ok_or_else(|| UnknownAlgorithm(s.to_owned()))
+    }
+}
+
+/// Planner settings; every field defaults to the paper's value (section IV.B).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerSettings {
+    /// The optimizer.
+    pub algorithm: Algorithm,
+    /// D, the number of key points (eq. 1).
+    pub key_points: usize,
+    /// T, iterations of the harmony search family; PSO and DE get `iterations / population`
+    /// generations, the same number of evaluations (the paper's 9000 and 150).
+    pub iterations: usize,
+    /// HMS, the harmony memory size, and the population of PSO and DE.
+    pub population: usize,
+    /// `[y_L, y_U]`, the range of the key points' offsets from the start–goal line.
+    pub range: [f64; 2],
+    /// `[v1, v2]`, the weights of length and collision risk (eq. 6).
+    pub weights: [f64; 2],
+    /// Seed of the first run; run `i` uses `seed + i`.
+    pub seed: u64,
+    /// Independent optimizer restarts per plan (spread over the cores).
+    pub restarts: usize,
+}
+
+impl Default for PlannerSettings {
+    fn default() -> Self {
+        PlannerSettings {
+            algorithm: Algorithm::Isahs,
+            key_points: 20,
+            iterations: 9000,
+            population: 60,
+            range: [-100.0, 100.0],
+            weights: [0.9, 0.1],
+            seed: 1,
+            restarts: 4,
+        }
+    }
+}
+
+impl PlannerSettings {
+    /// Checks the settings' ranges; the error names the field of the table.
+    ///
+    /// # Errors
+    /// The first field out of range.
+    pub fn check(&self) -> Result<(), Invalid> {
+        validate::ensure((1..=1000).contains(&self.key_points), "key_points", || {
+            format!("must be in 1..=1000, got {}", self.key_points)
+        })?;
+        validate::ensure(self.population >= 4, "population", || {
+            format!("must be at least 4, got {}", self.population)
+        })?;
+        validate::ensure(self.iterations >= self.population, "iterations", || {
+            format!(
+                "must be at least the population ({}), got {}",
+                self.population, self.iterations
+            )
+        })?;
+        validate::ensure((1..=1024).contains(&self.restarts), "restarts", || {
+            format!("must be in 1..=1024, got {}", self.restarts)
+        })?;
+        validate::finite("range", &self.range)?;
+        validate::ensure(self.range[0] < self.range[1], "range", || {
+            format!("expected [low, high] with low < high, got {:?}", self.range)
+        })?;
+        validate::finite("weights", &self.weights)?;
+        validate::ensure(
+            self.weights.iter().all(|w| *w >= 0.0) && self.weights[0] + self.weights[1] > 0.0,
+            "weights",
+            || format!("must be >= 0 and not both 0, got {:?}", self.weights),
+        )
+    }
+}
+
+/// The simulated sensors (`[sensors]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sensors {
+    /// Detections per second of fleet time.
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// Standard deviation of the Gaussian noise added to each coordinate of a detection.
+    #[serde(default)]
+    pub noise_std: f64,
+    /// Probability that a detection is missed.
+    #[serde(default)]
+    pub dropout: f64,
+    /// Whether detections carry the obstacle's id (a source that already tracks); raw sensors
+    /// have none.
+    #[serde(default)]
+    pub ids: bool,
+    /// Seed of the noise and the dropout.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+}
+
+fn default_rate() -> f64 {
+    10.0
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+impl Default for Sensors {
+    fn default() -> Self {
+        Sensors {
+            rate_hz: default_rate(),
+            noise_std: 0.0,
+            dropout: 0.0,
+            ids: false,
+            seed: default_seed(),
+        }
+    }
+}
+
+impl Sensors {
+    pub(crate) fn check(&self) -> Result<(), Invalid> {
+        validate::ensure(
+            self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0,
+            "rate_hz",
+            || format!("must be in (0, 1000], got {}", self.rate_hz),
+        )?;
+        validate::non_negative("noise_std", self.noise_std)?;
+        validate::ensure((0.0..=1.0).contains(&self.dropout), "dropout", || {
+            format!("must be in [0, 1], got {}", self.dropout)
+        })
+    }
+}
+
+/// When readings of a `[sensors]` table fall due on the fleet clock: at 0 and then once per
+/// `1 / rate_hz`, checked at the ticks. The simulator publishes a reading when one is due, and
+/// a lockstep agent uses the same schedule to know when to wait for the tracks of a tick.
+#[derive(Clone, Debug)]
+pub struct ReadingSchedule {
+    period: f64,
+    next: f64,
+}
+
+impl ReadingSchedule {
+    /// The schedule of these (validated) settings.
+    pub fn new(settings: &Sensors) -> ReadingSchedule {
+        ReadingSchedule {
+            period: 1.0 / settings.rate_hz,
+            next: 0.0,
+        }
+    }
+
+    /// Whether a reading is due at fleet time `t` (ticks in increasing order); if so, the
+    /// next one is scheduled.
+    pub fn due(&mut self, t: f64) -> bool {
+        // A little slack so that 0.1 s steps hit a 10 Hz rate despite rounding.
+        if t + 1e-9 < self.next {
+            return false;
+        }
+        while self.next <= t + 1e-9 {
+            self.next += self.period;
+        }
+        true
+    }
+}
+
+/// How the fleet clock runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockMode {
+    /// A tick advances when every robot agent has reported its state for the current one:
+    /// reproducible, and as fast as the CPUs allow.
+    #[default]
+    Lockstep,
+    /// One tick per `step` seconds of wall time.
+    Realtime,
+    /// `factor` ticks' worth of fleet time per second of wall time.
+    Scaled,
+}
+
+/// The fleet clock (`[clock]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClockSettings {
+    /// `lockstep` (default), `realtime` or `scaled`.
+    #[serde(default)]
+    pub mode: ClockMode,
+    /// Fleet seconds per tick.
+    #[serde(default = "default_step")]
+    pub step: f64,
+    /// Speed-up of `scaled` (2 = twice real time).
+    #[serde(default)]
+    pub factor: Option<f64>,
+    /// Wall seconds a lockstep tick waits for a silent agent before dropping it from the
+    /// barrier (it rejoins when it reports again).
+    #[serde(default = "default_agent_timeout")]
+    pub agent_timeout: f64,
+}
+
+fn default_step() -> f64 {
+    0.1
+}
+
+fn default_agent_timeout() -> f64 {
+    2.0
+}
+
+impl Default for ClockSettings {
+    fn default() -> Self {
+        ClockSettings {
+            mode: ClockMode::default(),
+            step: default_step(),
+            factor: None,
+            agent_timeout: default_agent_timeout(),
+        }
+    }
+}
+
+impl ClockSettings {
+    /// Wall seconds per tick, `None` for lockstep.
+    pub fn wall_period(&self) -> Option<f64> {
+        match self.mode {
+            ClockMode::Lockstep => None,
+            ClockMode::Realtime => Some(self.step),
+            ClockMode::Scaled => Some(self.step / self.factor.unwrap_or(1.0)),
+        }
+    }
+
+    pub(crate) fn check(&self) -> Result<(), Invalid> {
+        validate::ensure(
+            self.step.is_finite() && self.step > 0.0 && self.step <= 10.0,
+            "step",
+            || format!("must be in (0, 10] seconds, got {}", self.step),
+        )?;
+        match (self.mode, self.factor) {
+            (ClockMode::Scaled, None) => {
+                return Err(Invalid::new(
+                    "factor",
+                    "`scaled` needs a factor, e.g. factor = 4",
+                ));
+            }
+            (ClockMode::Scaled, Some(f)) => validate::positive("factor", f)?,
+            (ClockMode::Lockstep | ClockMode::Realtime, Some(_)) => {
+                return Err(Invalid::new("factor", "only `scaled` takes a factor"));
+            }
+            _ => {}
+        }
+        validate::positive("agent_timeout", self.agent_timeout)
+    }
+}
+
+/// Local avoidance with Morphin (`[morphin]`, section III.B of the paper).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MorphinSettings {
+    /// Radius of the rolling window: tracks inside it put the robot on early warning.
+    #[serde(default = "default_window")]
+    pub window_radius: f64,
+    /// d_c: the predicted centre-to-boundary distance below which a collision is predicted.
+    #[serde(default = "default_collision_distance")]
+    pub collision_distance: f64,
+    /// Number of predicted arc paths in the fan (odd, so that straight ahead is one of them).
+    #[serde(default = "default_arcs")]
+    pub arcs: usize,
+    /// The largest steering angle of the fan, degrees either side.
+    #[serde(default = "default_max_steering")]
+    pub max_steering: f64,
+    /// How far ahead an arc is predicted, seconds.
+    #[serde(default = "default_horizon")]
+    pub horizon: f64,
+    /// γ1, γ2, γ3 of eq. (8).
+    #[serde(default = "default_gammas")]
+    pub weights: [f64; 3],
+}
+
+fn default_window() -> f64 {
+    12.0
+}
+fn default_collision_distance() -> f64 {
+    5.0
+}
+fn default_arcs() -> usize {
+    15
+}
+fn default_max_steering() -> f64 {
+    90.0
+}
+fn default_horizon() -> f64 {
+    3.0
+}
+fn default_gammas() -> [f64; 3] {
+    [0.98, 0.02, 0.0]
+}
+
+impl Default for MorphinSettings {
+    fn default() -> Self {
+        MorphinSettings {
+            window_radius: default_window(),
+            collision_distance: default_collision_distance(),
+            arcs: default_arcs(),
+            max_steering: default_max_steering(),
+            horizon: default_horizon(),
+            weights: default_gammas(),
+        }
+    }
+}
+
+impl MorphinSettings {
+    pub(crate) fn check(&self) -> Result<(), Invalid> {
+        validate::positive("window_radius", self.window_radius)?;
+        validate::positive("collision_distance", self.collision_distance)?;
+        validate::positive("horizon", self.horizon)?;
+        validate::ensure(
+            self.window_radius > self.collision_distance,
+            "window_radius",
+            || {
+                format!(
+                    "must be greater than collision_distance ({}), got {}",
+                    self.collision_distance, self.window_radius
+                )
+            },
+        )?;
+        validate::ensure((1..=181).contains(&self.arcs), "arcs", || {
+            format!("must be in 1..=181, got {}", self.arcs)
+        })?;
+        validate::ensure(
+            self.max_steering.is_finite() && (0.0..=180.0).contains(&self.max_steering),
+            "max_steering",
+            || format!("must be in [0, 180] degrees, got {}", self.max_steering),
+        )?;
+        validate::ensure(
+            self.weights.iter().all(|w| w.is_finite() && *w >= 0.0),
+            "weights",
+            || format!("must be finite numbers >= 0, got {:?}", self.weights),
+        )
+    }
+}
+
+/// How long a fleet run may take (`[run]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSettings {
+    /// Seconds of fleet clock by which every robot must have arrived.
+    #[serde(default = "default_time_limit")]
+    pub time_limit: f64,
+}
+
+fn default_time_limit() -> f64 {
+    300.0
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            time_limit: default_time_limit(),
+        }
+    }
+}
+
+impl RunSettings {
+    pub(crate) fn check(&self) -> Result<(), Invalid> {
+        validate::positive("time_limit", self.time_limit)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn algorithm_names_round_trip() {
+        for a in Algorithm::ALL {
+            assert_eq!(a.name().parse::<Algorithm>(), Ok(a));
+        }
+        assert!("sa".parse::<Algorithm>().is_err());
+    }
+
+    #[test]
+    fn the_paper_defaults_are_valid() {
+        PlannerSettings::default().check().expect("planner");
+        MorphinSettings::default().check().expect("morphin");
+        ClockSettings::default().check().expect("clock");
+        let bad = PlannerSettings {
+            population: 2,
+            ..PlannerSettings::default()
+        };
+        assert_eq!(bad.check().unwrap_err().field, "population");
+    }
+}

@@ -1,0 +1,221 @@
+//! Both halves of the plan call on `fleet/<ns>/planner/plan`: a zenoh query carrying a
+//! [`PlanRequest`], answered by a [`Plan`] or, as a zenoh error reply, a [`PlanError`] with a
+//! stable code.
+//!
+//! The client half is [`Bus::request_plan`]. The server half is [`Bus::serve_plans`]: a
+//! [`PlanServer`] hands out each query as a [`PlanCall`] whose request is already decoded by
+//! the encoding it carries (with its values checked), and which is answered in that encoding
+//! (JSON for a payload whose encoding is not ours, so that any client can read the error).
+
+use std::time::Duration;
+
+use proto::codec::{self, CodecError, WireEncoding};
+use proto::msg::{ErrorCode, Plan, PlanError, PlanRequest};
+use zenoh::query::{Query, Queryable};
+
+use crate::wire;
+use crate::{Bus, TransportError, zenoh_err};
+
+impl Bus {
+    /// Sends a plan request to `fleet/<ns>/planner/plan` and waits at most `timeout` for the
+    /// reply, in the bus's encoding.
+    ///
+    /// # Errors
+    /// [`PlanCallError::Rejected`] with the service's [`PlanError`], or a transport failure.
+    pub async fn request_plan(
+        &self,
+        request: &PlanRequest,
+        timeout: Duration,
+    ) -> Result<Plan, PlanCallError> {
+        let encoding = self.encoding();
+        let payload = codec::encode(request, encoding).map_err(TransportError::from)?;
+        let replies = self
+            .session
+            .get(self.keys().plan())
+            .payload(payload)
+            .encoding(wire::encoding(encoding))
+            .timeout(timeout)
+            .await
+            .map_err(zenoh_err("plan query"))?;
+        match replies.recv_async().await {
+            Ok(reply) => match reply.result() {
+                Ok(sample) => {
+                    let (m, _) = wire::decode_marked::<Plan>(
+                        &sample.payload().to_bytes(),
+                        sample.encoding(),
+                    )
+                    .map_err(TransportError::from)?;
+                    Ok(m)
+                }
+                Err(err) => {
+                    let (m, _) =
+                        wire::decode_marked::<PlanError>(&err.payload().to_bytes(), err.encoding())
+                            .map_err(TransportError::from)?;
+                    Err(PlanCallError::Rejected(m))
+                }
+            },
+            Err(_) => Err(PlanCallError::Transport(TransportError::Timeout(format!(
+                "no planner answered on {} within {timeout:?} (is `planner serve` running in namespace `{}`?)",
+                self.keys().plan(),
+                self.config().namespace
+            )))),
+        }
+    }
+
+    /// Declares the planner's queryable on `fleet/<ns>/planner/plan`.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn serve_plans(&self) -> Result<PlanServer, TransportError> {
+        let key = self.keys().plan();
+        let queryable = self
+            .session()
+            .declare_queryable(&key)
+            .await
+            .map_err(zenoh_err("queryable"))?;
+        Ok(PlanServer { queryable, key })
+    }
+}
+
+/// Why a plan request got no plan.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanCallError {
+    /// The service answered with an error.
+    #[error("{}: {}", .0.error, .0.message)]
+    Rejected(PlanError),
+    /// The request did not get through.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+}
+
+/// The server half of the plan call: the planner's queryable.
+pub struct PlanServer {
+    queryable: Queryable<zenoh::handlers::FifoChannelHandler<Query>>,
+    key: String,
+}
+
+impl std::fmt::Debug for PlanServer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlanServer")
+            .field("key", &self.key)
+            .finish()
+    }
+}
+
+impl PlanServer {
+    /// The key it answers on.
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+
+    /// The next query; `None` when the session closed.
+    pub async fn next(&self) -> Option<PlanCall> {
+        let query = self.queryable.recv_async().await.ok()?;
+        // Decode by the encoding the request carries; answer in it (JSON if it is not ours).
+        let marked = query.encoding().cloned().unwrap_or_default();
+        let encoding = wire::wire_of(&marked).unwrap_or(WireEncoding::Json);
+        let bytes = query
+            .payload()
+            .map(|p| p.to_bytes().into_owned())
+            .unwrap_or_default();
+        let request = wire::decode_marked::<PlanRequest>(&bytes, &marked)
+            .map(|(request, _)| request)
+            .map_err(|e| PlanError::new(code_of(&e), e.to_string()));
+        Some(PlanCall {
+            query,
+            encoding,
+            key: self.key.clone(),
+            request: Some(request),
+        })
+    }
+
+    /// Undeclares the queryable.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn close(self) -> Result<(), TransportError> {
+        self.queryable
+            .undeclare()
+            .await
+            .map_err(zenoh_err("undeclaring the queryable"))
+    }
+}
+
+/// The error code of a request that could not be decoded.
+pub fn code_of(e: &CodecError) -> ErrorCode {
+    match e {
+        CodecError::UnsupportedEncoding(_) => ErrorCode::UnsupportedEncoding,
+        CodecError::UnsupportedVersion { .. } => ErrorCode::UnsupportedVersion,
+        CodecError::Malformed { .. } | CodecError::Invalid { .. } | CodecError::Encode { .. } => {
+            ErrorCode::InvalidRequest
+        }
+    }
+}
+
+/// One plan query, to be answered once.
+pub struct PlanCall {
+    query: Query,
+    encoding: WireEncoding,
+    key: String,
+    request: Option<Result<PlanRequest, PlanError>>,
+}
+
+impl std::fmt::Debug for PlanCall {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlanCall")
+            .field("encoding", &self.encoding)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PlanCall {
+    /// The decoded, checked request, or the error to answer with; taken once (later calls get
+    /// an `internal` error).
+    pub fn take_request(&mut self) -> Result<PlanRequest, PlanError> {
+        self.request.take().unwrap_or_else(|| {
+            Err(PlanError::new(
+                ErrorCode::Internal,
+                "the request was already taken",
+            ))
+        })
+    }
+
+    /// The encoding the answer goes in.
+    pub fn encoding(&self) -> WireEncoding {
+        self.encoding
+    }
+
+    /// Answers with `plan`.
+    ///
+    /// # Errors
+    /// The plan cannot be encoded (then an `internal` error reply is sent instead) or the
+    /// reply cannot be sent.
+    pub async fn reply(self, plan: &Plan) -> Result<(), TransportError> {
+        match codec::encode(plan, self.encoding) {
+            Ok(bytes) => self
+                .query
+                .reply(&self.key, bytes)
+                .encoding(wire::encoding(self.encoding))
+                .await
+                .map_err(zenoh_err("plan reply")),
+            Err(e) => {
+                let error = PlanError::new(ErrorCode::Internal, e.to_string());
+                self.reject(&error).await?;
+                Err(e.into())
+            }
+        }
+    }
+
+    /// Answers with `error` (a zenoh error reply).
+    ///
+    /// # Errors
+    /// The error cannot be encoded or sent.
+    pub async fn reject(self, error: &PlanError) -> Result<(), TransportError> {
+        let bytes = codec::encode(error, self.encoding)?;
+        self.query
+            .reply_err(bytes)
+            .encoding(wire::encoding(self.encoding))
+            .await
+            .map_err(zenoh_err("plan error reply"))
+    }
+}

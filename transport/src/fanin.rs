@@ -1,0 +1,126 @@
+//! [`FanIn`]: many subscriptions into one channel, the reader tasks owned by it.
+//!
+//! The agent, the simulator and the launcher each subscribe to one stream per robot (and a few
+//! others) and handle everything in one loop. A `FanIn` forwards each subscription into a
+//! bounded channel through a task of its own [`JoinSet`], so the readers stop when the `FanIn`
+//! is dropped, and nothing is left running.
+
+use proto::keys::Keys;
+use proto::msg::RobotState;
+use tokio::sync::mpsc;
+use tokio::task::JoinSet;
+
+use crate::bus::hot::HotSubscriber;
+use crate::bus::stream::{Inbox, Incoming};
+use crate::shm::HotMessage;
+use crate::{Bus, TransportError};
+
+/// Many subscriptions read as one stream of `T`.
+pub struct FanIn<T> {
+    tx: mpsc::Sender<T>,
+    rx: mpsc::Receiver<T>,
+    readers: JoinSet<()>,
+}
+
+impl<T> std::fmt::Debug for FanIn<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FanIn")
+            .field("readers", &self.readers.len())
+            .finish()
+    }
+}
+
+impl<T: Send + 'static> FanIn<T> {
+    /// An empty fan-in whose channel holds `capacity` items. Call inside a tokio runtime.
+    pub fn new(capacity: usize) -> FanIn<T> {
+        let (tx, rx) = mpsc::channel(capacity.max(1));
+        FanIn {
+            tx,
+            rx,
+            readers: JoinSet::new(),
+        }
+    }
+
+    /// Forwards every message of a hot subscription, wrapped by `wrap`.
+    pub fn add_hot<M: HotMessage>(&mut self, mut subscriber: HotSubscriber<M>, wrap: fn(M) -> T) {
+        let tx = self.tx.clone();
+        self.readers.spawn(async move {
+            while let Some(r) = subscriber.recv().await {
+                if tx.send(wrap(r.message)).await.is_err() {
+                    break;
+                }
+            }
+        });
+    }
+
+    /// Forwards every sample of a zenoh subscription, well-formed or not, wrapped by `wrap`.
+    pub fn add_inbox<M: Send + 'static>(
+        &mut self,
+        mut inbox: Inbox<M>,
+        wrap: fn(Incoming<M>) -> T,
+    ) {
+        let tx = self.tx.clone();
+        self.readers.spawn(async move {
+            while let Some(incoming) = inbox.recv().await {
+                if tx.send(wrap(incoming)).await.is_err() {
+                    break;
+                }
+            }
+        });
+    }
+
+    /// The next item, in arrival order. It never ends while the `FanIn` lives, even with no
+    /// subscription left.
+    pub async fn recv(&mut self) -> Option<T> {
+        self.rx.recv().await
+    }
+
+    /// The next item if one is waiting.
+    pub fn try_recv(&mut self) -> Option<T> {
+        self.rx.try_recv().ok()
+    }
+
+    /// Stops the readers; items already queued can still be taken with [`FanIn::try_recv`].
+    pub fn stop(&mut self) {
+        self.readers.abort_all();
+    }
+
+    /// Subscribes to the hot state stream of each robot of `ids` and forwards them wrapped by
+    /// `wrap`.
+    ///
+    /// # Errors
+    /// A bad robot id, or a subscription that cannot be made.
+    pub async fn add_robot_states<'a>(
+        &mut self,
+        bus: &Bus,
+        ids: impl IntoIterator<Item = &'a str>,
+        wrap: fn(RobotState) -> T,
+    ) -> Result<(), TransportError> {
+        let keys: &Keys = bus.keys();
+        for id in ids {
+            let sub = bus
+                .hot_subscriber::<RobotState>(&keys.robot_state(id)?)
+                .await?;
+            self.add_hot(sub, wrap);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn an_empty_fan_in_stays_open_and_stops_its_readers() {
+        let mut fan = FanIn::<u32>::new(4);
+        assert!(fan.try_recv().is_none());
+        let tx = fan.tx.clone();
+        tx.send(3).await.expect("open");
+        assert_eq!(fan.recv().await, Some(3));
+        fan.readers.spawn(std::future::pending());
+        fan.stop();
+        while fan.readers.join_next().await.is_some() {}
+        assert!(fan.readers.is_empty());
+    }
+}

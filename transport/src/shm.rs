@@ -1,0 +1,416 @@
+//! The iceoryx2 side of the hot streams: one node per process, the `#[repr(C)]` samples of
+//! the hot messages, the attachment that marks a zenoh copy of a sample, and clean-up after
+//! processes that died.
+//!
+//! The node is created with signal handling off (the process's own shutdown token handles
+//! Ctrl-C) and after removing the resources of dead nodes (a process killed with SIGKILL
+//! leaves them behind).
+
+use iceoryx2::node::NodeView;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use proto::msg::{Message, PROTOCOL_VERSION, RobotMode, RobotState, Track, TrackBatch};
+use tracing::{debug, warn};
+use zenoh::bytes::ZBytes;
+
+use crate::TransportError;
+
+/// The iceoryx2 service flavour of the fleet.
+pub(crate) type S = ipc_threadsafe::Service;
+
+/// The most tracks one shared-memory sample holds; larger batches go through zenoh only.
+pub const MAX_TRACKS: usize = 256;
+
+/// The longest robot id a shared-memory robot state holds.
+pub const MAX_ROBOT_ID: usize = 64;
+
+pub(crate) fn shm_err(what: &'static str) -> impl Fn(String) -> TransportError {
+    move |reason| TransportError::Shm { what, reason }
+}
+
+/// An id of this host's shared-memory domain: FNV-1a of `/etc/machine-id` (or the hostname).
+pub fn host_id() -> u64 {
+    let text = std::fs::read_to_string("/etc/machine-id")
+        .or_else(|_| std::fs::read_to_string("/etc/hostname"))
+        .unwrap_or_else(|_| "unknown-host".to_owned());
+    text.trim().bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+    })
+}
+
+/// One track in shared memory.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, ZeroCopySend)]
+#[type_name("fleet::TrackSample")]
+pub struct TrackSample {
+    /// Track id.
+    pub id: u64,
+    /// Position.
+    pub position: [f64; 2],
+    /// Velocity.
+    pub velocity: [f64; 2],
+    /// Radius.
+    pub radius: f64,
+    /// Covariance `[xx, xy, yx, yy]`, valid when `has_covariance` is 1.
+    pub covariance: [f64; 4],
+    /// 1 when `covariance` is set.
+    pub has_covariance: u64,
+}
+
+/// A [`TrackBatch`] in shared memory.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, ZeroCopySend)]
+#[type_name("fleet::TrackBatchSample")]
+pub struct TrackBatchSample {
+    /// Protocol version.
+    pub version: u32,
+    /// Tracks in use.
+    pub len: u32,
+    /// Fleet clock.
+    pub stamp: f64,
+    /// The tracks; the first `len` are valid.
+    pub tracks: [TrackSample; MAX_TRACKS],
+}
+
+/// A [`RobotState`] in shared memory.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, ZeroCopySend)]
+#[type_name("fleet::RobotStateSample")]
+pub struct RobotStateSample {
+    /// Protocol version.
+    pub version: u32,
+    /// Bytes of `robot` in use.
+    pub robot_len: u32,
+    /// The robot id, UTF-8.
+    pub robot: [u8; MAX_ROBOT_ID],
+    /// Fleet clock.
+    pub stamp: f64,
+    /// Position.
+    pub position: [f64; 2],
+    /// Velocity.
+    pub velocity: [f64; 2],
+    /// Heading.
+    pub heading: f64,
+    /// [`RobotMode`] as a number.
+    pub mode: u32,
+    /// Padding.
+    pub _pad: u32,
+}
+
+/// A message with a fixed-size shared-memory form.
+pub trait HotMessage: Message + Clone + Send + 'static {
+    /// The `#[repr(C)]` sample.
+    type Sample: ZeroCopySend + Copy + std::fmt::Debug + Send + 'static;
+    /// The sample of a message; `None` when it does not fit (then zenoh carries it alone).
+    fn to_sample(&self) -> Option<Self::Sample>;
+    /// The message of a sample; `None` for a sample that makes no sense.
+    fn from_sample(sample: &Self::Sample) -> Option<Self>;
+    /// The protocol version a sample carries.
+    fn sample_version(sample: &Self::Sample) -> u32;
+}
+
+impl HotMessage for TrackBatch {
+    type Sample = TrackBatchSample;
+
+    fn to_sample(&self) -> Option<TrackBatchSample> {
+        if self.tracks.len() > MAX_TRACKS {
+            return None;
+        }
+        let mut tracks = [TrackSample::default(); MAX_TRACKS];
+        for (slot, t) in tracks.iter_mut().zip(&self.tracks) {
+            *slot = TrackSample {
+                id: t.id,
+                position: t.position,
+                velocity: t.velocity,
+                radius: t.radius,
+                covariance: t.covariance.unwrap_or_default(),
+                has_covariance: u64::from(t.covariance.is_some()),
+            };
+        }
+        Some(TrackBatchSample {
+            version: self.version,
+            len: self.tracks.len() as u32,
+            stamp: self.stamp,
+            tracks,
+        })
+    }
+
+    fn sample_version(s: &TrackBatchSample) -> u32 {
+        s.version
+    }
+
+    fn from_sample(s: &TrackBatchSample) -> Option<TrackBatch> {
+        let n = (s.len as usize).min(MAX_TRACKS);
+        Some(TrackBatch {
+            version: s.version,
+            stamp: s.stamp,
+            tracks: s.tracks[..n]
+                .iter()
+                .map(|t| Track {
+                    id: t.id,
+                    position: t.position,
+                    velocity: t.velocity,
+                    radius: t.radius,
+                    covariance: (t.has_covariance == 1).then_some(t.covariance),
+                })
+                .collect(),
+        })
+    }
+}
+
+const MODES: [RobotMode; 6] = [
+    RobotMode::Idle,
+    RobotMode::Following,
+    RobotMode::EarlyWarning,
+    RobotMode::Avoiding,
+    RobotMode::Stopped,
+    RobotMode::Arrived,
+];
+
+impl HotMessage for RobotState {
+    type Sample = RobotStateSample;
+
+    fn to_sample(&self) -> Option<RobotStateSample> {
+        let id = self.robot.as_bytes();
+        if id.len() > MAX_ROBOT_ID {
+            return None;
+        }
+        let mut robot = [0u8; MAX_ROBOT_ID];
+        robot[..id.len()].copy_from_slice(id);
+        Some(RobotStateSample {
+            version: self.version,
+            robot_len: id.len() as u32,
+            robot,
+            stamp: self.stamp,
+            position: self.position,
+            velocity: self.velocity,
+            heading: self.heading,
+            mode: MODES.iter().position(|m| *m == self.mode).unwrap_or(0) as u32,
+            _pad: 0,
+        })
+    }
+
+    fn sample_version(s: &RobotStateSample) -> u32 {
+        s.version
+    }
+
+    fn from_sample(s: &RobotStateSample) -> Option<RobotState> {
+        let id = std::str::from_utf8(s.robot.get(..s.robot_len as usize)?).ok()?;
+        Some(RobotState {
+            version: s.version,
+            robot: id.to_owned(),
+            stamp: s.stamp,
+            position: s.position,
+            velocity: s.velocity,
+            heading: s.heading,
+            mode: *MODES.get(s.mode as usize)?,
+        })
+    }
+}
+
+/// The process ids of the dead iceoryx2 nodes (of crashed processes) on this host, whose
+/// resources nobody has cleaned yet. A node whose details cannot be read is listed as 0.
+pub fn dead_nodes() -> Vec<i64> {
+    let mut dead = Vec::new();
+    let _ = Node::<S>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            let pid = view
+                .details()
+                .as_ref()
+                .map_or(0, |d| i64::from(d.process_id().value()));
+            dead.push(pid);
+        }
+        CallbackProgression::Continue
+    });
+    dead
+}
+
+/// The iceoryx2 node of a process.
+pub struct Shm {
+    node: Node<S>,
+}
+
+impl std::fmt::Debug for Shm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Shm").finish_non_exhaustive()
+    }
+}
+
+impl Shm {
+    /// Creates the node, after removing what dead nodes left behind.
+    ///
+    /// # Errors
+    /// [`TransportError::Shm`] when iceoryx2 cannot create a node (no /dev/shm, say).
+    pub fn open() -> Result<Shm, TransportError> {
+        set_log_level(LogLevel::Error);
+        let node = NodeBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<S>()
+            .map_err(|e| shm_err("node")(format!("{e:?}")))?;
+        let cleaned = node.try_cleanup_dead_nodes();
+        debug!(?cleaned, "iceoryx2 node created; dead nodes cleaned");
+        Ok(Shm { node })
+    }
+
+    pub(crate) fn pubsub<T: ZeroCopySend + std::fmt::Debug>(
+        &self,
+        key: &str,
+    ) -> Result<(PortFactoryPubSub<T>, PortFactoryEvent), TransportError> {
+        let name =
+            ServiceName::new(key).map_err(|e| shm_err("service name")(format!("{key}: {e:?}")))?;
+        let pubsub = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .max_publishers(16)
+            .max_subscribers(32)
+            .subscriber_max_buffer_size(16)
+            .history_size(0)
+            .open_or_create()
+            .map_err(|e| shm_err("publish-subscribe service")(format!("{key}: {e:?}")))?;
+        let event_name = ServiceName::new(&format!("{key}/event"))
+            .map_err(|e| shm_err("service name")(format!("{e:?}")))?;
+        let event = self
+            .node
+            .service_builder(&event_name)
+            .event()
+            .max_notifiers(16)
+            .max_listeners(32)
+            .open_or_create()
+            .map_err(|e| shm_err("event service")(format!("{key}: {e:?}")))?;
+        Ok((pubsub, event))
+    }
+}
+
+pub(crate) type PortFactoryPubSub<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>;
+pub(crate) type PortFactoryEvent = iceoryx2::service::port_factory::event::PortFactory<S>;
+
+/// The attachment of a hot zenoh sample: host id, 1 if also sent through shared memory.
+pub(crate) fn attachment(host: u64, via_shm: bool) -> ZBytes {
+    let mut bytes = host.to_le_bytes().to_vec();
+    bytes.push(u8::from(via_shm));
+    ZBytes::from(bytes)
+}
+
+pub(crate) fn parse_attachment(a: Option<&ZBytes>) -> Option<(u64, bool)> {
+    let bytes = a?.to_bytes();
+    if bytes.len() != 9 {
+        return None;
+    }
+    let host = u64::from_le_bytes(bytes[..8].try_into().ok()?);
+    Some((host, bytes[8] == 1))
+}
+
+/// Reads the next valid sample of `subscriber`: samples of another protocol version,
+/// malformed ones and ones whose values do not pass [`Message::check`] are logged and skipped.
+/// `None` when there is none now.
+pub(crate) fn receive<M: HotMessage>(
+    subscriber: &Subscriber<S, M::Sample, ()>,
+    key: &str,
+) -> Option<M> {
+    loop {
+        match subscriber.receive() {
+            Ok(Some(sample)) => {
+                let payload = *sample.payload();
+                if M::sample_version(&payload) != PROTOCOL_VERSION {
+                    warn!(%key, "dropped a shared-memory sample of another protocol version");
+                    continue;
+                }
+                match M::from_sample(&payload) {
+                    Some(message) => match message.check() {
+                        Ok(()) => return Some(message),
+                        Err(e) => {
+                            warn!(%key, cause = %e, "dropped a shared-memory sample with bad values")
+                        }
+                    },
+                    None => warn!(%key, "dropped a malformed shared-memory sample"),
+                }
+            }
+            Ok(None) => return None,
+            Err(e) => {
+                warn!(%key, cause = ?e, "iceoryx2 receive");
+                return None;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_round_trip_and_refuse_what_does_not_fit() {
+        let batch = TrackBatch {
+            version: PROTOCOL_VERSION,
+            stamp: 1.5,
+            tracks: vec![
+                Track {
+                    id: 7,
+                    position: [1.0, 2.0],
+                    velocity: [0.5, -0.5],
+                    radius: 2.0,
+                    covariance: Some([1.0, 0.0, 0.0, 1.0]),
+                },
+                Track {
+                    id: 8,
+                    position: [3.0, 4.0],
+                    velocity: [0.0, 0.0],
+                    radius: 1.0,
+                    covariance: None,
+                },
+            ],
+        };
+        let sample = batch.to_sample().expect("fits");
+        assert_eq!(TrackBatch::from_sample(&sample), Some(batch.clone()));
+        let big = TrackBatch {
+            tracks: vec![batch.tracks[0].clone(); MAX_TRACKS + 1],
+            ..batch
+        };
+        assert!(big.to_sample().is_none(), "too many tracks: zenoh only");
+
+        let state = RobotState {
+            version: PROTOCOL_VERSION,
+            robot: "r-17".into(),
+            stamp: 3.0,
+            position: [1.0, 1.0],
+            velocity: [2.0, 0.0],
+            heading: 0.25,
+            mode: RobotMode::Avoiding,
+        };
+        let sample = state.to_sample().expect("fits");
+        assert_eq!(RobotState::from_sample(&sample), Some(state.clone()));
+        let long = RobotState {
+            robot: "x".repeat(MAX_ROBOT_ID + 1),
+            ..state
+        };
+        assert!(long.to_sample().is_none());
+        let mut broken = sample;
+        broken.mode = 99;
+        assert!(
+            RobotState::from_sample(&broken).is_none(),
+            "a nonsense mode is dropped"
+        );
+        broken.mode = 0;
+        broken.robot_len = 200;
+        assert!(
+            RobotState::from_sample(&broken).is_none(),
+            "a bad length is dropped"
+        );
+    }
+
+    #[test]
+    fn attachments_round_trip() {
+        assert_eq!(
+            parse_attachment(Some(&attachment(42, true))),
+            Some((42, true))
+        );
+        assert_eq!(
+            parse_attachment(Some(&attachment(7, false))),
+            Some((7, false))
+        );
+        assert_eq!(parse_attachment(Some(&ZBytes::from(vec![1u8, 2]))), None);
+        assert_eq!(parse_attachment(None), None);
+    }
+}
