@@ -4,20 +4,29 @@
 //!
 //! # Layout
 //! - [`run`]: one run from start to finish (start-up order, endpoints, the end of a run).
-//! - [`launch`]: the child processes: logs, early deaths, graceful stop.
-//! - [`record`]: trajectories, distances to moving obstacles (Table 5's measure), contacts,
-//!   and `report.json`.
+//! - [`spec`]: each child's command line.
+//! - [`supervisor`]: the child processes: logs, exits and what they mean, graceful stop.
+//! - [`clock`]: the fleet clock of a live run.
+//! - [`sink`]: the events of a run and the [`sink::EventSink`]s they go to; `trajectory.csv`.
+//! - [`record`]: the run's record: distances to moving obstacles (Table 5's measure),
+//!   contacts, arrivals; `report.json` and `run.svg`.
+//! - [`initial`]: the initial global paths driven without avoiding (Table 5's first row).
 //! - [`figure`]: `run.svg` in the style of the paper's Fig. 10.
 
 use std::path::{Path, PathBuf};
 
+pub mod clock;
 pub mod figure;
-pub mod launch;
+pub mod initial;
 pub mod record;
 pub mod run;
+pub mod sink;
+pub mod spec;
+pub mod supervisor;
 
 pub use record::{Ending, Report, RobotReport};
-pub use run::{Outcome, RunOptions, run};
+pub use run::{LaunchConfig, Outcome, run};
+pub use sink::{Event, EventSink};
 
 /// Errors of the launcher.
 #[derive(Debug, thiserror::Error)]

@@ -12,7 +12,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use fleet::{Ending, RunOptions};
+use fleet::{Ending, LaunchConfig};
 use proto::codec::WireEncoding;
 
 #[derive(Parser)]
@@ -66,7 +66,7 @@ struct RunArgs {
 }
 
 fn run(args: RunArgs) -> Result<ExitCode> {
-    let mut options = RunOptions::new(args.scenario);
+    let mut options = LaunchConfig::new(args.scenario);
     options.namespace = args.namespace;
     options.out = args.out;
     options.no_sim = args.no_sim;

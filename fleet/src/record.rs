@@ -1,5 +1,5 @@
-//! What a run leaves behind: every robot state (streamed to `trajectory.csv` as it comes), the
-//! contacts of the simulator and the paths of the planner, and from them `report.json`.
+//! The run's record: every robot state, the contacts of the simulator and the paths of the
+//! planner, and from them `report.json` and `run.svg` ([`RunRecord`], an [`EventSink`]).
 //!
 //! Distances to moving obstacles are measured the way the paper's Table 5 does: from the
 //! robot's centre to the obstacle's boundary, with the obstacle where the scenario's motion
@@ -7,15 +7,15 @@
 //! they do not depend on the tracker's estimates.
 
 use std::collections::{BTreeMap, HashMap};
-use std::fs::File;
-use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use proto::msg::{Contact, Plan, RobotMode, RobotState};
 use proto::{Point, Scenario};
 use serde::Serialize;
 
 use crate::FleetError;
+use crate::initial::{self, min_into};
+use crate::sink::{Event, EventSink};
 
 /// One robot in `report.json`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -111,10 +111,10 @@ struct Track {
     trajectory: Vec<Point>,
 }
 
-/// Collects a run.
-pub struct Recorder {
+/// The record of a run, and what it writes when it is finished: `report.json` and `run.svg`.
+pub struct RunRecord {
     scenario: Scenario,
-    csv: BufWriter<File>,
+    dir: PathBuf,
     robots: BTreeMap<String, Track>,
     /// The positions of every robot at a stamp, until all have reported it.
     by_stamp: BTreeMap<i64, HashMap<String, Point>>,
@@ -131,25 +131,12 @@ fn key(stamp: f64) -> i64 {
     (stamp * 1e6).round() as i64
 }
 
-fn min_into(map: &mut BTreeMap<String, f64>, id: &str, d: f64) {
-    let e = map.entry(id.to_owned()).or_insert(f64::INFINITY);
-    *e = e.min(d);
-}
-
-impl Recorder {
-    /// A recorder writing `trajectory.csv` into `dir`.
-    ///
-    /// # Errors
-    /// The file cannot be created.
-    pub fn new(scenario: &Scenario, dir: &Path) -> Result<Recorder, FleetError> {
-        let path = dir.join("trajectory.csv");
-        let file = File::create(&path).map_err(|e| FleetError::io(&path, e))?;
-        let mut csv = BufWriter::new(file);
-        writeln!(csv, "stamp,robot,x,y,vx,vy,heading,mode")
-            .map_err(|e| FleetError::io(&path, e))?;
-        Ok(Recorder {
+impl RunRecord {
+    /// The record of a run of `scenario` whose files go into `dir`.
+    pub fn new(scenario: &Scenario, dir: &Path) -> RunRecord {
+        RunRecord {
             scenario: scenario.clone(),
-            csv,
+            dir: dir.to_owned(),
             robots: scenario
                 .robots
                 .iter()
@@ -160,34 +147,27 @@ impl Recorder {
             fleet_time: 0.0,
             origin: None,
             first_tick: None,
-        })
+        }
     }
 
-    /// Records a robot state; states of unknown robots, with non-finite values or older than
-    /// the robot's last one are ignored (returns false).
-    pub fn state(&mut self, s: &RobotState) -> bool {
-        let ok = s.stamp.is_finite()
-            && s.position.iter().chain(&s.velocity).all(|v| v.is_finite())
-            && s.heading.is_finite();
-        let Some(track) = self.robots.get_mut(&s.robot) else {
-            return false;
-        };
-        if !ok || track.last.as_ref().is_some_and(|l| s.stamp <= l.stamp) {
-            return false;
+    /// Whether the run takes `event`: not a state of an unknown robot, nor one that is not
+    /// newer than that robot's last.
+    pub fn accepts(&self, event: &Event) -> bool {
+        match event {
+            Event::State(s) => self
+                .robots
+                .get(&s.robot)
+                .is_some_and(|t| t.last.as_ref().is_none_or(|l| s.stamp > l.stamp)),
+            _ => true,
         }
+    }
+
+    /// Records an accepted robot state.
+    fn state(&mut self, s: &RobotState) {
+        let Some(track) = self.robots.get_mut(&s.robot) else {
+            return;
+        };
         let origin = *self.origin.get_or_insert(s.stamp);
-        let _ = writeln!(
-            self.csv,
-            "{},{},{},{},{},{},{},{}",
-            s.stamp,
-            s.robot,
-            s.position[0],
-            s.position[1],
-            s.velocity[0],
-            s.velocity[1],
-            s.heading,
-            s.mode.as_str()
-        );
         if let Some(l) = &track.last {
             track.length += (s.position[0] - l.position[0]).hypot(s.position[1] - l.position[1]);
         }
@@ -204,7 +184,11 @@ impl Recorder {
         track.trajectory.push(s.position);
         track.last = Some(s.clone());
         self.fleet_time = self.fleet_time.max(s.stamp);
-        // Robot to robot, at equal stamps.
+        self.robot_distances(s);
+    }
+
+    /// Robot to robot, at equal stamps.
+    fn robot_distances(&mut self, s: &RobotState) {
         let at = self.by_stamp.entry(key(s.stamp)).or_default();
         at.insert(s.robot.clone(), s.position);
         let radius = |id: &str| self.scenario.robot(id).map_or(0.0, |r| r.radius);
@@ -234,18 +218,17 @@ impl Recorder {
         while self.by_stamp.len() > 10_000 {
             self.by_stamp.pop_first();
         }
-        true
     }
 
     /// Records a path an agent published.
-    pub fn path(&mut self, reply: &Plan) {
+    fn path(&mut self, reply: &Plan) {
         if let Some(t) = self.robots.get_mut(&reply.robot) {
             t.paths.push(reply.clone());
         }
     }
 
     /// Records contacts from the ground truth.
-    pub fn contacts(&mut self, contacts: &[Contact]) {
+    fn contacts(&mut self, contacts: &[Contact]) {
         self.contacts.extend_from_slice(contacts);
     }
 
@@ -260,9 +243,19 @@ impl Recorder {
         stamp - self.first_tick.unwrap_or(stamp)
     }
 
+    /// Seconds from the first clock tick to the one at `stamp`.
+    pub fn since_first_tick(&self, stamp: f64) -> f64 {
+        stamp - self.first_tick.unwrap_or(stamp)
+    }
+
     /// The latest fleet time, from the start of the run.
     pub fn fleet_time(&self) -> f64 {
         self.fleet_time - self.origin.unwrap_or(0.0)
+    }
+
+    /// How many robots the run has.
+    pub fn robots(&self) -> usize {
+        self.robots.len()
     }
 
     /// How many robots have arrived.
@@ -300,14 +293,6 @@ impl Recorder {
             .collect()
     }
 
-    /// Flushes `trajectory.csv`.
-    ///
-    /// # Errors
-    /// The write fails.
-    pub fn flush(&mut self) -> std::io::Result<()> {
-        self.csv.flush()
-    }
-
     /// The report of the run so far.
     pub fn report(
         &self,
@@ -320,10 +305,6 @@ impl Recorder {
         let limit = self.scenario.run.time_limit;
         let origin = self.origin.unwrap_or(0.0);
         let mut robots = Vec::new();
-        let mut initial = Initial {
-            min_distance: BTreeMap::new(),
-            robots: BTreeMap::new(),
-        };
         for (id, t) in &self.robots {
             let collisions = self.contacts.iter().filter(|c| c.robot == *id).count();
             robots.push(RobotReport {
@@ -340,29 +321,16 @@ impl Recorder {
                 replans: t.paths.len().saturating_sub(1),
                 planned_length: t.paths.first().map_or(0.0, |p| p.length),
             });
-            let (Some(first), Some(robot)) = (t.paths.first(), self.scenario.robot(id)) else {
+            if t.paths.is_empty() {
                 problems.push(format!("robot {id} never got a global path"));
-                continue;
-            };
-            let driven =
-                robot_agent::drive_without_avoiding(robot, &self.scenario, &first.waypoints, limit);
-            let mut min = BTreeMap::new();
-            for (stamp, p) in &driven {
-                for m in &self.scenario.moving {
-                    min_into(&mut min, &m.id, m.distance_at(*p, *stamp));
-                }
             }
-            for (m, d) in &min {
-                min_into(&mut initial.min_distance, m, *d);
-            }
-            initial.robots.insert(
-                id.clone(),
-                InitialPath {
-                    length: first.length,
-                    min_distance: min,
-                },
-            );
         }
+        let firsts: BTreeMap<&str, &Plan> = self
+            .robots
+            .iter()
+            .filter_map(|(id, t)| Some((id.as_str(), t.paths.first()?)))
+            .collect();
+        let initial = initial::initial_paths(&self.scenario, &firsts, limit);
         let min_robot_distance = robots
             .iter()
             .flat_map(|r| r.min_robot_distance.values().copied())
@@ -383,5 +351,39 @@ impl Recorder {
             contacts: self.contacts.clone(),
             problems,
         }
+    }
+}
+
+impl EventSink for RunRecord {
+    fn event(&mut self, event: &Event) -> Result<(), FleetError> {
+        match event {
+            Event::State(s) => self.state(s),
+            Event::Path(p) => self.path(p),
+            Event::Truth(t) => self.contacts(&t.contacts),
+            Event::Tick(c) => {
+                self.tick(c.stamp);
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes `report.json` and `run.svg`.
+    fn finish(&mut self, report: &Report) -> Result<(), FleetError> {
+        let path = self.dir.join("report.json");
+        let json =
+            serde_json::to_string_pretty(report).map_err(|e| FleetError::io(&path, e.into()))?;
+        std::fs::write(&path, json + "\n").map_err(|e| FleetError::io(&path, e))?;
+        let until = self.fleet_time().max(self.scenario.clock.step);
+        let title = format!(
+            "{}: initial paths dashed, driven paths solid, moving obstacles every 10 s",
+            report.scenario
+        );
+        crate::figure::run_svg(
+            &self.dir.join("run.svg"),
+            &title,
+            &self.scenario,
+            &self.paths(),
+            until,
+        )
     }
 }

@@ -7,11 +7,12 @@
 //!    starts the agents (one per robot, or `robots_per_agent` per process), which get their
 //!    paths and announce themselves, then the simulator, which waits for every agent before
 //!    its first tick. With `no_sim` there is no simulator: the launcher ticks a real-time
-//!    clock (UNIX seconds) and live sources feed the tracker.
-//! 3. It records every robot state, path and contact ([`crate::record`]) and shows progress.
+//!    clock ([`crate::clock::LiveClock`]) and live sources feed the tracker.
+//! 3. It hands every robot state, path, contact and tick to its event sinks
+//!    ([`crate::sink`]) and shows progress.
 //! 4. It stops every child when all robots have arrived, at the time limit, on Ctrl-C or when
-//!    a child dies, and writes `report.json`, `trajectory.csv` and `run.svg` whatever the
-//!    ending.
+//!    a child dies ([`crate::supervisor`]), and finishes every sink (`report.json`,
+//!    `trajectory.csv`, `run.svg`) whatever the ending.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -21,20 +22,21 @@ use indicatif::{ProgressBar, ProgressStyle};
 use proto::Scenario;
 use proto::codec::WireEncoding;
 use proto::keys::Role;
-use proto::msg::{Clock, GroundTruth, PROTOCOL_VERSION, Plan, RobotState};
-use tokio::sync::mpsc;
+use proto::msg::{Clock, GroundTruth, Plan};
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
-use transport::Incoming;
-use transport::{Bus, TransportConfig, TransportError};
+use transport::{Bus, FanIn, Incoming, TransportConfig};
 
 use crate::FleetError;
-use crate::launch::Children;
-use crate::record::{Ending, Recorder, Report};
+use crate::clock::LiveClock;
+use crate::record::{Ending, Report, RunRecord};
+use crate::sink::{Event, EventSink, TrajectoryCsv};
+use crate::spec::{BINARIES, ChildSpec, common_args};
+use crate::supervisor::Supervisor;
 
 /// What to run.
 #[derive(Clone, Debug)]
-pub struct RunOptions {
+pub struct LaunchConfig {
     /// The scenario file.
     pub scenario: PathBuf,
     /// The namespace; `<scenario>-<pid>` when `None`.
@@ -61,10 +63,10 @@ pub struct RunOptions {
     pub startup: Duration,
 }
 
-impl RunOptions {
+impl LaunchConfig {
     /// Defaults for `scenario`.
-    pub fn new(scenario: impl Into<PathBuf>) -> RunOptions {
-        RunOptions {
+    pub fn new(scenario: impl Into<PathBuf>) -> LaunchConfig {
+        LaunchConfig {
             scenario: scenario.into(),
             namespace: None,
             out: None,
@@ -90,46 +92,16 @@ pub struct Outcome {
     pub dir: PathBuf,
 }
 
-enum Event {
-    State(RobotState),
-    Path(Plan),
-    Truth(GroundTruth),
-    Tick(Clock),
+/// What the launcher hears: an event, or a sample it could not read.
+enum Heard {
+    Event(Event),
     Malformed(String),
 }
 
-/// What [`record`] did with an event.
-enum Recorded {
-    /// A clock tick, this many seconds into the run.
-    Tick(f64),
-    /// A robot state.
-    State,
-    /// A sample that could not be read (logged).
-    Malformed,
-    /// A path or contacts.
-    Other,
-}
-
-/// Hands `event` to the recorder.
-fn record(recorder: &mut Recorder, event: Event) -> Recorded {
-    match event {
-        Event::State(s) => {
-            recorder.state(&s);
-            Recorded::State
-        }
-        Event::Path(p) => {
-            recorder.path(&p);
-            Recorded::Other
-        }
-        Event::Truth(t) => {
-            recorder.contacts(&t.contacts);
-            Recorded::Other
-        }
-        Event::Tick(c) => Recorded::Tick(recorder.tick(c.stamp)),
-        Event::Malformed(what) => {
-            warn!(%what, "refused a malformed sample");
-            Recorded::Malformed
-        }
+fn heard<M>(incoming: Incoming<M>, wrap: fn(M) -> Event) -> Heard {
+    match incoming {
+        Incoming::Message { message, .. } => Heard::Event(wrap(message)),
+        Incoming::Malformed { key, error } => Heard::Malformed(format!("{key}: {error}")),
     }
 }
 
@@ -171,14 +143,8 @@ fn timestamp(t: SystemTime) -> String {
     )
 }
 
-fn unix_now() -> f64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
-}
-
 /// A fresh folder for the run.
-fn run_dir(options: &RunOptions, stem: &str) -> Result<PathBuf, FleetError> {
+fn run_dir(options: &LaunchConfig, stem: &str) -> Result<PathBuf, FleetError> {
     let dir = match &options.out {
         Some(d) => d.clone(),
         None => {
@@ -197,239 +163,179 @@ fn run_dir(options: &RunOptions, stem: &str) -> Result<PathBuf, FleetError> {
     Ok(dir)
 }
 
-/// Writes `report.json` and `run.svg` into `dir`.
-fn write_outputs(
-    dir: &Path,
-    scenario: &Scenario,
-    recorder: &mut Recorder,
-    report: &Report,
-) -> Result<(), FleetError> {
-    let csv = dir.join("trajectory.csv");
-    recorder.flush().map_err(|e| FleetError::io(&csv, e))?;
-    let path = dir.join("report.json");
-    let json = serde_json::to_string_pretty(report).map_err(|e| FleetError::io(&path, e.into()))?;
-    std::fs::write(&path, json + "\n").map_err(|e| FleetError::io(&path, e))?;
-    let until = recorder.fleet_time().max(scenario.clock.step);
-    let title = format!(
-        "{}: initial paths dashed, driven paths solid, moving obstacles every 10 s",
-        report.scenario
-    );
-    crate::figure::run_svg(
-        &dir.join("run.svg"),
-        &title,
-        scenario,
-        &recorder.paths(),
-        until,
-    )
+/// A run ready to start: its scenario, names and places.
+struct Plan0 {
+    scenario: Scenario,
+    namespace: String,
+    dir: PathBuf,
+    bin_dir: PathBuf,
+    /// The launcher's unix socket; children connect to it.
+    socket: PathBuf,
 }
 
-/// Forwards a subscription into the event channel.
-fn forward<M: Send + 'static>(
-    mut inbox: transport::Inbox<M>,
-    tx: mpsc::Sender<Event>,
-    wrap: fn(M) -> Event,
-) {
-    tokio::spawn(async move {
-        while let Some(incoming) = inbox.recv().await {
-            let event = match incoming {
-                Incoming::Message { message, .. } => wrap(message),
-                Incoming::Malformed { key, error } => Event::Malformed(format!("{key}: {error}")),
-            };
-            if tx.send(event).await.is_err() {
-                break;
-            }
+impl Plan0 {
+    fn new(options: &LaunchConfig) -> Result<Plan0, FleetError> {
+        let scenario = Scenario::load(&options.scenario)?;
+        if scenario.robots.is_empty() {
+            return Err(FleetError::NoRobots(options.scenario.clone()));
         }
-    });
+        let stem = options
+            .scenario
+            .file_stem()
+            .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+        let namespace = options
+            .namespace
+            .clone()
+            .unwrap_or_else(|| format!("{}-{}", slug(&stem), std::process::id()));
+        let dir = run_dir(options, &slug(&stem))?;
+        let bin_dir = match &options.bin_dir {
+            Some(d) => d.clone(),
+            None => std::env::current_exe()
+                .ok()
+                .and_then(|p| p.parent().map(Path::to_path_buf))
+                .unwrap_or_else(|| PathBuf::from(".")),
+        };
+        // A socket path must be short (108 bytes): it goes in the temporary folder.
+        let socket = std::env::temp_dir().join(format!("fleet-{namespace}.sock"));
+        Ok(Plan0 {
+            scenario,
+            namespace,
+            dir,
+            bin_dir,
+            socket,
+        })
+    }
+
+    fn endpoint(&self) -> String {
+        format!("unixsock-stream/{}", self.socket.display())
+    }
 }
 
-/// Runs `options`' scenario until it ends; `shutdown` is Ctrl-C.
-///
-/// # Errors
-/// [`FleetError`] when the scenario is bad, a binary is missing, or the bus or the run folder
-/// fails. A run that ends badly (a collision, a robot late, a dead child) is not an error: its
-/// report says so.
-pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Outcome, FleetError> {
-    let started = Instant::now();
-    let scenario = Scenario::load(&options.scenario)?;
-    if scenario.robots.is_empty() {
-        return Err(FleetError::NoRobots(options.scenario.clone()));
-    }
-    let stem = options
-        .scenario
-        .file_stem()
-        .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
-    let namespace = options
-        .namespace
-        .clone()
-        .unwrap_or_else(|| format!("{}-{}", slug(&stem), std::process::id()));
-    let dir = run_dir(&options, &slug(&stem))?;
-    let bin_dir = match &options.bin_dir {
-        Some(d) => d.clone(),
-        None => std::env::current_exe()
-            .ok()
-            .and_then(|p| p.parent().map(Path::to_path_buf))
-            .unwrap_or_else(|| PathBuf::from(".")),
-    };
-    // A socket path must be short (108 bytes): it goes in the temporary folder.
-    let socket = std::env::temp_dir().join(format!("fleet-{namespace}.sock"));
-    let _ = std::fs::remove_file(&socket);
-    let endpoint = format!("unixsock-stream/{}", socket.display());
-    let mut config = TransportConfig::new(namespace.clone());
-    config.listen = vec![endpoint.clone()];
+/// Opens the launcher's bus, listening on the run's socket.
+async fn open_bus(plan: &Plan0, options: &LaunchConfig) -> Result<Bus, FleetError> {
+    let _ = std::fs::remove_file(&plan.socket);
+    let mut config = TransportConfig::new(plan.namespace.clone());
+    config.listen = vec![plan.endpoint()];
     config.connect = options.connect.clone();
     config.zenoh_config = options.zenoh_config.clone();
     config.shm = !options.no_shm;
     config.encoding = options.encoding;
-    let bus = Arc::new(Bus::open(config, Role::Client).await?);
-    let keys = bus.keys().clone();
-    // The children follow this token: if the launcher dies, even by SIGKILL, they stop.
-    let parent = format!("launcher-{}", std::process::id());
-    let _parent_token = bus.announce(Role::Client, &parent).await?;
+    Ok(Bus::open(config, Role::Client).await?)
+}
 
-    let (tx, mut events) = mpsc::channel::<Event>(65_536);
-    for robot in &scenario.robots {
-        let mut sub = bus
-            .hot_subscriber::<RobotState>(
-                &keys.robot_state(&robot.id).map_err(TransportError::from)?,
-            )
-            .await?;
-        let tx = tx.clone();
-        tokio::spawn(async move {
-            while let Some(r) = sub.recv().await {
-                if tx.send(Event::State(r.message)).await.is_err() {
-                    break;
-                }
-            }
-        });
-    }
-    forward(
+/// Everything the launcher listens to: robot states, paths, ground truth, the clock.
+async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetError> {
+    let keys = bus.keys();
+    let mut heard_on = FanIn::new(65_536);
+    heard_on
+        .add_robot_states(bus, scenario.robots.iter().map(|r| r.id.as_str()), |s| {
+            Heard::Event(Event::State(s))
+        })
+        .await?;
+    heard_on.add_inbox(
         bus.subscribe::<Plan>(&keys.all_robot_paths(), 1024).await?,
-        tx.clone(),
-        Event::Path,
+        |i| heard(i, Event::Path),
     );
-    forward(
+    heard_on.add_inbox(
         bus.subscribe::<GroundTruth>(&keys.truth(), 65_536).await?,
-        tx.clone(),
-        Event::Truth,
+        |i| heard(i, Event::Truth),
     );
-    forward(
-        bus.subscribe::<Clock>(&keys.clock(), 65_536).await?,
-        tx.clone(),
-        Event::Tick,
-    );
-    drop(tx);
+    heard_on.add_inbox(bus.subscribe::<Clock>(&keys.clock(), 65_536).await?, |i| {
+        heard(i, Event::Tick)
+    });
+    Ok(heard_on)
+}
 
-    let mut common = vec![
-        "--namespace".to_owned(),
-        namespace.clone(),
-        "--connect".to_owned(),
-        endpoint.clone(),
-        "--encoding".to_owned(),
-        options.encoding.to_string(),
-    ];
-    if options.no_shm {
-        common.push("--no-shm".into());
-    }
-    let mut children = Children::new(&bin_dir, &dir.join("logs"), common, parent.clone())?;
-    // Check them all before starting any.
-    for b in ["planner", "obstacle-tracker", "robot-agent", "simulator"] {
-        children.binary(b)?;
-    }
-    let scenario_arg = options.scenario.display().to_string();
-    let mut recorder = Recorder::new(&scenario, &dir)?;
-    let mut problems = Vec::new();
-    info!(%namespace, dir = %dir.display(), "fleet run starting");
+/// The sinks of a run: its record, and the others.
+struct Sinks {
+    record: RunRecord,
+    others: Vec<Box<dyn EventSink>>,
+}
 
-    let ending = 'run: {
-        children.spawn(
-            "planner",
-            "planner",
-            &["serve".into(), "--scenario".into(), scenario_arg.clone()],
-        )?;
-        // The tracker is told the simulated sensor's noise; live sources set their own.
-        let tracker_args = if options.no_sim {
-            Vec::new()
-        } else {
-            vec![
-                "--measurement-std".to_owned(),
-                format!("{}", scenario.sensors.noise_std.max(0.05)),
-            ]
-        };
-        children.spawn("tracker", "obstacle-tracker", &tracker_args)?;
-        for role in [Role::Planner, Role::Tracker] {
-            tokio::select! {
-                _ = shutdown.cancelled() => break 'run Ending::Interrupted,
-                exit = children.next_exit() => {
-                    if let Some(exit) = exit {
-                        problems.push(format!("{} exited during start-up ({:?}); see {}", exit.name, exit.status, children.log_of(&exit.name).display()));
-                    }
-                    break 'run Ending::ChildDied;
-                }
-                up = bus.wait_for(role, options.startup) => if let Err(e) = up {
-                    problems.push(format!("start-up: {e}"));
-                    break 'run Ending::ChildDied;
-                }
+impl Sinks {
+    /// Hands `event` to every sink when the run accepts it; `false` when it does not.
+    fn take(&mut self, event: &Event) -> Result<bool, FleetError> {
+        if !self.record.accepts(event) {
+            return Ok(false);
+        }
+        self.record.event(event)?;
+        for sink in &mut self.others {
+            sink.event(event)?;
+        }
+        Ok(true)
+    }
+
+    /// Finishes every sink with `report`; the first failure is returned, after all tried.
+    fn finish(&mut self, report: &Report) -> Result<(), FleetError> {
+        let mut result = Ok(());
+        for sink in &mut self.others {
+            if let Err(e) = sink.finish(report) {
+                result = result.and(Err(e));
             }
         }
-        let ids: Vec<String> = scenario.robots.iter().map(|r| r.id.clone()).collect();
-        for group in ids.chunks(options.robots_per_agent.max(1)) {
-            let mut args = vec![
-                "--scenario".to_owned(),
-                scenario_arg.clone(),
-                "--robots".to_owned(),
-                group.join(","),
-            ];
-            if options.no_sim {
-                args.push("--realtime".into());
+        self.record.finish(report).and(result)
+    }
+}
+
+/// How the start of a run went.
+enum Started {
+    /// Every child is up; a live run's clock ticks.
+    Running(Option<LiveClock>),
+    /// The run ended before it began.
+    Ended(Ending),
+}
+
+/// Starts the children in order: planner and tracker (and waits for them), the agents, then
+/// the simulator or the live clock.
+async fn start(
+    children: &mut Supervisor,
+    plan: &Plan0,
+    options: &LaunchConfig,
+    bus: &Bus,
+    shutdown: &CancellationToken,
+    problems: &mut Vec<String>,
+) -> Result<Started, FleetError> {
+    let file = options.scenario.display().to_string();
+    let scenario = &plan.scenario;
+    children.spawn(&ChildSpec::planner(&file))?;
+    children.spawn(&ChildSpec::tracker(scenario, !options.no_sim))?;
+    for role in [Role::Planner, Role::Tracker] {
+        tokio::select! {
+            _ = shutdown.cancelled() => return Ok(Started::Ended(Ending::Interrupted)),
+            exit = children.next_exit() => {
+                if let Some(exit) = exit {
+                    problems.push(format!("{} exited during start-up ({:?}); see {}", exit.name, exit.status, children.log_of(&exit.name).display()));
+                }
+                return Ok(Started::Ended(Ending::ChildDied));
             }
-            children.spawn(&format!("agent-{}", group.join("-")), "robot-agent", &args)?;
+            up = bus.wait_for(role, options.startup) => if let Err(e) = up {
+                problems.push(format!("start-up: {e}"));
+                return Ok(Started::Ended(Ending::ChildDied));
+            }
         }
-        let limit = scenario.run.time_limit;
-        let mut clock_task = None;
-        if options.no_sim {
-            // The fleet clock of a live run: UNIX seconds, one tick per step.
-            let clock = bus.publisher::<Clock>(&keys.clock()).await?;
-            let step = scenario.clock.step;
-            let stop = shutdown.child_token();
-            let guard = stop.clone();
-            clock_task = Some((
-                guard,
-                tokio::spawn(async move {
-                    let mut interval = tokio::time::interval(Duration::from_secs_f64(step));
-                    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-                    let mut tick = 0u64;
-                    loop {
-                        tokio::select! {
-                            _ = stop.cancelled() => break,
-                            _ = interval.tick() => {}
-                        }
-                        let c = Clock {
-                            version: PROTOCOL_VERSION,
-                            tick,
-                            stamp: unix_now(),
-                        };
-                        if clock.put(&c).await.is_err() {
-                            break;
-                        }
-                        tick += 1;
-                    }
-                }),
-            ));
-        } else {
-            children.spawn(
-                "simulator",
-                "simulator",
-                &[
-                    "--scenario".into(),
-                    scenario_arg.clone(),
-                    "--wait-agents".into(),
-                    "300".into(),
-                    "--until".into(),
-                    format!("{}", limit + 1.0),
-                ],
-            )?;
-        }
-        let bar = if options.progress {
+    }
+    for agent in ChildSpec::agents(&file, scenario, options.robots_per_agent, options.no_sim) {
+        children.spawn(&agent)?;
+    }
+    if options.no_sim {
+        let clock = LiveClock::start(bus, scenario.clock.step, shutdown).await?;
+        Ok(Started::Running(Some(clock)))
+    } else {
+        children.spawn(&ChildSpec::simulator(&file, scenario.run.time_limit))?;
+        Ok(Started::Running(None))
+    }
+}
+
+/// The progress bar of a run on a terminal.
+struct Progress {
+    bar: ProgressBar,
+    last_shown: Instant,
+    robots: usize,
+}
+
+impl Progress {
+    fn new(show: bool, limit: f64, robots: usize) -> Progress {
+        let bar = if show {
             let bar = ProgressBar::new((limit * 10.0).ceil() as u64);
             bar.set_style(
                 ProgressStyle::with_template("{spinner} fleet time {msg} [{bar:30}] {elapsed}")
@@ -440,65 +346,86 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
         } else {
             ProgressBar::hidden()
         };
-        let mut malformed = 0u64;
-        let mut last_shown = Instant::now();
-        let total = scenario.robots.len();
-        let ending = loop {
-            tokio::select! {
-                _ = shutdown.cancelled() => break Ending::Interrupted,
-                exit = children.next_exit() => {
-                    // Ctrl-C on a terminal reaches the children too.
-                    if shutdown.is_cancelled() {
-                        break Ending::Interrupted;
-                    }
-                    // The simulator ends by itself only at `--until`, past the time limit; the
-                    // ticks that say so may still be queued behind its exit.
-                    if let Some(exit) = &exit
-                        && exit.name == "simulator"
-                        && exit.status.is_some_and(|s| s.success())
-                    {
-                        break Ending::TimeLimit;
-                    }
-                    if let Some(exit) = exit {
-                        problems.push(format!(
-                            "{} exited ({}) before the run ended; see {}",
-                            exit.name,
-                            exit.status.map_or("unknown status".into(), |s| s.to_string()),
-                            children.log_of(&exit.name).display()
-                        ));
-                    }
-                    break Ending::ChildDied;
+        Progress {
+            bar,
+            last_shown: Instant::now(),
+            robots,
+        }
+    }
+
+    /// Shows fleet time `t` and the robots arrived, at most ten times a second.
+    fn show(&mut self, t: f64, arrived: usize) {
+        if self.last_shown.elapsed() > Duration::from_millis(100) {
+            self.bar.set_position((t * 10.0) as u64);
+            self.bar
+                .set_message(format!("{t:6.1} s, {arrived}/{} arrived", self.robots));
+            self.last_shown = Instant::now();
+        }
+    }
+}
+
+/// Watches the run until it ends: every robot arrived, the time limit, Ctrl-C, or a child's
+/// exit ([`Supervisor::verdict`]).
+async fn watch(
+    children: &mut Supervisor,
+    heard_on: &mut FanIn<Heard>,
+    sinks: &mut Sinks,
+    options: &LaunchConfig,
+    limit: f64,
+    shutdown: &CancellationToken,
+    problems: &mut Vec<String>,
+) -> Result<Ending, FleetError> {
+    let mut progress = Progress::new(options.progress, limit, sinks.record.robots());
+    let mut malformed = 0u64;
+    let ending = loop {
+        tokio::select! {
+            _ = shutdown.cancelled() => break Ending::Interrupted,
+            exit = children.next_exit() => {
+                let (ending, problem) = children.verdict(exit.as_ref(), shutdown.is_cancelled());
+                problems.extend(problem);
+                break ending;
+            }
+            heard = heard_on.recv() => match heard {
+                None => break Ending::Interrupted,
+                Some(Heard::Malformed(what)) => {
+                    warn!(%what, "refused a malformed sample");
+                    malformed += 1;
                 }
-                event = events.recv() => {
-                    let Some(event) = event else { break Ending::Interrupted };
-                    match record(&mut recorder, event) {
-                        Recorded::Tick(t) => {
-                            if last_shown.elapsed() > Duration::from_millis(100) {
-                                bar.set_position((t * 10.0) as u64);
-                                bar.set_message(format!("{t:6.1} s, {}/{total} arrived", recorder.arrived()));
-                                last_shown = Instant::now();
-                            }
+                Some(Heard::Event(event)) => {
+                    if !sinks.take(&event)? {
+                        continue;
+                    }
+                    match &event {
+                        Event::Tick(c) => {
+                            let t = sinks.record.since_first_tick(c.stamp);
+                            progress.show(t, sinks.record.arrived());
                             if t > limit + 1e-9 {
                                 break Ending::TimeLimit;
                             }
                         }
-                        Recorded::State if recorder.all_arrived() => break Ending::Completed,
-                        Recorded::Malformed => malformed += 1,
-                        Recorded::State | Recorded::Other => {}
+                        Event::State(_) if sinks.record.all_arrived() => break Ending::Completed,
+                        _ => {}
                     }
                 }
-            }
-        };
-        bar.finish_and_clear();
-        if malformed > 0 {
-            problems.push(format!("{malformed} malformed samples refused"));
+            },
         }
-        if let Some((stop, task)) = clock_task {
-            stop.cancel();
-            let _ = task.await;
-        }
-        ending
     };
+    progress.bar.finish_and_clear();
+    if malformed > 0 {
+        problems.push(format!("{malformed} malformed samples refused"));
+    }
+    Ok(ending)
+}
+
+/// Stops the children, cleans up after dead iceoryx2 nodes and takes the states still in
+/// flight.
+async fn wind_down(
+    children: &mut Supervisor,
+    heard_on: &mut FanIn<Heard>,
+    sinks: &mut Sinks,
+    no_shm: bool,
+    problems: &mut Vec<String>,
+) -> Result<(), FleetError> {
     let killed = children.stop(Duration::from_secs(10)).await;
     if !killed.is_empty() {
         problems.push(format!(
@@ -508,27 +435,119 @@ pub async fn run(options: RunOptions, shutdown: CancellationToken) -> Result<Out
     }
     // A child that was killed (by us, or by someone else: the death that ended the run) left
     // its iceoryx2 resources behind; opening a node removes those of dead nodes.
-    if !options.no_shm
-        && let Err(e) = transport::shm::Shm::open()
-    {
+    if !no_shm && let Err(e) = transport::shm::Shm::open() {
         warn!(error = %e, "could not clean up after dead iceoryx2 nodes");
     }
-    // States still in flight.
-    while let Ok(event) = events.try_recv() {
-        record(&mut recorder, event);
+    heard_on.stop();
+    while let Some(heard) = heard_on.try_recv() {
+        if let Heard::Event(event) = heard {
+            sinks.take(&event)?;
+        }
     }
-    let report = recorder.report(
+    Ok(())
+}
+
+/// Runs `options`' scenario until it ends; `shutdown` is Ctrl-C.
+///
+/// # Errors
+/// [`FleetError`] when the scenario is bad, a binary is missing, or the bus or the run folder
+/// fails. A run that ends badly (a collision, a robot late, a dead child) is not an error: its
+/// report says so.
+pub async fn run(
+    options: LaunchConfig,
+    shutdown: CancellationToken,
+) -> Result<Outcome, FleetError> {
+    let started = Instant::now();
+    let plan = Plan0::new(&options)?;
+    let bus = Arc::new(open_bus(&plan, &options).await?);
+    // The children follow this token: if the launcher dies, even by SIGKILL, they stop.
+    let parent = format!("launcher-{}", std::process::id());
+    let _parent_token = bus.announce(Role::Client, &parent).await?;
+    let mut heard_on = listen(&bus, &plan.scenario).await?;
+    let common = common_args(
+        &plan.namespace,
+        &plan.endpoint(),
+        &options.encoding.to_string(),
+        options.no_shm,
+    );
+    let mut children = Supervisor::new(&plan.bin_dir, &plan.dir.join("logs"), common, parent)?;
+    // Check them all before starting any.
+    for b in BINARIES {
+        children.binary(b)?;
+    }
+    let mut sinks = Sinks {
+        others: vec![Box::new(TrajectoryCsv::create(&plan.dir)?)],
+        record: RunRecord::new(&plan.scenario, &plan.dir),
+    };
+    let mut problems = Vec::new();
+    info!(namespace = %plan.namespace, dir = %plan.dir.display(), "fleet run starting");
+    let ending = match start(
+        &mut children,
+        &plan,
+        &options,
+        &bus,
+        &shutdown,
+        &mut problems,
+    )
+    .await?
+    {
+        Started::Ended(ending) => ending,
+        Started::Running(clock) => {
+            let limit = plan.scenario.run.time_limit;
+            let ending = watch(
+                &mut children,
+                &mut heard_on,
+                &mut sinks,
+                &options,
+                limit,
+                &shutdown,
+                &mut problems,
+            )
+            .await?;
+            if let Some(clock) = clock {
+                clock.stop().await;
+            }
+            ending
+        }
+    };
+    wind_down(
+        &mut children,
+        &mut heard_on,
+        &mut sinks,
+        options.no_shm,
+        &mut problems,
+    )
+    .await?;
+    let report = sinks.record.report(
         &options.scenario.display().to_string(),
-        &namespace,
+        &plan.namespace,
         ending,
         started.elapsed().as_secs_f64(),
         problems,
     );
-    write_outputs(&dir, &scenario, &mut recorder, &report)?;
+    sinks.finish(&report)?;
+    drop(heard_on);
     if let Ok(bus) = Arc::try_unwrap(bus) {
         bus.close().await;
     }
-    let _ = std::fs::remove_file(&socket);
+    let _ = std::fs::remove_file(&plan.socket);
     info!(?ending, success = report.success, "fleet run finished");
-    Ok(Outcome { report, dir })
+    Ok(Outcome {
+        report,
+        dir: plan.dir,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_safe_for_keys_and_folders() {
+        assert_eq!(slug("Paper Dynamic.v2"), "paper-dynamic-v2");
+        assert_eq!(slug(""), "run");
+        assert_eq!(slug(&"x".repeat(60)).len(), 40);
+        let t = UNIX_EPOCH + Duration::from_secs(1_765_800_000);
+        assert_eq!(timestamp(t), "20251215-120000");
+    }
 }

@@ -62,9 +62,6 @@ impl Default for TrackerConfig {
 /// Why a batch was refused. Nothing of a refused batch reaches the tracks.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum Rejection {
-    /// The stamp is not a finite number.
-    #[error("stamp {0} is not a finite number")]
-    BadStamp(f64),
     /// The source's stamps went backwards.
     #[error("stamp {stamp} of source `{source_name}` is before its previous one, {last}")]
     Backwards {
@@ -83,17 +80,6 @@ pub enum Rejection {
         /// The limit.
         max: usize,
     },
-    /// A detection with a non-finite position or a negative or non-finite radius.
-    #[error("detection {index}: {reason}")]
-    BadDetection {
-        /// Its index in the batch.
-        index: usize,
-        /// What is wrong.
-        reason: String,
-    },
-    /// The source name is empty.
-    #[error("the source name is empty")]
-    NoSource,
 }
 
 #[derive(Clone, Debug)]
@@ -193,14 +179,10 @@ impl Tracker {
         &self.config
     }
 
-    /// Checks a batch before it touches anything.
+    /// Checks what only the tracker knows about a batch (its source's last stamp, the batch
+    /// limit) before it touches anything. Its values were checked when it was decoded
+    /// ([`proto::msg::Message::check`]); a batch built in code should pass that check too.
     fn check(&self, batch: &DetectionBatch) -> Result<(), Rejection> {
-        if batch.source.is_empty() {
-            return Err(Rejection::NoSource);
-        }
-        if !batch.stamp.is_finite() {
-            return Err(Rejection::BadStamp(batch.stamp));
-        }
         if let Some(&last) = self.last_stamp.get(&batch.source)
             && batch.stamp < last
         {
@@ -215,20 +197,6 @@ impl Tracker {
                 count: batch.detections.len(),
                 max: self.config.max_detections,
             });
-        }
-        for (index, d) in batch.detections.iter().enumerate() {
-            if !(d.position[0].is_finite() && d.position[1].is_finite()) {
-                return Err(Rejection::BadDetection {
-                    index,
-                    reason: format!("position {:?} is not finite", d.position),
-                });
-            }
-            if !(d.radius.is_finite() && d.radius >= 0.0) {
-                return Err(Rejection::BadDetection {
-                    index,
-                    reason: format!("radius {} is not a finite number >= 0", d.radius),
-                });
-            }
         }
         Ok(())
     }

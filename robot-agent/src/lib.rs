@@ -1,16 +1,26 @@
 //! The robot agent: one per robot, it follows its global path from the planner and avoids moving
 //! obstacles, other robots included, with the Morphin algorithm (the paper's section III.B).
 //!
+//! The static map it checks arcs against is the `map` crate's, the same the planner searches;
+//! the agent does not depend on the planner.
+//!
 //! # Layout
 //! - [`morphin`]: the rolling window, the collision prediction and the Morphin arc fan scored
 //!   by eq. (8). Pure functions of the robot, its goal point, the movers and the static map.
 //! - [`driver`]: one robot tick by tick: rejoining the path, stale input, early warning,
 //!   avoidance, slowing and stopping, when to replan. No I/O.
-//! - [`service`]: the process: path requests with backoff, the clock, the inputs of a tick,
-//!   the robot states it publishes, replanning.
+//! - [`inputs`]: the inputs of a tick (tracks, the other robots' states) and the lockstep
+//!   barrier that waits for them. No I/O.
+//! - [`movers`]: every robot and fresh track where it is at a tick. No I/O.
+//! - [`plan_client`]: paths from the planner service, with retries and backoff; the obstacles
+//!   of a replan.
+//! - [`service`]: the process: subscriptions, the tick loop, the robot states it publishes.
 
 pub mod driver;
+pub mod inputs;
 pub mod morphin;
+pub mod movers;
+pub mod plan_client;
 pub mod service;
 
 pub use driver::{Driver, DriverSettings, drive_without_avoiding};

@@ -9,8 +9,10 @@
 //! # Layout
 //! - [`world`]: the rapier2d world and its contacts.
 //! - [`sensor`]: simulated detections (noise, dropout, optional ids), seeded.
-//! - [`service`]: the process on the bus: clock ticks, the lockstep barrier, publishing.
+//! - [`barrier`]: the lockstep barrier: who a tick waits for, who went silent. No I/O.
+//! - [`service`]: the process on the bus: the tick loop, what a tick publishes and waits for.
 
+pub mod barrier;
 pub mod sensor;
 pub mod service;
 pub mod world;

@@ -6,15 +6,15 @@
 //! tick with the [`proto::msg::RobotState`] of each robot it drives at `t_{k+1}`. Then the
 //! world steps to `t_{k+1}`:
 //!
-//! - `lockstep`: as soon as every robot in the barrier has reported a state stamped
-//!   `t_{k+1}` or later. The barrier holds the robots whose agents are alive (liveliness
-//!   `fleet/<ns>/alive/agent/<robot>`); a robot silent for `agent_timeout` wall seconds is
-//!   logged and dropped from it, and rejoins with its next report. With no agent at all the
-//!   clock runs free.
+//! - `lockstep`: as soon as every robot in the [`Barrier`] has reported a state stamped
+//!   `t_{k+1}` or later; a robot silent for `agent_timeout` wall seconds is logged and dropped
+//!   from it, and rejoins with its next report. With no agent at all the clock runs free.
 //! - `realtime` / `scaled`: on the wall clock, one tick every `step / factor` seconds,
 //!   whatever the agents do.
+//!
+//! The tick loop is [`run`]; what a tick publishes is [`Outputs`], what it waits for is
+//! [`Inputs::wait`]; the world and the sensors are plain, synchronous code.
 
-use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -23,13 +23,12 @@ use proto::Scenario;
 use proto::keys::Role;
 use proto::msg::{Clock, DetectionBatch, GroundTruth, PROTOCOL_VERSION, RobotState};
 use proto::settings::ClockMode;
-use tokio::sync::mpsc;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
-use transport::Liveliness;
-use transport::{Bus, TransportError};
+use transport::{AliveWatch, Bus, FanIn, Liveliness, MessagePublisher, TransportError};
 
+use crate::barrier::{Barrier, Change};
 use crate::sensor::Sensor;
 use crate::world::SimWorld;
 
@@ -40,8 +39,13 @@ pub enum SimError {
     #[error(transparent)]
     Transport(#[from] TransportError),
     /// The agents did not all come up in time.
-    #[error("{0}")]
-    Startup(String),
+    #[error("no agent announced robots {missing:?} within {wait:?}")]
+    Startup {
+        /// The robots without an agent.
+        missing: Vec<String>,
+        /// How long the simulator waited.
+        wait: Duration,
+    },
 }
 
 /// What the simulator runs.
@@ -86,13 +90,183 @@ pub struct SimStats {
     pub contacts: AtomicU64,
 }
 
-/// A robot in the lockstep barrier.
-#[derive(Debug)]
-struct Member {
-    /// The stamp of its latest state.
-    reported: f64,
-    /// When the current tick began waiting for it.
-    since: Instant,
+/// What a tick publishes.
+struct Outputs {
+    detections: MessagePublisher<DetectionBatch>,
+    truth: MessagePublisher<GroundTruth>,
+    clock: MessagePublisher<Clock>,
+}
+
+impl Outputs {
+    async fn open(bus: &Bus, source: &str) -> Result<Outputs, SimError> {
+        let keys = bus.keys();
+        Ok(Outputs {
+            detections: bus
+                .publisher(&keys.detections(source).map_err(TransportError::from)?)
+                .await?,
+            truth: bus.publisher(&keys.truth()).await?,
+            clock: bus.publisher(&keys.clock()).await?,
+        })
+    }
+
+    /// Publishes the world at its current tick: the detections when a reading is due, the
+    /// ground truth with the contacts since the last tick, then the clock.
+    async fn publish(
+        &self,
+        world: &mut SimWorld,
+        sensor: &mut Sensor,
+        source: &str,
+        stats: &SimStats,
+    ) -> Result<(), SimError> {
+        let (tick, now) = (world.tick(), world.time());
+        let obstacles = world.truth();
+        if sensor.due(now) {
+            self.detections
+                .put(&sensor.read(source, now, &obstacles))
+                .await?;
+            stats.readings.fetch_add(1, Ordering::Relaxed);
+        }
+        self.truth
+            .put(&GroundTruth {
+                version: PROTOCOL_VERSION,
+                tick,
+                stamp: now,
+                obstacles,
+                contacts: world.take_contacts(),
+            })
+            .await?;
+        self.clock
+            .put(&Clock {
+                version: PROTOCOL_VERSION,
+                tick,
+                stamp: now,
+            })
+            .await?;
+        Ok(())
+    }
+}
+
+/// What the simulator hears: the robots' states and the agents' liveliness.
+struct Inputs {
+    states: FanIn<RobotState>,
+    alive: AliveWatch,
+}
+
+/// When a tick may step: in lockstep when the barrier is complete, else at a wall-clock
+/// deadline.
+#[derive(Clone, Copy, Debug)]
+struct Pace {
+    lockstep: bool,
+    wall_deadline: Option<Instant>,
+}
+
+/// How a wait for the barrier ended.
+enum Waited {
+    /// The tick may step.
+    Step,
+    /// Shutdown, or the bus closed.
+    Stop,
+}
+
+impl Inputs {
+    /// Applies a liveliness change to the barrier, with a log line.
+    fn follow(barrier: &mut Barrier, change: Liveliness) {
+        match change {
+            Liveliness::Up(id) => {
+                if barrier.up(id.clone()) == Change::Up {
+                    debug!(robot = %id, "agent up");
+                } else {
+                    warn!(robot = %id, "an agent announced a robot the scenario does not have");
+                }
+            }
+            Liveliness::Down(id) => {
+                if barrier.down(&id) == Change::Left {
+                    info!(robot = %id, "agent gone; dropped from the lockstep barrier");
+                }
+            }
+        }
+    }
+
+    /// Waits at most `wait` for an agent of every robot; `Ok(false)` on shutdown.
+    async fn wait_agents(
+        &mut self,
+        barrier: &mut Barrier,
+        wait: Duration,
+        shutdown: &CancellationToken,
+    ) -> Result<bool, SimError> {
+        let until = Instant::now() + wait;
+        while !barrier.all_up() {
+            tokio::select! {
+                _ = shutdown.cancelled() => return Ok(false),
+                change = self.alive.recv() => match change {
+                    Some(change) => Self::follow(barrier, change),
+                    None => return Ok(false),
+                },
+                _ = tokio::time::sleep_until(until) => {
+                    return Err(SimError::Startup {
+                        missing: barrier.missing().into_iter().map(str::to_owned).collect(),
+                        wait,
+                    });
+                }
+            }
+        }
+        Ok(true)
+    }
+
+    /// Applies the states that come to `world` and waits until the tick towards `next` may
+    /// step, at the `pace` of the clock.
+    async fn wait(
+        &mut self,
+        world: &mut SimWorld,
+        barrier: &mut Barrier,
+        next: f64,
+        pace: Pace,
+        shutdown: &CancellationToken,
+        stats: &SimStats,
+    ) -> Waited {
+        let Pace {
+            lockstep,
+            wall_deadline,
+        } = pace;
+        let tick_start = Instant::now();
+        barrier.begin(tick_start);
+        loop {
+            if lockstep && barrier.complete(next) {
+                return Waited::Step;
+            }
+            let wake = if lockstep {
+                barrier.deadline(tick_start)
+            } else {
+                wall_deadline.unwrap_or(tick_start)
+            };
+            tokio::select! {
+                _ = shutdown.cancelled() => return Waited::Stop,
+                change = self.alive.recv() => match change {
+                    Some(change) => Self::follow(barrier, change),
+                    None => return Waited::Stop,
+                },
+                state = self.states.recv() => {
+                    let Some(state) = state else { return Waited::Stop };
+                    if let Err(reason) = world.set_robot(&state) {
+                        stats.rejected.fetch_add(1, Ordering::Relaxed);
+                        warn!(%reason, "dropped a robot state");
+                        continue;
+                    }
+                    stats.states.fetch_add(1, Ordering::Relaxed);
+                    barrier.reported(&state.robot, state.stamp, tick_start);
+                },
+                _ = tokio::time::sleep_until(wake) => {
+                    if !lockstep {
+                        return Waited::Step;
+                    }
+                    for id in barrier.drop_late(next, Instant::now()) {
+                        stats.timeouts.fetch_add(1, Ordering::Relaxed);
+                        warn!(robot = %id, tick = world.tick(), timeout = ?barrier.timeout(), "agent silent; dropped from the lockstep barrier until it reports again");
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Runs the simulator until `until`, shutdown, or the bus closes.
@@ -106,190 +280,57 @@ pub async fn run(
     stats: Arc<SimStats>,
 ) -> Result<(), SimError> {
     let scenario = &config.scenario;
-    let keys = bus.keys().clone();
-    let detections = bus
-        .publisher::<DetectionBatch>(
-            &keys
-                .detections(&config.source)
-                .map_err(TransportError::from)?,
-        )
+    let outputs = Outputs::open(&bus, &config.source).await?;
+    let mut states = FanIn::new(4096);
+    states
+        .add_robot_states(&bus, scenario.robots.iter().map(|r| r.id.as_str()), |s| s)
         .await?;
-    let truth = bus.publisher::<GroundTruth>(&keys.truth()).await?;
-    let clock = bus.publisher::<Clock>(&keys.clock()).await?;
-    let (state_tx, mut states) = mpsc::channel::<RobotState>(4096);
-    let mut readers = Vec::new();
-    for robot in &scenario.robots {
-        let mut sub = bus
-            .hot_subscriber::<RobotState>(
-                &keys.robot_state(&robot.id).map_err(TransportError::from)?,
-            )
-            .await?;
-        let tx = state_tx.clone();
-        readers.push(tokio::spawn(async move {
-            while let Some(r) = sub.recv().await {
-                if tx.send(r.message).await.is_err() {
-                    break;
-                }
-            }
-        }));
-    }
-    // Kept, so that the channel stays open with no robot at all.
-    let _state_tx = state_tx;
-    let mut alive = bus.watch_alive(Role::Agent).await?;
+    let mut inputs = Inputs {
+        states,
+        alive: bus.watch_alive(Role::Agent).await?,
+    };
     let _token = bus.announce(Role::Simulator, &config.source).await?;
-    let known: HashSet<&str> = scenario.robots.iter().map(|r| r.id.as_str()).collect();
-    let mut up: HashSet<String> = HashSet::new();
-
-    if let Some(wait) = config.wait_agents {
-        let until = Instant::now() + wait;
-        while !known.iter().all(|id| up.contains(*id)) {
-            tokio::select! {
-                _ = shutdown.cancelled() => return Ok(()),
-                change = alive.recv() => match change {
-                    Some(Liveliness::Up(id)) => { up.insert(id); }
-                    Some(Liveliness::Down(id)) => { up.remove(&id); }
-                    None => return Ok(()),
-                },
-                _ = tokio::time::sleep_until(until) => {
-                    let missing: Vec<&str> = known.iter().copied().filter(|id| !up.contains(*id)).collect();
-                    return Err(SimError::Startup(format!(
-                        "no agent announced robots {missing:?} within {wait:?}"
-                    )));
-                }
-            }
-        }
+    let timeout = Duration::from_secs_f64(scenario.clock.agent_timeout);
+    let mut barrier = Barrier::new(scenario.robots.iter().map(|r| r.id.as_str()), timeout);
+    if let Some(wait) = config.wait_agents
+        && !inputs.wait_agents(&mut barrier, wait, &shutdown).await?
+    {
+        return Ok(());
     }
-
     let mut world = SimWorld::new(scenario);
     let mut sensor = Sensor::new(&scenario.sensors);
     let step = scenario.clock.step;
-    let timeout = Duration::from_secs_f64(scenario.clock.agent_timeout);
     let lockstep = scenario.clock.mode == ClockMode::Lockstep;
     let period = scenario.clock.wall_period().map(Duration::from_secs_f64);
-    let mut members: HashMap<String, Member> = HashMap::new();
-    // Robots dropped after the timeout: out of the barrier until they report again.
-    let mut silent: HashSet<String> = HashSet::new();
-    let mut latest: HashMap<String, RobotState> = HashMap::new();
     let started = Instant::now();
     info!(
         mode = ?scenario.clock.mode, step, moving = scenario.moving.len(),
         robots = scenario.robots.len(), "simulator running"
     );
-    'ticks: loop {
-        if shutdown.is_cancelled() {
-            break;
-        }
+    while !shutdown.is_cancelled() {
+        outputs
+            .publish(&mut world, &mut sensor, &config.source, &stats)
+            .await?;
         let (tick, now) = (world.tick(), world.time());
-        let obstacles = world.truth();
-        if sensor.due(now) {
-            detections
-                .put(&sensor.read(&config.source, now, &obstacles))
-                .await?;
-            stats.readings.fetch_add(1, Ordering::Relaxed);
-        }
-        truth
-            .put(&GroundTruth {
-                version: PROTOCOL_VERSION,
-                tick,
-                stamp: now,
-                obstacles,
-                contacts: world.take_contacts(),
-            })
-            .await?;
-        clock
-            .put(&Clock {
-                version: PROTOCOL_VERSION,
-                tick,
-                stamp: now,
-            })
-            .await?;
         if config.until.is_some_and(|u| now >= u - 1e-9) {
             break;
         }
-        let next = now + step;
-        let tick_start = Instant::now();
-        // Every live agent's robot is in the barrier, unless it went silent.
-        for id in up.iter().filter(|id| !silent.contains(*id)) {
-            members.entry(id.clone()).or_insert(Member {
-                reported: latest.get(id).map_or(f64::NEG_INFINITY, |s| s.stamp),
-                since: tick_start,
-            });
-        }
-        for m in members.values_mut() {
-            m.since = tick_start;
-        }
-        let wall_deadline = period.map(|p| started + p.mul_f64((tick + 1) as f64));
-        loop {
-            // Lockstep: done when every member has reported the next tick.
-            if lockstep && members.values().all(|m| m.reported >= next - 1e-9) {
-                break;
-            }
-            let wake = if lockstep {
-                members
-                    .values()
-                    .map(|m| m.since + timeout)
-                    .min()
-                    .unwrap_or(tick_start)
-            } else {
-                wall_deadline.unwrap_or(tick_start)
-            };
-            tokio::select! {
-                _ = shutdown.cancelled() => break 'ticks,
-                change = alive.recv() => match change {
-                    Some(Liveliness::Up(id)) if known.contains(id.as_str()) => {
-                        debug!(robot = %id, "agent up");
-                        up.insert(id);
-                    }
-                    Some(Liveliness::Up(id)) => warn!(robot = %id, "an agent announced a robot the scenario does not have"),
-                    Some(Liveliness::Down(id)) => {
-                        if members.remove(&id).is_some() {
-                            info!(robot = %id, "agent gone; dropped from the lockstep barrier");
-                        }
-                        up.remove(&id);
-                        silent.remove(&id);
-                    }
-                    None => break 'ticks,
-                },
-                state = states.recv() => {
-                    let Some(state) = state else { break 'ticks };
-                    if !state.stamp.is_finite() {
-                        stats.rejected.fetch_add(1, Ordering::Relaxed);
-                        warn!(robot = %state.robot, "dropped a robot state with a non-finite stamp");
-                        continue;
-                    }
-                    if let Err(reason) = world.set_robot(&state) {
-                        stats.rejected.fetch_add(1, Ordering::Relaxed);
-                        warn!(%reason, "dropped a robot state");
-                        continue;
-                    }
-                    stats.states.fetch_add(1, Ordering::Relaxed);
-                    if up.contains(&state.robot) {
-                        silent.remove(&state.robot);
-                        let m = members.entry(state.robot.clone()).or_insert(Member {
-                            reported: f64::NEG_INFINITY,
-                            since: tick_start,
-                        });
-                        m.reported = m.reported.max(state.stamp);
-                    }
-                    latest.insert(state.robot.clone(), state);
-                },
-                _ = tokio::time::sleep_until(wake) => {
-                    if !lockstep {
-                        break;
-                    }
-                    let late: Vec<String> = members
-                        .iter()
-                        .filter(|(_, m)| m.reported < next - 1e-9 && m.since + timeout <= Instant::now())
-                        .map(|(id, _)| id.clone())
-                        .collect();
-                    for id in late {
-                        members.remove(&id);
-                        silent.insert(id.clone());
-                        stats.timeouts.fetch_add(1, Ordering::Relaxed);
-                        warn!(robot = %id, tick, ?timeout, "agent silent; dropped from the lockstep barrier until it reports again");
-                    }
-                }
-            }
+        let pace = Pace {
+            lockstep,
+            wall_deadline: period.map(|p| started + p.mul_f64((tick + 1) as f64)),
+        };
+        let waited = inputs
+            .wait(
+                &mut world,
+                &mut barrier,
+                now + step,
+                pace,
+                &shutdown,
+                &stats,
+            )
+            .await;
+        if let Waited::Stop = waited {
+            break;
         }
         world.step();
         // The ground truth of the next tick carries them.
@@ -298,16 +339,13 @@ pub async fn run(
             stats.contacts.fetch_add(1, Ordering::Relaxed);
         }
         stats.ticks.fetch_add(1, Ordering::Relaxed);
-        if lockstep && members.is_empty() {
+        if lockstep && barrier.is_empty() {
             tokio::task::yield_now().await;
         }
     }
-    for r in readers {
-        r.abort();
-    }
     info!(
         ticks = world.tick(),
-        robots = latest.len(),
+        robots = barrier.robots_seen(),
         "simulator stopped"
     );
     Ok(())

@@ -327,7 +327,10 @@ async fn a_live_json_source_replaces_the_simulator_and_bad_input_is_dropped() {
         }
     }
     let counters = tracker_counters(tracker);
-    assert_eq!(counter(&counters, "malformed"), 2, "{counters}");
-    assert_eq!(counter(&counters, "refused"), 3, "{counters}");
+    // Garbage, another version and the NaN detection fail decoding (a message checks its
+    // values when decoded); the burst and the batch going backwards are refused by the
+    // tracker.
+    assert_eq!(counter(&counters, "malformed"), 3, "{counters}");
+    assert_eq!(counter(&counters, "refused"), 2, "{counters}");
     bus.close().await;
 }

@@ -5,6 +5,9 @@
 //! bounded channel through a task of its own [`JoinSet`], so the readers stop when the `FanIn`
 //! is dropped, and nothing is left running.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use proto::keys::Keys;
 use proto::msg::RobotState;
 use tokio::sync::mpsc;
@@ -20,6 +23,8 @@ pub struct FanIn<T> {
     tx: mpsc::Sender<T>,
     rx: mpsc::Receiver<T>,
     readers: JoinSet<()>,
+    /// The refusal counters of the hot subscriptions.
+    refused: Vec<Arc<AtomicU64>>,
 }
 
 impl<T> std::fmt::Debug for FanIn<T> {
@@ -38,11 +43,13 @@ impl<T: Send + 'static> FanIn<T> {
             tx,
             rx,
             readers: JoinSet::new(),
+            refused: Vec::new(),
         }
     }
 
     /// Forwards every message of a hot subscription, wrapped by `wrap`.
     pub fn add_hot<M: HotMessage>(&mut self, mut subscriber: HotSubscriber<M>, wrap: fn(M) -> T) {
+        self.refused.push(subscriber.refused());
         let tx = self.tx.clone();
         self.readers.spawn(async move {
             while let Some(r) = subscriber.recv().await {
@@ -78,6 +85,12 @@ impl<T: Send + 'static> FanIn<T> {
     /// The next item if one is waiting.
     pub fn try_recv(&mut self) -> Option<T> {
         self.rx.try_recv().ok()
+    }
+
+    /// Samples the hot subscriptions refused so far (undecodable, another version, bad
+    /// values); the zenoh ones hand theirs over as [`Incoming::Malformed`].
+    pub fn refused(&self) -> u64 {
+        self.refused.iter().map(|c| c.load(Ordering::Relaxed)).sum()
     }
 
     /// Stops the readers; items already queued can still be taken with [`FanIn::try_recv`].

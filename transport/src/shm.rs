@@ -6,6 +6,8 @@
 //! Ctrl-C) and after removing the resources of dead nodes (a process killed with SIGKILL
 //! leaves them behind).
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use iceoryx2::node::NodeView;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -303,17 +305,19 @@ pub(crate) fn parse_attachment(a: Option<&ZBytes>) -> Option<(u64, bool)> {
 }
 
 /// Reads the next valid sample of `subscriber`: samples of another protocol version,
-/// malformed ones and ones whose values do not pass [`Message::check`] are logged and skipped.
-/// `None` when there is none now.
+/// malformed ones and ones whose values do not pass [`Message::check`] are logged, counted in
+/// `refused` and skipped. `None` when there is none now.
 pub(crate) fn receive<M: HotMessage>(
     subscriber: &Subscriber<S, M::Sample, ()>,
     key: &str,
+    refused: &AtomicU64,
 ) -> Option<M> {
     loop {
         match subscriber.receive() {
             Ok(Some(sample)) => {
                 let payload = *sample.payload();
                 if M::sample_version(&payload) != PROTOCOL_VERSION {
+                    refused.fetch_add(1, Ordering::Relaxed);
                     warn!(%key, "dropped a shared-memory sample of another protocol version");
                     continue;
                 }
@@ -321,10 +325,14 @@ pub(crate) fn receive<M: HotMessage>(
                     Some(message) => match message.check() {
                         Ok(()) => return Some(message),
                         Err(e) => {
+                            refused.fetch_add(1, Ordering::Relaxed);
                             warn!(%key, cause = %e, "dropped a shared-memory sample with bad values")
                         }
                     },
-                    None => warn!(%key, "dropped a malformed shared-memory sample"),
+                    None => {
+                        refused.fetch_add(1, Ordering::Relaxed);
+                        warn!(%key, "dropped a malformed shared-memory sample")
+                    }
                 }
             }
             Ok(None) => return None,

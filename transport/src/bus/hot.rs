@@ -11,7 +11,7 @@
 //! everything through zenoh.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
@@ -72,6 +72,7 @@ impl<M: HotMessage> HotPublisher<M> {
 /// Receives one hot stream from both sides, each sample once.
 pub struct HotSubscriber<M: HotMessage> {
     rx: mpsc::Receiver<Received<M>>,
+    refused: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
     reader: Option<std::thread::JoinHandle<()>>,
     _zenoh: zenoh::pubsub::Subscriber<()>,
@@ -90,6 +91,12 @@ impl<M: HotMessage> HotSubscriber<M> {
     /// The next message; `None` when the subscriber is closed.
     pub async fn recv(&mut self) -> Option<Received<M>> {
         self.rx.recv().await
+    }
+
+    /// The counter of samples refused so far (undecodable, another version, bad values),
+    /// shared with the readers.
+    pub fn refused(&self) -> Arc<AtomicU64> {
+        self.refused.clone()
     }
 }
 
@@ -111,13 +118,19 @@ impl<M: HotMessage> Drop for HotSubscriber<M> {
 pub struct HotPoller<M: HotMessage> {
     subscriber: Subscriber<S, M::Sample, ()>,
     key: String,
+    refused: AtomicU64,
 }
 
 impl<M: HotMessage> HotPoller<M> {
     /// The next local sample, if one is waiting; malformed and other-version samples are
     /// logged and skipped.
     pub fn try_recv(&self) -> Option<M> {
-        receive::<M>(&self.subscriber, &self.key)
+        receive::<M>(&self.subscriber, &self.key, &self.refused)
+    }
+
+    /// Samples refused so far (another version, malformed, bad values).
+    pub fn refused(&self) -> u64 {
+        self.refused.load(Ordering::Relaxed)
     }
 }
 
@@ -180,6 +193,7 @@ impl Bus {
         Ok(HotPoller {
             subscriber,
             key: key.to_owned(),
+            refused: AtomicU64::new(0),
         })
     }
 
@@ -194,6 +208,7 @@ impl Bus {
     ) -> Result<HotSubscriber<M>, TransportError> {
         let (tx, rx) = mpsc::channel::<Received<M>>(1024);
         let stop = Arc::new(AtomicBool::new(false));
+        let refused = Arc::new(AtomicU64::new(0));
         let exact = !key.contains('*');
         let shm = self.shm().filter(|_| exact);
         let local_shm = shm.is_some();
@@ -214,12 +229,14 @@ impl Bus {
                     listener,
                     tx.clone(),
                     stop.clone(),
+                    refused.clone(),
                     key.to_owned(),
                 )?);
             }
         }
         let host = host_id();
         let ztx = tx;
+        let zrefused = refused.clone();
         let subscriber = self
             .session()
             .declare_subscriber(key.to_owned())
@@ -233,13 +250,17 @@ impl Bus {
                             debug!("hot subscriber full; sample dropped");
                         }
                     }
-                    Err(e) => warn!(key = %sample.key_expr(), cause = %e, "dropped a malformed hot sample"),
+                    Err(e) => {
+                        zrefused.fetch_add(1, Ordering::Relaxed);
+                        warn!(key = %sample.key_expr(), cause = %e, "dropped a malformed hot sample")
+                    }
                 }
             })
             .await
             .map_err(zenoh_err("subscriber"))?;
         Ok(HotSubscriber {
             rx,
+            refused,
             stop,
             reader,
             _zenoh: subscriber,
@@ -252,13 +273,14 @@ fn spawn_shm_reader<M: HotMessage>(
     listener: Listener<S>,
     tx: mpsc::Sender<Received<M>>,
     stop: Arc<AtomicBool>,
+    refused: Arc<AtomicU64>,
     key: String,
 ) -> Result<std::thread::JoinHandle<()>, TransportError> {
     std::thread::Builder::new()
         .name("shm-reader".into())
         .spawn(move || {
             while !stop.load(Ordering::Relaxed) && !tx.is_closed() {
-                while let Some(message) = receive::<M>(&subscriber, &key) {
+                while let Some(message) = receive::<M>(&subscriber, &key, &refused) {
                     if tx
                         .try_send(Received {
                             message,

@@ -1,7 +1,9 @@
-//! The child processes of a run: started with the endpoint and namespace they need, their
-//! output in `logs/<name>.log`, watched for an early death, and stopped the way Ctrl-C would
-//! stop them (SIGINT, so that each releases its iceoryx2 resources), with SIGKILL for those
-//! that do not go within the grace period.
+//! The [`Supervisor`] owns the child processes of a run: it starts each from its
+//! [`ChildSpec`] with the run's common arguments, sends its output to `logs/<name>.log`,
+//! reports each exit, and stops them the way Ctrl-C would (SIGINT, so that each releases its
+//! iceoryx2 resources), with SIGKILL for those that do not go within the grace period. What an
+//! exit means for the run is [`Supervisor::verdict`]'s to say: the one place a restart policy
+//! will go.
 
 use std::path::{Path, PathBuf};
 use std::process::{ExitStatus, Stdio};
@@ -13,6 +15,8 @@ use tokio::sync::mpsc;
 use tracing::{debug, warn};
 
 use crate::FleetError;
+use crate::record::Ending;
+use crate::spec::ChildSpec;
 
 /// A child that exited, and how.
 #[derive(Debug)]
@@ -32,7 +36,7 @@ struct Running {
 }
 
 /// The children of a run.
-pub struct Children {
+pub struct Supervisor {
     bin_dir: PathBuf,
     logs: PathBuf,
     common: Vec<String>,
@@ -42,7 +46,7 @@ pub struct Children {
     exits: mpsc::UnboundedReceiver<Exit>,
 }
 
-impl Children {
+impl Supervisor {
     /// Children of the binaries in `bin_dir`, logging into `logs`, each given the `common`
     /// arguments (namespace, endpoint, transport flags) and told to follow the liveliness token
     /// `parent` ([`transport::harness::PARENT_ENV`]).
@@ -54,10 +58,10 @@ impl Children {
         logs: &Path,
         common: Vec<String>,
         parent: String,
-    ) -> Result<Children, FleetError> {
+    ) -> Result<Supervisor, FleetError> {
         std::fs::create_dir_all(logs).map_err(|e| FleetError::io(logs, e))?;
         let (exits_tx, exits) = mpsc::unbounded_channel();
-        Ok(Children {
+        Ok(Supervisor {
             bin_dir: bin_dir.to_owned(),
             logs: logs.to_owned(),
             common,
@@ -86,19 +90,19 @@ impl Children {
         }
     }
 
-    /// Starts `binary` as child `name` with `args` and the common arguments.
+    /// Starts the child of `spec` with the common arguments.
     ///
     /// # Errors
     /// The binary is missing or does not start.
-    pub fn spawn(&mut self, name: &str, binary: &str, args: &[String]) -> Result<(), FleetError> {
-        let path = self.binary(binary)?;
+    pub fn spawn(&mut self, spec: &ChildSpec) -> Result<(), FleetError> {
+        let name = spec.name.as_str();
+        let path = self.binary(spec.binary)?;
         let log_path = self.logs.join(format!("{name}.log"));
         let log = std::fs::File::create(&log_path).map_err(|e| FleetError::io(&log_path, e))?;
         let err_log = log.try_clone().map_err(|e| FleetError::io(&log_path, e))?;
         let mut command = tokio::process::Command::new(&path);
         command
-            .args(args)
-            .args(&self.common)
+            .args(spec.command_line(&self.common))
             .env(transport::harness::PARENT_ENV, &self.parent)
             .stdin(Stdio::null())
             .stdout(Stdio::from(log))
@@ -109,7 +113,7 @@ impl Children {
             name: name.to_owned(),
             source: e,
         })?;
-        debug!(%name, pid = ?child.id(), "started");
+        debug!(%name, pid = ?child.id(), args = ?spec.args, "started");
         let pid = child.id();
         // Who ran, for the post-mortem (and the tests that check nothing is left behind).
         let pids = self.logs.join("pids.txt");
@@ -141,6 +145,33 @@ impl Children {
             r.exited = true;
         }
         Some(exit)
+    }
+
+    /// What the exit of a child means for the run, while it goes: the ending and the problem
+    /// to report. `interrupted` says that Ctrl-C was pressed (a Ctrl-C on a terminal reaches
+    /// the children too).
+    pub fn verdict(&self, exit: Option<&Exit>, interrupted: bool) -> (Ending, Option<String>) {
+        if interrupted {
+            return (Ending::Interrupted, None);
+        }
+        match exit {
+            // The simulator ends by itself only at `--until`, past the time limit; the ticks
+            // that say so may still be queued behind its exit.
+            Some(exit) if exit.name == "simulator" && exit.status.is_some_and(|s| s.success()) => {
+                (Ending::TimeLimit, None)
+            }
+            Some(exit) => (
+                Ending::ChildDied,
+                Some(format!(
+                    "{} exited ({}) before the run ended; see {}",
+                    exit.name,
+                    exit.status
+                        .map_or("unknown status".into(), |s| s.to_string()),
+                    self.log_of(&exit.name).display()
+                )),
+            ),
+            None => (Ending::ChildDied, None),
+        }
     }
 
     /// Where child `name` writes its output.
@@ -178,5 +209,37 @@ impl Children {
             }
         }
         killed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::process::ExitStatusExt;
+
+    #[test]
+    fn an_exit_is_judged_by_who_exited_and_how() {
+        let dir = std::env::temp_dir().join(format!("fleet-sup-{}", std::process::id()));
+        let sup = Supervisor::new(&dir, &dir.join("logs"), Vec::new(), "p".into()).expect("logs");
+        let exit = |name: &str, code: i32| Exit {
+            name: name.into(),
+            status: Some(ExitStatus::from_raw(code << 8)),
+        };
+        assert_eq!(
+            sup.verdict(Some(&exit("simulator", 0)), false),
+            (Ending::TimeLimit, None)
+        );
+        let (ending, problem) = sup.verdict(Some(&exit("tracker", 1)), false);
+        assert_eq!(ending, Ending::ChildDied);
+        assert!(problem.is_some_and(|p| p.contains("tracker exited") && p.contains("tracker.log")));
+        assert_eq!(
+            sup.verdict(Some(&exit("simulator", 1)), false).0,
+            Ending::ChildDied
+        );
+        assert_eq!(
+            sup.verdict(Some(&exit("tracker", 1)), true),
+            (Ending::Interrupted, None)
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -1,0 +1,177 @@
+//! [`ChildSpec`]: one child process of a run and its command line.
+//!
+//! Every child gets, besides its own arguments, the run's common ones (namespace, the
+//! launcher's endpoint, the encoding, `--no-shm`) and the launcher's liveliness token in
+//! [`transport::harness::PARENT_ENV`], which it follows.
+
+use proto::Scenario;
+
+/// The binaries a run needs.
+pub const BINARIES: [&str; 4] = ["planner", "obstacle-tracker", "robot-agent", "simulator"];
+
+/// One child: its name in logs and reports, its binary and its own arguments.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ChildSpec {
+    /// The child's name (`planner`, `tracker`, `agent-r1-r2`, `simulator`).
+    pub name: String,
+    /// The binary it runs.
+    pub binary: &'static str,
+    /// Its own arguments; the common ones follow them.
+    pub args: Vec<String>,
+}
+
+impl ChildSpec {
+    /// The planner service on the scenario's map.
+    pub fn planner(scenario_file: &str) -> ChildSpec {
+        ChildSpec {
+            name: "planner".into(),
+            binary: "planner",
+            args: vec!["serve".into(), "--scenario".into(), scenario_file.into()],
+        }
+    }
+
+    /// The obstacle tracker. With the simulator it is told the simulated sensor's noise; live
+    /// sources set their own.
+    pub fn tracker(scenario: &Scenario, simulated: bool) -> ChildSpec {
+        let args = if simulated {
+            vec![
+                "--measurement-std".to_owned(),
+                format!("{}", scenario.sensors.noise_std.max(0.05)),
+            ]
+        } else {
+            Vec::new()
+        };
+        ChildSpec {
+            name: "tracker".into(),
+            binary: "obstacle-tracker",
+            args,
+        }
+    }
+
+    /// One agent process for the robots `group`; on a live clock it never waits for inputs.
+    pub fn agent(scenario_file: &str, group: &[String], realtime: bool) -> ChildSpec {
+        let mut args = vec![
+            "--scenario".to_owned(),
+            scenario_file.to_owned(),
+            "--robots".to_owned(),
+            group.join(","),
+        ];
+        if realtime {
+            args.push("--realtime".into());
+        }
+        ChildSpec {
+            name: format!("agent-{}", group.join("-")),
+            binary: "robot-agent",
+            args,
+        }
+    }
+
+    /// The agents of every robot of `scenario`, `per_agent` robots per process.
+    pub fn agents(
+        scenario_file: &str,
+        scenario: &Scenario,
+        per_agent: usize,
+        realtime: bool,
+    ) -> Vec<ChildSpec> {
+        let ids: Vec<String> = scenario.robots.iter().map(|r| r.id.clone()).collect();
+        ids.chunks(per_agent.max(1))
+            .map(|group| ChildSpec::agent(scenario_file, group, realtime))
+            .collect()
+    }
+
+    /// The simulator, which waits for every agent and stops a second past the time limit.
+    pub fn simulator(scenario_file: &str, time_limit: f64) -> ChildSpec {
+        ChildSpec {
+            name: "simulator".into(),
+            binary: "simulator",
+            args: vec![
+                "--scenario".into(),
+                scenario_file.into(),
+                "--wait-agents".into(),
+                "300".into(),
+                "--until".into(),
+                format!("{}", time_limit + 1.0),
+            ],
+        }
+    }
+
+    /// The whole command line after the binary: its own arguments, then `common`.
+    pub fn command_line(&self, common: &[String]) -> Vec<String> {
+        self.args.iter().chain(common).cloned().collect()
+    }
+}
+
+/// The arguments every child of a run gets.
+pub fn common_args(namespace: &str, endpoint: &str, encoding: &str, no_shm: bool) -> Vec<String> {
+    let mut common = vec![
+        "--namespace".to_owned(),
+        namespace.to_owned(),
+        "--connect".to_owned(),
+        endpoint.to_owned(),
+        "--encoding".to_owned(),
+        encoding.to_owned(),
+    ];
+    if no_shm {
+        common.push("--no-shm".into());
+    }
+    common
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario() -> Scenario {
+        Scenario::from_toml(
+            "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+             [[robots]]\nid = \"a\"\nstart = [1.0, 1.0]\ngoal = [9.0, 9.0]\n\
+             [[robots]]\nid = \"b\"\nstart = [2.0, 1.0]\ngoal = [8.0, 9.0]\n\
+             [[robots]]\nid = \"c\"\nstart = [3.0, 1.0]\ngoal = [7.0, 9.0]\n\
+             [sensors]\nnoise_std = 0.5\n",
+            "s.toml",
+        )
+        .expect("valid")
+    }
+
+    #[test]
+    fn each_child_knows_its_command_line() {
+        let common = common_args("ns", "unixsock-stream//tmp/x.sock", "bincode", true);
+        assert_eq!(
+            ChildSpec::planner("s.toml").command_line(&common),
+            [
+                "serve",
+                "--scenario",
+                "s.toml",
+                "--namespace",
+                "ns",
+                "--connect",
+                "unixsock-stream//tmp/x.sock",
+                "--encoding",
+                "bincode",
+                "--no-shm"
+            ]
+        );
+        let s = scenario();
+        assert_eq!(
+            ChildSpec::tracker(&s, true).args,
+            ["--measurement-std", "0.5"]
+        );
+        assert!(ChildSpec::tracker(&s, false).args.is_empty());
+        assert_eq!(
+            ChildSpec::simulator("s.toml", 300.0).args[5],
+            "301",
+            "a second past the limit"
+        );
+    }
+
+    #[test]
+    fn robots_are_grouped_into_agent_processes() {
+        let agents = ChildSpec::agents("s.toml", &scenario(), 2, false);
+        let names: Vec<&str> = agents.iter().map(|a| a.name.as_str()).collect();
+        assert_eq!(names, ["agent-a-b", "agent-c"]);
+        assert_eq!(agents[0].args[3], "a,b");
+        let live = ChildSpec::agents("s.toml", &scenario(), 0, true);
+        assert_eq!(live.len(), 3);
+        assert_eq!(live[0].args.last().map(String::as_str), Some("--realtime"));
+    }
+}

@@ -1,0 +1,304 @@
+//! The inputs of a tick and the barrier that waits for them.
+//!
+//! [`Inputs`] is what the agent knows of the world besides its own robots: the latest track
+//! batch and the last few states of every other robot. [`Barrier`] decides, on the lockstep
+//! clock, what a tick still waits for: the tracks of the tick when a sensor reading was due at
+//! it (by the scenario's `[sensors]` schedule, and only while a tracker is alive), and the
+//! state at the tick of every other robot whose agent is alive. An input that does not come in
+//! time is given up for that tick and not waited for again until it comes back. Both are
+//! plain data: the async loop in [`crate::service`] feeds them.
+
+use std::collections::{BTreeMap, HashSet, VecDeque};
+
+use proto::msg::{RobotState, TrackBatch};
+use proto::settings::{ReadingSchedule, Sensors};
+use transport::Liveliness;
+
+/// Stamps this close count as equal.
+const STAMP_EPS: f64 = 1e-9;
+
+/// States kept per peer.
+const PEER_HISTORY: usize = 4;
+
+/// An input of a tick, as the fan-in of the agent's subscriptions delivers it.
+#[derive(Clone, Debug)]
+pub enum Input {
+    /// A track batch from the tracker.
+    Tracks(TrackBatch),
+    /// Another robot's state.
+    Peer(RobotState),
+}
+
+/// What the agent knows of the world besides its own robots. The messages were checked when
+/// they were decoded.
+#[derive(Debug, Default)]
+pub struct Inputs {
+    /// The newest track batch.
+    pub tracks: Option<TrackBatch>,
+    /// The latest few states of each other robot, oldest first. A quick peer may already have
+    /// answered the tick being handled; its state at the tick is the one used, so that the
+    /// outcome does not depend on who was faster.
+    peers: BTreeMap<String, VecDeque<RobotState>>,
+}
+
+impl Inputs {
+    /// Takes in one input: a track batch replaces an older one, a peer's state joins its
+    /// history when it is newer than the last.
+    pub fn take(&mut self, input: Input) {
+        match input {
+            Input::Tracks(batch) => {
+                if self.tracks.as_ref().is_none_or(|t| batch.stamp >= t.stamp) {
+                    self.tracks = Some(batch);
+                }
+            }
+            Input::Peer(state) => {
+                let history = self.peers.entry(state.robot.clone()).or_default();
+                if history.back().is_none_or(|s| state.stamp > s.stamp) {
+                    history.push_back(state);
+                    if history.len() > PEER_HISTORY {
+                        history.pop_front();
+                    }
+                }
+            }
+        }
+    }
+
+    /// Whether the tracks of time `t` (or later) are in.
+    pub fn tracks_at(&self, t: f64) -> bool {
+        self.tracks
+            .as_ref()
+            .is_some_and(|b| b.stamp >= t - STAMP_EPS)
+    }
+
+    /// Whether robot `id`'s state at `t` (or later) is in.
+    pub fn peer_at(&self, id: &str, t: f64) -> bool {
+        self.peers
+            .get(id)
+            .and_then(VecDeque::back)
+            .is_some_and(|s| s.stamp >= t - STAMP_EPS)
+    }
+
+    /// Each peer's state at `t`: the latest stamped at or before it (else its oldest), in the
+    /// order of the robots' ids.
+    pub fn peers_at(&self, t: f64) -> impl Iterator<Item = &RobotState> {
+        self.peers.values().filter_map(move |h| {
+            h.iter()
+                .rev()
+                .find(|s| s.stamp <= t + STAMP_EPS)
+                .or_else(|| h.front())
+        })
+    }
+
+    /// Whether the tracks are fresh at `t`: at most `stale_after` seconds old.
+    pub fn fresh_at(&self, t: f64, stale_after: f64) -> bool {
+        self.tracks
+            .as_ref()
+            .is_some_and(|b| b.stamp >= t - stale_after - STAMP_EPS)
+    }
+}
+
+/// What a tick still waits for.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Missing {
+    /// Peers whose state at the tick is not in.
+    pub peers: Vec<String>,
+    /// The tick's tracks are due and not in.
+    pub tracks: bool,
+}
+
+impl Missing {
+    /// Nothing is missing.
+    pub fn is_empty(&self) -> bool {
+        self.peers.is_empty() && !self.tracks
+    }
+}
+
+/// The lockstep tick barrier of one agent: who is alive, what was given up, when tracks are
+/// due.
+#[derive(Debug)]
+pub struct Barrier {
+    /// The other robots of the fleet (not hosted here).
+    peer_ids: Vec<String>,
+    /// Robots whose agents are alive.
+    peers_up: HashSet<String>,
+    /// Trackers alive.
+    trackers_up: HashSet<String>,
+    /// Peers given up once: not waited for again until they report.
+    late_peers: HashSet<String>,
+    /// Tracks given up once: not waited for again until they come.
+    tracks_late: bool,
+    schedule: ReadingSchedule,
+    /// Whether tracks are due at the tick being handled.
+    want_tracks: bool,
+}
+
+impl Barrier {
+    /// The barrier for the robots `peer_ids` hosted elsewhere, with the sensors' schedule.
+    pub fn new(peer_ids: Vec<String>, sensors: &Sensors) -> Barrier {
+        Barrier {
+            peer_ids,
+            peers_up: HashSet::new(),
+            trackers_up: HashSet::new(),
+            late_peers: HashSet::new(),
+            tracks_late: false,
+            schedule: ReadingSchedule::new(sensors),
+            want_tracks: false,
+        }
+    }
+
+    /// An agent's liveliness changed.
+    pub fn follow_agents(&mut self, change: Liveliness) {
+        follow(&mut self.peers_up, change);
+    }
+
+    /// A tracker's liveliness changed.
+    pub fn follow_trackers(&mut self, change: Liveliness) {
+        follow(&mut self.trackers_up, change);
+    }
+
+    /// Starts tick `t` (ticks in increasing order): decides whether its tracks are waited for.
+    pub fn begin(&mut self, t: f64) {
+        self.want_tracks =
+            self.schedule.due(t) && !self.trackers_up.is_empty() && !self.tracks_late;
+    }
+
+    /// What tick `t` still waits for, given `inputs`.
+    pub fn missing(&self, t: f64, inputs: &Inputs) -> Missing {
+        Missing {
+            peers: self
+                .peer_ids
+                .iter()
+                .filter(|id| {
+                    self.peers_up.contains(*id)
+                        && !self.late_peers.contains(*id)
+                        && !inputs.peer_at(id, t)
+                })
+                .cloned()
+                .collect(),
+            tracks: self.want_tracks && !inputs.tracks_at(t),
+        }
+    }
+
+    /// Gives up what is `missing` for the tick: not waited for again until it comes.
+    pub fn give_up(&mut self, missing: Missing) {
+        self.tracks_late |= missing.tracks;
+        self.late_peers.extend(missing.peers);
+    }
+
+    /// Ends tick `t`: inputs that came back are waited for again.
+    pub fn end(&mut self, t: f64, inputs: &Inputs) {
+        if inputs.tracks_at(t) {
+            self.tracks_late = false;
+        }
+        self.late_peers.retain(|id| !inputs.peer_at(id, t));
+    }
+}
+
+/// Applies a liveliness change to a set of ids alive.
+fn follow(alive: &mut HashSet<String>, change: Liveliness) {
+    match change {
+        Liveliness::Up(id) => alive.insert(id),
+        Liveliness::Down(id) => alive.remove(&id),
+    };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proto::msg::{PROTOCOL_VERSION, RobotMode};
+
+    fn state(robot: &str, stamp: f64) -> RobotState {
+        RobotState {
+            version: PROTOCOL_VERSION,
+            robot: robot.into(),
+            stamp,
+            position: [stamp, 0.0],
+            velocity: [1.0, 0.0],
+            heading: 0.0,
+            mode: RobotMode::Following,
+        }
+    }
+
+    fn tracks(stamp: f64) -> TrackBatch {
+        TrackBatch {
+            version: PROTOCOL_VERSION,
+            stamp,
+            tracks: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_peer_is_taken_at_the_tick_even_when_it_is_ahead() {
+        let mut inputs = Inputs::default();
+        for s in [0.0, 0.1, 0.2] {
+            inputs.take(Input::Peer(state("r2", s)));
+        }
+        // Out of order: ignored.
+        inputs.take(Input::Peer(state("r2", 0.15)));
+        let at: Vec<f64> = inputs.peers_at(0.1).map(|s| s.stamp).collect();
+        assert_eq!(at, vec![0.1]);
+        assert!(inputs.peer_at("r2", 0.2) && !inputs.peer_at("r2", 0.3));
+        for s in 1..10 {
+            inputs.take(Input::Peer(state("r2", 0.2 + f64::from(s))));
+        }
+        assert_eq!(inputs.peers["r2"].len(), PEER_HISTORY);
+        // Older than the history: its oldest state.
+        assert_eq!(inputs.peers_at(0.0).next().map(|s| s.stamp), Some(6.2));
+    }
+
+    #[test]
+    fn tracks_are_fresh_until_stale_after() {
+        let mut inputs = Inputs::default();
+        assert!(!inputs.fresh_at(0.0, 0.5));
+        inputs.take(Input::Tracks(tracks(1.0)));
+        inputs.take(Input::Tracks(tracks(0.5)));
+        assert_eq!(inputs.tracks.as_ref().map(|t| t.stamp), Some(1.0));
+        assert!(inputs.fresh_at(1.5, 0.5));
+        assert!(!inputs.fresh_at(1.6, 0.5));
+    }
+
+    #[test]
+    fn the_barrier_waits_for_live_peers_and_due_tracks_and_gives_them_up_once() {
+        let sensors = Sensors {
+            rate_hz: 5.0,
+            ..Sensors::default()
+        };
+        let mut barrier = Barrier::new(vec!["r2".into(), "r3".into()], &sensors);
+        let mut inputs = Inputs::default();
+        barrier.begin(0.0);
+        assert!(barrier.missing(0.0, &inputs).is_empty(), "nobody alive");
+        barrier.follow_agents(Liveliness::Up("r2".into()));
+        barrier.follow_trackers(Liveliness::Up("tracker".into()));
+        barrier.begin(0.1);
+        assert_eq!(
+            barrier.missing(0.1, &inputs),
+            Missing {
+                peers: vec!["r2".into()],
+                tracks: false,
+            },
+            "no reading due at 0.1 s at 5 Hz"
+        );
+        barrier.begin(0.2);
+        let missing = barrier.missing(0.2, &inputs);
+        assert!(missing.tracks);
+        barrier.give_up(missing);
+        assert!(barrier.missing(0.2, &inputs).is_empty(), "given up");
+        barrier.end(0.2, &inputs);
+        barrier.begin(0.3);
+        assert!(barrier.missing(0.3, &inputs).is_empty(), "still given up");
+        inputs.take(Input::Peer(state("r2", 0.3)));
+        inputs.take(Input::Tracks(tracks(0.3)));
+        barrier.end(0.3, &inputs);
+        barrier.begin(0.4);
+        assert_eq!(
+            barrier.missing(0.4, &inputs),
+            Missing {
+                peers: vec!["r2".into()],
+                tracks: true,
+            },
+            "back in the barrier once they came"
+        );
+        barrier.follow_agents(Liveliness::Down("r2".into()));
+        assert!(barrier.missing(0.4, &inputs).peers.is_empty());
+    }
+}

@@ -1,0 +1,173 @@
+//! The agent's half of the plan call: a path for a robot from where it is, waiting for the
+//! planner's liveliness token and retrying with backoff while the planner is not up, not
+//! reachable or overloaded; and the obstacles of a replan.
+
+use std::time::Duration;
+
+use proto::keys::Role;
+use proto::msg::{ErrorCode, Plan, PlanRequest};
+use proto::{Obstacle, Scenario};
+use tokio::time::Instant;
+use tokio_util::sync::CancellationToken;
+use tracing::debug;
+use transport::{Bus, PlanCallError};
+
+use crate::driver::Driver;
+use crate::morphin::Mover;
+use crate::service::AgentError;
+
+/// The first wait before a retry; it doubles up to [`MAX_BACKOFF`].
+const FIRST_BACKOFF: Duration = Duration::from_millis(100);
+
+/// The longest wait between retries.
+const MAX_BACKOFF: Duration = Duration::from_secs(2);
+
+/// Asks the planner service for paths.
+#[derive(Debug)]
+pub struct PlanClient<'a> {
+    bus: &'a Bus,
+    /// How long one request may take.
+    timeout: Duration,
+    shutdown: &'a CancellationToken,
+}
+
+impl<'a> PlanClient<'a> {
+    /// A client on `bus` whose requests take at most `timeout` each; it gives up on
+    /// `shutdown`.
+    pub fn new(bus: &'a Bus, timeout: Duration, shutdown: &'a CancellationToken) -> Self {
+        PlanClient {
+            bus,
+            timeout,
+            shutdown,
+        }
+    }
+
+    /// A path for `driver` from where it is to its goal, around `obstacles` instead of the
+    /// service's map when given, retrying for at most `patience`; `None` on shutdown.
+    ///
+    /// # Errors
+    /// [`AgentError::NoPath`] when no planner answered within `patience`,
+    /// [`AgentError::Refused`] when the planner refused the mission for good.
+    pub async fn plan(
+        &self,
+        driver: &Driver,
+        obstacles: Option<Vec<Obstacle>>,
+        patience: Duration,
+    ) -> Result<Option<Plan>, AgentError> {
+        let p = driver.position();
+        let g = driver.goal();
+        let mut request = PlanRequest::new(driver.id(), [p.x, p.y], [g.x, g.y]);
+        request.radius = Some(driver.radius());
+        request.obstacles = obstacles;
+        let until = Instant::now() + patience;
+        let mut backoff = FIRST_BACKOFF;
+        loop {
+            if self.shutdown.is_cancelled() {
+                return Ok(None);
+            }
+            let left = until.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(AgentError::NoPath {
+                    robot: driver.id().to_owned(),
+                    patience,
+                });
+            }
+            let result = tokio::select! {
+                _ = self.shutdown.cancelled() => return Ok(None),
+                r = self.attempt(&request, left) => r,
+            };
+            match result {
+                Ok(plan) => return Ok(Some(plan)),
+                Err(AgentError::Refused { code, .. })
+                    if matches!(code, ErrorCode::Overloaded | ErrorCode::Internal) =>
+                {
+                    debug!(robot = driver.id(), %code, "planner busy; retrying");
+                }
+                Err(AgentError::Transport(e)) => {
+                    debug!(robot = driver.id(), error = %e, "planner not reachable; retrying");
+                }
+                Err(e) => return Err(e),
+            }
+            tokio::select! {
+                _ = self.shutdown.cancelled() => return Ok(None),
+                _ = tokio::time::sleep(backoff.min(left)) => {}
+            }
+            backoff = (backoff * 2).min(MAX_BACKOFF);
+        }
+    }
+
+    /// One request, once a planner is alive, within `left`.
+    async fn attempt(&self, request: &PlanRequest, left: Duration) -> Result<Plan, AgentError> {
+        self.bus.wait_for(Role::Planner, left).await?;
+        self.bus
+            .request_plan(request, self.timeout.min(left))
+            .await
+            .map_err(|e| match e {
+                PlanCallError::Transport(t) => AgentError::Transport(t),
+                PlanCallError::Rejected(r) => AgentError::Refused {
+                    robot: request.robot.clone(),
+                    code: r.error,
+                    message: r.message,
+                },
+            })
+    }
+}
+
+/// The static map plus a disc around each mover near the robot, so that a new path goes round
+/// what blocks it. Discs that would swallow the robot's position or goal are left out.
+pub fn replan_obstacles(scenario: &Scenario, driver: &Driver, movers: &[Mover]) -> Vec<Obstacle> {
+    let mut obstacles = scenario.obstacles.clone();
+    let d_c = scenario.morphin.collision_distance;
+    for m in movers {
+        let radius = m.radius + d_c * 0.5;
+        let keep_clear = radius + driver.radius() + 0.5;
+        if (m.position - driver.position()).length() <= keep_clear
+            || (m.position - driver.goal()).length() <= keep_clear
+            || (m.position - driver.position()).length() > scenario.morphin.window_radius * 2.0
+        {
+            continue;
+        }
+        obstacles.push(Obstacle::Circle {
+            center: [m.position.x, m.position.y],
+            radius,
+        });
+    }
+    obstacles
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::driver::DriverSettings;
+    use map::Vector;
+
+    #[test]
+    fn a_replan_adds_the_movers_near_the_robot_but_none_on_it_or_its_goal() {
+        let scenario = Scenario::from_toml(
+            "[world]\nbounds = [0.0, 0.0, 200.0, 200.0]\n\
+             [[robots]]\nid = \"r1\"\nstart = [10.0, 10.0]\ngoal = [100.0, 10.0]\n",
+            "t.toml",
+        )
+        .expect("valid");
+        let driver = Driver::new(&scenario.robots[0], &scenario, DriverSettings::default());
+        let mover = |x: f64, y: f64| Mover {
+            position: Vector::new(x, y),
+            velocity: Vector::ZERO,
+            radius: 1.0,
+        };
+        let movers = [
+            mover(20.0, 10.0),  // ahead: becomes a disc of 1 + d_c / 2
+            mover(11.0, 10.0),  // on the robot
+            mover(99.0, 10.0),  // on the goal
+            mover(10.0, 100.0), // far away
+        ];
+        let obstacles = replan_obstacles(&scenario, &driver, &movers);
+        assert_eq!(
+            obstacles,
+            vec![Obstacle::Circle {
+                center: [20.0, 10.0],
+                radius: 3.5,
+            }]
+        );
+    }
+}
