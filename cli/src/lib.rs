@@ -102,3 +102,48 @@ where
         result
     })
 }
+
+/// A clap value parser: a finite number > 0 (`#[arg(value_parser = cli::positive)]`).
+///
+/// # Errors
+/// The reason, for clap to print beside the flag.
+pub fn positive(s: &str) -> Result<f64, String> {
+    number(s).and_then(|v| {
+        proto::validate::positive("", v)
+            .map(|()| v)
+            .map_err(|e| e.reason)
+    })
+}
+
+/// A clap value parser: a finite number >= 0 (`#[arg(value_parser = cli::non_negative)]`).
+///
+/// # Errors
+/// The reason, for clap to print beside the flag.
+pub fn non_negative(s: &str) -> Result<f64, String> {
+    number(s).and_then(|v| {
+        proto::validate::non_negative("", v)
+            .map(|()| v)
+            .map_err(|e| e.reason)
+    })
+}
+
+fn number(s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse::<f64>()
+        .map_err(|e| format!("`{s}` is not a number: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_checked_where_they_are_parsed() {
+        assert_eq!(positive("0.5"), Ok(0.5));
+        assert!(positive("0").unwrap_err().contains("> 0"));
+        assert!(positive("NaN").unwrap_err().contains("finite"));
+        assert!(positive("soon").unwrap_err().contains("not a number"));
+        assert_eq!(non_negative("0"), Ok(0.0));
+        assert!(non_negative("-1").is_err());
+    }
+}

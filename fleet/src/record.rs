@@ -232,15 +232,11 @@ impl RunRecord {
         self.contacts.extend_from_slice(contacts);
     }
 
-    /// Notes the fleet time of a clock tick; returns the seconds since the first tick.
-    pub fn tick(&mut self, stamp: f64) -> f64 {
-        if !stamp.is_finite() {
-            return 0.0;
-        }
+    /// Notes the fleet time of a clock tick.
+    fn tick(&mut self, stamp: f64) {
         self.first_tick.get_or_insert(stamp);
         self.origin.get_or_insert(stamp);
         self.fleet_time = self.fleet_time.max(stamp);
-        stamp - self.first_tick.unwrap_or(stamp)
     }
 
     /// Seconds from the first clock tick to the one at `stamp`.
@@ -360,9 +356,7 @@ impl EventSink for RunRecord {
             Event::State(s) => self.state(s),
             Event::Path(p) => self.path(p),
             Event::Truth(t) => self.contacts(&t.contacts),
-            Event::Tick(c) => {
-                self.tick(c.stamp);
-            }
+            Event::Tick(c) => self.tick(c.stamp),
         }
         Ok(())
     }

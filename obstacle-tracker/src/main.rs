@@ -25,13 +25,13 @@ use transport::TransportConfig;
 )]
 struct Cli {
     /// Standard deviation of the detections' position noise.
-    #[arg(long, default_value_t = TrackerConfig::default().measurement_std)]
+    #[arg(long, default_value_t = TrackerConfig::default().measurement_std, value_parser = cli::positive)]
     measurement_std: f64,
     /// Acceleration noise density of the constant-velocity model (units²/s³).
-    #[arg(long, default_value_t = TrackerConfig::default().process_noise)]
+    #[arg(long, default_value_t = TrackerConfig::default().process_noise, value_parser = cli::positive)]
     process_noise: f64,
     /// Gate on the squared Mahalanobis distance.
-    #[arg(long, default_value_t = TrackerConfig::default().gate)]
+    #[arg(long, default_value_t = TrackerConfig::default().gate, value_parser = cli::positive)]
     gate: f64,
     /// Hits that confirm a new track ...
     #[arg(long, default_value_t = TrackerConfig::default().birth_hits)]
@@ -43,7 +43,7 @@ struct Cli {
     #[arg(long, default_value_t = TrackerConfig::default().max_misses)]
     max_misses: u32,
     /// Seconds without a detection that end a track.
-    #[arg(long, default_value_t = TrackerConfig::default().max_coast)]
+    #[arg(long, default_value_t = TrackerConfig::default().max_coast, value_parser = cli::positive)]
     max_coast: f64,
     /// The largest batch accepted.
     #[arg(long, default_value_t = TrackerConfig::default().max_detections)]
@@ -56,16 +56,6 @@ struct Cli {
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
-    for (name, v) in [
-        ("--measurement-std", cli.measurement_std),
-        ("--process-noise", cli.process_noise),
-        ("--gate", cli.gate),
-        ("--max-coast", cli.max_coast),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("{name} must be a finite number > 0, got {v}");
-        }
-    }
     if cli.birth_hits == 0 || cli.birth_window < cli.birth_hits {
         bail!("--birth-hits must be >= 1 and at most --birth-window");
     }

@@ -2,7 +2,7 @@
 //! rely on.
 
 use obstacle_tracker::{Tracker, TrackerConfig};
-use proto::msg::{Detection, DetectionBatch, PROTOCOL_VERSION, Track};
+use proto::msg::{Detection, DetectionBatch, Message, PROTOCOL_VERSION, Track};
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
@@ -247,7 +247,13 @@ fn bad_batches_are_refused_and_leave_the_tracks_alone() {
     let backwards = sensor.read(0.2, &[[5.0, 5.0]]);
     let mut no_stamp = sensor.read(0.5, &[[5.0, 5.0]]);
     no_stamp.stamp = f64::INFINITY;
-    for bad in [nan, burst, backwards, no_stamp] {
+    // Bad values never reach a tracker from the bus: the batch fails its own check when it
+    // is decoded. What only the tracker knows (the batch limit, a source going backwards) it
+    // refuses itself.
+    for bad in [&nan, &no_stamp] {
+        assert!(bad.check().is_err());
+    }
+    for bad in [burst, backwards] {
         assert!(tracker.update(&bad).is_err());
     }
     assert_eq!(tracker.tracks(0.4), before);

@@ -94,7 +94,7 @@ struct RequestArgs {
     #[arg(long)]
     json: bool,
     /// Seconds to wait for a planner to appear and answer.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = cli::positive)]
     timeout: f64,
     #[command(flatten)]
     transport: cli::TransportArgs,
@@ -153,9 +153,6 @@ fn serve_command(args: ServeArgs) -> Result<ExitCode> {
 }
 
 fn request_command(args: RequestArgs) -> Result<ExitCode> {
-    if !(args.timeout.is_finite() && args.timeout > 0.0) {
-        bail!("--timeout must be a positive number of seconds");
-    }
     let timeout = std::time::Duration::from_secs_f64(args.timeout);
     let transport = transport::TransportConfig::from(&args.transport);
     let mut request = proto::msg::PlanRequest::new(args.robot, args.start, args.goal);

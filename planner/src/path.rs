@@ -75,8 +75,8 @@ impl<'w> PathModel<'w> {
     ///
     /// # Example
     /// ```
-    /// use parry2d_f64::math::Vector;
-    /// use planner::{path::PathModel, world::CollisionWorld};
+    /// use map::{CollisionWorld, Vector};
+    /// use planner::path::PathModel;
     ///
     /// let world = CollisionWorld::new(Vector::ZERO, Vector::splat(10.0), vec![], 0.0);
     /// let model = PathModel::new(&world, Vector::new(1.0, 1.0), Vector::new(5.0, 5.0), 3, (-5.0, 5.0), (0.9, 0.1));

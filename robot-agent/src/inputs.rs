@@ -181,7 +181,10 @@ impl Barrier {
 
     /// Gives up what is `missing` for the tick: not waited for again until it comes.
     pub fn give_up(&mut self, missing: Missing) {
-        self.tracks_late |= missing.tracks;
+        if missing.tracks {
+            self.tracks_late = true;
+            self.want_tracks = false;
+        }
         self.late_peers.extend(missing.peers);
     }
 

@@ -37,13 +37,13 @@ struct Cli {
     #[arg(long)]
     realtime: bool,
     /// Tracks older than this many seconds of fleet time are stale: the robot stops.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = cli::positive)]
     stale_after: f64,
     /// Seconds of fleet time blocked (every arc colliding) before asking for a new path.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, value_parser = cli::positive)]
     replan_after: f64,
     /// Wall seconds to keep trying to get the first path.
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = 120.0, value_parser = cli::positive)]
     plan_patience: f64,
     #[command(flatten)]
     transport: cli::TransportArgs,
@@ -69,15 +69,6 @@ fn run(cli: Cli) -> Result<ExitCode> {
             "{}: robot `{unknown}` is not in the scenario",
             cli.scenario.display()
         );
-    }
-    for (name, v) in [
-        ("--stale-after", cli.stale_after),
-        ("--replan-after", cli.replan_after),
-        ("--plan-patience", cli.plan_patience),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("{name} must be a finite number > 0, got {v}");
-        }
     }
     let mut config = AgentConfig::new(scenario, robots);
     config.realtime |= cli.realtime;

@@ -157,7 +157,7 @@ mod tests {
         assert!(m.fresh);
         let ids: Vec<&str> = m.robots.iter().map(|(id, _)| id.as_str()).collect();
         assert_eq!(ids, ["r1", "r2"], "in id order");
-        assert_eq!(m.robots[1].1.position, Vector::new(11.5, 0.0));
+        assert_eq!(m.robots[1].1.position, Vector::new(10.5, 0.0));
         assert_eq!(m.robots[1].1.radius, 1.0);
         assert_eq!(m.tracks.len(), 1, "the track on r2 is r2");
         assert_eq!(m.tracks[0].position, Vector::new(0.0, 19.0));

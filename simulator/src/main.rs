@@ -13,7 +13,7 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering::Relaxed;
 use std::time::Duration;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Parser;
 use proto::Scenario;
 use proto::keys::Role;
@@ -31,10 +31,10 @@ struct Cli {
     #[arg(long)]
     scenario: PathBuf,
     /// Stop at this fleet time, in seconds (default: run until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, value_parser = cli::non_negative)]
     until: Option<f64>,
     /// Before the first tick, wait this many seconds for an agent of every robot.
-    #[arg(long)]
+    #[arg(long, value_parser = cli::non_negative)]
     wait_agents: Option<f64>,
     /// The detection source's name.
     #[arg(long, default_value = "sim")]
@@ -47,18 +47,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
     let scenario = Scenario::load(&cli.scenario)?;
     let mut config = SimConfig::new(scenario);
     config.source = cli.source;
-    if let Some(u) = cli.until {
-        if !(u.is_finite() && u >= 0.0) {
-            bail!("--until must be a number of seconds >= 0");
-        }
-        config.until = Some(u);
-    }
-    if let Some(w) = cli.wait_agents {
-        if !(w.is_finite() && w >= 0.0) {
-            bail!("--wait-agents must be a number of seconds >= 0");
-        }
-        config.wait_agents = Some(Duration::from_secs_f64(w));
-    }
+    config.until = cli.until;
+    config.wait_agents = cli.wait_agents.map(Duration::from_secs_f64);
     let transport = TransportConfig::from(&cli.transport);
     cli::run_with_bus(transport, Role::Simulator, |bus, shutdown| async move {
         let stats = Arc::new(SimStats::default());

@@ -140,8 +140,8 @@ impl SimWorld {
         self.robots.iter().map(|(id, r)| (id.as_str(), r.position))
     }
 
-    /// Moves a robot to the pose it reported; its first report puts it into the world. A
-    /// robot the scenario does not know, or a non-finite pose, is refused.
+    /// Moves a robot to the pose it reported (its values checked when it was decoded); its
+    /// first report puts it into the world. A robot the scenario does not know is refused.
     ///
     /// # Errors
     /// Why the state was refused.
@@ -149,9 +149,6 @@ impl SimWorld {
         let Some(robot) = self.scenario.robot(&state.robot) else {
             return Err(format!("robot `{}` is not in the scenario", state.robot));
         };
-        if !(state.position[0].is_finite() && state.position[1].is_finite()) {
-            return Err(format!("robot `{}`: position is not finite", state.robot));
-        }
         let radius = robot.radius.max(POINT_ROBOT_RADIUS);
         match self.robots.get_mut(&state.robot) {
             Some(r) => {
@@ -357,7 +354,6 @@ step = 0.1
             contacts.iter().any(|c| c.other == "obstacle:0"),
             "{contacts:?}"
         );
-        assert!(w.set_robot(&state([f64::NAN, 0.0])).is_err());
         let mut other = state([1.0, 1.0]);
         other.robot = "ghost".into();
         assert!(w.set_robot(&other).is_err());
