@@ -164,7 +164,7 @@ fn run_dir(options: &LaunchConfig, stem: &str) -> Result<PathBuf, FleetError> {
 }
 
 /// A run ready to start: its scenario, names and places.
-struct Plan0 {
+struct Prepared {
     scenario: Scenario,
     namespace: String,
     dir: PathBuf,
@@ -173,8 +173,8 @@ struct Plan0 {
     socket: PathBuf,
 }
 
-impl Plan0 {
-    fn new(options: &LaunchConfig) -> Result<Plan0, FleetError> {
+impl Prepared {
+    fn new(options: &LaunchConfig) -> Result<Prepared, FleetError> {
         let scenario = Scenario::load(&options.scenario)?;
         if scenario.robots.is_empty() {
             return Err(FleetError::NoRobots(options.scenario.clone()));
@@ -197,7 +197,7 @@ impl Plan0 {
         };
         // A socket path must be short (108 bytes): it goes in the temporary folder.
         let socket = std::env::temp_dir().join(format!("fleet-{namespace}.sock"));
-        Ok(Plan0 {
+        Ok(Prepared {
             scenario,
             namespace,
             dir,
@@ -212,10 +212,10 @@ impl Plan0 {
 }
 
 /// Opens the launcher's bus, listening on the run's socket.
-async fn open_bus(plan: &Plan0, options: &LaunchConfig) -> Result<Bus, FleetError> {
-    let _ = std::fs::remove_file(&plan.socket);
-    let mut config = TransportConfig::new(plan.namespace.clone());
-    config.listen = vec![plan.endpoint()];
+async fn open_bus(prepared: &Prepared, options: &LaunchConfig) -> Result<Bus, FleetError> {
+    let _ = std::fs::remove_file(&prepared.socket);
+    let mut config = TransportConfig::new(prepared.namespace.clone());
+    config.listen = vec![prepared.endpoint()];
     config.connect = options.connect.clone();
     config.zenoh_config = options.zenoh_config.clone();
     config.shm = !options.no_shm;
@@ -289,14 +289,14 @@ enum Started {
 /// the simulator or the live clock.
 async fn start(
     children: &mut Supervisor,
-    plan: &Plan0,
+    prepared: &Prepared,
     options: &LaunchConfig,
     bus: &Bus,
     shutdown: &CancellationToken,
     problems: &mut Vec<String>,
 ) -> Result<Started, FleetError> {
     let file = options.scenario.display().to_string();
-    let scenario = &plan.scenario;
+    let scenario = &prepared.scenario;
     children.spawn(&ChildSpec::planner(&file))?;
     children.spawn(&ChildSpec::tracker(scenario, !options.no_sim))?;
     for role in [Role::Planner, Role::Tracker] {
@@ -458,32 +458,37 @@ pub async fn run(
     shutdown: CancellationToken,
 ) -> Result<Outcome, FleetError> {
     let started = Instant::now();
-    let plan = Plan0::new(&options)?;
-    let bus = Arc::new(open_bus(&plan, &options).await?);
+    let prepared = Prepared::new(&options)?;
+    let bus = Arc::new(open_bus(&prepared, &options).await?);
     // The children follow this token: if the launcher dies, even by SIGKILL, they stop.
     let parent = format!("launcher-{}", std::process::id());
     let _parent_token = bus.announce(Role::Client, &parent).await?;
-    let mut heard_on = listen(&bus, &plan.scenario).await?;
+    let mut heard_on = listen(&bus, &prepared.scenario).await?;
     let common = common_args(
-        &plan.namespace,
-        &plan.endpoint(),
+        &prepared.namespace,
+        &prepared.endpoint(),
         &options.encoding.to_string(),
         options.no_shm,
     );
-    let mut children = Supervisor::new(&plan.bin_dir, &plan.dir.join("logs"), common, parent)?;
+    let mut children = Supervisor::new(
+        &prepared.bin_dir,
+        &prepared.dir.join("logs"),
+        common,
+        parent,
+    )?;
     // Check them all before starting any.
     for b in BINARIES {
         children.binary(b)?;
     }
     let mut sinks = Sinks {
-        others: vec![Box::new(TrajectoryCsv::create(&plan.dir)?)],
-        record: RunRecord::new(&plan.scenario, &plan.dir),
+        others: vec![Box::new(TrajectoryCsv::create(&prepared.dir)?)],
+        record: RunRecord::new(&prepared.scenario, &prepared.dir),
     };
     let mut problems = Vec::new();
-    info!(namespace = %plan.namespace, dir = %plan.dir.display(), "fleet run starting");
+    info!(namespace = %prepared.namespace, dir = %prepared.dir.display(), "fleet run starting");
     let ending = match start(
         &mut children,
-        &plan,
+        &prepared,
         &options,
         &bus,
         &shutdown,
@@ -493,7 +498,7 @@ pub async fn run(
     {
         Started::Ended(ending) => ending,
         Started::Running(clock) => {
-            let limit = plan.scenario.run.time_limit;
+            let limit = prepared.scenario.run.time_limit;
             let ending = watch(
                 &mut children,
                 &mut heard_on,
@@ -520,7 +525,7 @@ pub async fn run(
     .await?;
     let report = sinks.record.report(
         &options.scenario.display().to_string(),
-        &plan.namespace,
+        &prepared.namespace,
         ending,
         started.elapsed().as_secs_f64(),
         problems,
@@ -530,11 +535,11 @@ pub async fn run(
     if let Ok(bus) = Arc::try_unwrap(bus) {
         bus.close().await;
     }
-    let _ = std::fs::remove_file(&plan.socket);
+    let _ = std::fs::remove_file(&prepared.socket);
     info!(?ending, success = report.success, "fleet run finished");
     Ok(Outcome {
         report,
-        dir: plan.dir,
+        dir: prepared.dir,
     })
 }
 
