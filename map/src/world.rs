@@ -143,21 +143,25 @@ impl CollisionWorld {
     }
 
     /// The robot radius obstacles are inflated by.
+    #[inline]
     pub fn radius(&self) -> f64 {
         self.radius
     }
 
     /// The region the robot's centre may occupy: the bounds shrunk by the radius.
+    #[inline]
     pub fn free_bounds(&self) -> (Vector, Vector) {
         (self.min, self.max)
     }
 
     /// Whether `p` lies inside the free bounds.
+    #[inline]
     pub fn in_bounds(&self, p: Vector) -> bool {
         p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
     }
 
     /// Whether the robot's centre may be at `p`.
+    #[inline]
     pub fn point_free(&self, p: Vector) -> bool {
         self.in_bounds(p) && !self.segment_hits_any(p, p, 0.0)
     }
@@ -209,12 +213,14 @@ impl CollisionWorld {
     /// assert!(!world.segment_free(Vector::new(0.0, 1.4), Vector::new(10.0, 1.4)));
     /// assert!(world.segment_free(Vector::new(0.0, 1.6), Vector::new(9.0, 1.6)));
     /// ```
+    #[inline]
     pub fn segment_free(&self, a: Vector, b: Vector) -> bool {
         self.segment_clear(a, b, 0.0)
     }
 
     /// Whether the segment `ab` keeps at least `margin` more than the robot radius from every
     /// obstacle and from the bounds.
+    #[inline]
     pub fn segment_clear(&self, a: Vector, b: Vector, margin: f64) -> bool {
         let inside = |p: Vector| {
             p.x >= self.min.x + margin
@@ -227,6 +233,7 @@ impl CollisionWorld {
 
     /// The number of collisions of segment `ab` in the sense of eqs. (4)–(5): one per obstacle it
     /// touches, plus one when it leaves the bounds.
+    #[inline]
     pub fn segment_collisions(&self, a: Vector, b: Vector) -> usize {
         let out = usize::from(!(self.in_bounds(a) && self.in_bounds(b)));
         let mut hit: [u32; 8] = [u32::MAX; 8];
