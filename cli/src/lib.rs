@@ -18,7 +18,7 @@ use transport::{Bus, TransportConfig, harness};
 /// Transport flags.
 #[derive(Clone, Debug, clap::Args)]
 pub struct TransportArgs {
-    /// The fleet namespace (keys live under fleet/<ns>/).
+    /// The fleet namespace (keys live under `fleet/<ns>/`).
     #[arg(long, default_value = "default")]
     pub namespace: String,
     /// A zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable).

@@ -3,7 +3,7 @@
 //! writes what happened.
 //!
 //! # Layout
-//! - [`run`]: one run from start to finish (start-up order, endpoints, the end of a run).
+//! - [`mod@run`]: one run from start to finish (start-up order, endpoints, the end of a run).
 //! - [`spec`]: each child's command line.
 //! - [`supervisor`]: the child processes: logs, exits and what they mean, graceful stop.
 //! - [`clock`]: the fleet clock of a live run.

@@ -12,8 +12,8 @@
 //! - `realtime` / `scaled`: on the wall clock, one tick every `step / factor` seconds,
 //!   whatever the agents do.
 //!
-//! The tick loop is [`run`]; what a tick publishes is [`Outputs`], what it waits for is
-//! [`Inputs::wait`]; the world and the sensors are plain, synchronous code.
+//! The tick loop is [`run`]; what a tick publishes and what it waits for are two small types
+//! beside it; the world, the sensors and the barrier are plain, synchronous code.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -55,7 +55,7 @@ pub fn shutdown_token() -> CancellationToken {
 }
 
 /// Cancels `shutdown` when the `client` token `parent` goes away, or is not seen within
-/// [`PARENT_GRACE`]. The watch ends with `shutdown`.
+/// ten seconds. The watch ends with `shutdown`.
 pub async fn follow_parent(bus: &Bus, parent: String, shutdown: CancellationToken) {
     let mut watch = match bus.watch_alive(Role::Client).await {
         Ok(w) => w,

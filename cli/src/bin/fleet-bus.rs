@@ -26,7 +26,7 @@ struct Cli {
     command: Command,
     #[command(flatten)]
     transport: TransportArgs,
-    /// This process's id in its liveliness token (alive/client/<id>).
+    /// This process's id in its liveliness token (`alive/client/<id>`).
     #[arg(long, default_value = "fleet-bus")]
     id: String,
 }
