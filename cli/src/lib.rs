@@ -13,7 +13,7 @@ use anyhow::Context;
 use proto::codec::WireEncoding;
 use proto::keys::Role;
 use tokio_util::sync::CancellationToken;
-use transport::{Bus, TransportConfig, harness};
+use transport::{Bus, TransportConfig, ZenohMode, harness};
 
 /// Transport flags.
 #[derive(Clone, Debug, clap::Args)]
@@ -36,6 +36,10 @@ pub struct TransportArgs {
     /// Encoding of what this process sends.
     #[arg(long, default_value = "bincode")]
     pub encoding: WireEncoding,
+    /// The zenoh mode: peer (default without --config), client (of one router: what the
+    /// launcher's children are) or router.
+    #[arg(long)]
+    pub mode: Option<ZenohMode>,
 }
 
 impl From<&TransportArgs> for TransportConfig {
@@ -47,6 +51,7 @@ impl From<&TransportArgs> for TransportConfig {
             zenoh_config: a.config.clone(),
             shm: !a.no_shm,
             encoding: a.encoding,
+            mode: a.mode,
         }
     }
 }

@@ -1,8 +1,10 @@
 //! `fleet run`: one scenario, start to finish.
 //!
-//! 1. The launcher opens its own bus, listening on a unix socket of its own; every child gets
-//!    `--connect` to it and the run's namespace, so a run needs no router, no multicast and no
-//!    fixed port, and several runs share a host without seeing each other.
+//! 1. The launcher opens its own bus as the host's zenoh router (in-process, the routing
+//!    `zenohd` does), listening on a unix socket of its own and on nothing else unless told;
+//!    every child is a client of it (`--connect` to the socket, `--mode client`) in the run's
+//!    namespace, so a run needs no external router, no multicast, no port, and several runs
+//!    share a host without seeing each other.
 //! 2. It starts the planner service and the tracker, waits for their liveliness tokens, then
 //!    starts the agents (one per robot, or `robots_per_agent` per process), which get their
 //!    paths and announce themselves, then the simulator, which waits for every agent before
@@ -25,7 +27,7 @@ use proto::keys::Role;
 use proto::msg::{Clock, GroundTruth, Plan};
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
-use transport::{Bus, FanIn, Incoming, TransportConfig};
+use transport::{Bus, FanIn, Incoming, TransportConfig, ZenohMode};
 
 use crate::FleetError;
 use crate::clock::LiveClock;
@@ -211,10 +213,11 @@ impl Prepared {
     }
 }
 
-/// Opens the launcher's bus, listening on the run's socket.
+/// Opens the launcher's bus: the host's router, listening on the run's socket.
 async fn open_bus(prepared: &Prepared, options: &LaunchConfig) -> Result<Bus, FleetError> {
     let _ = std::fs::remove_file(&prepared.socket);
     let mut config = TransportConfig::new(prepared.namespace.clone());
+    config.mode = Some(ZenohMode::Router);
     config.listen = vec![prepared.endpoint()];
     config.connect = options.connect.clone();
     config.zenoh_config = options.zenoh_config.clone();

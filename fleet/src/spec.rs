@@ -1,8 +1,9 @@
 //! [`ChildSpec`]: one child process of a run and its command line.
 //!
 //! Every child gets, besides its own arguments, the run's common ones (namespace, the
-//! launcher's endpoint, the encoding, `--no-shm`) and the launcher's liveliness token in
-//! [`transport::harness::PARENT_ENV`], which it follows.
+//! launcher's endpoint, client mode, the encoding, `--no-shm`) and the launcher's liveliness
+//! token in [`transport::harness::PARENT_ENV`], which it follows. A child is a zenoh client of
+//! the launcher, which is the host's router: it listens nowhere.
 
 use proto::Scenario;
 
@@ -101,13 +102,15 @@ impl ChildSpec {
     }
 }
 
-/// The arguments every child of a run gets.
+/// The arguments every child of a run gets: it is a client of the launcher at `endpoint`.
 pub fn common_args(namespace: &str, endpoint: &str, encoding: &str, no_shm: bool) -> Vec<String> {
     let mut common = vec![
         "--namespace".to_owned(),
         namespace.to_owned(),
         "--connect".to_owned(),
         endpoint.to_owned(),
+        "--mode".to_owned(),
+        "client".to_owned(),
         "--encoding".to_owned(),
         encoding.to_owned(),
     ];
@@ -146,6 +149,8 @@ mod tests {
                 "ns",
                 "--connect",
                 "unixsock-stream//tmp/x.sock",
+                "--mode",
+                "client",
                 "--encoding",
                 "bincode",
                 "--no-shm"

@@ -190,6 +190,87 @@ fn ctrl_c_stops_every_child_and_still_writes_the_report() {
     assert_nothing_left(&out);
 }
 
+/// The inodes of the sockets listening on TCP, or bound on UDP, on any interface.
+fn listening_inodes() -> Vec<u64> {
+    let mut inodes = Vec::new();
+    for (table, listening) in [
+        ("/proc/net/tcp", "0A"),
+        ("/proc/net/tcp6", "0A"),
+        ("/proc/net/udp", "07"),
+        ("/proc/net/udp6", "07"),
+    ] {
+        let text = std::fs::read_to_string(table).unwrap_or_default();
+        for line in text.lines().skip(1) {
+            let fields: Vec<&str> = line.split_whitespace().collect();
+            if fields.get(3) == Some(&listening)
+                && let Some(inode) = fields.get(9).and_then(|i| i.parse().ok())
+            {
+                inodes.push(inode);
+            }
+        }
+    }
+    inodes
+}
+
+/// The socket inodes process `pid` holds.
+fn socket_inodes(pid: i64) -> Vec<u64> {
+    let Ok(fds) = std::fs::read_dir(format!("/proc/{pid}/fd")) else {
+        return Vec::new();
+    };
+    fds.filter_map(|fd| {
+        let target = std::fs::read_link(fd.ok()?.path()).ok()?;
+        let t = target.to_str()?;
+        t.strip_prefix("socket:[")?.strip_suffix(']')?.parse().ok()
+    })
+    .collect()
+}
+
+#[test]
+fn a_default_run_listens_on_no_network_port() {
+    let dir = TempDir::new("fleet-ports");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("ports");
+    let mut child = start("scenarios/crossing-8.toml", &out, &ns, &[]);
+    let launcher = i64::from(child.0.id());
+    // Wait until every child is up and the robots drive.
+    let until = Instant::now() + Duration::from_secs(300);
+    loop {
+        let lines = std::fs::read_to_string(out.join("trajectory.csv"))
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if lines > 3 && child_pids(&out).iter().any(|(n, _)| n == "simulator") {
+            break;
+        }
+        assert!(
+            child.0.try_wait().ok().flatten().is_none(),
+            "fleet ended early"
+        );
+        assert!(Instant::now() < until, "the run did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let listening = listening_inodes();
+    let mut processes = child_pids(&out);
+    processes.push(("launcher".into(), launcher));
+    assert!(processes.len() >= 5, "{processes:?}");
+    for (name, pid) in &processes {
+        let sockets = socket_inodes(*pid);
+        assert!(
+            !sockets.is_empty(),
+            "{name} (pid {pid}) has no socket: is /proc readable?"
+        );
+        let open: Vec<&u64> = sockets.iter().filter(|i| listening.contains(i)).collect();
+        assert!(
+            open.is_empty(),
+            "{name} (pid {pid}) listens on a network port (socket inodes {open:?})"
+        );
+    }
+    let status = child
+        .interrupt(Duration::from_secs(60))
+        .expect("fleet stops after SIGINT");
+    assert_eq!(status.code(), Some(130), "exit status {status}");
+    assert_nothing_left(&out);
+}
+
 #[test]
 fn the_same_scenario_twice_drives_the_same_trajectory() {
     let dir = TempDir::new("fleet-twice");

@@ -1,11 +1,16 @@
 //! [`TransportConfig`]: how a process reaches the rest of the fleet, turned into a zenoh
 //! configuration.
 //!
-//! Peer mode, multicast scouting off: processes find each other through explicit endpoints
-//! (`listen`, `connect`, or a zenoh JSON5 file), which is what the launcher hands out on one
-//! host and what `zenohd` routers give across hosts. With no endpoint at all, the planner
-//! listens on [`DEFAULT_ENDPOINT`] and every other role connects to it, so `planner serve` and
+//! Multicast scouting off: processes find each other through explicit endpoints (`listen`,
+//! `connect`, or a zenoh JSON5 file), which is what the launcher hands out on one host and
+//! what `zenohd` routers give across hosts. With no endpoint at all, the planner listens on
+//! [`DEFAULT_ENDPOINT`] and every other role connects to it, so `planner serve` and
 //! `planner request` find each other on one machine without flags.
+//!
+//! Nothing listens on a network interface unless asked: a peer with no `listen` endpoint of its
+//! own listens on loopback only (`tcp/127.0.0.1:0`, so that the peers of one host can mesh), a
+//! client or a router with none listens nowhere. Under `fleet run` the launcher is the host's
+//! router on a unix socket and its children are its clients ([`ZenohMode`]).
 
 use std::path::PathBuf;
 
@@ -16,6 +21,49 @@ use crate::TransportError;
 
 /// Where a server listens, and a client connects, when no endpoint is given.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// Where a peer listens when it is given no endpoint: loopback only.
+pub const LOOPBACK_LISTENER: &str = "tcp/127.0.0.1:0";
+
+/// The zenoh mode of a session.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ZenohMode {
+    /// A peer: talks to the peers it reaches directly (the default of a standalone process).
+    #[default]
+    Peer,
+    /// A client of one router, through which all its traffic goes (a launcher's child).
+    Client,
+    /// A router: routes for its clients and peers, as `zenohd` does (the launcher).
+    Router,
+}
+
+impl ZenohMode {
+    /// The name zenoh and the command line use.
+    pub fn name(self) -> &'static str {
+        match self {
+            ZenohMode::Peer => "peer",
+            ZenohMode::Client => "client",
+            ZenohMode::Router => "router",
+        }
+    }
+}
+
+impl std::fmt::Display for ZenohMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for ZenohMode {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [ZenohMode::Peer, ZenohMode::Client, ZenohMode::Router]
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s))
+            .ok_or_else(|| format!("unknown zenoh mode `{s}` (expected peer, client or router)"))
+    }
+}
 
 /// How to reach the rest of the fleet.
 #[derive(Clone, Debug)]
@@ -32,6 +80,8 @@ pub struct TransportConfig {
     pub shm: bool,
     /// The encoding of what this process publishes.
     pub encoding: WireEncoding,
+    /// The zenoh mode; `None`: the file's, or peer without a file.
+    pub mode: Option<ZenohMode>,
 }
 
 impl TransportConfig {
@@ -44,6 +94,7 @@ impl TransportConfig {
             zenoh_config: None,
             shm: true,
             encoding: WireEncoding::Bincode,
+            mode: None,
         }
     }
 
@@ -58,12 +109,31 @@ impl TransportConfig {
                 .map_err(|e| TransportError::Config(format!("{}: {e}", path.display())))?,
             None => {
                 let mut c = zenoh::Config::default();
-                c.insert_json5("mode", "\"peer\"").map_err(cfg_err)?;
                 c.insert_json5("scouting/multicast/enabled", "false")
                     .map_err(cfg_err)?;
                 c
             }
         };
+        let mode = match (self.mode, &self.zenoh_config) {
+            (Some(mode), _) => Some(mode),
+            (None, None) => Some(ZenohMode::Peer),
+            (None, Some(_)) => None,
+        };
+        if let Some(mode) = mode {
+            config
+                .insert_json5("mode", &format!("\"{mode}\""))
+                .map_err(cfg_err)?;
+        }
+        if mode == Some(ZenohMode::Router) && self.zenoh_config.is_none() {
+            // Like a peer, the router joins the peers it hears of (a live site's sources on a
+            // network it connects to); zenohd's default leaves that to the peers.
+            config
+                .insert_json5(
+                    "scouting/gossip/autoconnect",
+                    r#"{"router": ["router", "peer"], "peer": ["router", "peer"]}"#,
+                )
+                .map_err(cfg_err)?;
+        }
         let (mut listen, mut connect) = (self.listen.clone(), self.connect.clone());
         if listen.is_empty() && connect.is_empty() && self.zenoh_config.is_none() {
             if role == Role::Planner {
@@ -72,8 +142,13 @@ impl TransportConfig {
                 connect.push(DEFAULT_ENDPOINT.to_owned());
             }
         }
+        // zenoh's own defaults listen on every interface (`tcp/[::]:0` for a peer,
+        // `tcp/[::]:7447` for a router); ours do not.
+        if listen.is_empty() && self.zenoh_config.is_none() && mode == Some(ZenohMode::Peer) {
+            listen.push(LOOPBACK_LISTENER.to_owned());
+        }
         let list = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
-        if !listen.is_empty() {
+        if !listen.is_empty() || self.zenoh_config.is_none() {
             config
                 .insert_json5("listen/endpoints", &list(&listen))
                 .map_err(cfg_err)?;
@@ -84,5 +159,51 @@ impl TransportConfig {
                 .map_err(cfg_err)?;
         }
         Ok(config)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn json(config: &TransportConfig, role: Role, key: &str) -> String {
+        config
+            .zenoh(role)
+            .expect("config")
+            .get_json(key)
+            .expect("key")
+    }
+
+    #[test]
+    fn nothing_listens_beyond_loopback_unless_asked() {
+        let mut c = TransportConfig::new("ns");
+        c.connect = vec!["unixsock-stream//tmp/x.sock".into()];
+        assert_eq!(json(&c, Role::Agent, "mode"), r#""peer""#);
+        assert_eq!(
+            json(&c, Role::Agent, "listen/endpoints"),
+            r#"["tcp/127.0.0.1:0"]"#
+        );
+        c.mode = Some(ZenohMode::Client);
+        assert_eq!(json(&c, Role::Agent, "mode"), r#""client""#);
+        assert_eq!(json(&c, Role::Agent, "listen/endpoints"), "[]");
+        let mut r = TransportConfig::new("ns");
+        r.mode = Some(ZenohMode::Router);
+        r.listen = vec!["unixsock-stream//tmp/x.sock".into()];
+        assert_eq!(
+            json(&r, Role::Client, "listen/endpoints"),
+            r#"["unixsock-stream//tmp/x.sock"]"#
+        );
+        // The standalone planner still listens where its clients look by default.
+        let p = TransportConfig::new("ns");
+        assert_eq!(
+            json(&p, Role::Planner, "listen/endpoints"),
+            format!(r#"["{DEFAULT_ENDPOINT}"]"#)
+        );
+        assert_eq!(
+            json(&p, Role::Agent, "connect/endpoints"),
+            format!(r#"["{DEFAULT_ENDPOINT}"]"#)
+        );
+        assert!("router".parse::<ZenohMode>() == Ok(ZenohMode::Router));
+        assert!("hub".parse::<ZenohMode>().is_err());
     }
 }
