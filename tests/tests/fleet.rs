@@ -77,6 +77,27 @@ fn child_pids(out: &Path) -> Vec<(String, i64)> {
         .collect()
 }
 
+/// Waits until every child is up (the simulator is the last) and the robots are on their way
+/// (a few lines of trajectory).
+fn wait_until_driving(child: &mut Child, out: &Path) {
+    let until = Instant::now() + Duration::from_secs(300);
+    let csv: PathBuf = out.join("trajectory.csv");
+    loop {
+        let lines = std::fs::read_to_string(&csv)
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if lines > 3 && child_pids(out).iter().any(|(n, _)| n == "simulator") {
+            return;
+        }
+        assert!(
+            child.0.try_wait().ok().flatten().is_none(),
+            "fleet ended early"
+        );
+        assert!(Instant::now() < until, "the run did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 fn alive(pid: i64) -> bool {
     // A zombie is gone for our purposes; /proc/<pid>/stat says "Z".
     std::fs::read_to_string(format!("/proc/{pid}/stat"))
@@ -163,23 +184,7 @@ fn ctrl_c_stops_every_child_and_still_writes_the_report() {
     let out = dir.0.join("run");
     let ns = unique_namespace("sigint");
     let mut child = start("scenarios/paper-dynamic.toml", &out, &ns, &[]);
-    // Wait until the robot is on its way: a few lines of trajectory.
-    let until = Instant::now() + Duration::from_secs(300);
-    let csv: PathBuf = out.join("trajectory.csv");
-    loop {
-        let lines = std::fs::read_to_string(&csv)
-            .map(|t| t.lines().count())
-            .unwrap_or(0);
-        if lines > 3 && child_pids(&out).iter().any(|(n, _)| n == "simulator") {
-            break;
-        }
-        assert!(
-            child.0.try_wait().ok().flatten().is_none(),
-            "fleet ended early"
-        );
-        assert!(Instant::now() < until, "the run did not start");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_until_driving(&mut child, &out);
     let status = child
         .interrupt(Duration::from_secs(60))
         .expect("fleet stops after SIGINT");
@@ -232,22 +237,7 @@ fn a_default_run_listens_on_no_network_port() {
     let ns = unique_namespace("ports");
     let mut child = start("scenarios/crossing-8.toml", &out, &ns, &[]);
     let launcher = i64::from(child.0.id());
-    // Wait until every child is up and the robots drive.
-    let until = Instant::now() + Duration::from_secs(300);
-    loop {
-        let lines = std::fs::read_to_string(out.join("trajectory.csv"))
-            .map(|t| t.lines().count())
-            .unwrap_or(0);
-        if lines > 3 && child_pids(&out).iter().any(|(n, _)| n == "simulator") {
-            break;
-        }
-        assert!(
-            child.0.try_wait().ok().flatten().is_none(),
-            "fleet ended early"
-        );
-        assert!(Instant::now() < until, "the run did not start");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_until_driving(&mut child, &out);
     let listening = listening_inodes();
     let mut processes = child_pids(&out);
     processes.push(("launcher".into(), launcher));
