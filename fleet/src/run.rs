@@ -231,7 +231,9 @@ async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetErr
     let keys = bus.keys();
     let mut heard_on = FanIn::new(65_536);
     heard_on
-        .add_robot_states(bus, scenario.robots.iter().map(|r| r.id.as_str()), |s| {
+        // Through zenoh: the launcher is in no barrier and may fall behind on a loaded host,
+        // and a recorder must see every state.
+        .observe_robot_states(bus, scenario.robots.iter().map(|r| r.id.as_str()), |s| {
             Heard::Event(Event::State(s))
         })
         .await?;

@@ -109,11 +109,38 @@ impl<T: Send + 'static> FanIn<T> {
         ids: impl IntoIterator<Item = &'a str>,
         wrap: fn(RobotState) -> T,
     ) -> Result<(), TransportError> {
+        self.robot_states(bus, ids, wrap, true).await
+    }
+
+    /// As [`FanIn::add_robot_states`], through zenoh alone ([`Bus::hot_observer`]): for an
+    /// observer that must see every state, such as a recorder.
+    ///
+    /// # Errors
+    /// A bad robot id, or a subscription that cannot be made.
+    pub async fn observe_robot_states<'a>(
+        &mut self,
+        bus: &Bus,
+        ids: impl IntoIterator<Item = &'a str>,
+        wrap: fn(RobotState) -> T,
+    ) -> Result<(), TransportError> {
+        self.robot_states(bus, ids, wrap, false).await
+    }
+
+    async fn robot_states<'a>(
+        &mut self,
+        bus: &Bus,
+        ids: impl IntoIterator<Item = &'a str>,
+        wrap: fn(RobotState) -> T,
+        use_shm: bool,
+    ) -> Result<(), TransportError> {
         let keys: &Keys = bus.keys();
         for id in ids {
-            let sub = bus
-                .hot_subscriber::<RobotState>(&keys.robot_state(id)?)
-                .await?;
+            let key = keys.robot_state(id)?;
+            let sub = if use_shm {
+                bus.hot_subscriber::<RobotState>(&key).await?
+            } else {
+                bus.hot_observer::<RobotState>(&key).await?
+            };
             self.add_hot(sub, wrap);
         }
         Ok(())

@@ -206,11 +206,33 @@ impl Bus {
         &self,
         key: &str,
     ) -> Result<HotSubscriber<M>, TransportError> {
+        self.hot_subscriber_on(key, true).await
+    }
+
+    /// A subscriber of the hot stream on `key` through zenoh alone, for an observer that
+    /// nothing waits for, such as the launcher's recorder. iceoryx2 keeps 16 samples per
+    /// subscriber and overwrites the oldest when a reader falls behind (a loaded host), while
+    /// zenoh queues far more: an observer that must see every sample reads zenoh.
+    ///
+    /// # Errors
+    /// zenoh failures.
+    pub async fn hot_observer<M: HotMessage>(
+        &self,
+        key: &str,
+    ) -> Result<HotSubscriber<M>, TransportError> {
+        self.hot_subscriber_on(key, false).await
+    }
+
+    async fn hot_subscriber_on<M: HotMessage>(
+        &self,
+        key: &str,
+        use_shm: bool,
+    ) -> Result<HotSubscriber<M>, TransportError> {
         let (tx, rx) = mpsc::channel::<Received<M>>(1024);
         let stop = Arc::new(AtomicBool::new(false));
         let refused = Arc::new(AtomicU64::new(0));
         let exact = !key.contains('*');
-        let shm = self.shm().filter(|_| exact);
+        let shm = self.shm().filter(|_| exact && use_shm);
         let local_shm = shm.is_some();
         let mut reader = None;
         if let Some(shm) = shm {

@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# Compares what two builds of the fleet do: `fleet run` on paper-dynamic, crossing-8 and
+# blocked-corridor (trajectory.csv) and `planner plan` on env1-env3.
+#
+#   scripts/compare-behaviour.sh OLD_BIN_DIR NEW_BIN_DIR [OUT_DIR]
+#
+# Each BIN_DIR holds the release binaries of one build (fleet, planner, robot-agent, ...).
+# paper-dynamic and blocked-corridor must give byte-identical trajectories. crossing-8's lines
+# come from 8 agent processes in arrival order and the run stops at the last arrival, so its
+# file is compared sorted by (stamp, robot) and cut before the last arrival.
+set -euo pipefail
+old=$1; new=$2; out=${3:-$(mktemp -d)}
+cd "$(dirname "$0")/.."
+run() {
+  local bin=$1 dir=$2
+  mkdir -p "$dir"
+  for s in paper-dynamic crossing-8 blocked-corridor; do
+    rm -rf "$dir/$s"
+    "$bin/fleet" run "scenarios/$s.toml" --out "$dir/$s" --quiet > "$dir/$s.stdout" 2>&1
+  done
+  for e in env1 env2 env3; do
+    # elapsed_ms is the only field that may differ between two runs.
+    "$bin/planner" plan --scenario "scenarios/$e.toml" |
+      python3 -c 'import json, sys
+for line in sys.stdin:
+    d = json.loads(line); d.pop("elapsed_ms", None); print(json.dumps(d, sort_keys=True))' \
+      > "$dir/plan-$e.jsonl"
+  done
+}
+run "$old" "$out/old"
+run "$new" "$out/new"
+python3 - "$out/old" "$out/new" <<'PY'
+import json, sys
+a, b = sys.argv[1], sys.argv[2]
+ok = True
+for s in ["paper-dynamic", "crossing-8", "blocked-corridor"]:
+    def load(d):
+        rep = json.load(open(f"{d}/{s}/report.json"))
+        end = max(r["time"] for r in rep["robots"])
+        lines = open(f"{d}/{s}/trajectory.csv").read().splitlines()
+        keep = [l for l in lines[1:] if float(l.split(",")[0]) < end - 1e-9]
+        keep.sort(key=lambda l: (float(l.split(",")[0]), l.split(",")[1]))
+        return lines, keep, end
+    la, ka, ea = load(a)
+    lb, kb, eb = load(b)
+    same = ka == kb and ea == eb and la[0] == lb[0]
+    ok &= same
+    verdict = "identical" if la == lb else ("same states before the last arrival" if same else "DIFFERENT")
+    print(f"{s}: {verdict} ({len(ka)} states, last arrival {ea})")
+for e in ["env1", "env2", "env3"]:
+    same = open(f"{a}/plan-{e}.jsonl").read() == open(f"{b}/plan-{e}.jsonl").read()
+    ok &= same
+    print(f"planner plan {e}: {'identical' if same else 'DIFFERENT'}")
+sys.exit(0 if ok else 1)
+PY
