@@ -145,9 +145,9 @@ struct Subscriptions {
 }
 
 impl Subscriptions {
-    /// Subscribes to the inputs of the robots not in `hosted`, the clock and the liveliness of
-    /// agents and trackers.
-    async fn open(bus: &Bus, scenario: &Scenario, peer_ids: &[String]) -> Result<Self, AgentError> {
+    /// Subscribes to the tracks, the states of the robots `peer_ids` hosted elsewhere, the
+    /// clock and the liveliness of agents and trackers.
+    async fn open(bus: &Bus, peer_ids: &[String]) -> Result<Self, AgentError> {
         let keys = bus.keys();
         let mut inputs = FanIn::new(4096);
         inputs.add_hot(
@@ -157,7 +157,7 @@ impl Subscriptions {
         inputs
             .add_robot_states(bus, peer_ids.iter().map(String::as_str), Input::Peer)
             .await?;
-        debug!(robots = scenario.robots.len(), "agent subscribed");
+        debug!(peers = peer_ids.len(), "agent subscribed");
         Ok(Subscriptions {
             inputs,
             clock: bus.subscribe::<Clock>(&keys.clock(), 4096).await?,
@@ -364,7 +364,7 @@ pub async fn run(
         .filter(|id| !hosted_ids.contains(id.as_str()))
         .collect();
     // Inputs first, so that nothing published after our announcement is missed.
-    let mut subs = Subscriptions::open(&bus, scenario, &peer_ids).await?;
+    let mut subs = Subscriptions::open(&bus, &peer_ids).await?;
     let client = PlanClient::new(&bus, config.plan_timeout, &shutdown);
     // 1. The global paths.
     let Some(mut hosted) = host(&bus, &config, &client, &stats).await? else {
