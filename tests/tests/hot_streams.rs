@@ -13,6 +13,19 @@ use transport::Bus;
 const DEADLINE: Duration = Duration::from_secs(30);
 
 fn publisher(ns: &str, endpoint: &str, count: u64, shm: bool, after: &str) -> Child {
+    publisher_of(ns, endpoint, count, shm, after, 8)
+}
+
+/// A `fleet-bus publish-tracks` child whose batches hold `tracks` tracks each, which tells its
+/// samples from another publisher's.
+fn publisher_of(
+    ns: &str,
+    endpoint: &str,
+    count: u64,
+    shm: bool,
+    after: &str,
+    tracks: usize,
+) -> Child {
     let mut cmd = Command::new(binary("cli", "fleet-bus"));
     cmd.args(["--namespace", ns, "--connect", endpoint, "--id", "pub"]);
     if !shm {
@@ -25,7 +38,7 @@ fn publisher(ns: &str, endpoint: &str, count: u64, shm: bool, after: &str) -> Ch
         "--interval-ms",
         "5",
         "--tracks",
-        "8",
+        &tracks.to_string(),
         "--after",
         after,
     ]);
@@ -124,16 +137,17 @@ async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
         );
         tokio::task::yield_now().await;
     }
-    // The next start cleans it and publishes through shared memory again.
-    let mut second = publisher(&ns, &endpoint, 0, true, "listener");
+    // The next start cleans it and publishes through shared memory again. Its batches hold
+    // fewer tracks, so a sample of the killed publisher still queued is not taken for its.
+    let mut second = publisher_of(&ns, &endpoint, 0, true, "listener", 3);
     let until = tokio::time::Instant::now() + DEADLINE;
     loop {
         let r = tokio::time::timeout_at(until, sub.recv())
             .await
             .expect("samples of the second")
             .expect("open");
-        if r.via_shm && r.message.stamp < 5.0 {
-            break; // a fresh publisher's early sample, zero-copy
+        if r.via_shm && r.message.tracks.len() == 3 {
+            break; // the second publisher's sample, zero-copy
         }
     }
     assert!(
