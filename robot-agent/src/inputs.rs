@@ -175,7 +175,8 @@ impl Barrier {
                 })
                 .cloned()
                 .collect(),
-            tracks: self.want_tracks && !inputs.tracks_at(t),
+            // Due at the tick, and a tracker is still alive to send them.
+            tracks: self.want_tracks && !self.trackers_up.is_empty() && !inputs.tracks_at(t),
         }
     }
 
@@ -303,5 +304,10 @@ mod tests {
         );
         barrier.follow_agents(Liveliness::Down("r2".into()));
         assert!(barrier.missing(0.4, &inputs).peers.is_empty());
+        barrier.follow_trackers(Liveliness::Down("tracker".into()));
+        assert!(
+            !barrier.missing(0.4, &inputs).tracks,
+            "the tracker went away during the tick"
+        );
     }
 }

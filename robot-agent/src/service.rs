@@ -203,8 +203,12 @@ impl Subscriptions {
     ) -> bool {
         let deadline = Instant::now() + wait;
         loop {
+            // A peer or tracker that went away is not waited for.
             while let Some(change) = self.agents_alive.try_recv() {
                 state.barrier.follow_agents(change);
+            }
+            while let Some(change) = self.trackers_alive.try_recv() {
+                state.barrier.follow_trackers(change);
             }
             let missing = state.barrier.missing(t, &state.inputs);
             if missing.is_empty() {
@@ -214,6 +218,14 @@ impl Subscriptions {
                 _ = shutdown.cancelled() => return false,
                 input = self.inputs.recv() => match input {
                     Some(input) => state.inputs.take(input),
+                    None => return false,
+                },
+                change = self.agents_alive.recv() => match change {
+                    Some(change) => state.barrier.follow_agents(change),
+                    None => return false,
+                },
+                change = self.trackers_alive.recv() => match change {
+                    Some(change) => state.barrier.follow_trackers(change),
                     None => return false,
                 },
                 _ = tokio::time::sleep_until(deadline) => {

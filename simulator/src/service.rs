@@ -187,6 +187,24 @@ impl Inputs {
         }
     }
 
+    /// Applies a robot's state to the world and reports it to the barrier of the tick that
+    /// began at `tick_start`; a state the world refuses is counted and logged.
+    fn apply(
+        world: &mut SimWorld,
+        barrier: &mut Barrier,
+        state: &RobotState,
+        tick_start: Instant,
+        stats: &SimStats,
+    ) {
+        if let Err(reason) = world.set_robot(state) {
+            stats.rejected.fetch_add(1, Ordering::Relaxed);
+            warn!(%reason, "dropped a robot state");
+            return;
+        }
+        stats.states.fetch_add(1, Ordering::Relaxed);
+        barrier.reported(&state.robot, state.stamp, tick_start);
+    }
+
     /// Waits at most `wait` for an agent of every robot; `Ok(false)` on shutdown.
     async fn wait_agents(
         &mut self,
@@ -229,6 +247,14 @@ impl Inputs {
             wall_deadline,
         } = pace;
         let tick_start = Instant::now();
+        // What already came counts before the barrier is judged: an agent that came up while
+        // the barrier was empty (a free-running clock never waits) joins at this tick.
+        while let Some(change) = self.alive.try_recv() {
+            Self::follow(barrier, change);
+        }
+        while let Some(state) = self.states.try_recv() {
+            Self::apply(world, barrier, &state, tick_start, stats);
+        }
         barrier.begin(tick_start);
         loop {
             if lockstep && barrier.complete(next) {
@@ -247,13 +273,7 @@ impl Inputs {
                 },
                 state = self.states.recv() => {
                     let Some(state) = state else { return Waited::Stop };
-                    if let Err(reason) = world.set_robot(&state) {
-                        stats.rejected.fetch_add(1, Ordering::Relaxed);
-                        warn!(%reason, "dropped a robot state");
-                        continue;
-                    }
-                    stats.states.fetch_add(1, Ordering::Relaxed);
-                    barrier.reported(&state.robot, state.stamp, tick_start);
+                    Self::apply(world, barrier, &state, tick_start, stats);
                 },
                 _ = tokio::time::sleep_until(wake) => {
                     if !lockstep {

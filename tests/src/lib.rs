@@ -4,6 +4,9 @@
 
 use std::path::PathBuf;
 
+mod gate;
+pub use gate::ClockGate;
+
 /// The workspace root.
 pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -59,14 +62,23 @@ pub fn example(package: &str, name: &str) -> PathBuf {
     path
 }
 
-/// The test process's own bus, listening on `endpoint` for the processes it starts.
+/// The test process's own bus: a zenoh router listening on `endpoint` for the processes it
+/// starts, which join it as clients ([`hub_args`]), as a fleet's processes join the launcher.
+/// Every sample goes through the router: no mesh of peers to form first.
 pub async fn listening_bus(ns: &str, endpoint: &str, shm: bool) -> transport::Bus {
     let mut config = transport::TransportConfig::new(ns);
     config.listen = vec![endpoint.to_owned()];
+    config.mode = Some(transport::ZenohMode::Router);
     config.shm = shm;
     transport::Bus::open(config, proto::keys::Role::Client)
         .await
         .expect("bus")
+}
+
+/// The arguments that make a process join a [`listening_bus`] on `endpoint` as a client, in
+/// namespace `ns`.
+pub fn hub_args<'a>(ns: &'a str, endpoint: &'a str) -> [&'a str; 6] {
+    ["--namespace", ns, "--connect", endpoint, "--mode", "client"]
 }
 
 /// A namespace no other test uses: `<name>-<pid>-<n>`.

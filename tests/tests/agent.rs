@@ -7,11 +7,13 @@ use std::time::Duration;
 
 use proto::keys::Role;
 use proto::msg::{RobotMode, RobotState};
-use tests::{Child, TempDir, binary, listening_bus, unique_namespace};
-use transport::HotSubscriber;
+use tests::{Child, ClockGate, TempDir, binary, listening_bus, unique_namespace};
+use transport::{HotSubscriber, Liveliness};
 
 const DEADLINE: Duration = Duration::from_secs(120);
 
+/// `gate` is the test's own robot ([`ClockGate`]): fleet time moves only when the test lets
+/// it, so r1 cannot run to its goal while the test starts or stops a tracker.
 const SCENARIO: &str = r#"
 [world]
 bounds = [0.0, 0.0, 200.0, 200.0]
@@ -20,6 +22,11 @@ id = "r1"
 start = [20.0, 20.0]
 goal = [180.0, 180.0]
 speed = 2.0
+[[robots]]
+id = "gate"
+start = [180.0, 20.0]
+goal = [180.0, 30.0]
+speed = 1.0
 [[moving]]
 id = "A"
 radius = 2.0
@@ -28,29 +35,55 @@ speed = 1.0
 [clock]
 mode = "lockstep"
 step = 0.1
+agent_timeout = 30.0
 [run]
 time_limit = 1000.0
 "#;
 
+/// The scenario's clock step.
+const STEP: f64 = 0.1;
+
+/// Fleet seconds the gate lets pass at a time: r1 moves at most a metre or so between looks.
+const ALLOWANCE: f64 = 0.5;
+
 fn process(bin: &str, ns: &str, endpoint: &str, args: &[&str]) -> Child {
     let mut cmd = Command::new(binary(bin, bin));
-    cmd.args(args)
-        .args(["--namespace", ns, "--connect", endpoint]);
+    cmd.args(args).args(tests::hub_args(ns, endpoint));
     Child::spawn(cmd)
 }
 
-/// The next state of r1 that satisfies `want`, within the deadline.
+/// Lets fleet time pass, [`ALLOWANCE`] at a time, until a state of r1 satisfies `want`
+/// (within the wall deadline).
 async fn until_state(
+    gate: &ClockGate,
     states: &mut HotSubscriber<RobotState>,
     what: &str,
     want: impl Fn(&RobotState) -> bool,
 ) -> RobotState {
-    let until = tokio::time::Instant::now() + DEADLINE;
+    let wall = tokio::time::Instant::now() + DEADLINE;
+    let (mut seen, mut last) = (0_u64, None);
     loop {
-        match tokio::time::timeout_at(until, states.recv()).await {
-            Ok(Some(r)) if want(&r.message) => return r.message,
-            Ok(Some(_)) => {}
-            Ok(None) | Err(_) => panic!("no robot state {what} in time"),
+        let until = gate.allow(ALLOWANCE);
+        // r1 answers the last tick allowed with a state stamped past it.
+        loop {
+            match tokio::time::timeout_at(wall, states.recv()).await {
+                Ok(Some(r)) if r.message.stamp > until + 3.0 * STEP => panic!(
+                    "fleet time ran past the gate: r1 at {}, allowed until {until}",
+                    r.message.stamp
+                ),
+                Ok(Some(r)) if want(&r.message) => return r.message,
+                Ok(Some(r)) => {
+                    seen += 1;
+                    let done = r.message.stamp >= until;
+                    last = Some(r.message);
+                    if done {
+                        break;
+                    }
+                }
+                Ok(None) | Err(_) => {
+                    panic!("no robot state {what} in time; {seen} others, the last {last:?}")
+                }
+            }
         }
     }
 }
@@ -69,15 +102,21 @@ async fn the_robot_stops_without_fresh_tracks_and_drives_on_when_they_return() {
         .await
         .expect("states");
     // The agent first, the planner after it: the agent keeps asking until one answers.
-    let _agent = process("robot-agent", &ns, &endpoint, &["--scenario", s]);
+    let _agent = process(
+        "robot-agent",
+        &ns,
+        &endpoint,
+        &["--scenario", s, "--robots", "r1"],
+    );
     let _planner = process("planner", &ns, &endpoint, &["serve", "--scenario", s]);
     bus.wait_for(Role::Agent, DEADLINE)
         .await
         .expect("the agent got its path and announced the robot");
+    let gate = ClockGate::join(&bus, "gate", [180.0, 20.0], STEP).await;
     let _sim = process("simulator", &ns, &endpoint, &["--scenario", s]);
 
     // No tracker: the robot does not move.
-    let stopped = until_state(&mut states, "stopped without tracks", |m| {
+    let stopped = until_state(&gate, &mut states, "stopped without tracks", |m| {
         m.mode == RobotMode::Stopped && m.stamp > 1.0
     })
     .await;
@@ -85,13 +124,13 @@ async fn the_robot_stops_without_fresh_tracks_and_drives_on_when_they_return() {
     assert_eq!(stopped.velocity, [0.0, 0.0]);
 
     // A tracker comes: tracks are fresh, the robot drives.
+    let mut trackers = bus.watch_alive(Role::Tracker).await.expect("watch");
     let mut tracker = process("obstacle-tracker", &ns, &endpoint, &[]);
-    let moving = until_state(&mut states, "moving with tracks", |m| {
+    let moving = until_state(&gate, &mut states, "moving with tracks", |m| {
         m.mode == RobotMode::Following && m.position[0] > 21.0
     })
     .await;
     assert!(moving.velocity[0] > 0.0);
-
     // Garbage on the agent's inputs is refused and it drives on.
     let json = zenoh::bytes::Encoding::APPLICATION_JSON;
     for key in [bus.keys().clock(), bus.keys().tracks()] {
@@ -106,21 +145,31 @@ async fn the_robot_stops_without_fresh_tracks_and_drives_on_when_they_return() {
         .await
         .expect("put");
     }
-    let later = until_state(&mut states, "moving after garbage", |m| {
+    let later = until_state(&gate, &mut states, "moving after garbage", |m| {
         m.stamp > moving.stamp + 1.0
     })
     .await;
     assert_eq!(later.mode, RobotMode::Following);
     assert!(later.position[0] > moving.position[0]);
 
-    // The tracker goes: within the staleness limit the robot stops again, where it is.
+    // The tracker goes (fleet time stands still meanwhile): within the staleness limit the
+    // robot stops again, where it is.
     let gone = later.stamp;
-    tracker.interrupt(Duration::from_secs(10));
-    let stopped = until_state(&mut states, "stopped after the tracker left", |m| {
+    let status = tracker.interrupt(Duration::from_secs(10));
+    assert!(status.is_some(), "the tracker stops on SIGINT");
+    let wall = tokio::time::Instant::now() + DEADLINE;
+    loop {
+        match tokio::time::timeout_at(wall, trackers.recv()).await {
+            Ok(Some(Liveliness::Down(_))) => break,
+            Ok(Some(Liveliness::Up(_))) => {}
+            Ok(None) | Err(_) => panic!("the tracker's liveliness never went"),
+        }
+    }
+    let stopped = until_state(&gate, &mut states, "stopped after the tracker left", |m| {
         m.mode == RobotMode::Stopped && m.stamp > gone
     })
     .await;
-    let again = until_state(&mut states, "still stopped", |m| {
+    let again = until_state(&gate, &mut states, "still stopped", |m| {
         m.stamp > stopped.stamp + 1.0
     })
     .await;

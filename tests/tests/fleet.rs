@@ -312,18 +312,9 @@ time_limit = 120.0
     let _site = rt.block_on(tests::listening_bus(&ns, &endpoint, false));
     let mut source =
         std::process::Command::new(tests::example("obstacle-tracker", "circle_obstacle"));
-    source.args([
-        "--namespace",
-        &ns,
-        "--connect",
-        &endpoint,
-        "--center",
-        "150,150",
-        "--radius",
-        "10",
-        "--source",
-        "lidar",
-    ]);
+    source
+        .args(tests::hub_args(&ns, &endpoint))
+        .args(["--center", "150,150", "--radius", "10", "--source", "lidar"]);
     let _source = Child::spawn(source);
     let out = dir.0.join("run");
     let r = run_ok(

@@ -27,7 +27,8 @@ fn publisher_of(
     tracks: usize,
 ) -> Child {
     let mut cmd = Command::new(binary("cli", "fleet-bus"));
-    cmd.args(["--namespace", ns, "--connect", endpoint, "--id", "pub"]);
+    cmd.args(tests::hub_args(ns, endpoint))
+        .args(["--id", "pub"]);
     if !shm {
         cmd.arg("--no-shm");
     }

@@ -76,16 +76,10 @@ async fn lockstep_waits_for_agents_and_survives_a_silent_or_dead_one() {
         .expect("state publisher");
     let token = bus.announce(Role::Agent, "r1").await.expect("agent token");
     let mut cmd = Command::new(binary("simulator", "simulator"));
-    cmd.args([
-        "--namespace",
-        &ns,
-        "--connect",
-        &endpoint,
-        "--wait-agents",
-        "30",
-    ])
-    .arg("--scenario")
-    .arg(&scenario);
+    cmd.args(tests::hub_args(&ns, &endpoint))
+        .args(["--wait-agents", "30"])
+        .arg("--scenario")
+        .arg(&scenario);
     let mut sim = Child::spawn(cmd);
 
     // Ticks 0..=4: the agent answers each; the clock follows, one tick per answer. The robot

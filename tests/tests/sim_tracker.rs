@@ -45,7 +45,7 @@ step = 0.1
 
 fn tracker(ns: &str, endpoint: &str) -> Child {
     let mut cmd = Command::new(binary("obstacle-tracker", "obstacle-tracker"));
-    cmd.args(["--namespace", ns, "--connect", endpoint])
+    cmd.args(tests::hub_args(ns, endpoint))
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
@@ -106,7 +106,8 @@ async fn tracks_from_the_simulator_match_ground_truth() {
         .await
         .expect("tracker up");
     let mut cmd = Command::new(binary("simulator", "simulator"));
-    cmd.args(["--namespace", &ns, "--connect", &endpoint, "--until", "12"])
+    cmd.args(tests::hub_args(&ns, &endpoint))
+        .args(["--until", "12"])
         .args(["--encoding", "json"]) // the tracker reads either
         .arg("--scenario")
         .arg(&scenario);
@@ -202,11 +203,7 @@ async fn a_live_json_source_replaces_the_simulator_and_bad_input_is_dropped() {
     // revolution a minute, JSON at 20 Hz, no noise.
     let (center, radius, period) = ([100.0, 100.0], 20.0, 60.0);
     let mut cmd = Command::new(example("obstacle-tracker", "circle_obstacle"));
-    cmd.args([
-        "--namespace",
-        &ns,
-        "--connect",
-        &endpoint,
+    cmd.args(tests::hub_args(&ns, &endpoint)).args([
         "--center",
         "100,100",
         "--radius",
