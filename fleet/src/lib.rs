@@ -5,7 +5,9 @@
 //! # Layout
 //! - [`mod@run`]: one run from start to finish (start-up order, endpoints, the end of a run).
 //! - [`spec`]: each child's command line.
-//! - [`supervisor`]: the child processes: logs, exits and what they mean, graceful stop.
+//! - [`supervisor`]: the child processes: logs, exits and what they mean (restart policies),
+//!   graceful stop.
+//! - [`restart`]: what a restarted child resumes from; the restarts in the report.
 //! - [`clock`]: the fleet clock of a live run.
 //! - [`sink`]: the events of a run and the [`sink::EventSink`]s they go to; `trajectory.csv`.
 //! - [`record`]: the run's record: distances to moving obstacles (Table 5's measure),
@@ -19,6 +21,7 @@ pub mod clock;
 pub mod figure;
 pub mod initial;
 pub mod record;
+pub mod restart;
 pub mod run;
 pub mod sink;
 pub mod spec;

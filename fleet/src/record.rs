@@ -15,6 +15,7 @@ use serde::Serialize;
 
 use crate::FleetError;
 use crate::initial::{self, min_into};
+use crate::restart::Restart;
 use crate::sink::{Event, EventSink};
 
 /// One robot in `report.json`.
@@ -97,6 +98,8 @@ pub struct Report {
     pub contacts: Vec<Contact>,
     /// Anything that went wrong (a child that died, a robot without a path).
     pub problems: Vec<String>,
+    /// The children that died and were started again, in order.
+    pub restarts: Vec<Restart>,
 }
 
 /// A robot's track record.
@@ -346,6 +349,7 @@ impl RunRecord {
             initial,
             contacts: self.contacts.clone(),
             problems,
+            restarts: Vec::new(),
         }
     }
 }

@@ -12,9 +12,13 @@
 //!    clock ([`crate::clock::LiveClock`]) and live sources feed the tracker.
 //! 3. It hands every robot state, path, contact and tick to its event sinks
 //!    ([`crate::sink`]) and shows progress.
-//! 4. It stops every child when all robots have arrived, at the time limit, on Ctrl-C or when
-//!    a child dies ([`crate::supervisor`]), and finishes every sink (`report.json`,
-//!    `trajectory.csv`, `run.svg`) whatever the ending.
+//! 4. A child that dies is started again by the run's restart policy ([`crate::supervisor`]):
+//!    the simulator and the agents resume from a snapshot of where the fleet is
+//!    ([`crate::restart`]); while an agent is away the lockstep clock waits for its robots
+//!    (the launcher's `supervised` tokens). Each restart is logged, shown and reported.
+//! 5. It stops every child when all robots have arrived, at the time limit, on Ctrl-C or when
+//!    a child dies for good, and finishes every sink (`report.json`, `trajectory.csv`,
+//!    `run.svg`) whatever the ending.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -24,7 +28,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use proto::Scenario;
 use proto::codec::WireEncoding;
 use proto::keys::Role;
-use proto::msg::{Clock, GroundTruth, Plan};
+use proto::msg::{Clock, GroundTruth, Plan, TrackBatch};
+use proto::settings::RestartPolicy;
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
 use transport::{Bus, FanIn, Incoming, TransportConfig, ZenohMode};
@@ -32,9 +37,10 @@ use transport::{Bus, FanIn, Incoming, TransportConfig, ZenohMode};
 use crate::FleetError;
 use crate::clock::LiveClock;
 use crate::record::{Ending, Report, RunRecord};
+use crate::restart::{Latest, Restart};
 use crate::sink::{Event, EventSink, TrajectoryCsv};
 use crate::spec::{BINARIES, ChildSpec, common_args};
-use crate::supervisor::Supervisor;
+use crate::supervisor::{Supervisor, Verdict};
 
 /// What to run.
 #[derive(Clone, Debug)]
@@ -94,9 +100,11 @@ pub struct Outcome {
     pub dir: PathBuf,
 }
 
-/// What the launcher hears: an event, or a sample it could not read.
+/// What the launcher hears: an event, the tracks (kept for restarts), or a sample it could
+/// not read.
 enum Heard {
     Event(Event),
+    Tracks(TrackBatch),
     Malformed(String),
 }
 
@@ -248,13 +256,18 @@ async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetErr
     heard_on.add_inbox(bus.subscribe::<Clock>(&keys.clock(), 65_536).await?, |i| {
         heard(i, Event::Tick)
     });
+    heard_on.add_hot(
+        bus.hot_observer::<TrackBatch>(&keys.tracks()).await?,
+        Heard::Tracks,
+    );
     Ok(heard_on)
 }
 
-/// The sinks of a run: its record, and the others.
+/// The sinks of a run: its record, the others, and the latest of everything (for restarts).
 struct Sinks {
     record: RunRecord,
     others: Vec<Box<dyn EventSink>>,
+    latest: Latest,
 }
 
 impl Sinks {
@@ -263,6 +276,7 @@ impl Sinks {
         if !self.record.accepts(event) {
             return Ok(false);
         }
+        self.latest.take(event);
         self.record.event(event)?;
         for sink in &mut self.others {
             sink.event(event)?;
@@ -279,6 +293,73 @@ impl Sinks {
             }
         }
         self.record.finish(report).and(result)
+    }
+}
+
+/// The restarts of a run: those decided, and those waiting for their backoff.
+struct Restarts {
+    /// Where the snapshots go.
+    dir: PathBuf,
+    started: Instant,
+    done: Vec<Restart>,
+    pending: Vec<(tokio::time::Instant, String, u32)>,
+}
+
+impl Restarts {
+    fn new(dir: PathBuf, started: Instant) -> Restarts {
+        Restarts {
+            dir,
+            started,
+            done: Vec::new(),
+            pending: Vec::new(),
+        }
+    }
+
+    /// Records restart `attempt` of `name`, which died (`reason`) at fleet time `stamp`; it
+    /// starts after `after`.
+    fn schedule(&mut self, name: &str, attempt: u32, after: Duration, reason: &str, stamp: f64) {
+        warn!(child = %name, attempt, %reason, stamp, backoff = ?after, "a child died; restarting it");
+        self.done.push(Restart {
+            child: name.to_owned(),
+            attempt,
+            stamp,
+            wall_time: self.started.elapsed().as_secs_f64(),
+            reason: reason.to_owned(),
+        });
+        self.pending.push((
+            tokio::time::Instant::now() + after,
+            name.to_owned(),
+            attempt,
+        ));
+    }
+
+    /// When the next restart is due; far ahead with none.
+    fn next_due(&self) -> tokio::time::Instant {
+        self.pending
+            .iter()
+            .map(|p| p.0)
+            .min()
+            .unwrap_or_else(|| tokio::time::Instant::now() + Duration::from_secs(86_400))
+    }
+
+    /// Starts the children whose backoff is over; the simulator and the agents resume from a
+    /// snapshot of `latest`.
+    fn start_due(&mut self, children: &mut Supervisor, latest: &Latest) -> Result<(), FleetError> {
+        let now = tokio::time::Instant::now();
+        let (due, waiting) = std::mem::take(&mut self.pending)
+            .into_iter()
+            .partition(|p| p.0 <= now);
+        self.pending = waiting;
+        for (_, name, attempt) in due {
+            let mut extra = Vec::new();
+            if children.resumes(&name) {
+                let file = latest.write(&self.dir, &name, attempt)?;
+                extra = vec!["--resume-from".into(), file.display().to_string()];
+            }
+            children.restart(&name, attempt, &extra)?;
+            info!(child = %name, attempt, "restarted");
+        }
+        Ok(())
     }
 }
 
@@ -299,23 +380,38 @@ async fn start(
     bus: &Bus,
     shutdown: &CancellationToken,
     problems: &mut Vec<String>,
+    restarts: &mut Restarts,
 ) -> Result<Started, FleetError> {
     let file = options.scenario.display().to_string();
     let scenario = &prepared.scenario;
     children.spawn(&ChildSpec::planner(&file))?;
     children.spawn(&ChildSpec::tracker(scenario, !options.no_sim))?;
     for role in [Role::Planner, Role::Tracker] {
-        tokio::select! {
-            _ = shutdown.cancelled() => return Ok(Started::Ended(Ending::Interrupted)),
-            exit = children.next_exit() => {
-                if let Some(exit) = exit {
-                    problems.push(format!("{} exited during start-up ({:?}); see {}", exit.name, exit.status, children.log_of(&exit.name).display()));
+        loop {
+            tokio::select! {
+                _ = shutdown.cancelled() => return Ok(Started::Ended(Ending::Interrupted)),
+                exit = children.next_exit() => match children.verdict(exit.as_ref(), false) {
+                    Verdict::Restart { name, attempt, after, reason } => {
+                        restarts.schedule(&name, attempt, after, &reason, 0.0);
+                        tokio::select! {
+                            _ = shutdown.cancelled() => return Ok(Started::Ended(Ending::Interrupted)),
+                            _ = tokio::time::sleep(after) => {}
+                        }
+                        restarts.pending.clear();
+                        children.restart(&name, attempt, &[])?;
+                    }
+                    Verdict::End(ending, problem) => {
+                        problems.extend(problem.map(|p| format!("during start-up: {p}")));
+                        return Ok(Started::Ended(ending));
+                    }
+                },
+                up = bus.wait_for(role, options.startup) => {
+                    if let Err(e) = up {
+                        problems.push(format!("start-up: {e}"));
+                        return Ok(Started::Ended(Ending::ChildDied));
+                    }
+                    break;
                 }
-                return Ok(Started::Ended(Ending::ChildDied));
-            }
-            up = bus.wait_for(role, options.startup) => if let Err(e) = up {
-                problems.push(format!("start-up: {e}"));
-                return Ok(Started::Ended(Ending::ChildDied));
             }
         }
     }
@@ -371,6 +467,7 @@ impl Progress {
 
 /// Watches the run until it ends: every robot arrived, the time limit, Ctrl-C, or a child's
 /// exit ([`Supervisor::verdict`]).
+#[allow(clippy::too_many_arguments)]
 async fn watch(
     children: &mut Supervisor,
     heard_on: &mut FanIn<Heard>,
@@ -379,19 +476,30 @@ async fn watch(
     limit: f64,
     shutdown: &CancellationToken,
     problems: &mut Vec<String>,
+    restarts: &mut Restarts,
 ) -> Result<Ending, FleetError> {
     let mut progress = Progress::new(options.progress, limit, sinks.record.robots());
     let mut malformed = 0u64;
     let ending = loop {
+        let due = restarts.next_due();
         tokio::select! {
             _ = shutdown.cancelled() => break Ending::Interrupted,
-            exit = children.next_exit() => {
-                let (ending, problem) = children.verdict(exit.as_ref(), shutdown.is_cancelled());
-                problems.extend(problem);
-                break ending;
+            exit = children.next_exit() => match children.verdict(exit.as_ref(), shutdown.is_cancelled()) {
+                Verdict::Restart { name, attempt, after, reason } => {
+                    let stamp = sinks.record.fleet_time();
+                    progress.bar.suspend(|| restarts.schedule(&name, attempt, after, &reason, stamp));
+                }
+                Verdict::End(ending, problem) => {
+                    problems.extend(problem);
+                    break ending;
+                }
+            },
+            _ = tokio::time::sleep_until(due), if !restarts.pending.is_empty() => {
+                restarts.start_due(children, &sinks.latest)?;
             }
             heard = heard_on.recv() => match heard {
                 None => break Ending::Interrupted,
+                Some(Heard::Tracks(batch)) => sinks.latest.tracks(batch),
                 Some(Heard::Malformed(what)) => {
                     warn!(%what, "refused a malformed sample");
                     malformed += 1;
@@ -480,7 +588,17 @@ pub async fn run(
         &prepared.dir.join("logs"),
         common,
         parent,
+        prepared.scenario.run.clone(),
     )?;
+    // While these are up, the lockstep clock waits for a robot whose agent died: the agent is
+    // restarted and goes on from its last state.
+    let mut supervised = Vec::new();
+    if prepared.scenario.run.restart == RestartPolicy::OnFailure {
+        for r in &prepared.scenario.robots {
+            supervised.push(bus.announce(Role::Supervised, &r.id).await?);
+        }
+    }
+    let mut restarts = Restarts::new(prepared.dir.join("snapshots"), started);
     // Check them all before starting any.
     for b in BINARIES {
         children.binary(b)?;
@@ -488,6 +606,7 @@ pub async fn run(
     let mut sinks = Sinks {
         others: vec![Box::new(TrajectoryCsv::create(&prepared.dir)?)],
         record: RunRecord::new(&prepared.scenario, &prepared.dir),
+        latest: Latest::default(),
     };
     let mut problems = Vec::new();
     info!(namespace = %prepared.namespace, dir = %prepared.dir.display(), "fleet run starting");
@@ -498,6 +617,7 @@ pub async fn run(
         &bus,
         &shutdown,
         &mut problems,
+        &mut restarts,
     )
     .await?
     {
@@ -512,6 +632,7 @@ pub async fn run(
                 limit,
                 &shutdown,
                 &mut problems,
+                &mut restarts,
             )
             .await?;
             if let Some(clock) = clock {
@@ -528,13 +649,15 @@ pub async fn run(
         &mut problems,
     )
     .await?;
-    let report = sinks.record.report(
+    drop(supervised);
+    let mut report = sinks.record.report(
         &options.scenario.display().to_string(),
         &prepared.namespace,
         ending,
         started.elapsed().as_secs_f64(),
         problems,
     );
+    report.restarts = restarts.done;
     sinks.finish(&report)?;
     drop(heard_on);
     if let Ok(bus) = Arc::try_unwrap(bus) {

@@ -2,8 +2,9 @@
 //! [`ChildSpec`] with the run's common arguments, sends its output to `logs/<name>.log`,
 //! reports each exit, and stops them the way Ctrl-C would (SIGINT, so that each releases its
 //! iceoryx2 resources), with SIGKILL for those that do not go within the grace period. What an
-//! exit means for the run is [`Supervisor::verdict`]'s to say: the one place a restart policy
-//! will go.
+//! exit means for the run is [`Supervisor::verdict`]'s to say, by the run's restart policy
+//! (`[run] restart`, `max_restarts`, `restart_backoff`): start the child again after a backoff,
+//! or end the run. A restarted child's output goes on in the same log, after a marker line.
 
 use std::path::{Path, PathBuf};
 use std::process::{ExitStatus, Stdio};
@@ -13,6 +14,8 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use tokio::sync::mpsc;
 use tracing::{debug, warn};
+
+use proto::settings::{RestartPolicy, RunSettings};
 
 use crate::FleetError;
 use crate::record::Ending;
@@ -27,12 +30,31 @@ pub struct Exit {
     pub status: Option<ExitStatus>,
 }
 
-/// A running child.
+/// What an exit means for the run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Verdict {
+    /// Start the child again after `after`: restart number `attempt` of it.
+    Restart {
+        /// The child.
+        name: String,
+        /// Which restart of this child it is (1 for the first).
+        attempt: u32,
+        /// The backoff before it.
+        after: Duration,
+        /// Why: how it exited.
+        reason: String,
+    },
+    /// The run ends so, with a problem to report.
+    End(Ending, Option<String>),
+}
+
+/// A child of the run.
 #[derive(Debug)]
 struct Running {
-    name: String,
+    spec: ChildSpec,
     pid: Option<u32>,
     exited: bool,
+    restarts: u32,
 }
 
 /// The children of a run.
@@ -44,12 +66,14 @@ pub struct Supervisor {
     running: Vec<Running>,
     exits_tx: mpsc::UnboundedSender<Exit>,
     exits: mpsc::UnboundedReceiver<Exit>,
+    policy: RunSettings,
 }
 
 impl Supervisor {
     /// Children of the binaries in `bin_dir`, logging into `logs`, each given the `common`
     /// arguments (namespace, endpoint, transport flags) and told to follow the liveliness token
-    /// `parent` ([`transport::harness::PARENT_ENV`]).
+    /// `parent` ([`transport::harness::PARENT_ENV`]), restarted by the `policy` of the run's
+    /// `[run]` settings.
     ///
     /// # Errors
     /// The logs folder cannot be made.
@@ -58,6 +82,7 @@ impl Supervisor {
         logs: &Path,
         common: Vec<String>,
         parent: String,
+        policy: RunSettings,
     ) -> Result<Supervisor, FleetError> {
         std::fs::create_dir_all(logs).map_err(|e| FleetError::io(logs, e))?;
         let (exits_tx, exits) = mpsc::unbounded_channel();
@@ -69,6 +94,7 @@ impl Supervisor {
             running: Vec::new(),
             exits_tx,
             exits,
+            policy,
         })
     }
 
@@ -95,10 +121,57 @@ impl Supervisor {
     /// # Errors
     /// The binary is missing or does not start.
     pub fn spawn(&mut self, spec: &ChildSpec) -> Result<(), FleetError> {
+        let pid = self.start(spec, None)?;
+        self.running.push(Running {
+            spec: spec.clone(),
+            pid,
+            exited: false,
+            restarts: 0,
+        });
+        Ok(())
+    }
+
+    /// Starts child `name` again, as restart number `attempt`, with `extra` arguments (a
+    /// snapshot to resume from) after its own.
+    ///
+    /// # Errors
+    /// The binary is missing or does not start.
+    pub fn restart(
+        &mut self,
+        name: &str,
+        attempt: u32,
+        extra: &[String],
+    ) -> Result<(), FleetError> {
+        let Some(i) = self.running.iter().position(|r| r.spec.name == name) else {
+            return Ok(());
+        };
+        let mut spec = self.running[i].spec.clone();
+        spec.args.extend(extra.iter().cloned());
+        let pid = self.start(&spec, Some(attempt))?;
+        let r = &mut self.running[i];
+        r.pid = pid;
+        r.exited = false;
+        r.restarts = attempt;
+        Ok(())
+    }
+
+    /// Starts the process of `spec` (restart number `attempt`, if one), its output into its
+    /// log; returns its pid.
+    fn start(&mut self, spec: &ChildSpec, attempt: Option<u32>) -> Result<Option<u32>, FleetError> {
         let name = spec.name.as_str();
         let path = self.binary(spec.binary)?;
         let log_path = self.logs.join(format!("{name}.log"));
-        let log = std::fs::File::create(&log_path).map_err(|e| FleetError::io(&log_path, e))?;
+        let mut log = std::fs::OpenOptions::new()
+            .create(true)
+            .write(true)
+            .append(attempt.is_some())
+            .truncate(attempt.is_none())
+            .open(&log_path)
+            .map_err(|e| FleetError::io(&log_path, e))?;
+        if let Some(n) = attempt {
+            std::io::Write::write_all(&mut log, format!("--- fleet: restart {n} ---\n").as_bytes())
+                .map_err(|e| FleetError::io(&log_path, e))?;
+        }
         let err_log = log.try_clone().map_err(|e| FleetError::io(&log_path, e))?;
         let mut command = tokio::process::Command::new(&path);
         command
@@ -130,47 +203,74 @@ impl Supervisor {
             let status = child.wait().await.ok();
             let _ = tx.send(Exit { name: n, status });
         });
-        self.running.push(Running {
-            name: name.to_owned(),
-            pid,
-            exited: false,
-        });
-        Ok(())
+        Ok(pid)
+    }
+
+    /// Whether child `name` resumes from a snapshot when restarted (the simulator and the
+    /// agents; the planner and the tracker start afresh).
+    pub fn resumes(&self, name: &str) -> bool {
+        self.running
+            .iter()
+            .any(|r| r.spec.name == name && matches!(r.spec.binary, "simulator" | "robot-agent"))
     }
 
     /// The next child to exit.
     pub async fn next_exit(&mut self) -> Option<Exit> {
         let exit = self.exits.recv().await?;
-        if let Some(r) = self.running.iter_mut().find(|r| r.name == exit.name) {
+        if let Some(r) = self.running.iter_mut().find(|r| r.spec.name == exit.name) {
             r.exited = true;
         }
         Some(exit)
     }
 
-    /// What the exit of a child means for the run, while it goes: the ending and the problem
-    /// to report. `interrupted` says that Ctrl-C was pressed (a Ctrl-C on a terminal reaches
-    /// the children too).
-    pub fn verdict(&self, exit: Option<&Exit>, interrupted: bool) -> (Ending, Option<String>) {
+    /// What the exit of a child means for the run, while it goes: a restart, or the ending
+    /// and the problem to report. `interrupted` says that Ctrl-C was pressed (a Ctrl-C on a
+    /// terminal reaches the children too).
+    pub fn verdict(&self, exit: Option<&Exit>, interrupted: bool) -> Verdict {
         if interrupted {
-            return (Ending::Interrupted, None);
+            return Verdict::End(Ending::Interrupted, None);
         }
-        match exit {
-            // The simulator ends by itself only at `--until`, past the time limit; the ticks
-            // that say so may still be queued behind its exit.
-            Some(exit) if exit.name == "simulator" && exit.status.is_some_and(|s| s.success()) => {
-                (Ending::TimeLimit, None)
-            }
-            Some(exit) => (
+        let Some(exit) = exit else {
+            return Verdict::End(Ending::ChildDied, None);
+        };
+        // The simulator ends by itself only at `--until`, past the time limit; the ticks that
+        // say so may still be queued behind its exit.
+        if exit.name == "simulator" && exit.status.is_some_and(|s| s.success()) {
+            return Verdict::End(Ending::TimeLimit, None);
+        }
+        let reason = exit
+            .status
+            .map_or("unknown status".into(), |s| s.to_string());
+        let restarts = self
+            .running
+            .iter()
+            .find(|r| r.spec.name == exit.name)
+            .map_or(0, |r| r.restarts);
+        let log = self.log_of(&exit.name);
+        match self.policy.restart {
+            RestartPolicy::OnFailure if restarts < self.policy.max_restarts => Verdict::Restart {
+                name: exit.name.clone(),
+                attempt: restarts + 1,
+                after: self.policy.backoff(restarts + 1),
+                reason,
+            },
+            RestartPolicy::OnFailure => Verdict::End(
                 Ending::ChildDied,
                 Some(format!(
-                    "{} exited ({}) before the run ended; see {}",
+                    "{} exited ({reason}) again after {restarts} restarts (max_restarts = {}); see {}",
                     exit.name,
-                    exit.status
-                        .map_or("unknown status".into(), |s| s.to_string()),
-                    self.log_of(&exit.name).display()
+                    self.policy.max_restarts,
+                    log.display()
                 )),
             ),
-            None => (Ending::ChildDied, None),
+            RestartPolicy::Never => Verdict::End(
+                Ending::ChildDied,
+                Some(format!(
+                    "{} exited ({reason}) before the run ended (restart = \"never\"); see {}",
+                    exit.name,
+                    log.display()
+                )),
+            ),
         }
     }
 
@@ -197,9 +297,9 @@ impl Supervisor {
         let mut killed = Vec::new();
         for r in self.running.iter().filter(|r| !r.exited) {
             if let Some(pid) = r.pid {
-                warn!(name = %r.name, ?grace, "did not stop after SIGINT; killing it");
+                warn!(name = %r.spec.name, ?grace, "did not stop after SIGINT; killing it");
                 let _ = kill(Pid::from_raw(pid as i32), Signal::SIGKILL);
-                killed.push(r.name.clone());
+                killed.push(r.spec.name.clone());
             }
         }
         while self.running.iter().any(|r| !r.exited) {
@@ -218,28 +318,80 @@ mod tests {
     use std::os::unix::process::ExitStatusExt;
 
     #[test]
-    fn an_exit_is_judged_by_who_exited_and_how() {
+    fn an_exit_is_judged_by_who_exited_how_and_the_restart_policy() {
         let dir = std::env::temp_dir().join(format!("fleet-sup-{}", std::process::id()));
-        let sup = Supervisor::new(&dir, &dir.join("logs"), Vec::new(), "p".into()).expect("logs");
+        let never = RunSettings {
+            restart: RestartPolicy::Never,
+            ..RunSettings::default()
+        };
+        let sup =
+            Supervisor::new(&dir, &dir.join("logs"), Vec::new(), "p".into(), never).expect("logs");
         let exit = |name: &str, code: i32| Exit {
             name: name.into(),
             status: Some(ExitStatus::from_raw(code << 8)),
         };
         assert_eq!(
             sup.verdict(Some(&exit("simulator", 0)), false),
-            (Ending::TimeLimit, None)
+            Verdict::End(Ending::TimeLimit, None)
         );
-        let (ending, problem) = sup.verdict(Some(&exit("tracker", 1)), false);
+        let Verdict::End(ending, Some(problem)) = sup.verdict(Some(&exit("tracker", 1)), false)
+        else {
+            panic!("never restarts");
+        };
         assert_eq!(ending, Ending::ChildDied);
-        assert!(problem.is_some_and(|p| p.contains("tracker exited") && p.contains("tracker.log")));
-        assert_eq!(
-            sup.verdict(Some(&exit("simulator", 1)), false).0,
-            Ending::ChildDied
-        );
+        assert!(problem.contains("tracker exited") && problem.contains("tracker.log"));
         assert_eq!(
             sup.verdict(Some(&exit("tracker", 1)), true),
-            (Ending::Interrupted, None)
+            Verdict::End(Ending::Interrupted, None)
         );
+
+        let mut sup = Supervisor::new(
+            &dir,
+            &dir.join("logs"),
+            Vec::new(),
+            "p".into(),
+            RunSettings::default(),
+        )
+        .expect("logs");
+        // A child of the run that died: restarted, each time after a longer backoff, until
+        // its restarts are used up.
+        sup.running.push(Running {
+            spec: ChildSpec {
+                name: "tracker".into(),
+                binary: "obstacle-tracker",
+                args: Vec::new(),
+            },
+            pid: None,
+            exited: true,
+            restarts: 0,
+        });
+        let mut backoffs = Vec::new();
+        for attempt in 1..=3 {
+            match sup.verdict(Some(&exit("tracker", 137)), false) {
+                Verdict::Restart {
+                    name,
+                    attempt: a,
+                    after,
+                    reason,
+                } => {
+                    assert_eq!((name.as_str(), a), ("tracker", attempt));
+                    assert!(reason.contains("137"), "{reason}");
+                    backoffs.push(after);
+                }
+                other => panic!("restart {attempt}: {other:?}"),
+            }
+            sup.running[0].restarts = attempt;
+        }
+        assert!(
+            backoffs.windows(2).all(|w| w[1] == w[0] * 2),
+            "{backoffs:?}"
+        );
+        let Verdict::End(Ending::ChildDied, Some(problem)) =
+            sup.verdict(Some(&exit("tracker", 137)), false)
+        else {
+            panic!("restarts used up");
+        };
+        assert!(problem.contains("after 3 restarts"), "{problem}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -43,6 +43,9 @@ pub enum Role {
     Agent,
     /// A client or tool.
     Client,
+    /// A robot whose agent a supervisor restarts when it dies (token id: the robot). While
+    /// the token is up, the lockstep clock waits for that robot through its agent's absence.
+    Supervised,
 }
 
 impl fmt::Display for Role {
@@ -53,6 +56,7 @@ impl fmt::Display for Role {
             Role::Tracker => "tracker",
             Role::Agent => "agent",
             Role::Client => "client",
+            Role::Supervised => "supervised",
         })
     }
 }

@@ -418,23 +418,65 @@ pub struct RunSettings {
     /// Seconds of fleet clock by which every robot must have arrived.
     #[serde(default = "default_time_limit")]
     pub time_limit: f64,
+    /// What the launcher does when a child process dies.
+    #[serde(default)]
+    pub restart: RestartPolicy,
+    /// Restarts allowed per child; one more death ends the run.
+    #[serde(default = "default_max_restarts")]
+    pub max_restarts: u32,
+    /// Wall seconds before the first restart of a child; each further restart of the same
+    /// child waits twice as long as the one before, at most 30 s.
+    #[serde(default = "default_restart_backoff")]
+    pub restart_backoff: f64,
+}
+
+/// What the launcher does when a child process dies (`[run] restart`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    /// Start it again, resuming where the fleet is (up to `max_restarts` times).
+    #[default]
+    OnFailure,
+    /// End the run (`child_died`).
+    Never,
 }
 
 fn default_time_limit() -> f64 {
     300.0
 }
 
+fn default_max_restarts() -> u32 {
+    3
+}
+
+fn default_restart_backoff() -> f64 {
+    0.2
+}
+
 impl Default for RunSettings {
     fn default() -> Self {
         RunSettings {
             time_limit: default_time_limit(),
+            restart: RestartPolicy::default(),
+            max_restarts: default_max_restarts(),
+            restart_backoff: default_restart_backoff(),
         }
     }
 }
 
 impl RunSettings {
     pub(crate) fn check(&self) -> Result<(), Invalid> {
-        validate::positive("time_limit", self.time_limit)
+        validate::positive("time_limit", self.time_limit)?;
+        validate::non_negative("restart_backoff", self.restart_backoff)?;
+        validate::ensure(self.restart_backoff <= 60.0, "restart_backoff", || {
+            format!("must be at most 60 s, got {}", self.restart_backoff)
+        })
+    }
+
+    /// The wall time to wait before restart number `n` (1 for the first) of a child.
+    pub fn backoff(&self, n: u32) -> std::time::Duration {
+        let doubled = self.restart_backoff * 2f64.powi(n.saturating_sub(1).min(16) as i32);
+        std::time::Duration::from_secs_f64(doubled.min(30.0))
     }
 }
 

@@ -178,6 +178,21 @@ impl Driver {
         self.rejoin();
     }
 
+    /// Puts the robot back where a run under way left it: at the pose of its last `state`, on
+    /// its last path `waypoints`, aiming at the key point ahead of the pose (its progress).
+    /// An agent restarted in the middle of a run calls it instead of asking for a path; the
+    /// robot never goes back to its start.
+    pub fn resume(&mut self, waypoints: &[Point], state: &RobotState) {
+        self.position = to_vector(state.position);
+        self.heading = state.heading;
+        self.velocity = to_vector(state.velocity);
+        self.set_path(waypoints);
+        if state.mode == RobotMode::Arrived {
+            self.mode = RobotMode::Arrived;
+            self.velocity = Vector::ZERO;
+        }
+    }
+
     /// Its state at fleet time `stamp`.
     pub fn state(&self, stamp: f64) -> RobotState {
         RobotState {
@@ -411,6 +426,37 @@ speed = 2.0
         let st = d.step(0.2, s.clock.step, &[], true);
         assert_eq!(st.mode, RobotMode::Following);
         assert!(d.position().x > at.x);
+    }
+
+    #[test]
+    fn a_resumed_robot_goes_on_from_its_last_state() {
+        let (s, mut d) = open();
+        let path = [[10.0, 50.0], [40.0, 50.0], [60.0, 50.0], [90.0, 50.0]];
+        let last = RobotState {
+            version: PROTOCOL_VERSION,
+            robot: "r1".into(),
+            stamp: 20.0,
+            position: [50.0, 50.5],
+            velocity: [2.0, 0.0],
+            heading: 0.1,
+            mode: RobotMode::Following,
+        };
+        d.resume(&path, &last);
+        assert_eq!(
+            d.target, 2,
+            "progress: between the second and third key points"
+        );
+        let st = d.state(20.0);
+        assert_eq!((st.position, st.heading), (last.position, last.heading));
+        let next = d.step(20.0, s.clock.step, &[], true);
+        assert!(next.position[0] > 50.0, "on towards the goal: {next:?}");
+        let mut arrived = last.clone();
+        arrived.mode = RobotMode::Arrived;
+        d.resume(&path, &arrived);
+        assert_eq!(
+            d.step(20.1, s.clock.step, &[], true).mode,
+            RobotMode::Arrived
+        );
     }
 
     #[test]

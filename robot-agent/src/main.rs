@@ -42,6 +42,10 @@ struct Cli {
     /// Seconds of fleet time blocked (every arc colliding) before asking for a new path.
     #[arg(long, default_value_t = 3.0, value_parser = cli::positive)]
     replan_after: f64,
+    /// Resume a run under way from this snapshot (written by the launcher that restarts the
+    /// agent): each robot goes on from its last state, on its last path.
+    #[arg(long)]
+    resume_from: Option<std::path::PathBuf>,
     /// Wall seconds to keep trying to get the first path.
     #[arg(long, default_value_t = 120.0, value_parser = cli::positive)]
     plan_patience: f64,
@@ -75,6 +79,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
     config.stale_after = cli.stale_after;
     config.driver.replan_after = cli.replan_after;
     config.plan_patience = std::time::Duration::from_secs_f64(cli.plan_patience);
+    config.resume = cli
+        .resume_from
+        .as_deref()
+        .map(proto::snapshot::Snapshot::load)
+        .transpose()?;
     let transport = TransportConfig::from(&cli.transport);
     cli::run_with_bus(transport, Role::Agent, |bus, shutdown| async move {
         let stats = Arc::new(AgentStats::default());

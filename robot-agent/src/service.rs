@@ -27,6 +27,7 @@ use proto::Scenario;
 use proto::keys::Role;
 use proto::msg::{Clock, ErrorCode, Plan, RobotState, TrackBatch};
 use proto::settings::ClockMode;
+use proto::snapshot::Snapshot;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
@@ -87,6 +88,10 @@ pub struct AgentConfig {
     pub plan_timeout: Duration,
     /// How long to keep trying to get the first path before giving up.
     pub plan_patience: Duration,
+    /// Where the run is, for an agent restarted in the middle of it: each robot resumes from
+    /// its last state on its last path, and the others' states and the tracks are the first
+    /// inputs.
+    pub resume: Option<Snapshot>,
 }
 
 impl AgentConfig {
@@ -101,6 +106,7 @@ impl AgentConfig {
             stale_after: 0.5,
             plan_timeout: Duration::from_secs(30),
             plan_patience: Duration::from_secs(120),
+            resume: None,
         }
     }
 
@@ -253,6 +259,27 @@ struct Ticks {
 }
 
 impl Ticks {
+    /// Starts from `snapshot`: the ticks the hosted robots already answered are behind, the
+    /// other robots' states and the tracks are the first inputs.
+    fn resume(&mut self, snapshot: &Snapshot, hosted: &HashSet<&str>, step: f64) {
+        self.last_tick = snapshot
+            .states
+            .iter()
+            .filter(|s| hosted.contains(s.robot.as_str()))
+            .map(|s| s.stamp - step)
+            .reduce(f64::min);
+        for state in snapshot
+            .states
+            .iter()
+            .filter(|s| !hosted.contains(s.robot.as_str()))
+        {
+            self.inputs.take(Input::Peer(state.clone()));
+        }
+        if let Some(tracks) = &snapshot.tracks {
+            self.inputs.take(Input::Tracks(tracks.clone()));
+        }
+    }
+
     /// The step of tick `t`, or `None` for a tick that does not move forward (ignored). On a
     /// real-time clock the step is the time since the last tick, at most 5 steps.
     fn advance(&mut self, t: f64, realtime: bool, step: f64) -> Option<f64> {
@@ -278,13 +305,26 @@ async fn host(
     stats: &AgentStats,
 ) -> Result<Option<Vec<Hosted>>, AgentError> {
     let scenario = &config.scenario;
-    let keys = bus.keys();
     let mut hosted = Vec::new();
     for id in &config.robots {
         let robot = scenario
             .robot(id)
             .ok_or_else(|| AgentError::UnknownRobot(id.clone()))?;
         let mut driver = Driver::new(robot, scenario, config.driver.clone());
+        let resumed = config
+            .resume
+            .as_ref()
+            .and_then(|s| Some((s.state(id)?, s.path(id)?)));
+        if let Some((last, plan)) = resumed {
+            driver.resume(&plan.waypoints, last);
+            info!(robot = %id, stamp = last.stamp, position = ?last.position, "resumed from the last state");
+            hosted.push(Hosted {
+                driver,
+                state: hot_state(bus, id).await?,
+                path: path_publisher(bus, id).await?,
+            });
+            continue;
+        }
         let Some(plan) = client.plan(&driver, None, config.plan_patience).await? else {
             return Ok(None);
         };
@@ -297,12 +337,8 @@ async fn host(
         }
         driver.set_path(&plan.waypoints);
         stats.plans.fetch_add(1, Ordering::Relaxed);
-        let state = bus
-            .hot_publisher::<RobotState>(&keys.robot_state(id).map_err(TransportError::from)?)
-            .await?;
-        let path = bus
-            .publisher::<Plan>(&keys.robot_path(id).map_err(TransportError::from)?)
-            .await?;
+        let state = hot_state(bus, id).await?;
+        let path = path_publisher(bus, id).await?;
         path.put(&plan).await?;
         hosted.push(Hosted {
             driver,
@@ -311,6 +347,18 @@ async fn host(
         });
     }
     Ok(Some(hosted))
+}
+
+/// The publisher of robot `id`'s states.
+async fn hot_state(bus: &Bus, id: &str) -> Result<HotPublisher<RobotState>, AgentError> {
+    let key = bus.keys().robot_state(id).map_err(TransportError::from)?;
+    Ok(bus.hot_publisher(&key).await?)
+}
+
+/// The publisher of robot `id`'s paths.
+async fn path_publisher(bus: &Bus, id: &str) -> Result<MessagePublisher<Plan>, AgentError> {
+    let key = bus.keys().robot_path(id).map_err(TransportError::from)?;
+    Ok(bus.publisher(&key).await?)
 }
 
 /// Drives hosted robot `h` through tick `t` (step `dt`) among `movers`, replanning first when
@@ -382,8 +430,8 @@ pub async fn run(
     let Some(mut hosted) = host(&bus, &config, &client, &stats).await? else {
         return Ok(());
     };
-    // 2. Where the robots are, then who they are.
-    if !config.realtime {
+    // 2. Where the robots are, then who they are. A resumed run's simulator has the poses.
+    if !config.realtime && config.resume.is_none() {
         for h in &hosted {
             h.state.publish(&h.driver.state(0.0)).await?;
         }
@@ -399,6 +447,9 @@ pub async fn run(
         barrier: Barrier::new(peer_ids, &scenario.sensors),
         last_tick: None,
     };
+    if let Some(snapshot) = &config.resume {
+        ticks.resume(snapshot, &hosted_ids, scenario.clock.step);
+    }
     let radius_of: HashMap<&str, f64> = scenario
         .robots
         .iter()

@@ -33,6 +33,11 @@ pub struct Barrier {
     members: HashMap<String, Member>,
     /// Robots dropped after the timeout: out of the barrier until they report again.
     silent: HashSet<String>,
+    /// Robots a supervisor restarts: when their agent goes away they stay members (the clock
+    /// waits for them) and are not timed out until their agent is back.
+    supervised: HashSet<String>,
+    /// Supervised members whose agent is away (being restarted).
+    away: HashSet<String>,
     /// The stamp of each robot's latest state.
     latest: HashMap<String, f64>,
     timeout: Duration,
@@ -47,6 +52,8 @@ pub enum Change {
     Unknown,
     /// A member's agent went away; it left the barrier.
     Left,
+    /// A supervised member's agent went away; the barrier waits for its restart.
+    Away,
     /// An agent that was not a member went away.
     Gone,
 }
@@ -59,6 +66,8 @@ impl Barrier {
             up: HashSet::new(),
             members: HashMap::new(),
             silent: HashSet::new(),
+            supervised: HashSet::new(),
+            away: HashSet::new(),
             latest: HashMap::new(),
             timeout,
         }
@@ -67,6 +76,7 @@ impl Barrier {
     /// Robot `id`'s agent is up.
     pub fn up(&mut self, id: String) -> Change {
         if self.known.contains(&id) {
+            self.away.remove(&id);
             self.up.insert(id);
             Change::Up
         } else {
@@ -74,12 +84,39 @@ impl Barrier {
         }
     }
 
-    /// Robot `id`'s agent is gone.
+    /// Robot `id`'s agent is gone. A supervised member stays in the barrier, away.
     pub fn down(&mut self, id: &str) -> Change {
-        let left = self.members.remove(id).is_some();
         self.up.remove(id);
         self.silent.remove(id);
-        if left { Change::Left } else { Change::Gone }
+        if self.supervised.contains(id) && self.members.contains_key(id) {
+            self.away.insert(id.to_owned());
+            return Change::Away;
+        }
+        if self.members.remove(id).is_some() {
+            Change::Left
+        } else {
+            Change::Gone
+        }
+    }
+
+    /// Whether robot `id` is supervised: `true` from its supervisor's token on, `false` when
+    /// the token goes (then a member that is away leaves).
+    pub fn supervise(&mut self, id: &str, supervised: bool) {
+        if supervised {
+            self.supervised.insert(id.to_owned());
+        } else {
+            self.supervised.remove(id);
+            if self.away.remove(id) {
+                self.members.remove(id);
+            }
+        }
+    }
+
+    /// The members whose agent is away, sorted.
+    pub fn away(&self) -> Vec<&str> {
+        let mut away: Vec<&str> = self.away.iter().map(String::as_str).collect();
+        away.sort_unstable();
+        away
     }
 
     /// Whether an agent of every known robot is up.
@@ -133,11 +170,13 @@ impl Barrier {
             .all(|m| m.reported >= next - STAMP_EPS)
     }
 
-    /// When the first member times out; `fallback` with no member.
+    /// When the first member times out; `fallback` with no member that can (members away
+    /// do not time out).
     pub fn deadline(&self, fallback: Instant) -> Instant {
         self.members
-            .values()
-            .map(|m| m.since + self.timeout)
+            .iter()
+            .filter(|(id, _)| !self.away.contains(*id))
+            .map(|(_, m)| m.since + self.timeout)
             .min()
             .unwrap_or(fallback)
     }
@@ -149,7 +188,11 @@ impl Barrier {
         let mut late: Vec<String> = self
             .members
             .iter()
-            .filter(|(_, m)| m.reported < next - STAMP_EPS && m.since + timeout <= now)
+            .filter(|(id, m)| {
+                m.reported < next - STAMP_EPS
+                    && m.since + timeout <= now
+                    && !self.away.contains(*id)
+            })
             .map(|(id, _)| id.clone())
             .collect();
         late.sort_unstable();
@@ -210,6 +253,41 @@ mod tests {
         assert_eq!(b.down("r2"), Change::Left);
         assert_eq!(b.down("r2"), Change::Gone);
         assert_eq!(b.robots_seen(), 2);
+    }
+
+    #[test]
+    fn a_supervised_member_is_waited_for_through_its_restart() {
+        let timeout = Duration::from_secs(1);
+        let mut b = Barrier::new(["r1", "r2"], timeout);
+        b.up("r1".into());
+        b.up("r2".into());
+        b.supervise("r2", true);
+        let t0 = Instant::now();
+        b.begin(t0);
+        b.reported("r1", 0.1, t0);
+        b.reported("r2", 0.1, t0);
+        b.begin(t0);
+        b.reported("r1", 0.2, t0);
+        assert_eq!(b.down("r2"), Change::Away);
+        assert_eq!(b.away(), ["r2"]);
+        assert!(!b.complete(0.2), "the clock waits for the restart");
+        let later = t0 + 10 * timeout;
+        assert!(b.drop_late(0.2, later).is_empty(), "away is not silent");
+        assert_eq!(b.deadline(later), t0 + timeout, "r1 still times out");
+        // Back: it answers and the tick completes.
+        assert_eq!(b.up("r2".into()), Change::Up);
+        assert!(b.away().is_empty());
+        b.begin(later);
+        b.reported("r2", 0.2, later);
+        assert!(b.complete(0.2));
+        // Without the supervisor, a death leaves the barrier again.
+        b.supervise("r2", false);
+        assert_eq!(b.down("r2"), Change::Left);
+        // A supervisor that goes while its robot is away releases the clock.
+        b.supervise("r1", true);
+        assert_eq!(b.down("r1"), Change::Away);
+        b.supervise("r1", false);
+        assert!(b.is_empty());
     }
 
     #[test]

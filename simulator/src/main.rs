@@ -1,7 +1,7 @@
 //! `simulator`: the simulated world of a scenario on the fleet bus.
 //!
 //! ```text
-//! simulator --scenario scenarios/dynamic.toml [--until 60] [--wait-agents 30]
+//! simulator --scenario scenarios/dynamic.toml [--until 60] [--wait-agents 30] [--resume-from F]
 //! ```
 //!
 //! It publishes detections on `fleet/<ns>/detections/sim`, ground truth on `fleet/<ns>/truth`
@@ -36,6 +36,10 @@ struct Cli {
     /// Before the first tick, wait this many seconds for an agent of every robot.
     #[arg(long, value_parser = cli::non_negative)]
     wait_agents: Option<f64>,
+    /// Resume a run under way from this snapshot (written by the launcher that restarts the
+    /// simulator): the world at the tick after the snapshot's.
+    #[arg(long)]
+    resume_from: Option<PathBuf>,
     /// The detection source's name.
     #[arg(long, default_value = "sim")]
     source: String,
@@ -49,6 +53,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
     config.source = cli.source;
     config.until = cli.until;
     config.wait_agents = cli.wait_agents.map(Duration::from_secs_f64);
+    config.resume = cli
+        .resume_from
+        .as_deref()
+        .map(proto::snapshot::Snapshot::load)
+        .transpose()?;
     let transport = TransportConfig::from(&cli.transport);
     cli::run_with_bus(transport, Role::Simulator, |bus, shutdown| async move {
         let stats = Arc::new(SimStats::default());

@@ -23,6 +23,7 @@ use proto::Scenario;
 use proto::keys::Role;
 use proto::msg::{Clock, DetectionBatch, GroundTruth, PROTOCOL_VERSION, RobotState};
 use proto::settings::ClockMode;
+use proto::snapshot::Snapshot;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
@@ -38,6 +39,9 @@ pub enum SimError {
     /// The bus failed.
     #[error(transparent)]
     Transport(#[from] TransportError),
+    /// The snapshot to resume from does not fit the scenario.
+    #[error("cannot resume from the snapshot: {0}")]
+    Resume(String),
     /// The agents did not all come up in time.
     #[error("no agent announced robots {missing:?} within {wait:?}")]
     Startup {
@@ -59,6 +63,8 @@ pub struct SimConfig {
     pub until: Option<f64>,
     /// Before the first tick, wait at most this long for an agent of every scenario robot.
     pub wait_agents: Option<Duration>,
+    /// Where the run is, for a simulator restarted in the middle of it.
+    pub resume: Option<Snapshot>,
 }
 
 impl SimConfig {
@@ -69,6 +75,7 @@ impl SimConfig {
             source: "sim".into(),
             until: None,
             wait_agents: None,
+            resume: None,
         }
     }
 }
@@ -135,21 +142,28 @@ impl Outputs {
                 contacts: world.take_contacts(),
             })
             .await?;
+        self.tick(world).await
+    }
+
+    /// Publishes the clock tick the world is at.
+    async fn tick(&self, world: &SimWorld) -> Result<(), SimError> {
         self.clock
             .put(&Clock {
                 version: PROTOCOL_VERSION,
-                tick,
-                stamp: now,
+                tick: world.tick(),
+                stamp: world.time(),
             })
             .await?;
         Ok(())
     }
 }
 
-/// What the simulator hears: the robots' states and the agents' liveliness.
+/// What the simulator hears: the robots' states, the agents' liveliness and the supervisor's
+/// tokens.
 struct Inputs {
     states: FanIn<RobotState>,
     alive: AliveWatch,
+    supervised: AliveWatch,
 }
 
 /// When a tick may step: in lockstep when the barrier is complete, else at a wall-clock
@@ -164,24 +178,43 @@ struct Pace {
 enum Waited {
     /// The tick may step.
     Step,
+    /// An agent came (back) up: it may have missed the tick, which is published again before
+    /// the wait goes on.
+    Rejoined,
     /// Shutdown, or the bus closed.
     Stop,
 }
 
 impl Inputs {
-    /// Applies a liveliness change to the barrier, with a log line.
-    fn follow(barrier: &mut Barrier, change: Liveliness) {
+    /// Applies a liveliness change to the barrier, with a log line; `true` when an agent of
+    /// the scenario came up.
+    fn follow(barrier: &mut Barrier, change: Liveliness) -> bool {
         match change {
             Liveliness::Up(id) => {
                 if barrier.up(id.clone()) == Change::Up {
                     debug!(robot = %id, "agent up");
-                } else {
-                    warn!(robot = %id, "an agent announced a robot the scenario does not have");
+                    return true;
                 }
+                warn!(robot = %id, "an agent announced a robot the scenario does not have");
             }
+            Liveliness::Down(id) => match barrier.down(&id) {
+                Change::Left => info!(robot = %id, "agent gone; dropped from the lockstep barrier"),
+                Change::Away => info!(robot = %id, "agent gone; the clock waits for its restart"),
+                Change::Up | Change::Unknown | Change::Gone => {}
+            },
+        }
+        false
+    }
+
+    /// Applies a supervisor's token change to the barrier.
+    fn follow_supervisor(barrier: &mut Barrier, change: Liveliness) {
+        match change {
+            Liveliness::Up(id) => barrier.supervise(&id, true),
             Liveliness::Down(id) => {
-                if barrier.down(&id) == Change::Left {
-                    info!(robot = %id, "agent gone; dropped from the lockstep barrier");
+                let away = barrier.away().contains(&id.as_str());
+                barrier.supervise(&id, false);
+                if away {
+                    warn!(robot = %id, "its supervisor is gone while its agent is away; not waiting for it");
                 }
             }
         }
@@ -217,7 +250,13 @@ impl Inputs {
             tokio::select! {
                 _ = shutdown.cancelled() => return Ok(false),
                 change = self.alive.recv() => match change {
-                    Some(change) => Self::follow(barrier, change),
+                    Some(change) => {
+                        Self::follow(barrier, change);
+                    }
+                    None => return Ok(false),
+                },
+                change = self.supervised.recv() => match change {
+                    Some(change) => Self::follow_supervisor(barrier, change),
                     None => return Ok(false),
                 },
                 _ = tokio::time::sleep_until(until) => {
@@ -249,14 +288,21 @@ impl Inputs {
         let tick_start = Instant::now();
         // What already came counts before the barrier is judged: an agent that came up while
         // the barrier was empty (a free-running clock never waits) joins at this tick.
+        while let Some(change) = self.supervised.try_recv() {
+            Self::follow_supervisor(barrier, change);
+        }
+        let mut rejoined = false;
         while let Some(change) = self.alive.try_recv() {
-            Self::follow(barrier, change);
+            rejoined |= Self::follow(barrier, change);
         }
         while let Some(state) = self.states.try_recv() {
             Self::apply(world, barrier, &state, tick_start, stats);
         }
         barrier.begin(tick_start);
         loop {
+            if lockstep && rejoined {
+                return Waited::Rejoined;
+            }
             if lockstep && barrier.complete(next) {
                 return Waited::Step;
             }
@@ -268,7 +314,11 @@ impl Inputs {
             tokio::select! {
                 _ = shutdown.cancelled() => return Waited::Stop,
                 change = self.alive.recv() => match change {
-                    Some(change) => Self::follow(barrier, change),
+                    Some(change) => rejoined = Self::follow(barrier, change),
+                    None => return Waited::Stop,
+                },
+                change = self.supervised.recv() => match change {
+                    Some(change) => Self::follow_supervisor(barrier, change),
                     None => return Waited::Stop,
                 },
                 state = self.states.recv() => {
@@ -308,6 +358,7 @@ pub async fn run(
     let mut inputs = Inputs {
         states,
         alive: bus.watch_alive(Role::Agent).await?,
+        supervised: bus.watch_alive(Role::Supervised).await?,
     };
     let _token = bus.announce(Role::Simulator, &config.source).await?;
     let timeout = Duration::from_secs_f64(scenario.clock.agent_timeout);
@@ -318,6 +369,19 @@ pub async fn run(
         return Ok(());
     }
     let mut world = SimWorld::new(scenario);
+    if let Some(snapshot) = &config.resume {
+        let (tick, stamp) = snapshot.next_tick(scenario.clock.step);
+        world
+            .resume(tick, &snapshot.states)
+            .map_err(SimError::Resume)?;
+        info!(
+            tick,
+            stamp,
+            robots = snapshot.states.len(),
+            "resuming the world of a run under way"
+        );
+    }
+    let first_tick = world.tick();
     let mut sensor = Sensor::new(&scenario.sensors);
     let step = scenario.clock.step;
     let lockstep = scenario.clock.mode == ClockMode::Lockstep;
@@ -337,18 +401,24 @@ pub async fn run(
         }
         let pace = Pace {
             lockstep,
-            wall_deadline: period.map(|p| started + p.mul_f64((tick + 1) as f64)),
+            wall_deadline: period.map(|p| started + p.mul_f64((tick - first_tick + 1) as f64)),
         };
-        let waited = inputs
-            .wait(
-                &mut world,
-                &mut barrier,
-                now + step,
-                pace,
-                &shutdown,
-                &stats,
-            )
-            .await;
+        let waited = loop {
+            match inputs
+                .wait(
+                    &mut world,
+                    &mut barrier,
+                    now + step,
+                    pace,
+                    &shutdown,
+                    &stats,
+                )
+                .await
+            {
+                Waited::Rejoined => outputs.tick(&world).await?,
+                other => break other,
+            }
+        };
         if let Waited::Stop = waited {
             break;
         }

@@ -125,6 +125,26 @@ impl SimWorld {
         }
     }
 
+    /// Puts the world at tick `tick` of a run that was under way: the moving obstacles where
+    /// the fleet time puts them, each robot of `states` at its pose (a restarted simulator
+    /// resuming from a [`proto::snapshot::Snapshot`]). Contacts begin afresh from there.
+    ///
+    /// # Errors
+    /// The first state refused (a robot the scenario does not know).
+    pub fn resume(&mut self, tick: u64, states: &[RobotState]) -> Result<(), String> {
+        self.tick = tick;
+        let now = self.time();
+        for (m, &handle) in self.scenario.moving.iter().zip(&self.moving) {
+            if let Some(body) = self.physics.bodies.get_mut(handle) {
+                body.set_translation(v(m.state_at(now).position), true);
+            }
+        }
+        for state in states {
+            self.set_robot(state)?;
+        }
+        Ok(())
+    }
+
     /// The current tick.
     pub fn tick(&self) -> u64 {
         self.tick
@@ -357,6 +377,32 @@ step = 0.1
         let mut other = state([1.0, 1.0]);
         other.robot = "ghost".into();
         assert!(w.set_robot(&other).is_err());
+    }
+
+    #[test]
+    fn a_resumed_world_is_the_world_that_ran_to_the_same_tick() {
+        let s = scenario();
+        let mut ran = SimWorld::new(&s);
+        ran.set_robot(&state([10.0, 50.0])).expect("known robot");
+        for _ in 0..25 {
+            ran.step();
+        }
+        let mut resumed = SimWorld::new(&s);
+        resumed
+            .resume(25, &[state([10.0, 50.0])])
+            .expect("known robot");
+        assert_eq!(resumed.tick(), 25);
+        assert_eq!(resumed.truth(), ran.truth());
+        assert_eq!(
+            resumed.robots().collect::<Vec<_>>(),
+            vec![("r1", [10.0, 50.0])]
+        );
+        ran.step();
+        resumed.step();
+        assert_eq!(resumed.truth(), ran.truth());
+        let mut ghost = state([1.0, 1.0]);
+        ghost.robot = "ghost".into();
+        assert!(SimWorld::new(&s).resume(3, &[ghost]).is_err());
     }
 
     #[test]
