@@ -14,6 +14,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use fleet::{Ending, LaunchConfig};
 use proto::codec::WireEncoding;
+use proto::settings::RestartPolicy;
 
 #[derive(Parser)]
 #[command(name = "fleet", version, about = "Runs a fleet scenario end to end")]
@@ -63,6 +64,10 @@ struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// What to do when a child dies, instead of the scenario's `[run] restart`: `on-failure`
+    /// (start it again where the fleet is) or `never` (end the run).
+    #[arg(long)]
+    restart: Option<RestartPolicy>,
 }
 
 fn run(args: RunArgs) -> Result<ExitCode> {
@@ -77,6 +82,7 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     options.zenoh_config = args.config;
     options.encoding = args.encoding;
     options.progress = !args.quiet;
+    options.restart = args.restart;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -3,9 +3,8 @@
 //!
 //! [`Latest`] follows the events of the run (the latest tick, every robot's latest state and
 //! path) and the tracks; at a restart it becomes a [`Snapshot`] file that the simulator or an
-//! agent resumes from (`--resume-from`). The planner and the tracker keep nothing a run needs:
-//! they start afresh (agents ask again; tracks are rebuilt from fresh detections, with new
-//! ids).
+//! agent or the tracker resumes from (`--resume-from`). The planner keeps nothing a run needs:
+//! it starts afresh, and the agents ask again.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -69,6 +69,8 @@ pub struct LaunchConfig {
     pub progress: bool,
     /// How long the planner and tracker may take to come up.
     pub startup: Duration,
+    /// The restart policy, instead of the scenario's.
+    pub restart: Option<RestartPolicy>,
 }
 
 impl LaunchConfig {
@@ -87,6 +89,7 @@ impl LaunchConfig {
             encoding: WireEncoding::Bincode,
             progress: true,
             startup: Duration::from_secs(60),
+            restart: None,
         }
     }
 }
@@ -185,7 +188,10 @@ struct Prepared {
 
 impl Prepared {
     fn new(options: &LaunchConfig) -> Result<Prepared, FleetError> {
-        let scenario = Scenario::load(&options.scenario)?;
+        let mut scenario = Scenario::load(&options.scenario)?;
+        if let Some(policy) = options.restart {
+            scenario.run.restart = policy;
+        }
         if scenario.robots.is_empty() {
             return Err(FleetError::NoRobots(options.scenario.clone()));
         }
@@ -597,6 +603,7 @@ pub async fn run(
         for r in &prepared.scenario.robots {
             supervised.push(bus.announce(Role::Supervised, &r.id).await?);
         }
+        supervised.push(bus.announce(Role::SupervisedTracker, "tracker").await?);
     }
     let mut restarts = Restarts::new(prepared.dir.join("snapshots"), started);
     // Check them all before starting any.

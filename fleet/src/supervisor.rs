@@ -206,12 +206,16 @@ impl Supervisor {
         Ok(pid)
     }
 
-    /// Whether child `name` resumes from a snapshot when restarted (the simulator and the
-    /// agents; the planner and the tracker start afresh).
+    /// Whether child `name` resumes from a snapshot when restarted (the simulator, the
+    /// tracker and the agents; the planner keeps nothing and starts afresh).
     pub fn resumes(&self, name: &str) -> bool {
-        self.running
-            .iter()
-            .any(|r| r.spec.name == name && matches!(r.spec.binary, "simulator" | "robot-agent"))
+        self.running.iter().any(|r| {
+            r.spec.name == name
+                && matches!(
+                    r.spec.binary,
+                    "simulator" | "obstacle-tracker" | "robot-agent"
+                )
+        })
     }
 
     /// The next child to exit.

@@ -51,6 +51,10 @@ struct Cli {
     /// This instance's id in its liveliness token.
     #[arg(long, default_value = "tracker")]
     id: String,
+    /// Resume a run under way from this snapshot (written by the launcher that restarts the
+    /// tracker): its last tracks go on, same ids.
+    #[arg(long)]
+    resume_from: Option<std::path::PathBuf>,
     #[command(flatten)]
     transport: cli::TransportArgs,
 }
@@ -72,6 +76,12 @@ fn run(cli: Cli) -> Result<ExitCode> {
             ..TrackerConfig::default()
         },
         id: cli.id,
+        resume: cli
+            .resume_from
+            .as_deref()
+            .map(proto::snapshot::Snapshot::load)
+            .transpose()?
+            .and_then(|s| s.tracks),
     };
     let transport = TransportConfig::from(&cli.transport);
     cli::run_with_bus(transport, Role::Tracker, |bus, shutdown| async move {

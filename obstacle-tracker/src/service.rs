@@ -27,6 +27,8 @@ pub struct TrackerService {
     pub tracker: TrackerConfig,
     /// This instance's id in its liveliness token.
     pub id: String,
+    /// The tracks to go on from, for a tracker restarted in the middle of a run.
+    pub resume: Option<TrackBatch>,
 }
 
 impl Default for TrackerService {
@@ -34,6 +36,7 @@ impl Default for TrackerService {
         TrackerService {
             tracker: TrackerConfig::default(),
             id: "tracker".into(),
+            resume: None,
         }
     }
 }
@@ -72,7 +75,17 @@ pub async fn run(
         .await?;
     let publisher = bus.hot_publisher::<TrackBatch>(&keys.tracks()).await?;
     let _token = bus.announce(Role::Tracker, &config.id).await?;
-    let mut tracker = Tracker::new(config.tracker);
+    let mut tracker = match &config.resume {
+        Some(batch) => {
+            info!(
+                tracks = batch.tracks.len(),
+                stamp = batch.stamp,
+                "resuming the tracks of a run under way"
+            );
+            Tracker::resumed(config.tracker, batch)
+        }
+        None => Tracker::new(config.tracker),
+    };
     info!(key = %keys.all_detections(), "obstacle tracker ready");
     loop {
         let incoming = tokio::select! {

@@ -15,7 +15,7 @@
 use std::collections::HashMap;
 
 use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, Vector2, Vector4};
-use proto::msg::{DetectionBatch, Track};
+use proto::msg::{DetectionBatch, Track, TrackBatch};
 
 use crate::assign::{self, Gated};
 
@@ -172,6 +172,43 @@ impl Tracker {
             next_id: 1,
             last_stamp: HashMap::new(),
         }
+    }
+
+    /// A tracker that goes on from the confirmed tracks it published last (`batch`), as a
+    /// tracker restarted in the middle of a run does: same ids, positions and velocities, so
+    /// that the robots see the obstacles they saw, with no birth delay. The resumed tracks
+    /// are associated with the next detections as any track is, and coast out
+    /// ([`TrackerConfig::max_coast`]) if nothing matches them.
+    pub fn resumed(config: TrackerConfig, batch: &TrackBatch) -> Tracker {
+        let mut tracker = Tracker::new(config);
+        let sp = tracker.config.measurement_std.powi(2);
+        // The velocity of a confirmed track is known to about a tenth of a newborn's.
+        let sv = (tracker.config.initial_speed_std * 0.1).powi(2);
+        for t in &batch.tracks {
+            let (pxx, pxy, pyx, pyy) = t
+                .covariance
+                .map_or((sp, 0.0, 0.0, sp), |c| (c[0], c[1], c[2], c[3]));
+            let mut p = Matrix4::from_diagonal(&Vector4::new(pxx, pyy, sv, sv));
+            p[(0, 1)] = pxy;
+            p[(1, 0)] = pyx;
+            tracker.tracks.push(TrackState {
+                id: t.id,
+                x: Vector4::new(t.position[0], t.position[1], t.velocity[0], t.velocity[1]),
+                p,
+                t: batch.stamp,
+                radius: t.radius,
+                // Unknown: misses are not counted against it, coasting still ends it.
+                source: String::new(),
+                external: None,
+                hits: tracker.config.birth_hits,
+                frames: 0,
+                misses: 0,
+                last_hit: batch.stamp,
+                confirmed: true,
+            });
+            tracker.next_id = tracker.next_id.max(t.id + 1);
+        }
+        tracker
     }
 
     /// The configuration.

@@ -262,3 +262,42 @@ fn bad_batches_are_refused_and_leave_the_tracks_alone() {
         .expect("the valid stream goes on");
     assert_eq!(tracker.tracks(0.5).len(), 1);
 }
+
+#[test]
+fn a_resumed_tracker_goes_on_with_the_same_tracks_at_once() {
+    // A tracker runs 2 s on a straight mover, then "restarts" from what it published last.
+    let truth = |t: f64| [[10.0 + 3.0 * t, 50.0]];
+    let mut sensor = Sensor::new(3, 0.3, 0.0);
+    let mut first = Tracker::new(TrackerConfig::default());
+    for k in 0..=20 {
+        let t = f64::from(k) / RATE;
+        first.update(&sensor.read(t, &truth(t))).expect("accepted");
+    }
+    let last = proto::msg::TrackBatch {
+        version: PROTOCOL_VERSION,
+        stamp: 2.0,
+        tracks: first.tracks(2.0),
+    };
+    assert_eq!(last.tracks.len(), 1);
+    let mut resumed = Tracker::resumed(TrackerConfig::default(), &last);
+    assert_eq!(
+        resumed.tracks(2.0),
+        last.tracks,
+        "the same tracks before any detection"
+    );
+    // The next detection is associated (no birth), the id stays, the velocity is known.
+    let t = 2.1;
+    let summary = resumed
+        .update(&sensor.read(t, &truth(t)))
+        .expect("accepted");
+    assert_eq!((summary.associated, summary.born), (1, 0));
+    let tracks = resumed.tracks(t);
+    assert_eq!(tracks.len(), 1);
+    assert_eq!(tracks[0].id, last.tracks[0].id);
+    assert!((tracks[0].velocity[0] - 3.0).abs() < 0.5, "{:?}", tracks[0]);
+    // A new obstacle gets a fresh id after the resumed ones.
+    let t = 2.2;
+    let batch = sensor.read(t, &[truth(t)[0], [80.0, 80.0]]);
+    assert_eq!(resumed.update(&batch).expect("accepted").born, 1);
+    assert_eq!(resumed.len(), 2);
+}

@@ -46,6 +46,9 @@ pub enum Role {
     /// A robot whose agent a supervisor restarts when it dies (token id: the robot). While
     /// the token is up, the lockstep clock waits for that robot through its agent's absence.
     Supervised,
+    /// The tracker, when a supervisor restarts it (token id: `tracker`). While the token is
+    /// up and no tracker is alive, the lockstep clock waits.
+    SupervisedTracker,
 }
 
 impl fmt::Display for Role {
@@ -57,6 +60,7 @@ impl fmt::Display for Role {
             Role::Agent => "agent",
             Role::Client => "client",
             Role::Supervised => "supervised",
+            Role::SupervisedTracker => "supervised-tracker",
         })
     }
 }

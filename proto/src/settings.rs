@@ -441,6 +441,20 @@ pub enum RestartPolicy {
     Never,
 }
 
+impl std::str::FromStr for RestartPolicy {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "on-failure" => Ok(RestartPolicy::OnFailure),
+            "never" => Ok(RestartPolicy::Never),
+            _ => Err(format!(
+                "unknown restart policy `{s}` (expected on-failure or never)"
+            )),
+        }
+    }
+}
+
 fn default_time_limit() -> f64 {
     300.0
 }

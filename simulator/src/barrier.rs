@@ -38,6 +38,10 @@ pub struct Barrier {
     supervised: HashSet<String>,
     /// Supervised members whose agent is away (being restarted).
     away: HashSet<String>,
+    /// Trackers alive.
+    trackers: HashSet<String>,
+    /// Whether a supervisor restarts the tracker: then no tick steps while none is alive.
+    tracker_supervised: bool,
     /// The stamp of each robot's latest state.
     latest: HashMap<String, f64>,
     timeout: Duration,
@@ -68,6 +72,8 @@ impl Barrier {
             silent: HashSet::new(),
             supervised: HashSet::new(),
             away: HashSet::new(),
+            trackers: HashSet::new(),
+            tracker_supervised: false,
             latest: HashMap::new(),
             timeout,
         }
@@ -110,6 +116,25 @@ impl Barrier {
                 self.members.remove(id);
             }
         }
+    }
+
+    /// A tracker is up (`true`) or gone.
+    pub fn tracker(&mut self, id: &str, up: bool) {
+        if up {
+            self.trackers.insert(id.to_owned());
+        } else {
+            self.trackers.remove(id);
+        }
+    }
+
+    /// Whether a supervisor restarts the tracker.
+    pub fn supervise_tracker(&mut self, supervised: bool) {
+        self.tracker_supervised = supervised;
+    }
+
+    /// Whether the clock waits for a supervised tracker that is being restarted.
+    pub fn tracker_away(&self) -> bool {
+        self.tracker_supervised && self.trackers.is_empty()
     }
 
     /// The members whose agent is away, sorted.
@@ -163,22 +188,23 @@ impl Barrier {
         self.latest.insert(id.to_owned(), stamp);
     }
 
-    /// Whether every member has reported time `next`.
+    /// Whether every member has reported time `next` (and no supervised tracker is away).
     pub fn complete(&self, next: f64) -> bool {
-        self.members
-            .values()
-            .all(|m| m.reported >= next - STAMP_EPS)
+        !self.tracker_away()
+            && self
+                .members
+                .values()
+                .all(|m| m.reported >= next - STAMP_EPS)
     }
 
-    /// When the first member times out; `fallback` with no member that can (members away
-    /// do not time out).
-    pub fn deadline(&self, fallback: Instant) -> Instant {
+    /// When the first member that has not reported `next` times out; `None` when none can
+    /// (all reported, or away: members away do not time out).
+    pub fn deadline(&self, next: f64) -> Option<Instant> {
         self.members
             .iter()
-            .filter(|(id, _)| !self.away.contains(*id))
+            .filter(|(id, m)| !self.away.contains(*id) && m.reported < next - STAMP_EPS)
             .map(|(_, m)| m.since + self.timeout)
             .min()
-            .unwrap_or(fallback)
     }
 
     /// Drops, at `now`, the members that have not reported `next` within the timeout; returns
@@ -237,7 +263,7 @@ mod tests {
         assert!(!b.complete(0.1));
         b.reported("r1", 0.1, t0);
         assert!(!b.complete(0.1), "r2 not yet");
-        assert_eq!(b.deadline(t0), t0 + timeout);
+        assert_eq!(b.deadline(0.1), Some(t0 + timeout));
         assert!(b.drop_late(0.1, t0 + Duration::from_secs(1)).is_empty());
         assert_eq!(b.drop_late(0.1, t0 + timeout), ["r2"]);
         assert!(b.complete(0.1), "without the silent one");
@@ -273,7 +299,8 @@ mod tests {
         assert!(!b.complete(0.2), "the clock waits for the restart");
         let later = t0 + 10 * timeout;
         assert!(b.drop_late(0.2, later).is_empty(), "away is not silent");
-        assert_eq!(b.deadline(later), t0 + timeout, "r1 still times out");
+        assert_eq!(b.deadline(0.2), None, "r1 reported, r2 is away");
+        assert_eq!(b.deadline(0.3), Some(t0 + timeout), "r1 still times out");
         // Back: it answers and the tick completes.
         assert_eq!(b.up("r2".into()), Change::Up);
         assert!(b.away().is_empty());
@@ -296,6 +323,15 @@ mod tests {
         let now = Instant::now();
         b.begin(now);
         assert!(b.is_empty() && b.complete(10.0));
-        assert_eq!(b.deadline(now), now);
+        assert_eq!(b.deadline(10.0), None);
+        // A supervised tracker being restarted holds even a free clock.
+        b.supervise_tracker(true);
+        assert!(!b.complete(10.0));
+        b.tracker("t1", true);
+        assert!(b.complete(10.0));
+        b.tracker("t1", false);
+        assert!(b.tracker_away());
+        b.supervise_tracker(false);
+        assert!(b.complete(10.0));
     }
 }

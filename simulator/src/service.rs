@@ -164,6 +164,8 @@ struct Inputs {
     states: FanIn<RobotState>,
     alive: AliveWatch,
     supervised: AliveWatch,
+    trackers: AliveWatch,
+    supervised_tracker: AliveWatch,
 }
 
 /// When a tick may step: in lockstep when the barrier is complete, else at a wall-clock
@@ -204,6 +206,22 @@ impl Inputs {
             },
         }
         false
+    }
+
+    /// Applies a tracker's liveliness, or the supervisor's token for it, to the barrier.
+    fn follow_tracker(barrier: &mut Barrier, change: Liveliness, supervisor: bool) {
+        let was_away = barrier.tracker_away();
+        match (change, supervisor) {
+            (Liveliness::Up(id), false) => barrier.tracker(&id, true),
+            (Liveliness::Down(id), false) => barrier.tracker(&id, false),
+            (Liveliness::Up(_), true) => barrier.supervise_tracker(true),
+            (Liveliness::Down(_), true) => barrier.supervise_tracker(false),
+        }
+        match (was_away, barrier.tracker_away()) {
+            (false, true) => info!("the tracker is gone; the clock waits for its restart"),
+            (true, false) => info!("the clock goes on"),
+            _ => {}
+        }
     }
 
     /// Applies a supervisor's token change to the barrier.
@@ -291,6 +309,12 @@ impl Inputs {
         while let Some(change) = self.supervised.try_recv() {
             Self::follow_supervisor(barrier, change);
         }
+        while let Some(change) = self.supervised_tracker.try_recv() {
+            Self::follow_tracker(barrier, change, true);
+        }
+        while let Some(change) = self.trackers.try_recv() {
+            Self::follow_tracker(barrier, change, false);
+        }
         let mut rejoined = false;
         while let Some(change) = self.alive.try_recv() {
             rejoined |= Self::follow(barrier, change);
@@ -307,7 +331,10 @@ impl Inputs {
                 return Waited::Step;
             }
             let wake = if lockstep {
-                barrier.deadline(tick_start)
+                // With nobody to time out, only an event ends the wait.
+                barrier
+                    .deadline(next)
+                    .unwrap_or_else(|| tick_start + Duration::from_secs(86_400))
             } else {
                 wall_deadline.unwrap_or(tick_start)
             };
@@ -319,6 +346,14 @@ impl Inputs {
                 },
                 change = self.supervised.recv() => match change {
                     Some(change) => Self::follow_supervisor(barrier, change),
+                    None => return Waited::Stop,
+                },
+                change = self.trackers.recv() => match change {
+                    Some(change) => Self::follow_tracker(barrier, change, false),
+                    None => return Waited::Stop,
+                },
+                change = self.supervised_tracker.recv() => match change {
+                    Some(change) => Self::follow_tracker(barrier, change, true),
                     None => return Waited::Stop,
                 },
                 state = self.states.recv() => {
@@ -359,6 +394,8 @@ pub async fn run(
         states,
         alive: bus.watch_alive(Role::Agent).await?,
         supervised: bus.watch_alive(Role::Supervised).await?,
+        trackers: bus.watch_alive(Role::Tracker).await?,
+        supervised_tracker: bus.watch_alive(Role::SupervisedTracker).await?,
     };
     let _token = bus.announce(Role::Simulator, &config.source).await?;
     let timeout = Duration::from_secs_f64(scenario.clock.agent_timeout);

@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 
 mod gate;
+pub mod launcher;
 pub use gate::ClockGate;
 
 /// The workspace root.
