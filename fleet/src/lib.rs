@@ -14,9 +14,11 @@
 //!   contacts, arrivals; `report.json` and `run.svg`.
 //! - [`initial`]: the initial global paths driven without avoiding (Table 5's first row).
 //! - [`figure`]: `run.svg` in the style of the paper's Fig. 10.
+//! - [`bench`]: `fleet bench restarts`, every kind of child killed in an N-robot run.
 
 use std::path::{Path, PathBuf};
 
+pub mod bench;
 pub mod clock;
 pub mod figure;
 pub mod initial;

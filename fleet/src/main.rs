@@ -27,6 +27,66 @@ struct Cli {
 enum Command {
     /// Run a scenario: planner, tracker, agents and simulator as child processes.
     Run(RunArgs),
+    /// Benchmarks of whole runs.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Kill each kind of child (planner, tracker, simulator, an agent) with SIGKILL at a
+    /// seeded moment of an N-robot run, one run per victim, and tabulate how the runs end.
+    Restarts(RestartsArgs),
+}
+
+#[derive(clap::Args)]
+struct RestartsArgs {
+    /// Robots in the generated lanes scenario.
+    #[arg(long, default_value_t = 24)]
+    robots: usize,
+    /// Robots per agent process.
+    #[arg(long, default_value_t = 4)]
+    robots_per_agent: usize,
+    /// Seed of the kill moments and of the agent killed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Where the runs go.
+    #[arg(long, default_value = "runs/bench-restarts")]
+    out: PathBuf,
+}
+
+fn bench_restarts(args: RestartsArgs) -> Result<ExitCode> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    let rows = runtime.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        fleet::bench::restarts(
+            args.robots.max(1),
+            args.robots_per_agent.max(1),
+            args.seed,
+            &args.out,
+            &shutdown,
+        )
+        .await
+    })?;
+    println!(
+        "{} robots, {} per agent, seed {}; runs in {}",
+        args.robots,
+        args.robots_per_agent,
+        args.seed,
+        args.out.display()
+    );
+    print!("{}", fleet::bench::table(&rows));
+    let all_good = rows
+        .iter()
+        .all(|r| r.ending == Ending::Completed && r.arrived.0 == r.arrived.1 && r.contacts == 0);
+    Ok(if all_good {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 #[derive(clap::Args)]
@@ -131,6 +191,12 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     if let Some(d) = r.min_robot_distance {
         println!("  smallest robot-robot distance: {d:.2}");
     }
+    for x in &r.restarts {
+        println!(
+            "  restarted {} (restart {}) at fleet time {:.1} s: {}",
+            x.child, x.attempt, x.stamp, x.reason
+        );
+    }
     for p in &r.problems {
         println!("  problem: {p}");
     }
@@ -145,13 +211,15 @@ fn run(args: RunArgs) -> Result<ExitCode> {
 fn main() -> ExitCode {
     cli::init_tracing("warn");
     let Cli { command } = Cli::parse();
-    match command {
-        Command::Run(args) => match run(args) {
-            Ok(code) => code,
-            Err(err) => {
-                eprintln!("fleet: {err:#}");
-                ExitCode::from(2)
-            }
-        },
+    let result = match command {
+        Command::Run(args) => run(args),
+        Command::Bench(BenchCommand::Restarts(args)) => bench_restarts(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("fleet: {err:#}");
+            ExitCode::from(2)
+        }
     }
 }
