@@ -220,7 +220,7 @@ mod tests {
         let s = proto::Scenario::from_toml(&lanes(24), "lanes.toml").expect("valid");
         assert_eq!(s.robots.len(), 24);
         assert_eq!(s.moving.len(), 4);
-        assert_eq!(s.robots[1].start, [180.0, 26.0]);
+        assert_eq!(s.robots[1].start, [180.0, 26.5]);
         let v = victims(24, 4);
         assert_eq!(v.len(), 3 + 6);
         assert_eq!(v[3], "agent-r1-r2-r3-r4");

@@ -97,18 +97,9 @@ impl Latest {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use proto::msg::RobotMode;
 
     fn state(robot: &str, stamp: f64) -> RobotState {
-        RobotState {
-            version: PROTOCOL_VERSION,
-            robot: robot.into(),
-            stamp,
-            position: [stamp, 1.0],
-            velocity: [1.0, 0.0],
-            heading: 0.0,
-            mode: RobotMode::Following,
-        }
+        RobotState::at(robot, stamp, [stamp, 1.0])
     }
 
     fn tick(tick: u64) -> Event {

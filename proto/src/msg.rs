@@ -401,6 +401,20 @@ pub struct RobotState {
 message!(RobotState, "RobotState", RobotState::check_values);
 
 impl RobotState {
+    /// Robot `robot` at `position` at fleet time `stamp`, standing still, heading along x,
+    /// following its path: a state to start from in code (set the other fields after).
+    pub fn at(robot: &str, stamp: f64, position: Point) -> RobotState {
+        RobotState {
+            version: PROTOCOL_VERSION,
+            robot: robot.to_owned(),
+            stamp,
+            position,
+            velocity: [0.0, 0.0],
+            heading: 0.0,
+            mode: RobotMode::Following,
+        }
+    }
+
     fn check_values(&self) -> Result<(), Invalid> {
         validate::ensure(!self.robot.is_empty(), "robot", || {
             "must not be empty".into()

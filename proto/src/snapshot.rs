@@ -143,17 +143,11 @@ impl Snapshot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::msg::RobotMode;
 
     fn state(robot: &str, stamp: f64) -> RobotState {
         RobotState {
-            version: PROTOCOL_VERSION,
-            robot: robot.into(),
-            stamp,
-            position: [1.0, 2.0],
             velocity: [0.5, 0.0],
-            heading: 0.0,
-            mode: RobotMode::Following,
+            ..RobotState::at(robot, stamp, [1.0, 2.0])
         }
     }
 

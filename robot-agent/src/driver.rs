@@ -433,13 +433,9 @@ speed = 2.0
         let (s, mut d) = open();
         let path = [[10.0, 50.0], [40.0, 50.0], [60.0, 50.0], [90.0, 50.0]];
         let last = RobotState {
-            version: PROTOCOL_VERSION,
-            robot: "r1".into(),
-            stamp: 20.0,
-            position: [50.0, 50.5],
             velocity: [2.0, 0.0],
             heading: 0.1,
-            mode: RobotMode::Following,
+            ..RobotState::at("r1", 20.0, [50.0, 50.5])
         };
         d.resume(&path, &last);
         assert_eq!(

@@ -209,17 +209,12 @@ fn follow(alive: &mut HashSet<String>, change: Liveliness) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use proto::msg::{PROTOCOL_VERSION, RobotMode};
+    use proto::msg::PROTOCOL_VERSION;
 
     fn state(robot: &str, stamp: f64) -> RobotState {
         RobotState {
-            version: PROTOCOL_VERSION,
-            robot: robot.into(),
-            stamp,
-            position: [stamp, 0.0],
             velocity: [1.0, 0.0],
-            heading: 0.0,
-            mode: RobotMode::Following,
+            ..RobotState::at(robot, stamp, [stamp, 0.0])
         }
     }
 

@@ -300,7 +300,6 @@ fn moving_polygon(points: &[Vector]) -> ColliderBuilder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use proto::msg::{PROTOCOL_VERSION, RobotMode};
 
     fn scenario() -> Scenario {
         Scenario::from_toml(
@@ -329,15 +328,7 @@ step = 0.1
     }
 
     fn state(position: [f64; 2]) -> RobotState {
-        RobotState {
-            version: PROTOCOL_VERSION,
-            robot: "r1".into(),
-            stamp: 0.0,
-            position,
-            velocity: [0.0, 0.0],
-            heading: 0.0,
-            mode: RobotMode::Following,
-        }
+        RobotState::at("r1", 0.0, position)
     }
 
     #[test]

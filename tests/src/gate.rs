@@ -9,7 +9,7 @@
 //! machine is.
 
 use proto::keys::Role;
-use proto::msg::{Clock, PROTOCOL_VERSION, RobotMode, RobotState};
+use proto::msg::{Clock, RobotMode, RobotState};
 use tokio::sync::watch;
 use transport::{Bus, Incoming};
 
@@ -52,13 +52,8 @@ impl ClockGate {
                     return;
                 }
                 let answer = RobotState {
-                    version: PROTOCOL_VERSION,
-                    robot: robot.clone(),
-                    stamp: t + step,
-                    position,
-                    velocity: [0.0, 0.0],
-                    heading: 0.0,
                     mode: RobotMode::Stopped,
+                    ..RobotState::at(&robot, t + step, position)
                 };
                 if state.publish(&answer).await.is_err() {
                     return;

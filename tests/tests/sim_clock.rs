@@ -6,7 +6,7 @@ use std::process::Command;
 use std::time::Duration;
 
 use proto::keys::Role;
-use proto::msg::{Clock, GroundTruth, PROTOCOL_VERSION, RobotMode, RobotState};
+use proto::msg::{Clock, GroundTruth, RobotState};
 use tests::{Child, TempDir, binary, listening_bus, unique_namespace};
 use transport::{Inbox, Incoming};
 
@@ -44,13 +44,9 @@ async fn next_tick(clock: &mut Inbox<Clock>, within: Duration) -> Option<Clock> 
 
 fn state(stamp: f64, position: [f64; 2]) -> RobotState {
     RobotState {
-        version: PROTOCOL_VERSION,
-        robot: "r1".into(),
-        stamp,
-        position,
         velocity: [0.0, -10.0],
         heading: -std::f64::consts::FRAC_PI_2,
-        mode: RobotMode::Following,
+        ..RobotState::at("r1", stamp, position)
     }
 }
 
