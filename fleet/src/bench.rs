@@ -19,13 +19,15 @@ use tokio_util::sync::CancellationToken;
 use crate::run::{LaunchConfig, run};
 use crate::{Ending, FleetError};
 
-/// The TOML of `n` robots crossing a field in lanes, through four moving obstacles.
+/// The TOML of `n` robots crossing a field in lanes, through four moving obstacles. The field
+/// is 200 wide and as tall as the lanes need (at least 200).
 pub fn lanes(n: usize) -> String {
+    let height = (7.0 * n.saturating_sub(1) as f64 + 40.0).max(200.0);
     let mut toml = format!(
         "description = \"{n} robots in lanes 7 m apart, neighbours in opposite directions, \
-         through four obstacles moving across\"\n\n[world]\nbounds = [0.0, 0.0, 200.0, 200.0]\n"
+         through four obstacles moving across\"\n\n[world]\nbounds = [0.0, 0.0, 200.0, {height:.1}]\n"
     );
-    let first = 100.0 - (n.saturating_sub(1)) as f64 * 3.5;
+    let first = height / 2.0 - (n.saturating_sub(1)) as f64 * 3.5;
     for i in 0..n {
         let y = first + 7.0 * i as f64;
         let (from, to) = if i % 2 == 0 {
@@ -42,9 +44,9 @@ pub fn lanes(n: usize) -> String {
     }
     for (k, x) in [60.0, 90.0, 120.0, 150.0].iter().enumerate() {
         let (a, b) = if k % 2 == 0 {
-            (10.0, 190.0)
+            (10.0, height - 10.0)
         } else {
-            (190.0, 10.0)
+            (height - 10.0, 10.0)
         };
         let _ = write!(
             toml,
@@ -220,9 +222,11 @@ mod tests {
         let s = proto::Scenario::from_toml(&lanes(24), "lanes.toml").expect("valid");
         assert_eq!(s.robots.len(), 24);
         assert_eq!(s.moving.len(), 4);
-        assert_eq!(s.robots[1].start, [180.0, 26.5]);
+        assert_eq!(s.robots[1].start, [180.0, 27.0]);
         let v = victims(24, 4);
         assert_eq!(v.len(), 3 + 6);
         assert_eq!(v[3], "agent-r1-r2-r3-r4");
+        let big = proto::Scenario::from_toml(&lanes(40), "lanes.toml").expect("valid");
+        assert_eq!(big.robots.len(), 40);
     }
 }
