@@ -17,6 +17,11 @@
 //!
 //! Tracks older than `stale_after` seconds of fleet time are stale: the robots stop until
 //! fresh tracks come.
+//!
+//! An agent restarted in the middle of a run (`resume`, a [`Snapshot`] from the launcher)
+//! skips steps 1 and 2's state: each robot goes on from its last state on its last path
+//! ([`Driver::resume`]), the other robots' states and the tracks of the snapshot are its
+//! first inputs, and the ticks its robots already answered are behind it.
 
 use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
@@ -311,19 +316,22 @@ async fn host(
             .robot(id)
             .ok_or_else(|| AgentError::UnknownRobot(id.clone()))?;
         let mut driver = Driver::new(robot, scenario, config.driver.clone());
-        let resumed = config
-            .resume
-            .as_ref()
-            .and_then(|s| Some((s.state(id)?, s.path(id)?)));
-        if let Some((last, plan)) = resumed {
-            driver.resume(&plan.waypoints, last);
-            info!(robot = %id, stamp = last.stamp, position = ?last.position, "resumed from the last state");
-            hosted.push(Hosted {
-                driver,
-                state: hot_state(bus, id).await?,
-                path: path_publisher(bus, id).await?,
-            });
-            continue;
+        let last = config.resume.as_ref().and_then(|s| s.state(id));
+        let last_path = config.resume.as_ref().and_then(|s| s.path(id));
+        match (last, last_path) {
+            (Some(last), Some(plan)) => {
+                driver.resume(&plan.waypoints, last);
+                info!(robot = %id, stamp = last.stamp, position = ?last.position, "resumed from the last state");
+                hosted.push(Hosted {
+                    driver,
+                    state: hot_state(bus, id).await?,
+                    path: path_publisher(bus, id).await?,
+                });
+                continue;
+            }
+            // A pose but no path: plan from where the robot is, not from its start.
+            (Some(last), None) => driver.resume(&[], last),
+            (None, _) => {}
         }
         let Some(plan) = client.plan(&driver, None, config.plan_patience).await? else {
             return Ok(None);
@@ -430,10 +438,17 @@ pub async fn run(
     let Some(mut hosted) = host(&bus, &config, &client, &stats).await? else {
         return Ok(());
     };
-    // 2. Where the robots are, then who they are. A resumed run's simulator has the poses.
-    if !config.realtime && config.resume.is_none() {
+    // 2. Where the robots are, then who they are. The simulator of a resumed run already has
+    // the pose of every robot that reported.
+    if !config.realtime {
         for h in &hosted {
-            h.state.publish(&h.driver.state(0.0)).await?;
+            let reported = config
+                .resume
+                .as_ref()
+                .is_some_and(|s| s.state(h.driver.id()).is_some());
+            if !reported {
+                h.state.publish(&h.driver.state(0.0)).await?;
+            }
         }
     }
     let mut tokens = Vec::new();

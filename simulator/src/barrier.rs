@@ -3,8 +3,11 @@
 //! The barrier holds the robots whose agents are alive (liveliness
 //! `fleet/<ns>/alive/agent/<robot>`). A tick towards `t_{k+1}` is complete when every member
 //! has reported a state stamped `t_{k+1}` or later. A member silent for `agent_timeout` wall
-//! seconds is dropped (it is *silent*) and rejoins with its next report. Plain data: the
-//! simulator's loop feeds it liveliness changes, states and the time.
+//! seconds is dropped (it is *silent*) and rejoins with its next report. A robot a supervisor
+//! restarts (`fleet/<ns>/alive/supervised/<robot>`) stays a member while its agent is away,
+//! and is not timed out; while the tracker is supervised and none is alive, no tick is
+//! complete. Plain data: the simulator's loop feeds it liveliness changes, states and the
+//! time.
 
 use std::collections::{HashMap, HashSet};
 use std::time::Duration;

@@ -9,6 +9,10 @@
 //! - `lockstep`: as soon as every robot in the [`Barrier`] has reported a state stamped
 //!   `t_{k+1}` or later; a robot silent for `agent_timeout` wall seconds is logged and dropped
 //!   from it, and rejoins with its next report. With no agent at all the clock runs free.
+//!   Under a supervisor (the launcher's `supervised` tokens) a robot whose agent died stays
+//!   in the barrier until the restarted agent answers, and no tick steps while a supervised
+//!   tracker is being restarted; when an agent comes (back) up, the tick is published again.
+//!   A restarted simulator resumes from a [`proto::snapshot::Snapshot`].
 //! - `realtime` / `scaled`: on the wall clock, one tick every `step / factor` seconds,
 //!   whatever the agents do.
 //!
