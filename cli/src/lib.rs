@@ -98,9 +98,12 @@ where
                 .context("opening the transport")?,
         );
         let shutdown = harness::shutdown_token();
-        harness::follow_parent_from_env(&bus, shutdown.clone()).await;
+        let parent = harness::follow_parent_from_env(&bus, shutdown.clone()).await;
         let result = body(bus.clone(), shutdown.clone()).await;
         shutdown.cancel();
+        if let Some(watch) = parent {
+            let _ = watch.await;
+        }
         if let Ok(bus) = Arc::try_unwrap(bus) {
             bus.close().await;
         }

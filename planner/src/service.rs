@@ -274,14 +274,14 @@ pub async fn run(
     let tracker = TaskTracker::new();
     info!(key = %server.key(), workers = config.workers, queue = config.queue, "planner service ready");
     loop {
-        let mut call = tokio::select! {
+        let (call, request) = tokio::select! {
             _ = shutdown.cancelled() => break,
             c = server.next() => match c {
                 Some(c) => c,
                 None => break,
             },
         };
-        let job = match call.take_request().and_then(|r| shared.prepare(r)) {
+        let job = match request.and_then(|r| shared.prepare(r)) {
             Ok(job) => job,
             Err(error) => {
                 reject(call, &error, &stats).await;

@@ -55,16 +55,21 @@ pub fn shutdown_token() -> CancellationToken {
 }
 
 /// Cancels `shutdown` when the `client` token `parent` goes away, or is not seen within
-/// ten seconds. The watch ends with `shutdown`.
-pub async fn follow_parent(bus: &Bus, parent: String, shutdown: CancellationToken) {
+/// ten seconds. The watch is a task that ends with `shutdown`; its handle is returned (`None`
+/// when the parent cannot be watched) for the caller to join.
+pub async fn follow_parent(
+    bus: &Bus,
+    parent: String,
+    shutdown: CancellationToken,
+) -> Option<tokio::task::JoinHandle<()>> {
     let mut watch = match bus.watch_alive(Role::Client).await {
         Ok(w) => w,
         Err(e) => {
             tracing::warn!(error = %e, "cannot watch the parent process; it will not be followed");
-            return;
+            return None;
         }
     };
-    tokio::spawn(async move {
+    Some(tokio::spawn(async move {
         // A parent that is never seen (it died before this process could reach it) is gone too.
         let grace = tokio::time::sleep(PARENT_GRACE);
         tokio::pin!(grace);
@@ -83,12 +88,15 @@ pub async fn follow_parent(bus: &Bus, parent: String, shutdown: CancellationToke
         }
         tracing::warn!(%parent, seen, "the parent process is gone; stopping");
         shutdown.cancel();
-    });
+    }))
 }
 
-/// Follows the parent named by [`PARENT_ENV`], if the environment names one.
-pub async fn follow_parent_from_env(bus: &Bus, shutdown: CancellationToken) {
-    if let Ok(parent) = std::env::var(PARENT_ENV) {
-        follow_parent(bus, parent, shutdown).await;
-    }
+/// Follows the parent named by [`PARENT_ENV`], if the environment names one; the watch's
+/// handle, as [`follow_parent`].
+pub async fn follow_parent_from_env(
+    bus: &Bus,
+    shutdown: CancellationToken,
+) -> Option<tokio::task::JoinHandle<()>> {
+    let parent = std::env::var(PARENT_ENV).ok()?;
+    follow_parent(bus, parent, shutdown).await
 }

@@ -108,8 +108,9 @@ impl PlanServer {
         &self.key
     }
 
-    /// The next query; `None` when the session closed.
-    pub async fn next(&self) -> Option<PlanCall> {
+    /// The next query, and its request decoded and checked (or the error to answer it with);
+    /// `None` when the session closed.
+    pub async fn next(&self) -> Option<(PlanCall, Result<PlanRequest, PlanError>)> {
         let query = self.queryable.recv_async().await.ok()?;
         // Decode by the encoding the request carries; answer in it (JSON if it is not ours).
         let marked = query.encoding().cloned().unwrap_or_default();
@@ -121,12 +122,12 @@ impl PlanServer {
         let request = wire::decode_marked::<PlanRequest>(&bytes, &marked)
             .map(|(request, _)| request)
             .map_err(|e| PlanError::new(code_of(&e), e.to_string()));
-        Some(PlanCall {
+        let call = PlanCall {
             query,
             encoding,
             key: self.key.clone(),
-            request: Some(request),
-        })
+        };
+        Some((call, request))
     }
 
     /// Undeclares the queryable.
@@ -157,7 +158,6 @@ pub struct PlanCall {
     query: Query,
     encoding: WireEncoding,
     key: String,
-    request: Option<Result<PlanRequest, PlanError>>,
 }
 
 impl std::fmt::Debug for PlanCall {
@@ -169,17 +169,6 @@ impl std::fmt::Debug for PlanCall {
 }
 
 impl PlanCall {
-    /// The decoded, checked request, or the error to answer with; taken once (later calls get
-    /// an `internal` error).
-    pub fn take_request(&mut self) -> Result<PlanRequest, PlanError> {
-        self.request.take().unwrap_or_else(|| {
-            Err(PlanError::new(
-                ErrorCode::Internal,
-                "the request was already taken",
-            ))
-        })
-    }
-
     /// The encoding the answer goes in.
     pub fn encoding(&self) -> WireEncoding {
         self.encoding
