@@ -8,7 +8,7 @@
 //! time is given up for that tick and not waited for again until it comes back. Both are
 //! plain data: the async loop in [`crate::service`] feeds them.
 
-use std::collections::{BTreeMap, HashSet, VecDeque};
+use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 
 use proto::msg::{RobotState, TrackBatch};
 use proto::settings::{ReadingSchedule, Sensors};
@@ -35,6 +35,8 @@ pub enum Input {
 pub struct Inputs {
     /// The newest track batch.
     pub tracks: Option<TrackBatch>,
+    /// Track batches taken in so far (older ones too).
+    batches: u64,
     /// The latest few states of each other robot, oldest first. A quick peer may already have
     /// answered the tick being handled; its state at the tick is the one used, so that the
     /// outcome does not depend on who was faster.
@@ -47,6 +49,7 @@ impl Inputs {
     pub fn take(&mut self, input: Input) {
         match input {
             Input::Tracks(batch) => {
+                self.batches += 1;
                 if self.tracks.as_ref().is_none_or(|t| batch.stamp >= t.stamp) {
                     self.tracks = Some(batch);
                 }
@@ -123,10 +126,19 @@ pub struct Barrier {
     peers_up: HashSet<String>,
     /// Trackers alive.
     trackers_up: HashSet<String>,
-    /// Peers given up once: not waited for again until they report.
-    late_peers: HashSet<String>,
-    /// Tracks given up once: not waited for again until they come.
-    tracks_late: bool,
+    /// Peers given up, with the tick they were given up at: not waited for again until their
+    /// state of that tick (or a later one) is in.
+    late_peers: HashMap<String, f64>,
+    /// Tracks given up at this tick: not waited for again until tracks of it (or later) are
+    /// in. A tracker that is late by a tick is thus waited for again at the next one.
+    tracks_late: Option<f64>,
+    /// A tracker came up whose tracks have not come yet: the detections of a tick may go out
+    /// before its subscription reaches the simulator, so it is not waited for until a batch
+    /// of it has come.
+    new_tracker: NewTracker,
+    /// Whether a tick has begun. A tracker up before the first tick is waited for at once:
+    /// the fleet starts it, and waits for it, before the clock.
+    ticked: bool,
     schedule: ReadingSchedule,
     /// Whether tracks are due at the tick being handled.
     want_tracks: bool,
@@ -139,8 +151,10 @@ impl Barrier {
             peer_ids,
             peers_up: HashSet::new(),
             trackers_up: HashSet::new(),
-            late_peers: HashSet::new(),
-            tracks_late: false,
+            late_peers: HashMap::new(),
+            tracks_late: None,
+            new_tracker: NewTracker::No,
+            ticked: false,
             schedule: ReadingSchedule::new(sensors),
             want_tracks: false,
         }
@@ -153,13 +167,29 @@ impl Barrier {
 
     /// A tracker's liveliness changed.
     pub fn follow_trackers(&mut self, change: Liveliness) {
+        if let Liveliness::Up(id) = &change
+            && self.ticked
+            && !self.trackers_up.contains(id)
+        {
+            self.new_tracker = NewTracker::Up;
+        }
         follow(&mut self.trackers_up, change);
     }
 
-    /// Starts tick `t` (ticks in increasing order): decides whether its tracks are waited for.
-    pub fn begin(&mut self, t: f64) {
-        self.want_tracks =
-            self.schedule.due(t) && !self.trackers_up.is_empty() && !self.tracks_late;
+    /// Starts tick `t` (ticks in increasing order) with `inputs`: decides whether its tracks
+    /// are waited for.
+    pub fn begin(&mut self, t: f64, inputs: &Inputs) {
+        self.ticked = true;
+        self.new_tracker = match self.new_tracker {
+            NewTracker::Up => NewTracker::Since(inputs.batches),
+            NewTracker::Since(n) if inputs.batches > n => NewTracker::No,
+            other => other,
+        };
+        let due = self.schedule.due(t);
+        self.want_tracks = due
+            && !self.trackers_up.is_empty()
+            && self.tracks_late.is_none()
+            && self.new_tracker == NewTracker::No;
     }
 
     /// What tick `t` still waits for, given `inputs`.
@@ -170,7 +200,7 @@ impl Barrier {
                 .iter()
                 .filter(|id| {
                     self.peers_up.contains(*id)
-                        && !self.late_peers.contains(*id)
+                        && !self.late_peers.contains_key(*id)
                         && !inputs.peer_at(id, t)
                 })
                 .cloned()
@@ -180,22 +210,35 @@ impl Barrier {
         }
     }
 
-    /// Gives up what is `missing` for the tick: not waited for again until it comes.
-    pub fn give_up(&mut self, missing: Missing) {
+    /// Gives up what is `missing` for tick `t`: not waited for again until it comes.
+    pub fn give_up(&mut self, t: f64, missing: Missing) {
         if missing.tracks {
-            self.tracks_late = true;
+            self.tracks_late = Some(t);
             self.want_tracks = false;
         }
-        self.late_peers.extend(missing.peers);
+        self.late_peers
+            .extend(missing.peers.into_iter().map(|id| (id, t)));
     }
 
-    /// Ends tick `t`: inputs that came back are waited for again.
-    pub fn end(&mut self, t: f64, inputs: &Inputs) {
-        if inputs.tracks_at(t) {
-            self.tracks_late = false;
+    /// Ends a tick: inputs given up that have come since (those of the tick they were given
+    /// up at, or later ones) are waited for again.
+    pub fn end(&mut self, inputs: &Inputs) {
+        if self.tracks_late.is_some_and(|g| inputs.tracks_at(g)) {
+            self.tracks_late = None;
         }
-        self.late_peers.retain(|id| !inputs.peer_at(id, t));
+        self.late_peers.retain(|id, g| !inputs.peer_at(id, *g));
     }
+}
+
+/// Whether a tracker that came up has been heard from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum NewTracker {
+    /// No tracker waits for its first batch.
+    No,
+    /// One came up; no tick has begun since.
+    Up,
+    /// One came up when `n` batches had come; waiting for one more.
+    Since(u64),
 }
 
 /// Applies a liveliness change to a set of ids alive.
@@ -264,11 +307,11 @@ mod tests {
         };
         let mut barrier = Barrier::new(vec!["r2".into(), "r3".into()], &sensors);
         let mut inputs = Inputs::default();
-        barrier.begin(0.0);
+        barrier.begin(0.0, &inputs);
         assert!(barrier.missing(0.0, &inputs).is_empty(), "nobody alive");
         barrier.follow_agents(Liveliness::Up("r2".into()));
         barrier.follow_trackers(Liveliness::Up("tracker".into()));
-        barrier.begin(0.1);
+        barrier.begin(0.1, &inputs);
         assert_eq!(
             barrier.missing(0.1, &inputs),
             Missing {
@@ -277,18 +320,22 @@ mod tests {
             },
             "no reading due at 0.1 s at 5 Hz"
         );
-        barrier.begin(0.2);
+        // The tracker's first batch: from now on its tracks are waited for.
+        inputs.take(Input::Tracks(tracks(0.1)));
+        barrier.begin(0.2, &inputs);
         let missing = barrier.missing(0.2, &inputs);
         assert!(missing.tracks);
-        barrier.give_up(missing);
+        barrier.give_up(0.2, missing);
         assert!(barrier.missing(0.2, &inputs).is_empty(), "given up");
-        barrier.end(0.2, &inputs);
-        barrier.begin(0.3);
+        barrier.end(&inputs);
+        barrier.begin(0.3, &inputs);
         assert!(barrier.missing(0.3, &inputs).is_empty(), "still given up");
-        inputs.take(Input::Peer(state("r2", 0.3)));
-        inputs.take(Input::Tracks(tracks(0.3)));
-        barrier.end(0.3, &inputs);
-        barrier.begin(0.4);
+        // They come late, the tick after they were given up (each a tick behind): that is
+        // enough to wait for them again.
+        inputs.take(Input::Peer(state("r2", 0.2)));
+        inputs.take(Input::Tracks(tracks(0.2)));
+        barrier.end(&inputs);
+        barrier.begin(0.4, &inputs);
         assert_eq!(
             barrier.missing(0.4, &inputs),
             Missing {
@@ -304,5 +351,23 @@ mod tests {
             !barrier.missing(0.4, &inputs).tracks,
             "the tracker went away during the tick"
         );
+        // A tracker that just came up is not waited for until a batch of it has come: the
+        // detections of a tick may go out before it is subscribed.
+        barrier.follow_trackers(Liveliness::Up("tracker-2".into()));
+        barrier.begin(0.6, &inputs);
+        assert!(!barrier.missing(0.6, &inputs).tracks);
+        barrier.begin(0.8, &inputs);
+        assert!(!barrier.missing(0.8, &inputs).tracks, "nothing of it yet");
+        inputs.take(Input::Tracks(tracks(0.8)));
+        barrier.begin(1.0, &inputs);
+        assert!(
+            barrier.missing(1.0, &inputs).tracks,
+            "heard from: waited for"
+        );
+        // A tracker up before the first tick (the fleet starts it first) is waited for at once.
+        let mut fresh = Barrier::new(Vec::new(), &sensors);
+        fresh.follow_trackers(Liveliness::Up("tracker".into()));
+        fresh.begin(0.0, &Inputs::default());
+        assert!(fresh.missing(0.0, &Inputs::default()).tracks);
     }
 }

@@ -248,7 +248,7 @@ impl Subscriptions {
                         stats.late_inputs.fetch_add(1, Ordering::Relaxed);
                         warn!(robot = %id, stamp = t, "no state of this robot for the tick in time; not waiting for it until it reports");
                     }
-                    state.barrier.give_up(missing);
+                    state.barrier.give_up(t, missing);
                     return true;
                 }
             }
@@ -476,7 +476,7 @@ pub async fn run(
             continue;
         };
         if !config.realtime {
-            ticks.barrier.begin(t);
+            ticks.barrier.begin(t, &ticks.inputs);
             if !subs
                 .wait_inputs(&mut ticks, t, config.input_wait(), &shutdown, &stats)
                 .await
@@ -484,7 +484,7 @@ pub async fn run(
                 break;
             }
         }
-        ticks.barrier.end(t, &ticks.inputs);
+        ticks.barrier.end(&ticks.inputs);
         let movers = TickMovers::at(
             t,
             &ticks.inputs,
