@@ -154,9 +154,13 @@ impl RunRecord {
     }
 
     /// Whether the run takes `event`: not a state of an unknown robot, nor one that is not
-    /// newer than that robot's last.
+    /// newer than that robot's last; once every robot has arrived, no state or tick more (the
+    /// run is over, and what was still in flight when it stopped varies from run to run).
     pub fn accepts(&self, event: &Event) -> bool {
         match event {
+            Event::State(_) | Event::Tick(_) if !self.robots.is_empty() && self.all_arrived() => {
+                false
+            }
             Event::State(s) => self
                 .robots
                 .get(&s.robot)
@@ -383,5 +387,43 @@ impl EventSink for RunRecord {
             &self.paths(),
             until,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proto::msg::{Clock, PROTOCOL_VERSION};
+
+    #[test]
+    fn nothing_more_is_taken_once_every_robot_has_arrived() {
+        let scenario = Scenario::from_toml(
+            "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n[[robots]]\nid = \"r1\"\nstart = [10.0, 10.0]\ngoal = [90.0, 90.0]\n",
+            "t.toml",
+        )
+        .expect("valid");
+        let mut record = RunRecord::new(&scenario, Path::new("/nonexistent"));
+        let tick = |stamp: f64| {
+            Event::Tick(Clock {
+                version: PROTOCOL_VERSION,
+                tick: (stamp * 10.0) as u64,
+                stamp,
+            })
+        };
+        let moving = Event::State(RobotState::at("r1", 0.1, [10.0, 10.0]));
+        assert!(record.accepts(&moving) && record.accepts(&tick(0.1)));
+        record.event(&moving).expect("taken");
+        assert!(!record.accepts(&moving), "not newer");
+        let arrived = Event::State(RobotState {
+            mode: RobotMode::Arrived,
+            ..RobotState::at("r1", 0.2, [90.0, 90.0])
+        });
+        record.event(&arrived).expect("taken");
+        assert!(record.all_arrived());
+        let after = Event::State(RobotState {
+            mode: RobotMode::Arrived,
+            ..RobotState::at("r1", 0.3, [90.0, 90.0])
+        });
+        assert!(!record.accepts(&after) && !record.accepts(&tick(0.3)));
     }
 }
