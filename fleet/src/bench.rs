@@ -8,6 +8,7 @@
 //! robots arrived, the contacts and the restarts.
 
 use std::fmt::Write as _;
+use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -100,12 +101,20 @@ fn victims(n: usize, per_agent: usize) -> Vec<String> {
 async fn kill_when(dir: PathBuf, victim: String, lines: usize, done: CancellationToken) -> bool {
     let csv = dir.join("trajectory.csv");
     let pids = dir.join("logs/pids.txt");
+    // Lines counted so far, and the bytes they took: only what was appended since is read.
+    let (mut written, mut read) = (0usize, 0u64);
     loop {
         tokio::select! {
             _ = done.cancelled() => return false,
             _ = tokio::time::sleep(Duration::from_millis(10)) => {}
         }
-        let written = std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count());
+        if let Ok(mut file) = std::fs::File::open(&csv) {
+            let mut appended = Vec::new();
+            if file.seek(SeekFrom::Start(read)).is_ok() && file.read_to_end(&mut appended).is_ok() {
+                read += appended.len() as u64;
+                written += appended.iter().filter(|&&b| b == b'\n').count();
+            }
+        }
         if written < lines {
             continue;
         }

@@ -240,7 +240,8 @@ async fn open_bus(prepared: &Prepared, options: &LaunchConfig) -> Result<Bus, Fl
     Ok(Bus::open(config, Role::Client).await?)
 }
 
-/// Everything the launcher listens to: robot states, paths, ground truth, the clock.
+/// Everything the launcher listens to: robot states, paths, ground truth, the clock, and the
+/// tracks when children may be restarted (a restarted tracker or agent resumes them).
 async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetError> {
     let keys = bus.keys();
     let mut heard_on = FanIn::new(65_536);
@@ -262,10 +263,12 @@ async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetErr
     heard_on.add_inbox(bus.subscribe::<Clock>(&keys.clock(), 65_536).await?, |i| {
         heard(i, Event::Tick)
     });
-    heard_on.add_hot(
-        bus.hot_observer::<TrackBatch>(&keys.tracks()).await?,
-        Heard::Tracks,
-    );
+    if scenario.run.restart == RestartPolicy::OnFailure {
+        heard_on.add_hot(
+            bus.hot_observer::<TrackBatch>(&keys.tracks()).await?,
+            Heard::Tracks,
+        );
+    }
     Ok(heard_on)
 }
 
@@ -321,9 +324,9 @@ impl Restarts {
         }
     }
 
-    /// Records restart `attempt` of `name`, which died (`reason`) at fleet time `stamp`; it
-    /// starts after `after`.
-    fn schedule(&mut self, name: &str, attempt: u32, after: Duration, reason: &str, stamp: f64) {
+    /// Records (logs and reports) restart `attempt` of `name`, which died (`reason`) at fleet
+    /// time `stamp`, to start after `after`.
+    fn record(&mut self, name: &str, attempt: u32, after: Duration, reason: &str, stamp: f64) {
         warn!(child = %name, attempt, %reason, stamp, backoff = ?after, "a child died; restarting it");
         self.done.push(Restart {
             child: name.to_owned(),
@@ -332,6 +335,12 @@ impl Restarts {
             wall_time: self.started.elapsed().as_secs_f64(),
             reason: reason.to_owned(),
         });
+    }
+
+    /// Records restart `attempt` of `name` ([`Restarts::record`]) and starts it, from
+    /// [`Restarts::start_due`], once `after` has passed.
+    fn schedule(&mut self, name: &str, attempt: u32, after: Duration, reason: &str, stamp: f64) {
+        self.record(name, attempt, after, reason, stamp);
         self.pending.push((
             tokio::time::Instant::now() + after,
             name.to_owned(),
@@ -398,12 +407,11 @@ async fn start(
                 _ = shutdown.cancelled() => return Ok(Started::Ended(Ending::Interrupted)),
                 exit = children.next_exit() => match children.verdict(exit.as_ref(), false) {
                     Verdict::Restart { name, attempt, after, reason } => {
-                        restarts.schedule(&name, attempt, after, &reason, 0.0);
+                        restarts.record(&name, attempt, after, &reason, 0.0);
                         tokio::select! {
                             _ = shutdown.cancelled() => return Ok(Started::Ended(Ending::Interrupted)),
                             _ = tokio::time::sleep(after) => {}
                         }
-                        restarts.pending.clear();
                         children.restart(&name, attempt, &[])?;
                     }
                     Verdict::End(ending, problem) => {
