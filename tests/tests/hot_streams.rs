@@ -151,10 +151,16 @@ async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
             break; // the second publisher's sample, zero-copy
         }
     }
-    assert!(
-        !transport::shm::dead_nodes().contains(&pid),
-        "the dead node's resources were removed"
-    );
+    // The second start removed the dead node's resources, or waited for another process of the
+    // tests beside this one that was removing them; either way they go.
+    let until = std::time::Instant::now() + DEADLINE;
+    while transport::shm::dead_nodes().contains(&pid) {
+        assert!(
+            std::time::Instant::now() < until,
+            "the dead node's resources were never removed"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+    }
     // A graceful stop (SIGINT) removes the publisher's shared memory.
     let status = second.interrupt(DEADLINE);
     assert!(
