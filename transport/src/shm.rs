@@ -23,9 +23,6 @@ pub(crate) type S = ipc_threadsafe::Service;
 /// The most tracks one shared-memory sample holds; larger batches go through zenoh only.
 pub const MAX_TRACKS: usize = 256;
 
-/// How long a start waits, per dead node, for another process that is cleaning it.
-const CLEANUP_WAIT: std::time::Duration = std::time::Duration::from_millis(200);
-
 /// The longest robot id a shared-memory robot state holds.
 pub const MAX_ROBOT_ID: usize = 64;
 
@@ -252,15 +249,7 @@ impl Shm {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<S>()
             .map_err(|e| shm_err("node")(format!("{e:?}")))?;
-        // A dead node another process is cleaning at this moment is waited for (briefly), so
-        // that a start right after a crash finds the crashed node's resources gone.
-        let cleaned = node.blocking_cleanup_dead_nodes(CLEANUP_WAIT);
-        if cleaned.failed_cleanups > 0 {
-            warn!(
-                failed = cleaned.failed_cleanups,
-                "iceoryx2: some dead nodes could not be cleaned; the next start tries again"
-            );
-        }
+        let cleaned = node.try_cleanup_dead_nodes();
         debug!(?cleaned, "iceoryx2 node created; dead nodes cleaned");
         Ok(Shm { node })
     }
