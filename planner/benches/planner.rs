@@ -44,6 +44,7 @@ fn benches(c: &mut Criterion) {
                 seed,
                 curve_stride: 0,
                 initial: &[],
+                deadline: None,
             };
             optim::run(&params, &model, &opts).best_f
         })

@@ -131,6 +131,7 @@ pub fn bench_functions(
                 seed: cfg.seed + *r as u64,
                 curve_stride: 0,
                 initial: &[],
+                deadline: None,
             };
             optim::run(&params_for(*a, &cfg.isahs), &objective, &opts).best_f
         })
@@ -273,6 +274,7 @@ pub fn bench_paths(
                     seed: cfg.seed + r as u64,
                     curve_stride: settings.population,
                     initial: &[],
+                    deadline: None,
                 };
                 let result = optim::run(&params, &model, &opts);
                 let ms = t.elapsed().as_secs_f64() * 1e3;

@@ -52,6 +52,12 @@ pub enum Error {
     /// A planner setting is out of range.
     #[error("planner setting {0}")]
     InvalidSettings(proto::Invalid),
+    /// Planning passed its deadline.
+    #[error("planning passed its deadline after {elapsed:?}")]
+    DeadlineExceeded {
+        /// How long it had planned.
+        elapsed: std::time::Duration,
+    },
     /// A scenario has no robot of this id.
     #[error("no robot `{0}` in the scenario")]
     UnknownRobot(String),

@@ -57,6 +57,15 @@ struct ServeArgs {
     /// The largest iteration budget a request may ask for.
     #[arg(long, default_value_t = 100_000)]
     max_iterations: usize,
+    /// The most inline obstacles a request may carry (more: `too_large`).
+    #[arg(long, default_value_t = proto::msg::PlanLimits::default().max_obstacles)]
+    max_obstacles: usize,
+    /// The most polygon vertices, all inline polygons together (more: `too_large`).
+    #[arg(long, default_value_t = proto::msg::PlanLimits::default().max_vertices)]
+    max_vertices: usize,
+    /// Seconds a worker plans one request before answering `deadline_exceeded`.
+    #[arg(long, default_value_t = planner::service::DEFAULT_DEADLINE.as_secs_f64(), value_parser = cli::positive)]
+    deadline: f64,
     /// This instance's id in its liveliness token.
     #[arg(long)]
     id: Option<String>,
@@ -129,6 +138,12 @@ fn serve_command(args: ServeArgs) -> Result<ExitCode> {
         config.queue = q;
     }
     config.max_iterations = args.max_iterations;
+    config.limits = proto::msg::PlanLimits {
+        max_obstacles: args.max_obstacles,
+        max_vertices: args.max_vertices,
+    };
+    config.deadline = std::time::Duration::try_from_secs_f64(args.deadline)
+        .with_context(|| format!("--deadline {}", args.deadline))?;
     if let Some(id) = args.id {
         config.id = id;
     }

@@ -315,6 +315,7 @@ mod tests {
                 seed: 3,
                 curve_stride: 30,
                 initial: &[],
+                deadline: None,
             };
             let (fast, full) = (
                 run(&Params::paper(a), &m, &o),

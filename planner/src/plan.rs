@@ -48,6 +48,8 @@ pub struct PlanOptions {
     pub mode: PlanMode,
     /// Record a convergence curve with this stride in evaluations (0: none).
     pub curve_stride: usize,
+    /// Give up, with [`Error::DeadlineExceeded`], past this instant; `None`: never.
+    pub deadline: Option<Instant>,
 }
 
 impl PlanOptions {
@@ -58,6 +60,7 @@ impl PlanOptions {
             seed,
             mode: PlanMode::Complete,
             curve_stride: 0,
+            deadline: None,
         }
     }
 }
@@ -95,8 +98,10 @@ pub fn derive_seed(seed: u64, index: u64) -> u64 {
 ///
 /// # Errors
 /// [`Error::StartBlocked`] / [`Error::GoalBlocked`] when an end point is inside an inflated
-/// obstacle or outside the bounds, [`Error::InvalidSettings`] for settings out of range. A map
-/// with no collision-free path is not an error: the plan has `feasible: false`.
+/// obstacle or outside the bounds, [`Error::InvalidSettings`] for settings out of range,
+/// [`Error::DeadlineExceeded`] when `request.deadline` passed before the plan was done (the
+/// graph search and the optimizer runs stop soon after it). A map with no collision-free path
+/// is not an error: the plan has `feasible: false`.
 pub fn plan(
     world: &CollisionWorld,
     start: Vector,
@@ -132,6 +137,7 @@ pub fn plan(
             seed,
             curve_stride: request.curve_stride,
             initial,
+            deadline: request.deadline,
         };
         optim::run(&params, &model, &opts)
     };
@@ -157,13 +163,32 @@ pub fn plan(
         }
     };
 
+    let expired = || {
+        request
+            .deadline
+            .filter(|d| Instant::now() >= *d)
+            .map(|_| Error::DeadlineExceeded {
+                elapsed: started.elapsed(),
+            })
+    };
     if request.mode == PlanMode::Raw {
         let best = run_one(request.seed, &[]);
+        if let Some(e) = expired() {
+            return Err(e);
+        }
         let path = model.waypoints(&best.best);
         return Ok(finish(&best, Method::Raw, path));
     }
 
-    let graph = visibility::shortest_path(world, start, goal, GraphOptions::default());
+    let graph = visibility::shortest_path(
+        world,
+        start,
+        goal,
+        GraphOptions {
+            deadline: request.deadline,
+            ..GraphOptions::default()
+        },
+    );
     let seed_vector: Vec<Vec<f64>> = graph
         .as_deref()
         .and_then(|p| model.encode(p))
@@ -176,6 +201,9 @@ pub fn plan(
             run_one(derive_seed(request.seed, i), initial)
         })
         .collect();
+    if let Some(e) = expired() {
+        return Err(e);
+    }
     // The best run by f; ties go to the lower index, so the result does not depend on threads.
     let best = runs
         .iter()
@@ -211,6 +239,10 @@ pub fn reference_shortest(
     start: Vector,
     goal: Vector,
 ) -> Option<Vec<Vector>> {
-    let p = visibility::shortest_path(world, start, goal, GraphOptions { circle_sides: 256 })?;
+    let options = GraphOptions {
+        circle_sides: 256,
+        ..GraphOptions::default()
+    };
+    let p = visibility::shortest_path(world, start, goal, options)?;
     Some(visibility::tighten(world, &p))
 }

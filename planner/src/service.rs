@@ -6,15 +6,20 @@
 //! runs on a dedicated pool of `workers` threads, never on the reactor. At most `workers + queue` requests are in flight: past that a request gets an
 //! `overloaded` error at once instead of timing out silently. Every bad input gets an error
 //! reply with a stable code, is counted and logged, and the service keeps serving.
+//!
+//! The work of one request is bounded: its inline map by [`PlanLimits`] (`too_large`, before
+//! any shape is built), its iterations by `max_iterations` (`budget_exceeded`), and its planning
+//! time by `deadline`, counted from when a worker takes it up (`deadline_exceeded`: the graph
+//! search and the optimizer runs stop, and the worker is free for the next request).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use map::world::Placement;
 use map::{CollisionWorld, Vector, to_vector};
 use proto::keys::Role;
-use proto::msg::{ErrorCode, Plan, PlanError, PlanRequest};
+use proto::msg::{ErrorCode, Plan, PlanError, PlanLimits, PlanRequest};
 use proto::{PlannerSettings, Scenario};
 use tokio::sync::Semaphore;
 use tokio_util::sync::CancellationToken;
@@ -23,6 +28,9 @@ use tracing::{info, warn};
 use transport::{Bus, PlanCall, PlanServer, TransportError};
 
 use crate::plan::{self, PlanMode, PlanOptions};
+
+/// The default planning time of one request.
+pub const DEFAULT_DEADLINE: Duration = Duration::from_secs(10);
 
 /// Settings of the service.
 #[derive(Clone, Debug)]
@@ -35,13 +43,18 @@ pub struct ServiceConfig {
     pub queue: usize,
     /// The largest iteration budget a request may ask for.
     pub max_iterations: usize,
+    /// The most inline obstacles and polygon vertices a request may carry.
+    pub limits: PlanLimits,
+    /// The longest a worker plans one request.
+    pub deadline: Duration,
     /// This instance's id in its liveliness token.
     pub id: String,
 }
 
 impl ServiceConfig {
     /// Defaults for `scenario`: one worker per core, a queue of 4 per worker, budgets up to
-    /// 100 000 iterations.
+    /// 100 000 iterations, [`PlanLimits::default`], 10 s of planning per request (a robot
+    /// agent waits 30 s for its plan).
     pub fn new(scenario: Scenario) -> Self {
         let workers = std::thread::available_parallelism()
             .map(|n| n.get())
@@ -51,6 +64,8 @@ impl ServiceConfig {
             workers,
             queue: 4 * workers,
             max_iterations: 100_000,
+            limits: PlanLimits::default(),
+            deadline: DEFAULT_DEADLINE,
             id: format!("planner-{}", std::process::id()),
         }
     }
@@ -85,10 +100,13 @@ struct Job {
     goal: Vector,
     options: PlanOptions,
     robot: String,
+    deadline: Duration,
 }
 
 impl Job {
-    fn run(self) -> Result<Plan, PlanError> {
+    fn run(mut self) -> Result<Plan, PlanError> {
+        // A deadline too far to represent is none.
+        self.options.deadline = Instant::now().checked_add(self.deadline);
         match plan::plan(&self.world, self.start, self.goal, &self.options) {
             Ok(p) if p.plan.feasible => Ok(p.for_robot(&self.robot)),
             Ok(plan::Planned { plan: p, .. }) => Err(PlanError::new(
@@ -100,6 +118,10 @@ impl Job {
                     p.length
                 ),
             )),
+            Err(e @ crate::Error::DeadlineExceeded { .. }) => Err(PlanError::new(
+                ErrorCode::DeadlineExceeded,
+                format!("{e} (this service's deadline is {:?})", self.deadline),
+            )),
             Err(e) => Err(PlanError::new(ErrorCode::Internal, e.to_string())),
         }
     }
@@ -110,6 +132,7 @@ struct Shared {
     /// The map for a point robot, built once.
     world0: Arc<CollisionWorld>,
     max_iterations: usize,
+    deadline: Duration,
 }
 
 impl Shared {
@@ -179,8 +202,10 @@ impl Shared {
                     PlanMode::Complete
                 },
                 curve_stride: 0,
+                deadline: None,
             },
             robot: r.robot,
+            deadline: self.deadline,
         })
     }
 }
@@ -263,16 +288,25 @@ pub async fn run(
         .build()
         .map_err(|e| ServiceError::Pool(e.to_string()))?;
     let pool = Arc::new(pool);
-    let server: PlanServer = bus.serve_plans().await?;
+    let server: PlanServer = bus.serve_plans(config.limits).await?;
     let token = bus.announce(Role::Planner, &config.id).await?;
     let shared = Arc::new(Shared {
         world0: Arc::new(config.scenario.collision_world(0.0)),
         scenario: config.scenario,
         max_iterations: config.max_iterations,
+        deadline: config.deadline,
     });
     let permits = Arc::new(Semaphore::new(config.workers.max(1) + config.queue));
     let tracker = TaskTracker::new();
-    info!(key = %server.key(), workers = config.workers, queue = config.queue, "planner service ready");
+    info!(
+        key = %server.key(),
+        workers = config.workers,
+        queue = config.queue,
+        deadline = ?config.deadline,
+        max_obstacles = config.limits.max_obstacles,
+        max_vertices = config.limits.max_vertices,
+        "planner service ready"
+    );
     loop {
         let (call, request) = tokio::select! {
             _ = shutdown.cancelled() => break,

@@ -28,11 +28,16 @@ pub const CLEARANCE_MARGIN: f64 = 1e-6;
 pub struct GraphOptions {
     /// Sides of the polygon circumscribing each circle.
     pub circle_sides: usize,
+    /// When to give up the search (a service's deadline per request); `None`: never.
+    pub deadline: Option<std::time::Instant>,
 }
 
 impl Default for GraphOptions {
     fn default() -> Self {
-        GraphOptions { circle_sides: 48 }
+        GraphOptions {
+            circle_sides: 48,
+            deadline: None,
+        }
     }
 }
 
@@ -140,6 +145,13 @@ pub fn shortest_path(
     while let Some(Open { node: u, .. }) = open.pop() {
         if closed[u] {
             continue;
+        }
+        // An expansion checks up to n segments: the clock is read once per expansion.
+        if options
+            .deadline
+            .is_some_and(|d| std::time::Instant::now() >= d)
+        {
+            return None;
         }
         closed[u] = true;
         if u == 1 {
@@ -289,7 +301,16 @@ mod tests {
         let disc = ObstacleShape::circle(v(50., 50.), 10.);
         let w = CollisionWorld::new(v(0., 0.), v(100., 100.), vec![disc], 0.0);
         let (s, g) = (v(50., 20.), v(50., 80.));
-        let p = shortest_path(&w, s, g, GraphOptions { circle_sides: 12 }).expect("path");
+        let p = shortest_path(
+            &w,
+            s,
+            g,
+            GraphOptions {
+                circle_sides: 12,
+                ..GraphOptions::default()
+            },
+        )
+        .expect("path");
         // Tangent segments plus the arc between the tangent points.
         let d: f64 = 30.0;
         let tangent = (d * d - 100.0).sqrt();

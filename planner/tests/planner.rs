@@ -222,6 +222,7 @@ fn isahs_beats_hs_on_sphere() {
                     seed,
                     curve_stride: 0,
                     initial: &[],
+                    deadline: None,
                 };
                 optim::run(&Params::paper(a), &sphere, &opts).best_f
             })
@@ -256,4 +257,26 @@ fn isahs_beats_hs_on_env1() {
     };
     let (isahs, hs) = (mean(Algorithm::Isahs), mean(Algorithm::Hs));
     assert!(isahs < hs, "mean f: ISAHS {isahs} vs HS {hs}");
+}
+
+#[test]
+fn a_passed_deadline_stops_the_plan_and_none_changes_nothing() {
+    let s = scenario("env2");
+    let world = s.collision_world(0.0);
+    let mut r = request(&s, quick(), 5, PlanMode::Complete);
+    let free = go(&world, &r).expect("plan");
+    // A deadline far ahead: the same plan as with none.
+    r.options.deadline = Some(std::time::Instant::now() + std::time::Duration::from_secs(3600));
+    let mut ahead = go(&world, &r).expect("plan");
+    ahead.elapsed_ms = free.elapsed_ms;
+    assert_eq!(ahead, free);
+    // A deadline already passed: an error, for the complete planner and the raw optimizer.
+    r.options.deadline = Some(std::time::Instant::now());
+    for mode in [PlanMode::Complete, PlanMode::Raw] {
+        r.options.mode = mode;
+        assert!(
+            matches!(go(&world, &r), Err(planner::Error::DeadlineExceeded { .. })),
+            "{mode:?}"
+        );
+    }
 }

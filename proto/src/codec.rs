@@ -151,11 +151,21 @@ fn current() -> u32 {
     PROTOCOL_VERSION
 }
 
-/// Decodes a `M` from `bytes` in `encoding`, checking the protocol version first.
+/// Decodes a `M` from `bytes` in `encoding`, checking the protocol version first and the
+/// values last ([`Message::check`]).
+///
+/// # Errors
+/// [`CodecError::UnsupportedVersion`], [`CodecError::Malformed`] or [`CodecError::Invalid`].
+pub fn decode<M: Message>(bytes: &[u8], encoding: WireEncoding) -> Result<M, CodecError> {
+    checked(decode_unchecked(bytes, encoding)?)
+}
+
+/// [`decode`] without [`Message::check`]: for a receiver that bounds the message's size
+/// before the (costlier) check, and then calls [`checked`].
 ///
 /// # Errors
 /// [`CodecError::UnsupportedVersion`] or [`CodecError::Malformed`].
-pub fn decode<M: Message>(bytes: &[u8], encoding: WireEncoding) -> Result<M, CodecError> {
+pub fn decode_unchecked<M: Message>(bytes: &[u8], encoding: WireEncoding) -> Result<M, CodecError> {
     let malformed = |reason: String| CodecError::Malformed {
         message: M::NAME,
         reason,
@@ -191,11 +201,9 @@ pub fn decode<M: Message>(bytes: &[u8], encoding: WireEncoding) -> Result<M, Cod
             if used != bytes.len() {
                 return Err(malformed(format!("{} trailing bytes", bytes.len() - used)));
             }
-            checked(m)
+            Ok(m)
         }
-        WireEncoding::Json => {
-            checked(serde_json::from_slice(bytes).map_err(|e| malformed(e.to_string()))?)
-        }
+        WireEncoding::Json => serde_json::from_slice(bytes).map_err(|e| malformed(e.to_string())),
     }
 }
 
@@ -218,6 +226,44 @@ mod tests {
     use super::*;
     use crate::msg::*;
     use map::Obstacle;
+
+    #[test]
+    fn a_request_is_measured_against_limits_before_it_is_checked() {
+        let limits = PlanLimits {
+            max_obstacles: 2,
+            max_vertices: 4,
+        };
+        assert_eq!(request().exceeds(&limits), None);
+        let square = Obstacle::Polygon {
+            points: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+        };
+        let with = |obstacles: Vec<Obstacle>| PlanRequest {
+            obstacles: Some(obstacles),
+            ..request()
+        };
+        assert_eq!(with(vec![square.clone()]).exceeds(&limits), None);
+        let too_many = with(vec![square.clone(), square.clone(), square.clone()]);
+        assert!(
+            too_many
+                .exceeds(&limits)
+                .is_some_and(|m| m.contains("3 inline obstacles"))
+        );
+        let too_long = with(vec![square.clone(), square]);
+        assert!(
+            too_long
+                .exceeds(&limits)
+                .is_some_and(|m| m.contains("8 polygon vertices"))
+        );
+        // An invalid shape is for the check after: decoding without it keeps the message.
+        let bad = with(vec![Obstacle::Circle {
+            center: [0.0, 0.0],
+            radius: -1.0,
+        }]);
+        let bytes = encode(&bad, WireEncoding::Bincode).expect("encode");
+        let kept: PlanRequest = decode_unchecked(&bytes, WireEncoding::Bincode).expect("kept");
+        assert_eq!(kept, bad);
+        assert!(matches!(checked(kept), Err(CodecError::Invalid { .. })));
+    }
 
     fn request() -> PlanRequest {
         PlanRequest {

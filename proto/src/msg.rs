@@ -111,7 +111,53 @@ impl PlanRequest {
     }
 }
 
+/// How much map a plan request may carry inline: a service's bounds on the work one request
+/// makes before planning starts (the shapes are checked and built from these).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PlanLimits {
+    /// Inline obstacles, circles and polygons together.
+    pub max_obstacles: usize,
+    /// Polygon vertices, all inline polygons together.
+    pub max_vertices: usize,
+}
+
+impl Default for PlanLimits {
+    /// 1024 obstacles, 16 384 vertices: a hundred times the largest scenario shipped.
+    fn default() -> Self {
+        PlanLimits {
+            max_obstacles: 1024,
+            max_vertices: 16_384,
+        }
+    }
+}
+
 impl PlanRequest {
+    /// Why the request is larger than `limits` allow, if it is. Cheap (it counts), so a
+    /// receiver calls it before [`Message::check`] builds the shapes.
+    pub fn exceeds(&self, limits: &PlanLimits) -> Option<String> {
+        let obstacles = self.obstacles.as_deref().unwrap_or_default();
+        if obstacles.len() > limits.max_obstacles {
+            return Some(format!(
+                "{} inline obstacles exceed this service's limit of {}",
+                obstacles.len(),
+                limits.max_obstacles
+            ));
+        }
+        let vertices: usize = obstacles
+            .iter()
+            .map(|o| match o {
+                Obstacle::Circle { .. } => 0,
+                Obstacle::Polygon { points } => points.len(),
+            })
+            .sum();
+        (vertices > limits.max_vertices).then(|| {
+            format!(
+                "{vertices} polygon vertices exceed this service's limit of {}",
+                limits.max_vertices
+            )
+        })
+    }
+
     /// The requested algorithm, if any.
     ///
     /// # Errors
@@ -210,6 +256,10 @@ pub enum ErrorCode {
     Overloaded,
     /// A fault of the service.
     Internal,
+    /// The request holds more inline obstacles or vertices than the service takes.
+    TooLarge,
+    /// Planning took longer than the service's deadline per request.
+    DeadlineExceeded,
 }
 
 impl ErrorCode {
@@ -228,6 +278,8 @@ impl ErrorCode {
             ErrorCode::NoFeasiblePath => "no_feasible_path",
             ErrorCode::Overloaded => "overloaded",
             ErrorCode::Internal => "internal",
+            ErrorCode::TooLarge => "too_large",
+            ErrorCode::DeadlineExceeded => "deadline_exceeded",
         }
     }
 }

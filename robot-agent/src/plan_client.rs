@@ -79,8 +79,12 @@ impl<'a> PlanClient<'a> {
             match result {
                 Ok(plan) => return Ok(Some(plan)),
                 Err(AgentError::Refused { code, .. })
-                    if matches!(code, ErrorCode::Overloaded | ErrorCode::Internal) =>
+                    if matches!(
+                        code,
+                        ErrorCode::Overloaded | ErrorCode::Internal | ErrorCode::DeadlineExceeded
+                    ) =>
                 {
+                    // A deadline passed on a loaded planner may be met on a quieter one.
                     debug!(robot = driver.id(), %code, "planner busy; retrying");
                 }
                 Err(AgentError::Transport(e)) => {

@@ -354,6 +354,99 @@ async fn past_the_queue_requests_get_overloaded_at_once() {
     assert_eq!(plans + overloaded, 8);
 }
 
+/// `n` small circles on a grid over env2's 200 × 200 world, none near the start (30, 30) or
+/// the goal (160, 160) of [`request`].
+fn grid_circles(n: usize) -> Vec<map::Obstacle> {
+    let mut out = Vec::new();
+    'grid: for i in 0..28 {
+        for j in 0..28 {
+            let c = [4.0 + 7.0 * f64::from(i), 4.0 + 7.0 * f64::from(j)];
+            let near = |p: [f64; 2]| (c[0] - p[0]).hypot(c[1] - p[1]) < 5.0;
+            if near([30.0, 30.0]) || near([160.0, 160.0]) {
+                continue;
+            }
+            if out.len() == n {
+                break 'grid;
+            }
+            out.push(map::Obstacle::Circle {
+                center: c,
+                radius: 1.5,
+            });
+        }
+    }
+    assert_eq!(out.len(), n, "the grid holds {n} circles");
+    out
+}
+
+/// A regular polygon of `n` vertices around (100, 100).
+fn polygon(n: usize) -> map::Obstacle {
+    map::Obstacle::Polygon {
+        points: (0..n)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / n as f64;
+                [100.0 + 20.0 * a.cos(), 100.0 + 20.0 * a.sin()]
+            })
+            .collect(),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_request_past_the_limits_gets_too_large_and_a_slow_one_deadline_exceeded() {
+    let dir = TempDir::new("svc-bounds");
+    let (ns, ep) = (unique_namespace("bounds"), dir.endpoint("z"));
+    let limits = [
+        "--workers",
+        "1",
+        "--max-obstacles",
+        "600",
+        "--max-vertices",
+        "64",
+        "--deadline",
+        "0.5",
+    ];
+    let _planner = serve(&ns, &ep, &limits);
+    let bus = client(&ns, &ep, WireEncoding::Bincode).await;
+    bus.wait_for(Role::Planner, DEADLINE)
+        .await
+        .expect("planner alive");
+    let with = |obstacles: Vec<map::Obstacle>| PlanRequest {
+        obstacles: Some(obstacles),
+        ..request()
+    };
+    // Too many obstacles; too many vertices in one polygon; and a polygon of 200 000 vertices
+    // (3.2 MB), refused before its shape would be checked (a check quadratic in its vertices).
+    for (what, r) in [
+        ("601 circles", with(grid_circles(601))),
+        ("a 65-gon", with(vec![polygon(65)])),
+        ("a 200 000-gon", with(vec![polygon(200_000)])),
+    ] {
+        let started = std::time::Instant::now();
+        let code = rejected(bus.request_plan(&r, DEADLINE).await);
+        assert_eq!(code, ErrorCode::TooLarge, "{what}");
+        eprintln!("{what}: too_large after {:?}", started.elapsed());
+    }
+    // Within the limits but slow: 600 circles make a visibility graph of 28 800 corners (about
+    // 2.2 s of planning on a 2-core VM with no deadline).
+    let slow = PlanRequest {
+        iterations: Some(100_000),
+        ..with(grid_circles(600))
+    };
+    let started = std::time::Instant::now();
+    let code = rejected(bus.request_plan(&slow, DEADLINE).await);
+    assert_eq!(code, ErrorCode::DeadlineExceeded);
+    eprintln!(
+        "600 circles: deadline_exceeded after {:?}",
+        started.elapsed()
+    );
+    // The worker is free again: a small request is planned.
+    let plan = bus
+        .request_plan(&request(), DEADLINE)
+        .await
+        .expect("a plan");
+    assert!(plan.feasible, "{plan:?}");
+    eprintln!("then env2's own map: planned in {:.0} ms", plan.elapsed_ms);
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn a_killed_service_is_found_again_after_a_restart() {
     let dir = TempDir::new("svc-restart");

@@ -47,7 +47,12 @@ pub fn run<O: Objective + ?Sized>(p: &DeParams, objective: &O, opts: &RunSetup<'
     let mut curve = CurveRecorder::new(opts.curve_stride);
     curve.record(evaluations, pop.value(pop.best()));
     let generations = opts.iterations / n;
-    for _ in 0..generations {
+    let mut done = generations;
+    for generation in 0..generations {
+        if opts.expired() {
+            done = generation;
+            break;
+        }
         for k in 0..n {
             let [a, b, c] = pick3(&mut rng, n, k);
             let jrand = rng.random_range(0..dim);
@@ -78,7 +83,7 @@ pub fn run<O: Objective + ?Sized>(p: &DeParams, objective: &O, opts: &RunSetup<'
     RunResult {
         best: pop.vector(best).to_vec(),
         best_f,
-        iterations: generations,
+        iterations: done,
         evaluations,
         curve: curve.finish(evaluations, best_f),
     }

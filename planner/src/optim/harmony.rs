@@ -54,7 +54,13 @@ pub fn run<I: Improviser, O: Objective + ?Sized>(
     let mut curve = CurveRecorder::new(opts.curve_stride);
     curve.record(evaluations, best_f);
     let mut new = vec![0.0; objective.dim()];
+    let mut done = opts.iterations;
     for k in 0..opts.iterations {
+        // The clock is read once every 64 improvisations: a few ns each.
+        if k % 64 == 0 && opts.expired() {
+            done = k;
+            break;
+        }
         variant.begin_iteration(&memory, best, k);
         variant.improvise(&memory, best, worst, bounds, &mut rng, &mut new);
         evaluations += 1;
@@ -87,7 +93,7 @@ pub fn run<I: Improviser, O: Objective + ?Sized>(
     RunResult {
         best: best_x,
         best_f,
-        iterations: opts.iterations,
+        iterations: done,
         evaluations,
         curve: curve.finish(evaluations, best_f),
     }

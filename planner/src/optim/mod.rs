@@ -80,7 +80,7 @@ macro_rules! optimizers {
         /// use proto::Algorithm;
         ///
         /// let sphere = Function::Sphere.objective(5);
-        /// let opts = RunSetup { iterations: 20_000, population: 30, seed: 7, curve_stride: 0, initial: &[] };
+        /// let opts = RunSetup { iterations: 20_000, population: 30, seed: 7, curve_stride: 0, initial: &[], deadline: None };
         /// let result = run(&Params::paper(Algorithm::Isahs), &sphere, &opts);
         /// assert!(result.best_f < 1e-20);
         /// ```
@@ -130,6 +130,17 @@ pub struct RunSetup<'a> {
     pub curve_stride: usize,
     /// Vectors placed in the initial memory or population before the random ones (seeding).
     pub initial: &'a [Vec<f64>],
+    /// When to stop early, with the best found so far (a service's deadline per request);
+    /// `None`: run every iteration.
+    pub deadline: Option<std::time::Instant>,
+}
+
+impl RunSetup<'_> {
+    /// Whether the deadline has passed.
+    pub fn expired(&self) -> bool {
+        self.deadline
+            .is_some_and(|d| std::time::Instant::now() >= d)
+    }
 }
 
 /// One point of a convergence curve.
@@ -315,6 +326,7 @@ mod tests {
             seed,
             curve_stride: 30,
             initial: &[],
+            deadline: None,
         }
     }
 
@@ -348,6 +360,21 @@ mod tests {
     }
 
     #[test]
+    fn every_optimizer_stops_at_a_passed_deadline() {
+        let f = Function::Sphere.objective(4);
+        for a in Algorithm::ALL {
+            let o = RunSetup {
+                iterations: 1_000_000,
+                deadline: Some(std::time::Instant::now()),
+                ..opts(1)
+            };
+            let r = run(&Params::paper(a), &f, &o);
+            assert_eq!(r.iterations, 0, "{a}");
+            assert!(r.best_f.is_finite(), "{a}: the initial memory's best");
+        }
+    }
+
+    #[test]
     fn initial_vectors_enter_the_memory() {
         let f = Function::Sphere.objective(4);
         let seed = vec![vec![0.0; 4]];
@@ -358,6 +385,7 @@ mod tests {
                 seed: 1,
                 curve_stride: 0,
                 initial: &seed,
+                deadline: None,
             };
             assert_eq!(run(&Params::paper(a), &f, &o).best_f, 0.0, "{a}");
         }

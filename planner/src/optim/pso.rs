@@ -49,7 +49,12 @@ pub fn run<O: Objective + ?Sized>(p: &PsoParams, objective: &O, opts: &RunSetup<
     let mut curve = CurveRecorder::new(opts.curve_stride);
     curve.record(evaluations, personal.value(g));
     let generations = opts.iterations / n.max(1);
-    for _ in 0..generations {
+    let mut done = generations;
+    for generation in 0..generations {
+        if opts.expired() {
+            done = generation;
+            break;
+        }
         for k in 0..n {
             // Swarm and personal bests are separate memories: no copies needed.
             let (gbest, pbest) = (personal.vector(g), personal.vector(k));
@@ -78,7 +83,7 @@ pub fn run<O: Objective + ?Sized>(p: &PsoParams, objective: &O, opts: &RunSetup<
     RunResult {
         best: personal.vector(g).to_vec(),
         best_f,
-        iterations: generations,
+        iterations: done,
         evaluations,
         curve: curve.finish(evaluations, best_f),
     }

@@ -6,11 +6,13 @@
 //! [`PlanServer`] hands out each query as a [`PlanCall`] whose request is already decoded by
 //! the encoding it carries (with its values checked), and which is answered in that encoding
 //! (JSON for a payload whose encoding is not ours, so that any client can read the error).
+//! A request larger than the server's [`PlanLimits`] is refused `too_large` before its shapes
+//! are checked or built, so that no request makes unbounded work on the server's task.
 
 use std::time::Duration;
 
 use proto::codec::{self, CodecError, WireEncoding};
-use proto::msg::{ErrorCode, Plan, PlanError, PlanRequest};
+use proto::msg::{ErrorCode, Plan, PlanError, PlanLimits, PlanRequest};
 use zenoh::query::{Query, Queryable};
 
 use crate::wire;
@@ -62,18 +64,23 @@ impl Bus {
         }
     }
 
-    /// Declares the planner's queryable on `fleet/<ns>/planner/plan`.
+    /// Declares the planner's queryable on `fleet/<ns>/planner/plan`, refusing requests
+    /// larger than `limits`.
     ///
     /// # Errors
     /// A zenoh failure.
-    pub async fn serve_plans(&self) -> Result<PlanServer, TransportError> {
+    pub async fn serve_plans(&self, limits: PlanLimits) -> Result<PlanServer, TransportError> {
         let key = self.keys().plan();
         let queryable = self
             .session()
             .declare_queryable(&key)
             .await
             .map_err(zenoh_err("queryable"))?;
-        Ok(PlanServer { queryable, key })
+        Ok(PlanServer {
+            queryable,
+            key,
+            limits,
+        })
     }
 }
 
@@ -92,12 +99,14 @@ pub enum PlanCallError {
 pub struct PlanServer {
     queryable: Queryable<zenoh::handlers::FifoChannelHandler<Query>>,
     key: String,
+    limits: PlanLimits,
 }
 
 impl std::fmt::Debug for PlanServer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("PlanServer")
             .field("key", &self.key)
+            .field("limits", &self.limits)
             .finish()
     }
 }
@@ -119,15 +128,29 @@ impl PlanServer {
             .payload()
             .map(|p| p.to_bytes().into_owned())
             .unwrap_or_default();
-        let request = wire::decode_marked::<PlanRequest>(&bytes, &marked)
-            .map(|(request, _)| request)
-            .map_err(|e| PlanError::new(code_of(&e), e.to_string()));
+        let request = self.decode(&bytes, &marked);
         let call = PlanCall {
             query,
             encoding,
             key: self.key.clone(),
         };
         Some((call, request))
+    }
+
+    /// Decodes a request, bounds its size, then checks its values.
+    fn decode(
+        &self,
+        bytes: &[u8],
+        marked: &zenoh::bytes::Encoding,
+    ) -> Result<PlanRequest, PlanError> {
+        let coded = |e: CodecError| PlanError::new(code_of(&e), e.to_string());
+        let wire = wire::wire_of(marked)
+            .ok_or_else(|| coded(CodecError::UnsupportedEncoding(marked.to_string())))?;
+        let request: PlanRequest = codec::decode_unchecked(bytes, wire).map_err(coded)?;
+        if let Some(why) = request.exceeds(&self.limits) {
+            return Err(PlanError::new(ErrorCode::TooLarge, why));
+        }
+        codec::checked(request).map_err(coded)
     }
 
     /// Undeclares the queryable.
