@@ -13,19 +13,19 @@ use transport::Bus;
 const DEADLINE: Duration = Duration::from_secs(30);
 
 fn publisher(ns: &str, endpoint: &str, count: u64, shm: bool, after: &str) -> Child {
-    publisher_of(ns, endpoint, count, shm, after, 8)
+    Child::spawn(publisher_command(ns, endpoint, count, shm, after, 8))
 }
 
-/// A `fleet-bus publish-tracks` child whose batches hold `tracks` tracks each, which tells its
-/// samples from another publisher's.
-fn publisher_of(
+/// A `fleet-bus publish-tracks` command whose batches hold `tracks` tracks each, which tells
+/// its samples from another publisher's.
+fn publisher_command(
     ns: &str,
     endpoint: &str,
     count: u64,
     shm: bool,
     after: &str,
     tracks: usize,
-) -> Child {
+) -> Command {
     let mut cmd = Command::new(binary("cli", "fleet-bus"));
     cmd.args(tests::hub_args(ns, endpoint))
         .args(["--id", "pub"]);
@@ -43,24 +43,40 @@ fn publisher_of(
         "--after",
         after,
     ]);
-    Child::spawn(cmd)
+    cmd
+}
+
+/// `cmd` in a mount namespace of its own with its own `/dev/shm` and `/tmp/iceoryx2`: a host of
+/// its own as far as shared memory goes, with the same machine id and network (needs root).
+fn in_own_shm_domain(cmd: &Command) -> Command {
+    let mut wrapped = Command::new("unshare");
+    wrapped
+        .args(["--mount", "--propagation", "private", "sh", "-c"])
+        .arg(
+            "mount -t tmpfs tmpfs /dev/shm && mkdir -p /tmp/iceoryx2 && \
+             mount -t tmpfs tmpfs /tmp/iceoryx2 && exec \"$0\" \"$@\"",
+        )
+        .arg(cmd.get_program())
+        .args(cmd.get_args());
+    wrapped
 }
 
 /// Receives until `count` distinct stamps arrived, then a little longer to catch duplicates;
 /// returns stamp → (deliveries, via_shm of the first).
-async fn collect(bus: &Bus, count: usize, publisher_shm: bool) -> BTreeMap<u64, (usize, bool)> {
+async fn collect(
+    bus: &Bus,
+    count: usize,
+    spawn: impl FnOnce(&str, &str) -> Child,
+) -> BTreeMap<u64, (usize, bool)> {
     let mut sub = bus
         .hot_subscriber::<TrackBatch>(&bus.keys().tracks())
         .await
         .expect("subscriber");
     let _token = bus.announce(Role::Client, "listener").await.expect("token");
     let mut seen: BTreeMap<u64, (usize, bool)> = BTreeMap::new();
-    let mut child = publisher(
+    let mut child = spawn(
         bus.keys().root().trim_start_matches("fleet/"),
         &bus.config().listen[0],
-        count as u64,
-        publisher_shm,
-        "listener",
     );
     let until = tokio::time::Instant::now() + DEADLINE;
     while seen.len() < count {
@@ -92,7 +108,10 @@ async fn each_sample_arrives_once_through_the_right_side() {
     ] {
         let ns = unique_namespace("hot");
         let bus = listening_bus(&ns, &dir.endpoint(&ns), sub_shm).await;
-        let seen = collect(&bus, 40, pub_shm).await;
+        let seen = collect(&bus, 40, |ns, ep| {
+            publisher(ns, ep, 40, pub_shm, "listener")
+        })
+        .await;
         assert_eq!(seen.len(), 40, "sub shm {sub_shm}, pub shm {pub_shm}");
         for (stamp, (n, via_shm)) in &seen {
             assert_eq!(
@@ -140,7 +159,7 @@ async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
     }
     // The next start cleans it and publishes through shared memory again. Its batches hold
     // fewer tracks, so a sample of the killed publisher still queued is not taken for its.
-    let mut second = publisher_of(&ns, &endpoint, 0, true, "listener", 3);
+    let mut second = Child::spawn(publisher_command(&ns, &endpoint, 0, true, "listener", 3));
     let until = tokio::time::Instant::now() + DEADLINE;
     loop {
         let r = tokio::time::timeout_at(until, sub.recv())
@@ -167,5 +186,28 @@ async fn a_start_after_kill_9_cleans_the_dead_node_and_works() {
         status.is_some_and(|s| s.success()),
         "fleet-bus stops on SIGINT: {status:?}"
     );
+    bus.close().await;
+}
+
+/// A publisher whose `/dev/shm` and `/tmp/iceoryx2` are not the subscriber's shares its machine
+/// id: its zenoh copies must still be delivered, since its shared memory cannot reach here.
+/// Mount namespaces need root, so the test is ignored by default; CI runs it as root
+/// (`cargo test -p tests --test hot_streams -- --ignored`).
+#[tokio::test(flavor = "multi_thread")]
+#[ignore = "needs root (a mount namespace): cargo test -p tests --test hot_streams -- --ignored"]
+async fn a_publisher_with_its_own_shared_memory_is_heard_through_zenoh() {
+    let dir = TempDir::new("hot-domain");
+    let ns = unique_namespace("domain");
+    let bus = listening_bus(&ns, &dir.endpoint("z"), true).await;
+    let seen = collect(&bus, 20, |ns, ep| {
+        let cmd = publisher_command(ns, ep, 20, true, "listener", 8);
+        Child::spawn(in_own_shm_domain(&cmd))
+    })
+    .await;
+    assert_eq!(seen.len(), 20);
+    for (stamp, (n, via_shm)) in &seen {
+        assert_eq!(*n, 1, "stamp {stamp} delivered {n} times");
+        assert!(!via_shm, "stamp {stamp} came through zenoh");
+    }
     bus.close().await;
 }

@@ -30,12 +30,32 @@ pub(crate) fn shm_err(what: &'static str) -> impl Fn(String) -> TransportError {
     move |reason| TransportError::Shm { what, reason }
 }
 
-/// An id of this host's shared-memory domain: FNV-1a of `/etc/machine-id` (or the hostname).
+/// An id of this host's shared-memory domain: FNV-1a of `/etc/machine-id` (or the hostname)
+/// and of the directories iceoryx2 works in, `/dev/shm` (the segments) and `/tmp/iceoryx2`
+/// (its node and service files; it exists once this process's node does). Two processes whose
+/// samples can meet through iceoryx2 have the same id; a container or a mount namespace with a
+/// `/dev/shm` or `/tmp` of its own is a host of its own although it shares the machine id, so
+/// its zenoh copies are not taken for samples that come through shared memory too.
 pub fn host_id() -> u64 {
-    let text = std::fs::read_to_string("/etc/machine-id")
+    let machine = std::fs::read_to_string("/etc/machine-id")
         .or_else(|_| std::fs::read_to_string("/etc/hostname"))
         .unwrap_or_else(|_| "unknown-host".to_owned());
-    text.trim().bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+    domain_id(
+        machine.trim(),
+        &["/dev/shm".as_ref(), "/tmp/iceoryx2".as_ref()],
+    )
+}
+
+/// FNV-1a of `machine` and of the device and inode of each of `dirs` that exists.
+fn domain_id(machine: &str, dirs: &[&std::path::Path]) -> u64 {
+    use std::os::unix::fs::MetadataExt;
+    let mut text = machine.to_owned();
+    for dir in dirs {
+        if let Ok(m) = std::fs::metadata(dir) {
+            text.push_str(&format!(" {}:{}:{}", dir.display(), m.dev(), m.ino()));
+        }
+    }
+    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
     })
 }
@@ -347,6 +367,27 @@ pub(crate) fn receive<M: HotMessage>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_file_system_of_its_own_is_a_host_of_its_own() {
+        let base = std::env::temp_dir().join(format!("fleet-domain-{}", std::process::id()));
+        let (a, b) = (base.join("a"), base.join("b"));
+        std::fs::create_dir_all(&a).expect("dir a");
+        std::fs::create_dir_all(&b).expect("dir b");
+        let id = |dir: &std::path::Path| domain_id("m1", &["/dev/shm".as_ref(), dir]);
+        assert_eq!(id(&a), id(&a), "the same directory: the same host");
+        assert_ne!(
+            id(&a),
+            id(&b),
+            "another directory in its place: another host"
+        );
+        assert_ne!(
+            domain_id("m1", &[a.as_ref()]),
+            domain_id("m2", &[a.as_ref()]),
+            "another machine"
+        );
+        std::fs::remove_dir_all(&base).expect("clean up");
+    }
 
     #[test]
     fn samples_round_trip_and_refuse_what_does_not_fit() {
