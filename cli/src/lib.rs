@@ -40,6 +40,11 @@ pub struct TransportArgs {
     /// launcher's children are) or router.
     #[arg(long)]
     pub mode: Option<ZenohMode>,
+    /// TLS identity `DIR/NAME` made by `fleet certs DIR --name NAME`: `DIR/ca.pem` as the
+    /// authority, `DIR/NAME.pem` and `DIR/NAME.key` for listening and connecting on `tls/`
+    /// endpoints, with mutual authentication.
+    #[arg(long, value_name = "DIR/NAME")]
+    pub tls: Option<PathBuf>,
 }
 
 impl From<&TransportArgs> for TransportConfig {
@@ -52,6 +57,7 @@ impl From<&TransportArgs> for TransportConfig {
             shm: !a.no_shm,
             encoding: a.encoding,
             mode: a.mode,
+            tls: a.tls.as_deref().map(transport::TlsIdentity::at),
         }
     }
 }

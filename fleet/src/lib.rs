@@ -19,6 +19,7 @@
 use std::path::{Path, PathBuf};
 
 pub mod bench;
+pub mod certs;
 pub mod clock;
 pub mod figure;
 pub mod initial;
@@ -70,6 +71,14 @@ pub enum FleetError {
         name: String,
         /// Why.
         source: std::io::Error,
+    },
+    /// A certificate or key could not be made or read.
+    #[error("{path}: {message}")]
+    Certificate {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
     },
     /// `run.svg` could not be drawn.
     #[error("{path}: {message}")]

@@ -30,6 +30,33 @@ enum Command {
     /// Benchmarks of whole runs.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Write a certificate authority (DIR/ca.pem, DIR/ca.key; reused when there) and, per name,
+    /// DIR/NAME.pem and DIR/NAME.key for `--tls DIR/NAME` (private keys mode 0600).
+    Certs(CertsArgs),
+}
+
+#[derive(clap::Args)]
+struct CertsArgs {
+    /// The folder of the authority and the certificates.
+    dir: PathBuf,
+    /// A host or process to certify (repeatable); its certificate is valid for NAME,
+    /// localhost, 127.0.0.1 and every --ip.
+    #[arg(long = "name", required = true)]
+    names: Vec<String>,
+    /// An address the certified hosts are reached at (repeatable).
+    #[arg(long = "ip")]
+    ips: Vec<std::net::IpAddr>,
+}
+
+fn certs(args: CertsArgs) -> Result<ExitCode> {
+    let written = fleet::certs::make(&args.dir, &args.names, &args.ips)?;
+    if !written.new_ca {
+        println!("reused the authority in {}", args.dir.display());
+    }
+    for f in &written.files {
+        println!("wrote {}", f.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(Subcommand)]
@@ -108,6 +135,14 @@ struct RunArgs {
     /// Where the fleet's binaries are (default: beside this one).
     #[arg(long)]
     bin_dir: Option<PathBuf>,
+    /// An endpoint the launcher listens on besides its own unix socket, for the processes of
+    /// other hosts, e.g. tcp/10.0.0.1:7447 or tls/10.0.0.1:7447 (repeatable; none by default:
+    /// a run listens on no network interface unless asked).
+    #[arg(long)]
+    listen: Vec<String>,
+    /// The launcher's TLS identity `DIR/NAME` for `tls/` endpoints (`fleet certs`).
+    #[arg(long, value_name = "DIR/NAME")]
+    tls: Option<PathBuf>,
     /// A zenoh endpoint the launcher connects to besides its own socket, e.g. a zenohd router
     /// or a live source's listener (repeatable). The children reach it through the launcher.
     #[arg(long)]
@@ -139,6 +174,8 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     options.bin_dir = args.bin_dir;
     options.no_shm = args.no_shm;
     options.connect = args.connect;
+    options.listen = args.listen;
+    options.tls = args.tls.as_deref().map(transport::TlsIdentity::at);
     options.zenoh_config = args.config;
     options.encoding = args.encoding;
     options.progress = !args.quiet;
@@ -214,6 +251,7 @@ fn main() -> ExitCode {
     let result = match command {
         Command::Run(args) => run(args),
         Command::Bench(BenchCommand::Restarts(args)) => bench_restarts(args),
+        Command::Certs(args) => certs(args),
     };
     match result {
         Ok(code) => code,

@@ -61,6 +61,11 @@ pub struct LaunchConfig {
     pub no_shm: bool,
     /// Endpoints the launcher connects to besides its own socket (a router, a live source).
     pub connect: Vec<String>,
+    /// Endpoints the launcher listens on besides its own socket, for other hosts; none by
+    /// default, so that a run listens on no network interface unless asked.
+    pub listen: Vec<String>,
+    /// The launcher's TLS identity for `tls/` endpoints (`fleet certs`).
+    pub tls: Option<transport::TlsIdentity>,
     /// A zenoh configuration file for the launcher's session.
     pub zenoh_config: Option<PathBuf>,
     /// What the processes send.
@@ -85,6 +90,8 @@ impl LaunchConfig {
             robots_per_agent: 1,
             no_shm: false,
             connect: Vec::new(),
+            listen: Vec::new(),
+            tls: None,
             zenoh_config: None,
             encoding: WireEncoding::Bincode,
             progress: true,
@@ -233,7 +240,9 @@ async fn open_bus(prepared: &Prepared, options: &LaunchConfig) -> Result<Bus, Fl
     let mut config = TransportConfig::new(prepared.namespace.clone());
     config.mode = Some(ZenohMode::Router);
     config.listen = vec![prepared.endpoint()];
+    config.listen.extend(options.listen.iter().cloned());
     config.connect = options.connect.clone();
+    config.tls = options.tls.clone();
     config.zenoh_config = options.zenoh_config.clone();
     config.shm = !options.no_shm;
     config.encoding = options.encoding;

@@ -82,6 +82,56 @@ pub struct TransportConfig {
     pub encoding: WireEncoding,
     /// The zenoh mode; `None`: the file's, or peer without a file.
     pub mode: Option<ZenohMode>,
+    /// The certificate, key and authority of this process's `tls/` links.
+    pub tls: Option<TlsIdentity>,
+}
+
+/// The files of a TLS identity made by `fleet certs DIR --name NAME`: the authority every peer
+/// must be signed by (`DIR/ca.pem`), and this process's certificate (`DIR/NAME.pem`) and private
+/// key (`DIR/NAME.key`). They serve both for listening and for connecting, with mutual
+/// authentication: a peer with no certificate, or one of another authority, is refused.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TlsIdentity {
+    /// `DIR/ca.pem`.
+    pub ca: PathBuf,
+    /// `DIR/NAME.pem`.
+    pub certificate: PathBuf,
+    /// `DIR/NAME.key`.
+    pub key: PathBuf,
+}
+
+impl TlsIdentity {
+    /// The files of identity `DIR/NAME` (as given to `--tls`); [`TlsIdentity::check`] says
+    /// whether they are there.
+    pub fn at(prefix: &std::path::Path) -> TlsIdentity {
+        let name = prefix
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let dir = prefix.parent().unwrap_or_else(|| std::path::Path::new("."));
+        TlsIdentity {
+            ca: dir.join("ca.pem"),
+            certificate: dir.join(format!("{name}.pem")),
+            key: dir.join(format!("{name}.key")),
+        }
+    }
+
+    /// Whether the three files are there.
+    ///
+    /// # Errors
+    /// [`TransportError::Config`] naming the first file that is missing.
+    pub fn check(&self) -> Result<(), TransportError> {
+        for file in [&self.ca, &self.certificate, &self.key] {
+            if !file.is_file() {
+                return Err(TransportError::Config(format!(
+                    "TLS: {} is missing (`fleet certs DIR --name NAME` writes DIR/ca.pem, \
+                     DIR/NAME.pem and DIR/NAME.key; `--tls DIR/NAME` uses them)",
+                    file.display()
+                )));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl TransportConfig {
@@ -95,6 +145,7 @@ impl TransportConfig {
             shm: true,
             encoding: WireEncoding::Bincode,
             mode: None,
+            tls: None,
         }
     }
 
@@ -157,6 +208,23 @@ impl TransportConfig {
             config
                 .insert_json5("connect/endpoints", &list(&connect))
                 .map_err(cfg_err)?;
+        }
+        if let Some(tls) = &self.tls {
+            tls.check()?;
+            let path =
+                |p: &PathBuf| serde_json::to_string(&p.display().to_string()).unwrap_or_default();
+            for (key, value) in [
+                ("root_ca_certificate", path(&tls.ca)),
+                ("listen_certificate", path(&tls.certificate)),
+                ("listen_private_key", path(&tls.key)),
+                ("connect_certificate", path(&tls.certificate)),
+                ("connect_private_key", path(&tls.key)),
+                ("enable_mtls", "true".to_owned()),
+            ] {
+                config
+                    .insert_json5(&format!("transport/link/tls/{key}"), &value)
+                    .map_err(cfg_err)?;
+            }
         }
         Ok(config)
     }

@@ -31,7 +31,7 @@ pub use bus::Bus;
 pub use bus::hot::{HotPoller, HotPublisher, HotSubscriber, Received};
 pub use bus::plan::{PlanCall, PlanCallError, PlanServer};
 pub use bus::stream::{AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher};
-pub use config::{DEFAULT_ENDPOINT, TransportConfig, ZenohMode};
+pub use config::{DEFAULT_ENDPOINT, TlsIdentity, TransportConfig, ZenohMode};
 pub use fanin::FanIn;
 pub use shm::HotMessage;
 
