@@ -72,6 +72,9 @@ pub enum FleetError {
         /// Why.
         source: std::io::Error,
     },
+    /// `--external-agents` names a robot the scenario does not have.
+    #[error("--external-agents: the scenario has no robot `{0}`")]
+    UnknownRobot(String),
     /// A certificate or key could not be made or read.
     #[error("{path}: {message}")]
     Certificate {

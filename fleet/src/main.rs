@@ -140,6 +140,10 @@ struct RunArgs {
     /// a run listens on no network interface unless asked).
     #[arg(long)]
     listen: Vec<String>,
+    /// Robots whose agents run on another host (a comma list, or `all`): the launcher does not
+    /// start them, and the simulator waits for them as for its own.
+    #[arg(long, value_delimiter = ',')]
+    external_agents: Vec<String>,
     /// The launcher's TLS identity `DIR/NAME` for `tls/` endpoints (`fleet certs`).
     #[arg(long, value_name = "DIR/NAME")]
     tls: Option<PathBuf>,
@@ -175,6 +179,7 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     options.no_shm = args.no_shm;
     options.connect = args.connect;
     options.listen = args.listen;
+    options.external_agents = args.external_agents;
     options.tls = args.tls.as_deref().map(transport::TlsIdentity::at);
     options.zenoh_config = args.config;
     options.encoding = args.encoding;

@@ -66,6 +66,9 @@ pub struct LaunchConfig {
     pub listen: Vec<String>,
     /// The launcher's TLS identity for `tls/` endpoints (`fleet certs`).
     pub tls: Option<transport::TlsIdentity>,
+    /// Robots whose agents run elsewhere (another host): the launcher does not start them, and
+    /// the simulator's barrier waits for them as for its own. `["all"]`: every robot.
+    pub external_agents: Vec<String>,
     /// A zenoh configuration file for the launcher's session.
     pub zenoh_config: Option<PathBuf>,
     /// What the processes send.
@@ -92,6 +95,7 @@ impl LaunchConfig {
             connect: Vec::new(),
             listen: Vec::new(),
             tls: None,
+            external_agents: Vec::new(),
             zenoh_config: None,
             encoding: WireEncoding::Bincode,
             progress: true,
@@ -191,6 +195,26 @@ struct Prepared {
     bin_dir: PathBuf,
     /// The launcher's unix socket; children connect to it.
     socket: PathBuf,
+    /// The robots whose agents the launcher starts (the others' run elsewhere).
+    local: Vec<String>,
+}
+
+/// The robots of `scenario` not in `external` (`["all"]`: none), in scenario order.
+///
+/// # Errors
+/// [`FleetError::UnknownRobot`] for an external id the scenario does not have.
+fn local_robots(scenario: &Scenario, external: &[String]) -> Result<Vec<String>, FleetError> {
+    let ids: Vec<String> = scenario.robots.iter().map(|r| r.id.clone()).collect();
+    if external.iter().any(|e| e == "all") {
+        return Ok(Vec::new());
+    }
+    if let Some(unknown) = external.iter().find(|e| !ids.contains(e)) {
+        return Err(FleetError::UnknownRobot(unknown.clone()));
+    }
+    Ok(ids
+        .into_iter()
+        .filter(|id| !external.contains(id))
+        .collect())
 }
 
 impl Prepared {
@@ -202,6 +226,7 @@ impl Prepared {
         if scenario.robots.is_empty() {
             return Err(FleetError::NoRobots(options.scenario.clone()));
         }
+        let local = local_robots(&scenario, &options.external_agents)?;
         let stem = options
             .scenario
             .file_stem()
@@ -226,6 +251,7 @@ impl Prepared {
             dir,
             bin_dir,
             socket,
+            local,
         })
     }
 
@@ -438,7 +464,8 @@ async fn start(
             }
         }
     }
-    for agent in ChildSpec::agents(&file, scenario, options.robots_per_agent, options.no_sim) {
+    let local = &prepared.local;
+    for agent in ChildSpec::agents(&file, local, options.robots_per_agent, options.no_sim) {
         children.spawn(&agent)?;
     }
     if options.no_sim {
@@ -617,8 +644,10 @@ pub async fn run(
     // restarted and goes on from its last state.
     let mut supervised = Vec::new();
     if prepared.scenario.run.restart == RestartPolicy::OnFailure {
-        for r in &prepared.scenario.robots {
-            supervised.push(bus.announce(Role::Supervised, &r.id).await?);
+        // Only the robots whose agents this launcher restarts: the clock does not wait for
+        // an external agent that went away.
+        for id in &prepared.local {
+            supervised.push(bus.announce(Role::Supervised, id).await?);
         }
         supervised.push(bus.announce(Role::SupervisedTracker, "tracker").await?);
     }

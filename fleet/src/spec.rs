@@ -67,14 +67,13 @@ impl ChildSpec {
         }
     }
 
-    /// The agents of every robot of `scenario`, `per_agent` robots per process.
+    /// The agents of the robots `ids`, `per_agent` robots per process.
     pub fn agents(
         scenario_file: &str,
-        scenario: &Scenario,
+        ids: &[String],
         per_agent: usize,
         realtime: bool,
     ) -> Vec<ChildSpec> {
-        let ids: Vec<String> = scenario.robots.iter().map(|r| r.id.clone()).collect();
         ids.chunks(per_agent.max(1))
             .map(|group| ChildSpec::agent(scenario_file, group, realtime))
             .collect()
@@ -124,6 +123,10 @@ pub fn common_args(namespace: &str, endpoint: &str, encoding: &str, no_shm: bool
 mod tests {
     use super::*;
 
+    fn ids(s: &Scenario) -> Vec<String> {
+        s.robots.iter().map(|r| r.id.clone()).collect()
+    }
+
     fn scenario() -> Scenario {
         Scenario::from_toml(
             "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
@@ -171,11 +174,11 @@ mod tests {
 
     #[test]
     fn robots_are_grouped_into_agent_processes() {
-        let agents = ChildSpec::agents("s.toml", &scenario(), 2, false);
+        let agents = ChildSpec::agents("s.toml", &ids(&scenario()), 2, false);
         let names: Vec<&str> = agents.iter().map(|a| a.name.as_str()).collect();
         assert_eq!(names, ["agent-a-b", "agent-c"]);
         assert_eq!(agents[0].args[3], "a,b");
-        let live = ChildSpec::agents("s.toml", &scenario(), 0, true);
+        let live = ChildSpec::agents("s.toml", &ids(&scenario()), 0, true);
         assert_eq!(live.len(), 3);
         assert_eq!(live[0].args.last().map(String::as_str), Some("--realtime"));
     }

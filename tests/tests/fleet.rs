@@ -330,3 +330,68 @@ fn a_robot_that_cannot_pass_replans_through_the_planner_and_arrives() {
     assert!(num(&robot["min_distance"]["X"]) >= 5.0);
     assert_nothing_left(&out);
 }
+
+#[test]
+fn robots_whose_agents_run_elsewhere_are_waited_for_and_reported() {
+    let dir = TempDir::new("fleet-external");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("external");
+    let endpoint = dir.endpoint("hosts");
+    let mut child = start(
+        "scenarios/crossing-8.toml",
+        &out,
+        &ns,
+        &["--external-agents", "r7,r8", "--listen", &endpoint],
+    );
+    // A client fails at once when nothing listens yet: wait (with a deadline) for the
+    // launcher's extra socket to accept.
+    let socket = dir.0.join("hosts.sock");
+    let until = Instant::now() + DEADLINE;
+    while std::os::unix::net::UnixStream::connect(&socket).is_err() {
+        assert!(
+            Instant::now() < until,
+            "the launcher never listened on {socket:?}"
+        );
+        assert!(
+            child.0.try_wait().ok().flatten().is_none(),
+            "fleet run ended early"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // The other host's agent: r7 and r8, a client of the launcher's extra endpoint.
+    let mut agent = Command::new(tests::binary("robot-agent", "robot-agent"));
+    agent
+        .current_dir(workspace_root())
+        .args([
+            "--scenario",
+            "scenarios/crossing-8.toml",
+            "--robots",
+            "r7,r8",
+        ])
+        .args(tests::hub_args(&ns, &endpoint));
+    let mut agent = Child::spawn(agent);
+    let status = wait(&mut child, DEADLINE);
+    let r = report(&out);
+    assert!(status.success(), "fleet run failed ({status}): {r:#}");
+    let robots = r["robots"].as_array().expect("robots");
+    assert_eq!(
+        robots.len(),
+        8,
+        "every robot reported, wherever its agent ran"
+    );
+    for robot in robots {
+        assert_eq!(robot["arrived"], true, "{robot:#}");
+        assert_eq!(robot["collisions"], 0, "{robot:#}");
+    }
+    let pids = child_pids(&out);
+    assert!(
+        pids.iter().all(|(name, _)| !name.contains("r7")),
+        "the launcher started no agent of r7: {pids:?}"
+    );
+    // The external agent is its host's to stop: it stops cleanly on SIGINT.
+    let stopped = agent.interrupt(Duration::from_secs(60));
+    assert!(
+        stopped.is_some_and(|s| s.success()),
+        "the external agent stops on SIGINT: {stopped:?}"
+    );
+}
