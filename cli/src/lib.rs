@@ -82,6 +82,17 @@ pub fn exit_code(name: &str, result: anyhow::Result<ExitCode>) -> ExitCode {
     })
 }
 
+/// The multi-threaded tokio runtime of a binary (zenoh's blocking calls need several threads).
+///
+/// # Errors
+/// The runtime cannot start.
+pub fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")
+}
+
 /// Runs `body` on a multi-threaded tokio runtime with an open [`Bus`] of `role` and a
 /// shutdown token cancelled by Ctrl-C, SIGTERM, or the end of the parent named by
 /// [`harness::PARENT_ENV`]; closes the bus afterwards.
@@ -93,11 +104,7 @@ where
     F: FnOnce(Arc<Bus>, CancellationToken) -> Fut,
     Fut: Future<Output = anyhow::Result<T>>,
 {
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("starting the tokio runtime")?;
-    runtime.block_on(async move {
+    runtime()?.block_on(async move {
         let bus = Arc::new(
             Bus::open(transport, role)
                 .await

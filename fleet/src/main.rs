@@ -10,7 +10,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
 use fleet::{Ending, LaunchConfig};
 use proto::codec::WireEncoding;
@@ -83,10 +83,7 @@ struct RestartsArgs {
 }
 
 fn bench_restarts(args: RestartsArgs) -> Result<ExitCode> {
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("starting the tokio runtime")?;
+    let runtime = cli::runtime()?;
     let rows = runtime.block_on(async {
         let shutdown = transport::harness::shutdown_token();
         fleet::bench::restarts(
@@ -185,10 +182,7 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     options.encoding = args.encoding;
     options.progress = !args.quiet;
     options.restart = args.restart;
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("starting the tokio runtime")?;
+    let runtime = cli::runtime()?;
     let outcome = runtime.block_on(async {
         let shutdown = transport::harness::shutdown_token();
         fleet::run(options, shutdown).await

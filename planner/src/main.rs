@@ -120,13 +120,6 @@ fn parse_point(s: &str) -> Result<[f64; 2], String> {
     }
 }
 
-fn runtime() -> Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("starting the async runtime")
-}
-
 fn serve_command(args: ServeArgs) -> Result<ExitCode> {
     let scenario = Scenario::load(&args.scenario)?;
     let mut config = planner::service::ServiceConfig::new(scenario);
@@ -176,7 +169,7 @@ fn request_command(args: RequestArgs) -> Result<ExitCode> {
     request.iterations = args.iterations;
     request.radius = args.radius;
     request.raw = args.raw.then_some(true);
-    runtime()?.block_on(async move {
+    cli::runtime()?.block_on(async move {
         let bus = transport::Bus::open(transport, proto::keys::Role::Client)
             .await
             .context("opening the transport")?;

@@ -164,12 +164,9 @@ pub fn plan(
     };
 
     let expired = || {
-        request
-            .deadline
-            .filter(|d| Instant::now() >= *d)
-            .map(|_| Error::DeadlineExceeded {
-                elapsed: started.elapsed(),
-            })
+        optim::passed(request.deadline).then(|| Error::DeadlineExceeded {
+            elapsed: started.elapsed(),
+        })
     };
     if request.mode == PlanMode::Raw {
         let best = run_one(request.seed, &[]);

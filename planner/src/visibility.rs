@@ -147,10 +147,7 @@ pub fn shortest_path(
             continue;
         }
         // An expansion checks up to n segments: the clock is read once per expansion.
-        if options
-            .deadline
-            .is_some_and(|d| std::time::Instant::now() >= d)
-        {
+        if crate::optim::passed(options.deadline) {
             return None;
         }
         closed[u] = true;

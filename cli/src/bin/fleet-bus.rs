@@ -73,13 +73,10 @@ fn now_ns() -> u64 {
 fn main() -> ExitCode {
     cli::init_tracing("warn");
     let cli = Cli::parse();
-    let runtime = match tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-    {
+    let runtime = match cli::runtime() {
         Ok(r) => r,
         Err(e) => {
-            eprintln!("fleet-bus: {e}");
+            eprintln!("fleet-bus: {e:#}");
             return ExitCode::FAILURE;
         }
     };

@@ -138,9 +138,13 @@ pub struct RunSetup<'a> {
 impl RunSetup<'_> {
     /// Whether the deadline has passed.
     pub fn expired(&self) -> bool {
-        self.deadline
-            .is_some_and(|d| std::time::Instant::now() >= d)
+        passed(self.deadline)
     }
+}
+
+/// Whether `deadline` (none: never) has passed: the one check of the planner's stages.
+pub fn passed(deadline: Option<std::time::Instant>) -> bool {
+    deadline.is_some_and(|d| std::time::Instant::now() >= d)
 }
 
 /// One point of a convergence curve.
