@@ -93,6 +93,57 @@ pub fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
         .context("starting the tokio runtime")
 }
 
+/// The environment variable of zenoh's runtimes.
+pub const ZENOH_RUNTIME_ENV: &str = "ZENOH_RUNTIME";
+
+/// zenoh's receive tasks on its transmit runtime, one thread: see [`serial_tls_links`].
+pub const SERIAL_TLS_RUNTIME: &str = "(rx: (handover: tx))";
+
+/// The runtime of a process whose transport may open `tls/` links ([`TransportConfig::uses_tls`]):
+/// [`serial_tls_links`] first when it may, then [`runtime`]. Call it before any thread starts.
+///
+/// # Errors
+/// The runtime cannot start.
+pub fn runtime_for(uses_tls: bool) -> anyhow::Result<tokio::runtime::Runtime> {
+    if uses_tls {
+        serial_tls_links();
+    }
+    runtime()
+}
+
+/// Keeps zenoh from reading and writing a `tls/` link at the same time.
+///
+/// zenoh 1.10's `tls/` link hands one rustls connection to its receive runtime (two threads)
+/// and to its transmit runtime (one thread), which then read and write it at once; rustls does
+/// not allow that (zenoh issue 2557, open in the latest release, 1.10.2). A launcher listening
+/// on `tls/` died of it, SIGILL in rustls on zenoh's `tx-0` thread, in about one run in ten
+/// of the two-host test. This runs zenoh's receive tasks on its transmit runtime instead
+/// (`ZENOH_RUNTIME="(rx: (handover: tx))"`): one thread, so a link is never read and written
+/// at once; in the same test that run never crashed and was faster, not slower.
+///
+/// A `ZENOH_RUNTIME` already in the environment is kept (it is the user's). The environment
+/// may only change while the process has one thread, so this does nothing, with a warning,
+/// when it has more: call it first in `main`, before any runtime starts. Children started
+/// afterwards inherit the variable.
+#[allow(unsafe_code)]
+pub fn serial_tls_links() {
+    if std::env::var_os(ZENOH_RUNTIME_ENV).is_some() {
+        return;
+    }
+    let threads = std::fs::read_dir("/proc/self/task").map_or(0, Iterator::count);
+    if threads != 1 {
+        tracing::warn!(
+            threads,
+            "cannot set {ZENOH_RUNTIME_ENV} with more than one thread; set \
+             {ZENOH_RUNTIME_ENV}='{SERIAL_TLS_RUNTIME}' for tls/ links"
+        );
+        return;
+    }
+    // SAFETY: the process has a single thread (counted above), so no other thread reads or
+    // writes the environment while it changes.
+    unsafe { std::env::set_var(ZENOH_RUNTIME_ENV, SERIAL_TLS_RUNTIME) };
+}
+
 /// Runs `body` on a multi-threaded tokio runtime with an open [`Bus`] of `role` and a
 /// shutdown token cancelled by Ctrl-C, SIGTERM, or the end of the parent named by
 /// [`harness::PARENT_ENV`]; closes the bus afterwards.
@@ -104,7 +155,7 @@ where
     F: FnOnce(Arc<Bus>, CancellationToken) -> Fut,
     Fut: Future<Output = anyhow::Result<T>>,
 {
-    runtime()?.block_on(async move {
+    runtime_for(transport.uses_tls())?.block_on(async move {
         let bus = Arc::new(
             Bus::open(transport, role)
                 .await

@@ -2,6 +2,9 @@
 //!
 //! ```text
 //! fleet run SCENARIO [--namespace NS] [--out DIR] [--no-sim] [--robots-per-agent N]
+//! fleet router --listen EP [--connect EP] [--tls DIR/NAME]
+//! fleet certs DIR --name NAME [--ip ADDR]
+//! fleet bench restarts [--robots N]
 //! ```
 //!
 //! Exit status: 0 when every robot arrived without a collision within `[run] time_limit`, 1
@@ -33,6 +36,45 @@ enum Command {
     /// Write a certificate authority (DIR/ca.pem, DIR/ca.key; reused when there) and, per name,
     /// DIR/NAME.pem and DIR/NAME.key for `--tls DIR/NAME` (private keys mode 0600).
     Certs(CertsArgs),
+    /// A host's zenoh router, as zenohd is: the host's processes connect to it (e.g. over a
+    /// unix socket) and it links them to the other hosts (tcp/ or tls/). Runs until Ctrl-C.
+    Router(RouterArgs),
+}
+
+#[derive(clap::Args)]
+struct RouterArgs {
+    /// An endpoint to listen on (repeatable, at least one), e.g.
+    /// unixsock-stream//run/fleet.sock for this host's processes, tls/10.0.0.2:7447 for others.
+    #[arg(long, required = true)]
+    listen: Vec<String>,
+    /// Another host's router or launcher to link to (repeatable), e.g. tls/10.0.0.1:7447.
+    #[arg(long)]
+    connect: Vec<String>,
+    /// The router's TLS identity `DIR/NAME` for `tls/` endpoints (`fleet certs`).
+    #[arg(long, value_name = "DIR/NAME")]
+    tls: Option<PathBuf>,
+    /// A zenoh JSON5 configuration file underneath the flags.
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+fn router(args: RouterArgs) -> Result<ExitCode> {
+    let mut config = transport::TransportConfig::new("router");
+    config.listen = args.listen;
+    config.connect = args.connect;
+    config.tls = args.tls.as_deref().map(transport::TlsIdentity::at);
+    config.zenoh_config = args.config;
+    config.shm = false;
+    let runtime = cli::runtime_for(config.uses_tls())?;
+    let stats = runtime.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        transport::router::run_router(&config, shutdown).await
+    })?;
+    eprintln!(
+        "fleet router: {} links up, {} gone",
+        stats.links_up, stats.links_down
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(clap::Args)]
@@ -182,7 +224,13 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     options.encoding = args.encoding;
     options.progress = !args.quiet;
     options.restart = args.restart;
-    let runtime = cli::runtime()?;
+    let uses_tls = options.tls.is_some()
+        || options
+            .listen
+            .iter()
+            .chain(&options.connect)
+            .any(|e| e.starts_with("tls/"));
+    let runtime = cli::runtime_for(uses_tls)?;
     let outcome = runtime.block_on(async {
         let shutdown = transport::harness::shutdown_token();
         fleet::run(options, shutdown).await
@@ -245,12 +293,17 @@ fn run(args: RunArgs) -> Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    cli::init_tracing("warn");
     let Cli { command } = Cli::parse();
+    // A router's log is its links coming and going.
+    cli::init_tracing(match command {
+        Command::Router(_) => "warn,transport=info",
+        _ => "warn",
+    });
     let result = match command {
         Command::Run(args) => run(args),
         Command::Bench(BenchCommand::Restarts(args)) => bench_restarts(args),
         Command::Certs(args) => certs(args),
+        Command::Router(args) => router(args),
     };
     match result {
         Ok(code) => code,

@@ -169,7 +169,7 @@ fn request_command(args: RequestArgs) -> Result<ExitCode> {
     request.iterations = args.iterations;
     request.radius = args.radius;
     request.raw = args.raw.then_some(true);
-    cli::runtime()?.block_on(async move {
+    cli::runtime_for(transport.uses_tls())?.block_on(async move {
         let bus = transport::Bus::open(transport, proto::keys::Role::Client)
             .await
             .context("opening the transport")?;

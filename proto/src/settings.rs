@@ -267,7 +267,9 @@ pub struct ClockSettings {
     #[serde(default)]
     pub factor: Option<f64>,
     /// Wall seconds a lockstep tick waits for a silent agent before dropping it from the
-    /// barrier (it rejoins when it reports again).
+    /// barrier (it rejoins when it reports again). The default, 5, outlasts a link between
+    /// hosts that drops for a few seconds (and TCP's retransmission backoff after it), so the
+    /// clock waits for the remote robots instead of going on without them.
     #[serde(default = "default_agent_timeout")]
     pub agent_timeout: f64,
 }
@@ -277,7 +279,7 @@ fn default_step() -> f64 {
 }
 
 fn default_agent_timeout() -> f64 {
-    2.0
+    5.0
 }
 
 impl Default for ClockSettings {

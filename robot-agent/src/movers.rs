@@ -8,13 +8,35 @@
 
 use std::collections::HashMap;
 
-use map::to_vector;
+use map::{Vector, to_vector};
 
 use crate::inputs::Inputs;
 use crate::morphin::Mover;
 
 /// A track within this distance of a robot's boundary is that robot.
 const SAME_AS_ROBOT: f64 = 1.0;
+
+/// A peer robot `age` seconds after its last state `s`. Within `stale_after` it goes on at
+/// its velocity. Past that its agent has heard nothing either (a dropped link, a silent clock)
+/// and has stopped it, somewhere on the way it was going for at most `stale_after` seconds: it
+/// is taken to stand still on that segment, as a disc that covers all of it.
+fn peer(s: &proto::msg::RobotState, radius: f64, age: f64, stale_after: f64) -> Mover {
+    let v = to_vector(s.velocity);
+    let p = to_vector(s.position);
+    if age <= stale_after {
+        return Mover {
+            position: p + v * age,
+            velocity: v,
+            radius,
+        };
+    }
+    let half = v * (stale_after / 2.0);
+    Mover {
+        position: p + half,
+        velocity: Vector::ZERO,
+        radius: radius + half.length(),
+    }
+}
 
 /// What every hosted robot avoids at one tick.
 #[derive(Clone, Debug)]
@@ -41,16 +63,9 @@ impl TickMovers {
         let mut robots: Vec<(String, Mover)> = inputs
             .peers_at(t)
             .map(|s| {
+                let radius = radius_of.get(s.robot.as_str()).copied().unwrap_or(0.0);
                 let age = (t - s.stamp).max(0.0);
-                let v = to_vector(s.velocity);
-                (
-                    s.robot.clone(),
-                    Mover {
-                        position: to_vector(s.position) + v * age,
-                        velocity: v,
-                        radius: radius_of.get(s.robot.as_str()).copied().unwrap_or(0.0),
-                    },
-                )
+                (s.robot.clone(), peer(s, radius, age, stale_after))
             })
             .collect();
         robots.extend(hosted);
@@ -101,7 +116,6 @@ impl TickMovers {
 mod tests {
     use super::*;
     use crate::inputs::Input;
-    use map::Vector;
     use proto::msg::{PROTOCOL_VERSION, RobotMode, RobotState, Track, TrackBatch};
 
     fn inputs() -> Inputs {
@@ -172,5 +186,21 @@ mod tests {
         assert!(!m.fresh);
         assert!(m.tracks.is_empty());
         assert_eq!(m.robots.len(), 2, "robots still are");
+    }
+
+    #[test]
+    fn a_peer_heard_of_no_more_stands_still_where_it_may_have_stopped() {
+        let radii = HashMap::from([("r2", 1.0)]);
+        // r2's state is of t = 1.0, at (10, 0) going +x at 1; stale after 0.5.
+        let fresh = TickMovers::at(1.4, &inputs(), hosted(), &radii, 0.5);
+        assert_eq!(fresh.robots[1].1.velocity, Vector::new(1.0, 0.0));
+        for t in [1.6, 5.0, 100.0] {
+            let m = TickMovers::at(t, &inputs(), hosted(), &radii, 0.5);
+            let r2 = m.robots[1].1;
+            assert_eq!(r2.velocity, Vector::ZERO, "at {t}");
+            // The disc covers every place from the last state to 0.5 s on: x in [10, 10.5].
+            assert_eq!(r2.position, Vector::new(10.25, 0.0));
+            assert_eq!(r2.radius, 1.25);
+        }
     }
 }

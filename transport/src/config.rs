@@ -135,6 +135,16 @@ impl TlsIdentity {
 }
 
 impl TransportConfig {
+    /// Whether this process may open `tls/` links: it has a TLS identity or a `tls/` endpoint.
+    pub fn uses_tls(&self) -> bool {
+        self.tls.is_some()
+            || self
+                .listen
+                .iter()
+                .chain(&self.connect)
+                .any(|e| e.starts_with("tls/"))
+    }
+
     /// Namespace `ns`, no endpoints, shared memory on, bincode.
     pub fn new(ns: impl Into<String>) -> Self {
         TransportConfig {

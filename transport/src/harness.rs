@@ -18,6 +18,9 @@ pub const PARENT_ENV: &str = "FLEET_PARENT";
 /// How long a process waits to see its parent's token before it takes the parent for gone.
 const PARENT_GRACE: Duration = Duration::from_secs(10);
 
+/// How long after its token went a parent is looked for again before it is taken for gone.
+pub const PARENT_CONFIRM: Duration = Duration::from_secs(1);
+
 /// Resolves on Ctrl-C (SIGINT) or SIGTERM: the signal of a graceful stop.
 pub async fn shutdown_signal() {
     #[cfg(unix)]
@@ -55,8 +58,11 @@ pub fn shutdown_token() -> CancellationToken {
 }
 
 /// Cancels `shutdown` when the `client` token `parent` goes away, or is not seen within
-/// ten seconds. The watch is a task that ends with `shutdown`; its handle is returned (`None`
-/// when the parent cannot be watched) for the caller to join.
+/// ten seconds. A token that goes is looked for again [`PARENT_CONFIRM`] later, and the parent
+/// is taken for gone only when no reply names it: a link that drops for a moment between
+/// hosts, or a route recomputed as a router joins, can report a token gone that is still
+/// there. The watch is a task that ends with `shutdown`; its handle is returned (`None` when
+/// the parent cannot be watched) for the caller to join.
 pub async fn follow_parent(
     bus: &Bus,
     parent: String,
@@ -69,26 +75,68 @@ pub async fn follow_parent(
             return None;
         }
     };
+    let session = bus.session().clone();
+    let key = match bus.keys().alive(Role::Client, &parent) {
+        Ok(k) => k,
+        Err(e) => {
+            tracing::warn!(error = %e, "the parent's name is not a key; it will not be followed");
+            return None;
+        }
+    };
     Some(tokio::spawn(async move {
         // A parent that is never seen (it died before this process could reach it) is gone too.
         let grace = tokio::time::sleep(PARENT_GRACE);
         tokio::pin!(grace);
         let mut seen = false;
+        // When the token went: look again at this moment.
+        let mut confirm: Option<tokio::time::Instant> = None;
         loop {
+            let check = async {
+                match confirm {
+                    Some(at) => tokio::time::sleep_until(at).await,
+                    None => std::future::pending().await,
+                }
+            };
             tokio::select! {
                 _ = shutdown.cancelled() => return,
                 change = watch.recv() => match change {
-                    Some(Liveliness::Up(id)) if id == parent => seen = true,
-                    Some(Liveliness::Down(id)) if id == parent => break,
+                    Some(Liveliness::Up(id)) if id == parent => {
+                        seen = true;
+                        confirm = None;
+                    }
+                    Some(Liveliness::Down(id)) if id == parent => {
+                        confirm = Some(tokio::time::Instant::now() + PARENT_CONFIRM);
+                    }
                     Some(_) => {}
                     None => return,
                 },
+                _ = check => {
+                    if token_alive(&session, &key).await {
+                        tracing::info!(%parent, "the parent's token went and is there again");
+                        confirm = None;
+                    } else {
+                        break;
+                    }
+                }
                 _ = &mut grace, if !seen => break,
             }
         }
         tracing::warn!(%parent, seen, "the parent process is gone; stopping");
         shutdown.cancel();
     }))
+}
+
+/// Whether a liveliness query finds the token `key`.
+async fn token_alive(session: &zenoh::Session, key: &str) -> bool {
+    let Ok(replies) = session.liveliness().get(key).timeout(PARENT_CONFIRM).await else {
+        return false;
+    };
+    while let Ok(reply) = replies.recv_async().await {
+        if reply.result().is_ok() {
+            return true;
+        }
+    }
+    false
 }
 
 /// Follows the parent named by [`PARENT_ENV`], if the environment names one; the watch's

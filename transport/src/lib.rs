@@ -15,6 +15,7 @@
 //!   after dead processes.
 //! - [`wire`]: the zenoh encodings of the two wire encodings, and decoding a marked payload.
 //! - [`fanin`]: many subscriptions into one channel, with the reader tasks owned.
+//! - [`router`]: a host's zenoh router (`fleet router`), as zenohd is, logging its links.
 //! - [`harness`]: what a process of the fleet does around its work: signals, a shutdown token,
 //!   following its parent's liveliness token.
 //!
@@ -24,6 +25,7 @@ pub mod bus;
 pub mod config;
 pub mod fanin;
 pub mod harness;
+pub mod router;
 pub mod shm;
 pub mod wire;
 

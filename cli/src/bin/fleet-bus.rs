@@ -73,7 +73,7 @@ fn now_ns() -> u64 {
 fn main() -> ExitCode {
     cli::init_tracing("warn");
     let cli = Cli::parse();
-    let runtime = match cli::runtime() {
+    let runtime = match cli::runtime_for(TransportConfig::from(&cli.transport).uses_tls()) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("fleet-bus: {e:#}");
