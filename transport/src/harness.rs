@@ -148,3 +148,57 @@ pub async fn follow_parent_from_env(
     let parent = std::env::var(PARENT_ENV).ok()?;
     follow_parent(bus, parent, shutdown).await
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::TransportConfig;
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_parent_token_that_comes_back_is_followed_and_one_that_goes_is_not() {
+        let dir = std::env::temp_dir().join(format!("parent-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let socket = dir.join("p.sock");
+        let _ = std::fs::remove_file(&socket);
+        let mut p = TransportConfig::new("parent-test");
+        p.listen = vec![format!("unixsock-stream/{}", socket.display())];
+        p.shm = false;
+        let parent = Bus::open(p, Role::Client).await.expect("parent bus");
+        let mut c = TransportConfig::new("parent-test");
+        c.connect = vec![format!("unixsock-stream/{}", socket.display())];
+        c.shm = false;
+        let child = Bus::open(c, Role::Agent).await.expect("child bus");
+        let token = parent
+            .announce(Role::Client, "launcher")
+            .await
+            .expect("token");
+        child
+            .wait_for(Role::Client, Duration::from_secs(10))
+            .await
+            .expect("the child sees the parent");
+        let shutdown = CancellationToken::new();
+        let watch = follow_parent(&child, "launcher".into(), shutdown.clone())
+            .await
+            .expect("followed");
+        // The token goes and is there again at once: a flap, not an end.
+        drop(token);
+        let token = parent
+            .announce(Role::Client, "launcher")
+            .await
+            .expect("token");
+        tokio::time::sleep(PARENT_CONFIRM * 3).await;
+        assert!(
+            !shutdown.is_cancelled(),
+            "a token back within the confirm is followed"
+        );
+        // The token goes for good: the child stops.
+        drop(token);
+        tokio::time::timeout(Duration::from_secs(20), shutdown.cancelled())
+            .await
+            .expect("the child stops once the parent is gone");
+        watch.await.expect("the watch ends");
+        child.close().await;
+        parent.close().await;
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
