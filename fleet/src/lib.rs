@@ -12,6 +12,7 @@
 //! - [`sink`]: the events of a run and the [`sink::EventSink`]s they go to; `trajectory.csv`.
 //! - [`record`]: the run's record: distances to moving obstacles (Table 5's measure),
 //!   contacts, arrivals; `report.json` and `run.svg`.
+//! - [`mcap_record`]: the bus recorded to MCAP (`--record`, `fleet record`).
 //! - [`initial`]: the initial global paths driven without avoiding (Table 5's first row).
 //! - [`figure`]: `run.svg` in the style of the paper's Fig. 10.
 //! - [`bench`]: `fleet bench restarts`, every kind of child killed in an N-robot run.
@@ -23,6 +24,7 @@ pub mod certs;
 pub mod clock;
 pub mod figure;
 pub mod initial;
+pub mod mcap_record;
 pub mod record;
 pub mod restart;
 pub mod run;
@@ -78,6 +80,14 @@ pub enum FleetError {
     /// A certificate or key could not be made or read.
     #[error("{path}: {message}")]
     Certificate {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
+    /// The MCAP recording could not be written.
+    #[error("{path}: {message}")]
+    Recording {
         /// The file.
         path: PathBuf,
         /// Why.

@@ -3,6 +3,7 @@
 //! ```text
 //! fleet run SCENARIO [--namespace NS] [--out DIR] [--no-sim] [--robots-per-agent N]
 //! fleet router --listen EP [--connect EP] [--tls DIR/NAME]
+//! fleet record --namespace NS [--connect EP] [--out FILE] [--keys EXPR]
 //! fleet certs DIR --name NAME [--ip ADDR]
 //! fleet bench restarts [--robots N]
 //! ```
@@ -39,6 +40,63 @@ enum Command {
     /// A host's zenoh router, as zenohd is: the host's processes connect to it (e.g. over a
     /// unix socket) and it links them to the other hosts (tcp/ or tls/). Runs until Ctrl-C.
     Router(RouterArgs),
+    /// Record a live fleet's bus to an MCAP file (as `ros2 bag record` does), until Ctrl-C.
+    Record(RecordArgs),
+}
+
+#[derive(clap::Args)]
+struct RecordArgs {
+    /// The file to write (default: record-<namespace>.mcap).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The keys to record (default: every key of the namespace, fleet/<ns>/**).
+    #[arg(long)]
+    keys: Option<String>,
+    /// Stop after this many wall seconds (default: at Ctrl-C).
+    #[arg(long, value_parser = cli::positive)]
+    duration: Option<f64>,
+    #[command(flatten)]
+    transport: cli::TransportArgs,
+}
+
+fn record(args: RecordArgs) -> Result<ExitCode> {
+    let mut config = transport::TransportConfig::from(&args.transport);
+    if config.mode.is_none() && config.zenoh_config.is_none() && !config.connect.is_empty() {
+        config.mode = Some(transport::ZenohMode::Client);
+    }
+    config.shm = false;
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from(format!("record-{}.mcap", config.namespace)));
+    let runtime = cli::runtime_for(config.uses_tls())?;
+    let stats = runtime.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        if let Some(seconds) = args.duration {
+            let stop = shutdown.clone();
+            tokio::spawn(async move {
+                tokio::time::sleep(std::time::Duration::from_secs_f64(seconds)).await;
+                stop.cancel();
+            });
+        }
+        let bus = transport::Bus::open(config, proto::keys::Role::Client).await?;
+        let stats =
+            match fleet::mcap_record::Recording::start(&bus, &out, args.keys.as_deref()).await {
+                Ok(recording) => recording.run(shutdown).await,
+                Err(e) => Err(e),
+            };
+        bus.close().await;
+        anyhow::Ok(stats?)
+    })?;
+    println!(
+        "{}: {} messages on {} keys ({} malformed, {} foreign, {} dropped)",
+        stats.file.display(),
+        stats.messages,
+        stats.per_key.len(),
+        stats.malformed,
+        stats.foreign,
+        stats.overflowed
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(clap::Args)]
@@ -202,6 +260,10 @@ struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Record every message on the fleet's keys to `<out>/run.mcap` (MCAP, JSON messages
+    /// with JSON schemas; any MCAP reader, Foxglove among them, opens it).
+    #[arg(long)]
+    record: bool,
     /// What to do when a child dies, instead of the scenario's `[run] restart`: `on-failure`
     /// (start it again where the fleet is) or `never` (end the run).
     #[arg(long)]
@@ -224,6 +286,7 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     options.encoding = args.encoding;
     options.progress = !args.quiet;
     options.restart = args.restart;
+    options.record = args.record;
     let uses_tls = options.tls.is_some()
         || options
             .listen
@@ -272,6 +335,15 @@ fn run(args: RunArgs) -> Result<ExitCode> {
             }
         );
     }
+    if let Some(rec) = &r.recording {
+        println!(
+            "  recorded {} messages to {} ({} malformed left out, {} dropped)",
+            rec.messages,
+            rec.file.display(),
+            rec.malformed,
+            rec.overflowed
+        );
+    }
     if let Some(d) = r.min_robot_distance {
         println!("  smallest robot-robot distance: {d:.2}");
     }
@@ -304,6 +376,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Restarts(args)) => bench_restarts(args),
         Command::Certs(args) => certs(args),
         Command::Router(args) => router(args),
+        Command::Record(args) => record(args),
     };
     match result {
         Ok(code) => code,

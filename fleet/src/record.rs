@@ -100,6 +100,9 @@ pub struct Report {
     pub problems: Vec<String>,
     /// The children that died and were started again, in order.
     pub restarts: Vec<Restart>,
+    /// What `--record` wrote (`run.mcap`), when asked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording: Option<crate::mcap_record::RecordStats>,
 }
 
 /// A robot's track record.
@@ -354,6 +357,7 @@ impl RunRecord {
             contacts: self.contacts.clone(),
             problems,
             restarts: Vec::new(),
+            recording: None,
         }
     }
 }

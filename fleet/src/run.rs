@@ -79,6 +79,8 @@ pub struct LaunchConfig {
     pub startup: Duration,
     /// The restart policy, instead of the scenario's.
     pub restart: Option<RestartPolicy>,
+    /// Record the bus to `<out>/run.mcap` ([`crate::mcap_record`]).
+    pub record: bool,
 }
 
 impl LaunchConfig {
@@ -101,6 +103,7 @@ impl LaunchConfig {
             progress: true,
             startup: Duration::from_secs(60),
             restart: None,
+            record: false,
         }
     }
 }
@@ -627,6 +630,16 @@ pub async fn run(
     let parent = format!("launcher-{}", std::process::id());
     let _parent_token = bus.announce(Role::Client, &parent).await?;
     let mut heard_on = listen(&bus, &prepared.scenario).await?;
+    // The recorder subscribes before any child starts: it has every message of the run.
+    let recording = if options.record {
+        let path = prepared.dir.join("run.mcap");
+        let recording = crate::mcap_record::Recording::start(&bus, &path, None).await?;
+        let stop = CancellationToken::new();
+        let until = stop.clone();
+        Some((stop, tokio::spawn(recording.run(until))))
+    } else {
+        None
+    };
     let common = common_args(
         &prepared.namespace,
         &prepared.endpoint(),
@@ -703,6 +716,23 @@ pub async fn run(
     )
     .await?;
     drop(supervised);
+    let recorded = match recording {
+        Some((stop, task)) => {
+            stop.cancel();
+            match task.await {
+                Ok(Ok(stats)) => Some(stats),
+                Ok(Err(e)) => {
+                    problems.push(format!("recording: {e}"));
+                    None
+                }
+                Err(e) => {
+                    problems.push(format!("recording: {e}"));
+                    None
+                }
+            }
+        }
+        None => None,
+    };
     let mut report = sinks.record.report(
         &options.scenario.display().to_string(),
         &prepared.namespace,
@@ -711,6 +741,7 @@ pub async fn run(
         problems,
     );
     report.restarts = restarts.done;
+    report.recording = recorded;
     sinks.finish(&report)?;
     drop(heard_on);
     if let Ok(bus) = Arc::try_unwrap(bus) {

@@ -174,6 +174,46 @@ impl Keys {
     }
 }
 
+/// What a published key of a namespace carries: one message type per topic.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Topic {
+    /// `clock`: [`crate::msg::Clock`].
+    Clock,
+    /// `detections/<source>`: [`crate::msg::DetectionBatch`].
+    Detections,
+    /// `truth`: [`crate::msg::GroundTruth`].
+    Truth,
+    /// `tracks`: [`crate::msg::TrackBatch`].
+    Tracks,
+    /// `robots/<id>/state`: [`crate::msg::RobotState`].
+    RobotState,
+    /// `robots/<id>/path`: [`crate::msg::Plan`].
+    RobotPath,
+}
+
+impl Keys {
+    /// The topic of `key`, a key of this namespace; `None` for any other key (liveliness
+    /// tokens, the plan queryable, other namespaces).
+    pub fn topic(&self, key: &str) -> Option<Topic> {
+        let rest = key.strip_prefix(&self.root)?.strip_prefix('/')?;
+        let parts: Vec<&str> = rest.split('/').collect();
+        match parts.as_slice() {
+            ["clock"] => Some(Topic::Clock),
+            ["truth"] => Some(Topic::Truth),
+            ["tracks"] => Some(Topic::Tracks),
+            ["detections", source, ..] if !source.is_empty() => Some(Topic::Detections),
+            ["robots", id, "state"] if !id.is_empty() => Some(Topic::RobotState),
+            ["robots", id, "path"] if !id.is_empty() => Some(Topic::RobotPath),
+            _ => None,
+        }
+    }
+
+    /// Every key of this namespace: `fleet/<ns>/**`.
+    pub fn everything(&self) -> String {
+        format!("{}/**", self.root)
+    }
+}
+
 /// The id at the end of a liveliness key `fleet/<ns>/alive/<role>/<id>`.
 pub fn id_of(key: &str) -> String {
     key.rsplit('/').next().unwrap_or_default().to_owned()
@@ -198,5 +238,20 @@ mod tests {
         assert!(Keys::new("Bad/ns").is_err());
         assert!(Keys::new("").is_err());
         assert!(k.robot_state("r*").is_err());
+        assert_eq!(k.topic("fleet/ns-1/clock"), Some(Topic::Clock));
+        assert_eq!(
+            k.topic("fleet/ns-1/detections/sim"),
+            Some(Topic::Detections)
+        );
+        assert_eq!(
+            k.topic("fleet/ns-1/robots/r1/state"),
+            Some(Topic::RobotState)
+        );
+        assert_eq!(k.topic("fleet/ns-1/robots/r1/path"), Some(Topic::RobotPath));
+        assert_eq!(k.topic("fleet/ns-1/tracks"), Some(Topic::Tracks));
+        assert_eq!(k.topic("fleet/ns-1/truth"), Some(Topic::Truth));
+        assert_eq!(k.topic("fleet/ns-1/alive/agent/r1"), None);
+        assert_eq!(k.topic("fleet/ns-2/clock"), None);
+        assert_eq!(k.topic("fleet/ns-1/robots/r1"), None);
     }
 }

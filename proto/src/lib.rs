@@ -17,6 +17,7 @@
 //!   ground truth); each checks itself when decoded.
 //! - [`keys`]: every key expression, under `fleet/<ns>/`.
 //! - [`codec`]: bincode and JSON, with version and value checks on decoding.
+//! - [`topic`]: each topic's messages as JSON and their JSON schemas, for recordings.
 //! - [`snapshot`]: where the fleet is, for a process restarted in the middle of a run.
 //!
 //! The whole workspace uses `f64`; points are `[x, y]` arrays ([`Point`]) in the schema and
@@ -29,6 +30,7 @@ pub mod msg;
 pub mod scenario;
 pub mod settings;
 pub mod snapshot;
+pub mod topic;
 pub mod validate;
 
 pub use map::{Obstacle, Point};

@@ -7,6 +7,7 @@
 //! Fields are never skipped when serialising: bincode is not self-describing, so both sides must
 //! see the same fields in the same order.
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use map::{Obstacle, Point};
@@ -184,7 +185,7 @@ impl PlanRequest {
 }
 
 /// Which stage of the planner produced a path.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// The optimizer's best key-point path, untouched (raw mode).
@@ -198,7 +199,7 @@ pub enum Method {
 }
 
 /// A planned path: the reply to a [`PlanRequest`], and a line of `planner plan`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Plan {
     /// Protocol version.
     #[serde(default = "current_version")]
@@ -315,7 +316,7 @@ impl PlanError {
 }
 
 /// One detection of a sensor.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Detection {
     /// Position `[x, y]`.
     pub position: Point,
@@ -327,7 +328,7 @@ pub struct Detection {
 }
 
 /// The detections of one source at one time (`fleet/<ns>/detections/<source>`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct DetectionBatch {
     /// Protocol version.
     #[serde(default = "current_version")]
@@ -359,7 +360,7 @@ impl DetectionBatch {
 }
 
 /// One tracked obstacle.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Track {
     /// Stable id.
     pub id: u64,
@@ -375,7 +376,7 @@ pub struct Track {
 }
 
 /// All tracks at one time (`fleet/<ns>/tracks`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TrackBatch {
     /// Protocol version.
     #[serde(default = "current_version")]
@@ -399,7 +400,7 @@ impl TrackBatch {
 }
 
 /// What a robot is doing.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum RobotMode {
     /// Waiting for a path.
@@ -432,7 +433,7 @@ impl RobotMode {
 }
 
 /// A robot's state (`fleet/<ns>/robots/<id>/state`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RobotState {
     /// Protocol version.
     #[serde(default = "current_version")]
@@ -478,7 +479,7 @@ impl RobotState {
 }
 
 /// A tick of the fleet clock (`fleet/<ns>/clock`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Clock {
     /// Protocol version.
     #[serde(default = "current_version")]
@@ -497,7 +498,7 @@ impl Clock {
 }
 
 /// A moving obstacle as it really is (ground truth).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TruthObstacle {
     /// The scenario's id.
     pub id: String,
@@ -510,7 +511,7 @@ pub struct TruthObstacle {
 }
 
 /// A contact between a robot and another body, found by the physics engine.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Contact {
     /// Seconds on the fleet clock when it began.
     pub stamp: f64,
@@ -524,7 +525,7 @@ pub struct Contact {
 }
 
 /// The simulator's ground truth (`fleet/<ns>/truth`), for evaluation and tests only.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct GroundTruth {
     /// Protocol version.
     #[serde(default = "current_version")]

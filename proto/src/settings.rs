@@ -15,7 +15,7 @@ use crate::validate::{self, Invalid};
 macro_rules! algorithms {
     ($($(#[$doc:meta])* $variant:ident = $name:literal, harmony: $harmony:literal;)*) => {
         /// The optimizers the planner offers: ISAHS and the paper's baselines.
-        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, schemars::JsonSchema)]
         pub enum Algorithm {
             $($(#[$doc])* #[serde(rename = $name)] $variant,)*
         }

@@ -32,7 +32,9 @@ pub mod wire;
 pub use bus::Bus;
 pub use bus::hot::{HotPoller, HotPublisher, HotSubscriber, Received};
 pub use bus::plan::{PlanCall, PlanCallError, PlanServer};
-pub use bus::stream::{AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher};
+pub use bus::stream::{
+    AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher, Queue, RawInbox, RawSample,
+};
 pub use config::{DEFAULT_ENDPOINT, TlsIdentity, TransportConfig, ZenohMode};
 pub use fanin::FanIn;
 pub use shm::HotMessage;

@@ -60,23 +60,48 @@ pub enum Incoming<M> {
     },
 }
 
-/// The receiving end of [`Bus::subscribe`].
-pub struct Inbox<M> {
-    rx: mpsc::Receiver<Incoming<M>>,
+/// The receiving end of a subscription: at most a capacity of items wait; past that they are
+/// dropped and counted.
+pub struct Queue<T> {
+    rx: mpsc::Receiver<T>,
     overflow: Arc<AtomicU64>,
     _subscriber: zenoh::pubsub::Subscriber<()>,
 }
 
-impl<M> Inbox<M> {
-    /// The next sample; `None` once the session is closed.
-    pub async fn recv(&mut self) -> Option<Incoming<M>> {
+/// The receiving end of [`Bus::subscribe`].
+pub type Inbox<M> = Queue<Incoming<M>>;
+
+/// The receiving end of [`Bus::subscribe_raw`].
+pub type RawInbox = Queue<RawSample>;
+
+impl<T> Queue<T> {
+    /// The next item; `None` once the session is closed.
+    pub async fn recv(&mut self) -> Option<T> {
         self.rx.recv().await
     }
 
-    /// Samples dropped because the receiver fell behind by more than the capacity.
+    /// An item that is already waiting, if any.
+    pub fn try_recv(&mut self) -> Option<T> {
+        self.rx.try_recv().ok()
+    }
+
+    /// Items dropped because the receiver fell behind by more than the capacity.
     pub fn overflowed(&self) -> u64 {
         self.overflow.load(Ordering::Relaxed)
     }
+}
+
+/// A sample as it crossed the bus, not decoded: for recorders.
+#[derive(Clone, Debug)]
+pub struct RawSample {
+    /// The key it came on.
+    pub key: String,
+    /// Its wire encoding, when it is one of ours (`None`: another encoding).
+    pub encoding: Option<WireEncoding>,
+    /// The payload.
+    pub payload: Vec<u8>,
+    /// When it was received (wall clock).
+    pub received: std::time::SystemTime,
 }
 
 /// A change of the processes alive in one role.
@@ -140,6 +165,44 @@ impl Bus {
         key: &str,
         capacity: usize,
     ) -> Result<Inbox<M>, TransportError> {
+        self.queue(key, capacity, |sample| {
+            let key = sample.key_expr().as_str().to_owned();
+            match wire::decode_marked::<M>(&sample.payload().to_bytes(), sample.encoding()) {
+                Ok((message, _)) => Incoming::Message { key, message },
+                Err(error) => Incoming::Malformed { key, error },
+            }
+        })
+        .await
+    }
+
+    /// Subscribes to every sample on `key` (wildcards allowed) as it crossed the bus, not
+    /// decoded. At most `capacity` samples wait for the receiver; past that they are dropped
+    /// and counted ([`RawInbox::overflowed`]).
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn subscribe_raw(
+        &self,
+        key: &str,
+        capacity: usize,
+    ) -> Result<RawInbox, TransportError> {
+        self.queue(key, capacity, |sample| RawSample {
+            key: sample.key_expr().as_str().to_owned(),
+            encoding: wire::wire_of(sample.encoding()),
+            payload: sample.payload().to_bytes().into_owned(),
+            received: std::time::SystemTime::now(),
+        })
+        .await
+    }
+
+    /// A subscription to `key` whose samples `make` turns into the items of a [`Queue`] of
+    /// `capacity`.
+    async fn queue<T: Send + 'static>(
+        &self,
+        key: &str,
+        capacity: usize,
+        make: impl Fn(zenoh::sample::Sample) -> T + Send + Sync + 'static,
+    ) -> Result<Queue<T>, TransportError> {
         let (tx, rx) = mpsc::channel(capacity.max(1));
         let overflow = Arc::new(AtomicU64::new(0));
         let counter = overflow.clone();
@@ -147,20 +210,13 @@ impl Bus {
             .session()
             .declare_subscriber(key.to_owned())
             .callback(move |sample| {
-                let key = sample.key_expr().as_str().to_owned();
-                let incoming =
-                    match wire::decode_marked::<M>(&sample.payload().to_bytes(), sample.encoding())
-                    {
-                        Ok((message, _)) => Incoming::Message { key, message },
-                        Err(error) => Incoming::Malformed { key, error },
-                    };
-                if tx.try_send(incoming).is_err() {
+                if tx.try_send(make(sample)).is_err() {
                     counter.fetch_add(1, Ordering::Relaxed);
                 }
             })
             .await
             .map_err(zenoh_err("subscriber"))?;
-        Ok(Inbox {
+        Ok(Queue {
             rx,
             overflow,
             _subscriber: subscriber,

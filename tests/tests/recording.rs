@@ -1,0 +1,220 @@
+//! Recording the bus to MCAP: a run recorded with `--record` reads back whole with the Rust
+//! MCAP reader (channels, schemas, every tick once, log times in order, every message valid);
+//! `fleet record` on a live run writes a complete file on Ctrl-C, and one killed with SIGKILL
+//! leaves a file that reads back to its last chunk.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use proto::keys::Keys;
+use tests::launcher::{DEADLINE, report, run_ok, start, wait, wait_until_driving};
+use tests::{Child, TempDir, binary, unique_namespace, workspace_root};
+
+/// The messages of a recording, read as a stream of records: (key, log time, JSON), and
+/// whether the stream ended cleanly (an interrupted file ends in an error).
+fn messages(path: &Path) -> (Vec<(String, u64, serde_json::Value)>, bool) {
+    let bytes = std::fs::read(path).expect("the recording");
+    let mut out = Vec::new();
+    // An interrupted file has no end magic: read up to where it stops.
+    let options = mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs;
+    let Ok(stream) = mcap::MessageStream::new_with_options(&bytes, options) else {
+        return (out, false);
+    };
+    for m in stream {
+        match m {
+            Ok(m) => {
+                let json = serde_json::from_slice(&m.data).expect("a JSON message");
+                out.push((m.channel.topic.clone(), m.log_time, json));
+            }
+            Err(_) => return (out, false),
+        }
+    }
+    (out, true)
+}
+
+/// Checks what every recording holds: known topics only, each message valid for its topic,
+/// log times that never go back. Returns the messages per key.
+fn check(ns: &str, msgs: &[(String, u64, serde_json::Value)]) -> BTreeMap<String, usize> {
+    let keys = Keys::new(ns).expect("namespace");
+    let mut per_key = BTreeMap::new();
+    let mut last = 0;
+    for (key, log_time, json) in msgs {
+        let topic = keys
+            .topic(key)
+            .unwrap_or_else(|| panic!("unknown key {key}"));
+        topic
+            .check_json(json)
+            .unwrap_or_else(|e| panic!("{key}: {e}: {json}"));
+        assert!(*log_time >= last, "log time went back on {key}");
+        last = *log_time;
+        *per_key.entry(key.clone()).or_insert(0) += 1;
+    }
+    per_key
+}
+
+/// The ticks of the clock messages, in order.
+fn ticks(ns: &str, msgs: &[(String, u64, serde_json::Value)]) -> Vec<u64> {
+    let clock = Keys::new(ns).expect("namespace").clock();
+    msgs.iter()
+        .filter(|(k, _, _)| *k == clock)
+        .map(|(_, _, j)| j["tick"].as_u64().expect("tick"))
+        .collect()
+}
+
+#[test]
+fn a_recorded_run_reads_back_whole() {
+    let dir = TempDir::new("rec-run");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("rec");
+    let r = run_ok("scenarios/paper-dynamic.toml", &out, &ns, &["--record"]);
+    let file = out.join("run.mcap");
+    let bytes = std::fs::read(&file).expect("run.mcap");
+    // The summary: one schema per message type (JSON schema), one channel per key.
+    let summary = mcap::Summary::read(&bytes)
+        .expect("a readable summary")
+        .expect("a summary: the run ended gracefully");
+    let mut schemas: Vec<(String, String)> = summary
+        .schemas
+        .values()
+        .map(|s| (s.name.clone(), s.encoding.clone()))
+        .collect();
+    schemas.sort();
+    let names: Vec<&str> = schemas.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "Clock",
+            "DetectionBatch",
+            "GroundTruth",
+            "Plan",
+            "RobotState",
+            "TrackBatch"
+        ]
+    );
+    assert!(schemas.iter().all(|(_, e)| e == "jsonschema"));
+    for s in summary.schemas.values() {
+        let schema: serde_json::Value = serde_json::from_slice(&s.data).expect("JSON schema");
+        assert_eq!(schema["title"], s.name.as_str());
+    }
+    let keys = Keys::new(&ns).expect("namespace");
+    let mut topics: Vec<String> = summary.channels.values().map(|c| c.topic.clone()).collect();
+    topics.sort();
+    let mut expected = vec![
+        keys.clock(),
+        keys.detections("sim").expect("key"),
+        keys.robot_path("r1").expect("key"),
+        keys.robot_state("r1").expect("key"),
+        keys.tracks(),
+        keys.truth(),
+    ];
+    expected.sort();
+    assert_eq!(topics, expected);
+    assert!(
+        summary
+            .channels
+            .values()
+            .all(|c| c.message_encoding == "json")
+    );
+    let (msgs, clean) = messages(&file);
+    assert!(clean, "the file reads to its end");
+    let per_key = check(&ns, &msgs);
+    // Every tick once, in order, from 0 to the last: nothing lost, nothing twice.
+    let t = ticks(&ns, &msgs);
+    assert_eq!(
+        t,
+        (0..t.len() as u64).collect::<Vec<_>>(),
+        "every tick once"
+    );
+    // What the report counts, the recording has.
+    let rec = &r["recording"];
+    assert_eq!(rec["messages"].as_u64(), Some(msgs.len() as u64));
+    assert_eq!(rec["malformed"], 0);
+    assert_eq!(rec["overflowed"], 0);
+    for (key, n) in &per_key {
+        assert_eq!(rec["per_key"][key].as_u64(), Some(*n as u64), "{key}");
+    }
+    // The robot's states: one per tick it drove, as many as the ground truth's ticks.
+    let states = per_key[&keys.robot_state("r1").expect("key")];
+    assert!(
+        states + 2 >= t.len() && states <= t.len() + 2,
+        "{states} states, {} ticks",
+        t.len()
+    );
+    assert_eq!(per_key[&keys.truth()], t.len(), "a ground truth per tick");
+    assert_eq!(
+        summary.stats.as_ref().map(|s| s.message_count),
+        Some(msgs.len() as u64)
+    );
+}
+
+/// `fleet record` against the launcher's extra socket of a run in namespace `ns`.
+fn recorder(ns: &str, socket: &str, file: &Path) -> Child {
+    let mut cmd = Command::new(binary("fleet", "fleet"));
+    cmd.current_dir(workspace_root())
+        .args(["record", "--namespace", ns, "--connect", socket, "--out"])
+        .arg(file);
+    Child::spawn(cmd)
+}
+
+/// Waits until `file` holds a closed chunk (a message that reads back).
+fn wait_for_a_chunk(file: &Path) {
+    let until = Instant::now() + Duration::from_secs(120);
+    while std::fs::metadata(file).is_err() || messages(file).0.is_empty() {
+        assert!(
+            Instant::now() < until,
+            "{}: no chunk written",
+            file.display()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn a_live_recorder_stopped_or_killed_leaves_a_readable_file() {
+    let dir = TempDir::new("rec-live");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("reclive");
+    let socket = dir.endpoint("extra");
+    let mut fleet = start(
+        "scenarios/crossing-8.toml",
+        &out,
+        &ns,
+        &["--listen", &socket],
+    );
+    wait_until_driving(&mut fleet, &out);
+    let (stopped, killed) = (dir.0.join("stopped.mcap"), dir.0.join("killed.mcap"));
+    let mut a = recorder(&ns, &socket, &stopped);
+    let mut b = recorder(&ns, &socket, &killed);
+    // Chunks close every second: wait for one of each.
+    wait_for_a_chunk(&stopped);
+    wait_for_a_chunk(&killed);
+    b.kill();
+    let status = a.interrupt(Duration::from_secs(60));
+    assert!(status.is_some_and(|s| s.success()), "{status:?}");
+    // Ctrl-C: the whole file, with its summary.
+    let bytes = std::fs::read(&stopped).expect("stopped.mcap");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("readable")
+        .expect("a summary after Ctrl-C");
+    let (msgs, clean) = messages(&stopped);
+    assert!(clean);
+    assert!(!msgs.is_empty());
+    check(&ns, &msgs);
+    assert_eq!(
+        summary.stats.map(|s| s.message_count),
+        Some(msgs.len() as u64)
+    );
+    let t = ticks(&ns, &msgs);
+    assert!(
+        t.windows(2).all(|w| w[1] == w[0] + 1),
+        "every tick once from where it joined"
+    );
+    // SIGKILL: no summary, but the chunks written read back, every message valid.
+    let (msgs, _) = messages(&killed);
+    assert!(!msgs.is_empty(), "the closed chunks read back");
+    check(&ns, &msgs);
+    let status = wait(&mut fleet, DEADLINE);
+    assert!(status.success(), "{:#}", report(&out));
+}
