@@ -13,6 +13,7 @@
 //! - [`record`]: the run's record: distances to moving obstacles (Table 5's measure),
 //!   contacts, arrivals; `report.json` and `run.svg`.
 //! - [`mcap_record`]: the bus recorded to MCAP (`--record`, `fleet record`).
+//! - [`replay`]: a recording back on the bus at its recorded pace (`fleet replay`).
 //! - [`initial`]: the initial global paths driven without avoiding (Table 5's first row).
 //! - [`figure`]: `run.svg` in the style of the paper's Fig. 10.
 //! - [`bench`]: `fleet bench restarts`, every kind of child killed in an N-robot run.
@@ -26,6 +27,7 @@ pub mod figure;
 pub mod initial;
 pub mod mcap_record;
 pub mod record;
+pub mod replay;
 pub mod restart;
 pub mod run;
 pub mod sink;

@@ -4,6 +4,7 @@
 //! fleet run SCENARIO [--namespace NS] [--out DIR] [--no-sim] [--robots-per-agent N]
 //! fleet router --listen EP [--connect EP] [--tls DIR/NAME]
 //! fleet record --namespace NS [--connect EP] [--out FILE] [--keys EXPR]
+//! fleet replay FILE [--namespace NS] [--listen EP | --connect EP] [--rate X] [--keys EXPR] [--loop]
 //! fleet certs DIR --name NAME [--ip ADDR]
 //! fleet bench restarts [--robots N]
 //! ```
@@ -42,6 +43,91 @@ enum Command {
     Router(RouterArgs),
     /// Record a live fleet's bus to an MCAP file (as `ros2 bag record` does), until Ctrl-C.
     Record(RecordArgs),
+    /// Put a recording's messages back on the bus at their recorded pace.
+    Replay(ReplayArgs),
+}
+
+#[derive(clap::Args)]
+struct ReplayArgs {
+    /// The MCAP file (from --record or fleet record).
+    file: PathBuf,
+    /// Speed-up: 2 plays twice as fast as recorded.
+    #[arg(long, default_value_t = 1.0, value_parser = cli::positive)]
+    rate: f64,
+    /// Only the recorded keys this key expression matches, e.g. 'fleet/site1/detections/**'.
+    #[arg(long)]
+    keys: Option<String>,
+    /// Play again from the start when done, until Ctrl-C.
+    #[arg(long = "loop")]
+    looped: bool,
+    /// Seconds to wait for a subscriber of the keys before playing anyway.
+    #[arg(long, default_value_t = 10.0, value_parser = cli::non_negative)]
+    wait: f64,
+    /// The namespace to play in (default: the recorded one).
+    #[arg(long)]
+    namespace: Option<String>,
+    #[command(flatten)]
+    links: Links,
+}
+
+/// Where a tool's zenoh session listens and connects (no shared memory of its own).
+#[derive(clap::Args)]
+struct Links {
+    /// An endpoint to listen on (repeatable), e.g. unixsock-stream//run/fleet.sock for this
+    /// host's processes, tls/10.0.0.2:7447 for other hosts.
+    #[arg(long)]
+    listen: Vec<String>,
+    /// An endpoint to connect to (repeatable), e.g. another host's router or a launcher's
+    /// --listen: tls/10.0.0.1:7447.
+    #[arg(long)]
+    connect: Vec<String>,
+    /// The TLS identity `DIR/NAME` for `tls/` endpoints (`fleet certs`).
+    #[arg(long, value_name = "DIR/NAME")]
+    tls: Option<PathBuf>,
+    /// A zenoh JSON5 configuration file underneath the flags.
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+impl Links {
+    fn config(self, namespace: &str) -> transport::TransportConfig {
+        let mut config = transport::TransportConfig::new(namespace);
+        config.listen = self.listen;
+        config.connect = self.connect;
+        config.tls = self.tls.as_deref().map(transport::TlsIdentity::at);
+        config.zenoh_config = self.config;
+        config.shm = false;
+        config
+    }
+}
+
+fn replay(args: ReplayArgs) -> Result<ExitCode> {
+    let config = args
+        .links
+        .config(args.namespace.as_deref().unwrap_or("replay"));
+    let options = fleet::replay::ReplayOptions {
+        file: args.file,
+        namespace: args.namespace,
+        rate: args.rate,
+        keys: args.keys,
+        looped: args.looped,
+        wait: std::time::Duration::from_secs_f64(args.wait),
+    };
+    let runtime = cli::runtime_for(config.uses_tls())?;
+    let stats = runtime.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        let bus = transport::Bus::open(config, proto::keys::Role::Client).await?;
+        let stats = fleet::replay::replay(&bus, &options, shutdown).await;
+        bus.close().await;
+        anyhow::Ok(stats?)
+    })?;
+    println!(
+        "{}: {} messages replayed ({} rounds)",
+        options.file.display(),
+        stats.messages,
+        stats.rounds
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(clap::Args)]
@@ -101,28 +187,13 @@ fn record(args: RecordArgs) -> Result<ExitCode> {
 
 #[derive(clap::Args)]
 struct RouterArgs {
-    /// An endpoint to listen on (repeatable, at least one), e.g.
-    /// unixsock-stream//run/fleet.sock for this host's processes, tls/10.0.0.2:7447 for others.
-    #[arg(long, required = true)]
-    listen: Vec<String>,
-    /// Another host's router or launcher to link to (repeatable), e.g. tls/10.0.0.1:7447.
-    #[arg(long)]
-    connect: Vec<String>,
-    /// The router's TLS identity `DIR/NAME` for `tls/` endpoints (`fleet certs`).
-    #[arg(long, value_name = "DIR/NAME")]
-    tls: Option<PathBuf>,
-    /// A zenoh JSON5 configuration file underneath the flags.
-    #[arg(long)]
-    config: Option<PathBuf>,
+    /// Where it listens (at least one --listen) and what it links to.
+    #[command(flatten)]
+    links: Links,
 }
 
 fn router(args: RouterArgs) -> Result<ExitCode> {
-    let mut config = transport::TransportConfig::new("router");
-    config.listen = args.listen;
-    config.connect = args.connect;
-    config.tls = args.tls.as_deref().map(transport::TlsIdentity::at);
-    config.zenoh_config = args.config;
-    config.shm = false;
+    let config = args.links.config("router");
     let runtime = cli::runtime_for(config.uses_tls())?;
     let stats = runtime.block_on(async {
         let shutdown = transport::harness::shutdown_token();
@@ -377,6 +448,7 @@ fn main() -> ExitCode {
         Command::Certs(args) => certs(args),
         Command::Router(args) => router(args),
         Command::Record(args) => record(args),
+        Command::Replay(args) => replay(args),
     };
     match result {
         Ok(code) => code,

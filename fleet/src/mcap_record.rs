@@ -211,16 +211,17 @@ pub struct Recording {
 }
 
 impl Recording {
-    /// Subscribes to `keys` (default: every key of the bus's namespace) on `bus` and creates
+    /// Subscribes to `keys` (default: every key of the bus's namespace) on `bus`, then creates
     /// `path`. Every sample published after this returns is recorded.
     ///
     /// # Errors
     /// The subscription or the file fails.
     pub async fn start(bus: &Bus, path: &Path, keys: Option<&str>) -> Result<Self, FleetError> {
-        let recorder = Recorder::create(path, &bus.config().namespace)?;
         let everything = bus.keys().everything();
         let expr = keys.unwrap_or(&everything);
+        // Subscribed first: once the file is there, the recorder hears the bus.
         let inbox = bus.subscribe_raw(expr, BACKLOG).await?;
+        let recorder = Recorder::create(path, &bus.config().namespace)?;
         info!(file = %path.display(), keys = expr, "recording");
         Ok(Recording { recorder, inbox })
     }

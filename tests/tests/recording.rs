@@ -149,12 +149,13 @@ fn a_recorded_run_reads_back_whole() {
     );
 }
 
-/// `fleet record` against the launcher's extra socket of a run in namespace `ns`.
-fn recorder(ns: &str, socket: &str, file: &Path) -> Child {
+/// `fleet record` of namespace `ns` (`extra`: more flags) connected to `socket`.
+fn recorder(ns: &str, socket: &str, file: &Path, extra: &[&str]) -> Child {
     let mut cmd = Command::new(binary("fleet", "fleet"));
     cmd.current_dir(workspace_root())
         .args(["record", "--namespace", ns, "--connect", socket, "--out"])
-        .arg(file);
+        .arg(file)
+        .args(extra);
     Child::spawn(cmd)
 }
 
@@ -185,8 +186,8 @@ fn a_live_recorder_stopped_or_killed_leaves_a_readable_file() {
     );
     wait_until_driving(&mut fleet, &out);
     let (stopped, killed) = (dir.0.join("stopped.mcap"), dir.0.join("killed.mcap"));
-    let mut a = recorder(&ns, &socket, &stopped);
-    let mut b = recorder(&ns, &socket, &killed);
+    let mut a = recorder(&ns, &socket, &stopped, &[]);
+    let mut b = recorder(&ns, &socket, &killed, &[]);
     // Chunks close every second: wait for one of each.
     wait_for_a_chunk(&stopped);
     wait_for_a_chunk(&killed);
@@ -217,4 +218,125 @@ fn a_live_recorder_stopped_or_killed_leaves_a_readable_file() {
     check(&ns, &msgs);
     let status = wait(&mut fleet, DEADLINE);
     assert!(status.success(), "{:#}", report(&out));
+}
+
+/// The track batches of a recording, in order: (stamp, each track's id and position).
+type Batches = Vec<(f64, Vec<(u64, f64, f64)>)>;
+
+fn track_batches(ns: &str, msgs: &[(String, u64, serde_json::Value)]) -> Batches {
+    let key = Keys::new(ns).expect("namespace").tracks();
+    msgs.iter()
+        .filter(|(k, _, _)| *k == key)
+        .map(|(_, _, j)| {
+            let tracks = j["tracks"]
+                .as_array()
+                .expect("tracks")
+                .iter()
+                .map(|t| {
+                    (
+                        t["id"].as_u64().expect("id"),
+                        t["position"][0].as_f64().expect("x"),
+                        t["position"][1].as_f64().expect("y"),
+                    )
+                })
+                .collect();
+            (j["stamp"].as_f64().expect("stamp"), tracks)
+        })
+        .collect()
+}
+
+#[test]
+fn a_tracker_fed_a_replay_of_recorded_detections_gives_the_recorded_tracks() {
+    let dir = TempDir::new("rec-replay");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("recsrc");
+    run_ok("scenarios/paper-dynamic.toml", &out, &ns, &["--record"]);
+    let file = out.join("run.mcap");
+    // The replay listens; a tracker and a recorder of its tracks join it in another namespace.
+    let ns2 = unique_namespace("recdst");
+    let socket = dir.endpoint("replay");
+    let mut replay = Command::new(binary("fleet", "fleet"));
+    replay
+        .current_dir(workspace_root())
+        .arg("replay")
+        .arg(&file)
+        .args(["--namespace", &ns2, "--listen", &socket, "--rate", "20"])
+        .args([
+            "--keys",
+            &format!("fleet/{ns}/detections/**"),
+            "--wait",
+            "60",
+        ]);
+    let mut replay = Child::spawn(replay);
+    // Clients give up at once when nothing listens: wait for the replay's socket.
+    let until = Instant::now() + Duration::from_secs(60);
+    while !dir.0.join("replay.sock").exists() {
+        assert!(Instant::now() < until, "the replay does not listen");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let scenario = proto::Scenario::load(workspace_root().join("scenarios/paper-dynamic.toml"))
+        .expect("scenario");
+    // As the launcher starts it with the simulator (`fleet::spec::ChildSpec::tracker`).
+    let std = format!("{}", scenario.sensors.noise_std.max(0.05));
+    // The recorder takes the tracks only, so that the replay waits for the tracker (the one
+    // subscriber of the detections); its file is there once it has subscribed.
+    let replayed = dir.0.join("replayed.mcap");
+    let tracks = Keys::new(&ns2).expect("namespace").tracks();
+    let mut rec = recorder(&ns2, &socket, &replayed, &["--keys", &tracks]);
+    while !replayed.exists() {
+        assert!(Instant::now() < until, "the recorder does not start");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut tracker = Command::new(binary("obstacle-tracker", "obstacle-tracker"));
+    tracker
+        .current_dir(workspace_root())
+        .args(["--measurement-std", &std])
+        .args(tests::hub_args(&ns2, &socket));
+    let mut tracker = Child::spawn(tracker);
+    let status = wait(&mut replay, DEADLINE);
+    assert!(status.success(), "fleet replay: {status}");
+    // The tracker may still be at work: wait for the tracks of the last recorded batch (the
+    // recorder closes a chunk every second).
+    let (original, _) = messages(&file);
+    let last = track_batches(&ns, &original)
+        .last()
+        .expect("recorded tracks")
+        .0;
+    let until = Instant::now() + Duration::from_secs(120);
+    while track_batches(&ns2, &messages(&replayed).0)
+        .last()
+        .is_none_or(|b| b.0 < last)
+    {
+        assert!(Instant::now() < until, "the tracker did not get to {last}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let _ = tracker.interrupt(Duration::from_secs(30));
+    let status = rec.interrupt(Duration::from_secs(30));
+    assert!(status.is_some_and(|s| s.success()), "{status:?}");
+    let (again, clean) = messages(&replayed);
+    assert!(clean);
+    let (a, b) = (track_batches(&ns, &original), track_batches(&ns2, &again));
+    // The recorder may join after the first batches: from the first it has, every batch is
+    // the recorded one, the same ids at the same positions, to the last.
+    let first = b.first().expect("replayed tracks").0;
+    let from = a
+        .iter()
+        .position(|(stamp, _)| *stamp == first)
+        .expect("the first replayed batch was recorded");
+    assert!(from * 2 <= a.len(), "joined at batch {from} of {}", a.len());
+    let again = &a[from..];
+    for (i, (x, y)) in again.iter().zip(&b).enumerate() {
+        assert_eq!(x, y, "batch {} of {}", from + i, a.len());
+    }
+    // Every recorded batch is there again (the replay may have one more at the end: the run
+    // stopped recording as its last robot arrived).
+    assert!(
+        b.len() >= again.len(),
+        "every batch to the last: recorded {:?}..{:?} from {from}, again {:?}..{:?}",
+        a.first().map(|x| x.0),
+        a.last().map(|x| x.0),
+        b.first().map(|x| x.0),
+        b.last().map(|x| x.0)
+    );
+    assert!(b.iter().any(|(_, t)| !t.is_empty()), "tracks to compare");
 }

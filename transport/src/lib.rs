@@ -33,7 +33,8 @@ pub use bus::Bus;
 pub use bus::hot::{HotPoller, HotPublisher, HotSubscriber, Received};
 pub use bus::plan::{PlanCall, PlanCallError, PlanServer};
 pub use bus::stream::{
-    AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher, Queue, RawInbox, RawSample,
+    AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher, Queue, RawInbox, RawPublisher,
+    RawSample, key_matches,
 };
 pub use config::{DEFAULT_ENDPOINT, TlsIdentity, TransportConfig, ZenohMode};
 pub use fanin::FanIn;

@@ -41,6 +41,49 @@ impl<M: Message> MessagePublisher<M> {
     }
 }
 
+/// Publishes payloads already encoded (a replay), marked with their wire encoding.
+pub struct RawPublisher {
+    publisher: zenoh::pubsub::Publisher<'static>,
+}
+
+impl RawPublisher {
+    /// Publishes `payload`, encoded in `encoding`.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn put(
+        &self,
+        payload: Vec<u8>,
+        encoding: WireEncoding,
+    ) -> Result<(), TransportError> {
+        self.publisher
+            .put(payload)
+            .encoding(wire::encoding(encoding))
+            .await
+            .map_err(zenoh_err("put"))
+    }
+
+    /// Whether a subscriber of its key is there now.
+    pub async fn matched(&self) -> bool {
+        self.publisher
+            .matching_status()
+            .await
+            .is_ok_and(|m| m.matching())
+    }
+}
+
+/// Whether key expression `expr` (wildcards allowed) matches `key`; `false` when either is not
+/// a key expression.
+pub fn key_matches(expr: &str, key: &str) -> bool {
+    match (
+        zenoh::key_expr::KeyExpr::try_from(expr),
+        zenoh::key_expr::KeyExpr::try_from(key),
+    ) {
+        (Ok(e), Ok(k)) => e.intersects(&k),
+        _ => false,
+    }
+}
+
 /// One sample of a subscription: a message, or why its payload could not be read.
 #[derive(Debug)]
 pub enum Incoming<M> {
@@ -141,17 +184,34 @@ impl Bus {
         &self,
         key: &str,
     ) -> Result<MessagePublisher<M>, TransportError> {
-        let publisher = self
-            .session()
-            .declare_publisher(key.to_owned())
-            .congestion_control(CongestionControl::Block)
-            .await
-            .map_err(zenoh_err("publisher"))?;
         Ok(MessagePublisher {
-            publisher,
+            publisher: self.blocking_publisher(key).await?,
             encoding: self.encoding(),
             _message: std::marker::PhantomData,
         })
+    }
+
+    /// A publisher of payloads already encoded on `key`; like [`Bus::publisher`] it blocks
+    /// rather than drops when the network is congested.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn raw_publisher(&self, key: &str) -> Result<RawPublisher, TransportError> {
+        Ok(RawPublisher {
+            publisher: self.blocking_publisher(key).await?,
+        })
+    }
+
+    /// A zenoh publisher on `key` that blocks rather than drops when congested.
+    async fn blocking_publisher(
+        &self,
+        key: &str,
+    ) -> Result<zenoh::pubsub::Publisher<'static>, TransportError> {
+        self.session()
+            .declare_publisher(key.to_owned())
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(zenoh_err("publisher"))
     }
 
     /// Subscribes to `key` (wildcards allowed), decoding each sample by its encoding. At most
