@@ -59,6 +59,9 @@ pub fn run_svg(
             .map_err(|e| err(e.to_string()))?;
         }
     }
+    // Beyond a dozen robots a legend would cover the map: each robot's id is written at its
+    // start instead.
+    let legend = paths.len() <= LEGEND_ROBOTS;
     for (i, (id, initial, driven)) in paths.iter().enumerate() {
         let colour = colour(i);
         if initial.len() > 1 {
@@ -71,17 +74,26 @@ pub fn run_svg(
                 ))
                 .map_err(|e| err(e.to_string()))?;
         }
-        chart
+        let series = chart
             .draw_series(LineSeries::new(
                 driven.iter().map(|p| (p[0], p[1])),
                 colour.stroke_width(2),
             ))
-            .map_err(|e| err(e.to_string()))?
-            .label(id.clone())
-            .legend(move |(x, y)| {
+            .map_err(|e| err(e.to_string()))?;
+        if legend {
+            series.label(id.clone()).legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
             });
+        }
         if let Some(robot) = scenario.robot(id) {
+            if !legend {
+                area.draw(&Text::new(
+                    id.clone(),
+                    (robot.start[0], robot.start[1]),
+                    ("sans-serif", 10).into_font().color(&colour),
+                ))
+                .map_err(|e| err(e.to_string()))?;
+            }
             for (p, filled) in [(robot.start, false), (robot.goal, true)] {
                 let style = if filled {
                     colour.filled()
@@ -93,5 +105,45 @@ pub fn run_svg(
             }
         }
     }
-    legend_and_present(&mut chart, &root).map_err(err)
+    if legend {
+        legend_and_present(&mut chart, &root).map_err(err)
+    } else {
+        root.present().map_err(|e| err(e.to_string()))
+    }
+}
+
+/// The most robots `run.svg` lists in a legend.
+pub const LEGEND_ROBOTS: usize = 12;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn draw(n: usize) -> String {
+        let scenario =
+            proto::Scenario::from_toml(&crate::bench::lanes(n), "lanes.toml").expect("scenario");
+        let paths: Vec<(String, Vec<Point>, Vec<Point>)> = scenario
+            .robots
+            .iter()
+            .map(|r| (r.id.clone(), vec![r.start, r.goal], vec![r.start, r.goal]))
+            .collect();
+        let file = std::env::temp_dir().join(format!("run-svg-{n}-{}.svg", std::process::id()));
+        run_svg(&file, "t", &scenario, &paths, 10.0).expect("drawn");
+        let svg = std::fs::read_to_string(&file).expect("svg");
+        let _ = std::fs::remove_file(&file);
+        svg
+    }
+
+    #[test]
+    fn beyond_a_dozen_robots_ids_go_at_the_starts_not_in_a_legend() {
+        // The legend's box is white at 0.8 opacity.
+        let legend = r#"opacity="0.8""#;
+        let few = draw(LEGEND_ROBOTS);
+        assert!(few.contains(legend), "a legend");
+        let many = draw(40);
+        assert!(!many.contains(legend), "no legend");
+        for i in 1..=40 {
+            assert!(many.contains(&format!("\nr{i}\n")), "r{i} labelled");
+        }
+    }
 }

@@ -235,6 +235,47 @@ enum BenchCommand {
     /// Kill each kind of child (planner, tracker, simulator, an agent) with SIGKILL at a
     /// seeded moment of an N-robot run, one run per victim, and tabulate how the runs end.
     Restarts(RestartsArgs),
+    /// What --record costs: an N-robot lanes run without and with recording, in turns.
+    Record(BenchRecordArgs),
+}
+
+#[derive(clap::Args)]
+struct BenchRecordArgs {
+    /// Robots in the generated lanes scenario.
+    #[arg(long, default_value_t = 100)]
+    robots: usize,
+    /// Robots per agent process.
+    #[arg(long, default_value_t = 10)]
+    robots_per_agent: usize,
+    /// Runs of each kind.
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Where the runs go.
+    #[arg(long, default_value = "runs/bench-record")]
+    out: PathBuf,
+}
+
+fn bench_record(args: BenchRecordArgs) -> Result<ExitCode> {
+    let runtime = cli::runtime()?;
+    let rows = runtime.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        fleet::bench::recording(
+            args.robots.max(1),
+            args.robots_per_agent.max(1),
+            args.runs.max(1),
+            &args.out,
+            &shutdown,
+        )
+        .await
+    })?;
+    println!(
+        "{} robots, {} per agent; runs in {}",
+        args.robots,
+        args.robots_per_agent,
+        args.out.display()
+    );
+    print!("{}", fleet::bench::record_table(&rows));
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(clap::Args)]
@@ -445,6 +486,7 @@ fn main() -> ExitCode {
     let result = match command {
         Command::Run(args) => run(args),
         Command::Bench(BenchCommand::Restarts(args)) => bench_restarts(args),
+        Command::Bench(BenchCommand::Record(args)) => bench_record(args),
         Command::Certs(args) => certs(args),
         Command::Router(args) => router(args),
         Command::Record(args) => record(args),
