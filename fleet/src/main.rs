@@ -399,13 +399,11 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     options.progress = !args.quiet;
     options.restart = args.restart;
     options.record = args.record;
-    let uses_tls = options.tls.is_some()
-        || options
-            .listen
-            .iter()
-            .chain(&options.connect)
-            .any(|e| e.starts_with("tls/"));
-    let runtime = cli::runtime_for(uses_tls)?;
+    let runtime = cli::runtime_for(transport::config::may_use_tls(
+        options.tls.as_ref(),
+        &options.listen,
+        &options.connect,
+    ))?;
     let outcome = runtime.block_on(async {
         let shutdown = transport::harness::shutdown_token();
         fleet::run(options, shutdown).await

@@ -54,6 +54,7 @@ pub struct RecordStats {
 
 /// An MCAP file being written.
 pub struct Recorder {
+    path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
     keys: Keys,
     schemas: HashMap<Topic, u16>,
@@ -94,6 +95,7 @@ impl Recorder {
             .create(BufWriter::new(file))
             .map_err(mcap_err(path))?;
         Ok(Recorder {
+            path: path.to_owned(),
             writer,
             keys,
             schemas: HashMap::new(),
@@ -113,7 +115,6 @@ impl Recorder {
         if let Some(&id) = self.channels.get(key) {
             return Ok(id);
         }
-        let path = self.stats.file.clone();
         let schema = match self.schemas.get(&topic) {
             Some(&id) => id,
             None => {
@@ -121,7 +122,7 @@ impl Recorder {
                 let id = self
                     .writer
                     .add_schema(topic.message_name(), "jsonschema", &data)
-                    .map_err(mcap_err(&path))?;
+                    .map_err(mcap_err(&self.path))?;
                 self.schemas.insert(topic, id);
                 id
             }
@@ -129,7 +130,7 @@ impl Recorder {
         let id = self
             .writer
             .add_channel(schema, key, "json", &BTreeMap::new())
-            .map_err(mcap_err(&path))?;
+            .map_err(mcap_err(&self.path))?;
         self.channels.insert(key.to_owned(), id);
         Ok(id)
     }
@@ -159,7 +160,6 @@ impl Recorder {
             .stamp
             .map_or(log_time, |s| (s.max(0.0) * 1e9) as u64);
         let data = serde_json::to_vec(&message.json).unwrap_or_default();
-        let path = self.stats.file.clone();
         self.writer
             .write_to_known_channel(
                 &mcap::records::MessageHeader {
@@ -170,10 +170,15 @@ impl Recorder {
                 },
                 &data,
             )
-            .map_err(mcap_err(&path))?;
+            .map_err(mcap_err(&self.path))?;
         self.sequence = self.sequence.wrapping_add(1);
         self.stats.messages += 1;
-        *self.stats.per_key.entry(sample.key.clone()).or_insert(0) += 1;
+        match self.stats.per_key.get_mut(&sample.key) {
+            Some(n) => *n += 1,
+            None => {
+                self.stats.per_key.insert(sample.key.clone(), 1);
+            }
+        }
         if self.chunk_since.elapsed() >= CHUNK_WALL {
             self.flush()?;
         }
@@ -186,8 +191,7 @@ impl Recorder {
     /// # Errors
     /// The file cannot be written.
     pub fn flush(&mut self) -> Result<(), FleetError> {
-        let path = self.stats.file.clone();
-        self.writer.flush().map_err(mcap_err(&path))?;
+        self.writer.flush().map_err(mcap_err(&self.path))?;
         self.chunk_since = Instant::now();
         Ok(())
     }
@@ -197,8 +201,7 @@ impl Recorder {
     /// # Errors
     /// The file cannot be written.
     pub fn finish(mut self, overflowed: u64) -> Result<RecordStats, FleetError> {
-        let path = self.stats.file.clone();
-        self.writer.finish().map_err(mcap_err(&path))?;
+        self.writer.finish().map_err(mcap_err(&self.path))?;
         self.stats.overflowed = overflowed;
         Ok(self.stats)
     }

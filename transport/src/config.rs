@@ -134,15 +134,16 @@ impl TlsIdentity {
     }
 }
 
+/// Whether a process with TLS identity `tls` and these endpoints may open `tls/` links: it has
+/// an identity or a `tls/` endpoint.
+pub fn may_use_tls(tls: Option<&TlsIdentity>, listen: &[String], connect: &[String]) -> bool {
+    tls.is_some() || listen.iter().chain(connect).any(|e| e.starts_with("tls/"))
+}
+
 impl TransportConfig {
-    /// Whether this process may open `tls/` links: it has a TLS identity or a `tls/` endpoint.
+    /// Whether this process may open `tls/` links ([`may_use_tls`]).
     pub fn uses_tls(&self) -> bool {
-        self.tls.is_some()
-            || self
-                .listen
-                .iter()
-                .chain(&self.connect)
-                .any(|e| e.starts_with("tls/"))
+        may_use_tls(self.tls.as_ref(), &self.listen, &self.connect)
     }
 
     /// Namespace `ns`, no endpoints, shared memory on, bincode.

@@ -111,7 +111,8 @@ pub async fn follow_parent(
                     None => return,
                 },
                 _ = check => {
-                    if token_alive(&session, &key).await {
+                    let found = crate::bus::alive_ids(&session, &key, PARENT_CONFIRM).await;
+                    if found.is_ok_and(|ids| !ids.is_empty()) {
                         tracing::info!(%parent, "the parent's token went and is there again");
                         confirm = None;
                     } else {
@@ -124,19 +125,6 @@ pub async fn follow_parent(
         tracing::warn!(%parent, seen, "the parent process is gone; stopping");
         shutdown.cancel();
     }))
-}
-
-/// Whether a liveliness query finds the token `key`.
-async fn token_alive(session: &zenoh::Session, key: &str) -> bool {
-    let Ok(replies) = session.liveliness().get(key).timeout(PARENT_CONFIRM).await else {
-        return false;
-    };
-    while let Ok(reply) = replies.recv_async().await {
-        if reply.result().is_ok() {
-            return true;
-        }
-    }
-    false
 }
 
 /// Follows the parent named by [`PARENT_ENV`], if the environment names one; the watch's

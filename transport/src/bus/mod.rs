@@ -113,22 +113,12 @@ impl Bus {
     /// # Errors
     /// A zenoh failure.
     pub async fn alive(&self, role: Role) -> Result<Vec<String>, TransportError> {
-        let replies = self
-            .session
-            .liveliness()
-            .get(self.keys.all_alive(role))
-            .timeout(Duration::from_millis(500))
-            .await
-            .map_err(zenoh_err("liveliness query"))?;
-        let mut ids = Vec::new();
-        while let Ok(reply) = replies.recv_async().await {
-            if let Ok(sample) = reply.result() {
-                ids.push(proto::keys::id_of(sample.key_expr().as_str()));
-            }
-        }
-        ids.sort();
-        ids.dedup();
-        Ok(ids)
+        alive_ids(
+            &self.session,
+            &self.keys.all_alive(role),
+            Duration::from_millis(500),
+        )
+        .await
     }
 
     /// Waits until a process of `role` is alive, for at most `deadline`.
@@ -191,4 +181,31 @@ impl Bus {
             debug!(cause = %e, "closing the zenoh session");
         }
     }
+}
+
+/// The ids of the liveliness tokens `key` (wildcards allowed) matches now, sorted, asking for
+/// at most `timeout`.
+///
+/// # Errors
+/// A zenoh failure.
+pub(crate) async fn alive_ids(
+    session: &zenoh::Session,
+    key: &str,
+    timeout: Duration,
+) -> Result<Vec<String>, TransportError> {
+    let replies = session
+        .liveliness()
+        .get(key)
+        .timeout(timeout)
+        .await
+        .map_err(zenoh_err("liveliness query"))?;
+    let mut ids = Vec::new();
+    while let Ok(reply) = replies.recv_async().await {
+        if let Ok(sample) = reply.result() {
+            ids.push(proto::keys::id_of(sample.key_expr().as_str()));
+        }
+    }
+    ids.sort();
+    ids.dedup();
+    Ok(ids)
 }
