@@ -25,14 +25,17 @@ pub mod certs;
 pub mod clock;
 pub mod figure;
 pub mod initial;
+pub mod live;
 pub mod mcap_record;
 pub mod record;
 pub mod replay;
 pub mod restart;
 pub mod run;
+pub mod scene;
 pub mod sink;
 pub mod spec;
 pub mod supervisor;
+pub mod tap;
 
 pub use record::{Ending, Report, RobotReport};
 pub use run::{LaunchConfig, Outcome, run};
@@ -92,6 +95,14 @@ pub enum FleetError {
     Recording {
         /// The file.
         path: PathBuf,
+        /// Why.
+        message: String,
+    },
+    /// The live view could not start.
+    #[error("live view on {addr}: {message}")]
+    LiveView {
+        /// The address asked for.
+        addr: String,
         /// Why.
         message: String,
     },

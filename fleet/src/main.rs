@@ -141,6 +141,14 @@ struct RecordArgs {
     /// Stop after this many wall seconds (default: at Ctrl-C).
     #[arg(long, value_parser = cli::positive)]
     duration: Option<f64>,
+    /// The fleet's scenario: the scene channels then have its map, its movers' shapes and
+    /// its robots' footprints.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Also serve the scene live over the Foxglove WebSocket protocol (default address
+    /// 127.0.0.1:8765).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = fleet::live::DEFAULT_ADDR)]
+    foxglove: Option<std::net::SocketAddr>,
     #[command(flatten)]
     transport: cli::TransportArgs,
 }
@@ -154,6 +162,16 @@ fn record(args: RecordArgs) -> Result<ExitCode> {
     let out = args
         .out
         .unwrap_or_else(|| PathBuf::from(format!("record-{}.mcap", config.namespace)));
+    let scenario = match &args.scenario {
+        Some(path) => Some(proto::scenario::Scenario::load(path)?),
+        None => None,
+    };
+    let options = fleet::tap::TapOptions {
+        record: Some(out),
+        foxglove: args.foxglove,
+        keys: args.keys,
+        scenario,
+    };
     let runtime = cli::runtime_for(config.uses_tls())?;
     let stats = runtime.block_on(async {
         let shutdown = transport::harness::shutdown_token();
@@ -165,19 +183,22 @@ fn record(args: RecordArgs) -> Result<ExitCode> {
             });
         }
         let bus = transport::Bus::open(config, proto::keys::Role::Client).await?;
-        let stats =
-            match fleet::mcap_record::Recording::start(&bus, &out, args.keys.as_deref()).await {
-                Ok(recording) => recording.run(shutdown).await,
-                Err(e) => Err(e),
-            };
+        let stats = match fleet::tap::Tap::start(&bus, &options).await {
+            Ok(tap) => tap.run(shutdown).await,
+            Err(e) => Err(e),
+        };
         bus.close().await;
         anyhow::Ok(stats?)
     })?;
+    let Some(stats) = stats else {
+        return Ok(ExitCode::SUCCESS);
+    };
     println!(
-        "{}: {} messages on {} keys ({} malformed, {} foreign, {} dropped)",
+        "{}: {} messages on {} keys, {} scene messages ({} malformed, {} foreign, {} dropped)",
         stats.file.display(),
         stats.messages,
         stats.per_key.len(),
+        stats.scene_messages,
         stats.malformed,
         stats.foreign,
         stats.overflowed
@@ -376,6 +397,13 @@ struct RunArgs {
     /// with JSON schemas; any MCAP reader, Foxglove among them, opens it).
     #[arg(long)]
     record: bool,
+    /// Serve the run live over the Foxglove WebSocket protocol (default address
+    /// 127.0.0.1:8765; port 0 picks a free one). In Foxglove: Open connection, ws://ADDR.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = fleet::live::DEFAULT_ADDR)]
+    foxglove: Option<std::net::SocketAddr>,
+    /// With --foxglove: start the fleet only once a viewer has subscribed to a topic.
+    #[arg(long, requires = "foxglove")]
+    wait_for_viewer: bool,
     /// What to do when a child dies, instead of the scenario's `[run] restart`: `on-failure`
     /// (start it again where the fleet is) or `never` (end the run).
     #[arg(long)]
@@ -399,6 +427,8 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     options.progress = !args.quiet;
     options.restart = args.restart;
     options.record = args.record;
+    options.foxglove = args.foxglove;
+    options.wait_for_viewer = args.wait_for_viewer;
     let runtime = cli::runtime_for(transport::config::may_use_tls(
         options.tls.as_ref(),
         &options.listen,
@@ -447,8 +477,9 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     }
     if let Some(rec) = &r.recording {
         println!(
-            "  recorded {} messages to {} ({} malformed left out, {} dropped)",
+            "  recorded {} messages and {} scene messages to {} ({} malformed left out, {} dropped)",
             rec.messages,
+            rec.scene_messages,
             rec.file.display(),
             rec.malformed,
             rec.overflowed
@@ -479,6 +510,8 @@ fn main() -> ExitCode {
     // A router's log is its links coming and going.
     cli::init_tracing(match command {
         Command::Router(_) => "warn,transport=info",
+        // The live view's address (port 0 picks one) and its viewers.
+        Command::Run(_) | Command::Record(_) => "warn,fleet::live=info",
         _ => "warn",
     });
     let result = match command {

@@ -14,6 +14,10 @@
 //! records, without its summary); a recorder stopped gracefully (Ctrl-C, the end of a run)
 //! writes the summary and the indexes. Samples that are not messages of a known topic are
 //! counted and left out: the recording decodes completely.
+//!
+//! Beside the bus channels, a recording has the scene channels of [`crate::scene`]
+//! (`/scene/*`, `/robots/<id>/path`, `/tf`) in Foxglove's well-known protobuf schemas, so that
+//! the run shows in Foxglove's 3D panel as it is.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -23,17 +27,14 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use proto::keys::{Keys, Topic};
 use serde::Serialize;
-use tokio_util::sync::CancellationToken;
-use tracing::{info, warn};
-use transport::{Bus, RawInbox, RawSample};
+use tracing::warn;
+use transport::RawSample;
 
 use crate::FleetError;
+use crate::scene::{SceneMessage, SceneSchema};
 
 /// The longest a chunk stays open (wall time).
 pub const CHUNK_WALL: Duration = Duration::from_secs(1);
-
-/// Samples waiting for the recorder before it drops and counts them.
-const BACKLOG: usize = 1 << 16;
 
 /// What a recording took.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
@@ -50,6 +51,8 @@ pub struct RecordStats {
     pub foreign: u64,
     /// Samples dropped because the recorder fell behind.
     pub overflowed: u64,
+    /// Scene messages written (the Foxglove channels, not counted in `messages`).
+    pub scene_messages: u64,
 }
 
 /// An MCAP file being written.
@@ -59,6 +62,8 @@ pub struct Recorder {
     keys: Keys,
     schemas: HashMap<Topic, u16>,
     channels: HashMap<String, u16>,
+    scene_schemas: HashMap<SceneSchema, u16>,
+    scene_channels: HashMap<String, u16>,
     sequence: u32,
     last_log: u64,
     chunk_since: Instant,
@@ -72,7 +77,7 @@ fn mcap_err(path: &Path) -> impl Fn(mcap::McapError) -> FleetError + '_ {
     }
 }
 
-fn nanos(t: SystemTime) -> u64 {
+pub(crate) fn nanos(t: SystemTime) -> u64 {
     t.duration_since(UNIX_EPOCH)
         .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
@@ -100,6 +105,8 @@ impl Recorder {
             keys,
             schemas: HashMap::new(),
             channels: HashMap::new(),
+            scene_schemas: HashMap::new(),
+            scene_channels: HashMap::new(),
             sequence: 0,
             last_log: 0,
             chunk_since: Instant::now(),
@@ -135,6 +142,66 @@ impl Recorder {
         Ok(id)
     }
 
+    /// Writes one scene message on its channel (added, with its schema, the first time).
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn write_scene(&mut self, m: &SceneMessage) -> Result<(), FleetError> {
+        let channel_id = match self.scene_channels.get(&m.topic) {
+            Some(&id) => id,
+            None => {
+                let schema = match self.scene_schemas.get(&m.schema) {
+                    Some(&id) => id,
+                    None => {
+                        let schema = m.schema.schema();
+                        let id = self
+                            .writer
+                            .add_schema(&schema.name, &schema.encoding, &schema.data)
+                            .map_err(mcap_err(&self.path))?;
+                        self.scene_schemas.insert(m.schema, id);
+                        id
+                    }
+                };
+                let id = self
+                    .writer
+                    .add_channel(schema, &m.topic, "protobuf", &BTreeMap::new())
+                    .map_err(mcap_err(&self.path))?;
+                self.scene_channels.insert(m.topic.clone(), id);
+                id
+            }
+        };
+        self.write(channel_id, m.log_time, None, &m.data)?;
+        self.stats.scene_messages += 1;
+        Ok(())
+    }
+
+    /// Writes a message on `channel_id`, logged at `log_time` (never earlier than the one
+    /// before) and published at `stamp` (fleet seconds; the log time without one).
+    fn write(
+        &mut self,
+        channel_id: u16,
+        log_time: u64,
+        stamp: Option<f64>,
+        data: &[u8],
+    ) -> Result<(), FleetError> {
+        let log_time = log_time.max(self.last_log);
+        self.last_log = log_time;
+        let publish_time = stamp.map_or(log_time, |s| (s.max(0.0) * 1e9) as u64);
+        self.writer
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id,
+                    sequence: self.sequence,
+                    log_time,
+                    publish_time,
+                },
+                data,
+            )
+            .map_err(mcap_err(&self.path))?;
+        self.sequence = self.sequence.wrapping_add(1);
+        Ok(())
+    }
+
     /// Writes one sample as it crossed the bus; one that is no message of a known topic is
     /// counted and left out.
     ///
@@ -154,24 +221,8 @@ impl Recorder {
             }
         };
         let channel_id = self.channel(&sample.key, topic)?;
-        let log_time = nanos(sample.received).max(self.last_log);
-        self.last_log = log_time;
-        let publish_time = message
-            .stamp
-            .map_or(log_time, |s| (s.max(0.0) * 1e9) as u64);
         let data = serde_json::to_vec(&message.json).unwrap_or_default();
-        self.writer
-            .write_to_known_channel(
-                &mcap::records::MessageHeader {
-                    channel_id,
-                    sequence: self.sequence,
-                    log_time,
-                    publish_time,
-                },
-                &data,
-            )
-            .map_err(mcap_err(&self.path))?;
-        self.sequence = self.sequence.wrapping_add(1);
+        self.write(channel_id, nanos(sample.received), message.stamp, &data)?;
         self.stats.messages += 1;
         match self.stats.per_key.get_mut(&sample.key) {
             Some(n) => *n += 1,
@@ -204,64 +255,5 @@ impl Recorder {
         self.writer.finish().map_err(mcap_err(&self.path))?;
         self.stats.overflowed = overflowed;
         Ok(self.stats)
-    }
-}
-
-/// A recording that has subscribed and created its file, ready to run.
-pub struct Recording {
-    recorder: Recorder,
-    inbox: RawInbox,
-}
-
-impl Recording {
-    /// Subscribes to `keys` (default: every key of the bus's namespace) on `bus`, then creates
-    /// `path`. Every sample published after this returns is recorded.
-    ///
-    /// # Errors
-    /// The subscription or the file fails.
-    pub async fn start(bus: &Bus, path: &Path, keys: Option<&str>) -> Result<Self, FleetError> {
-        let everything = bus.keys().everything();
-        let expr = keys.unwrap_or(&everything);
-        // Subscribed first: once the file is there, the recorder hears the bus.
-        let inbox = bus.subscribe_raw(expr, BACKLOG).await?;
-        let recorder = Recorder::create(path, &bus.config().namespace)?;
-        info!(file = %path.display(), keys = expr, "recording");
-        Ok(Recording { recorder, inbox })
-    }
-
-    /// Records until `stop`, then finishes the file. Samples already received when `stop`
-    /// comes are written.
-    ///
-    /// # Errors
-    /// The file cannot be written.
-    pub async fn run(self, stop: CancellationToken) -> Result<RecordStats, FleetError> {
-        let Recording {
-            mut recorder,
-            mut inbox,
-        } = self;
-        let mut tick = tokio::time::interval(CHUNK_WALL);
-        loop {
-            tokio::select! {
-                biased;
-                sample = inbox.recv() => match sample {
-                    Some(s) => recorder.record(&s)?,
-                    None => break,
-                },
-                _ = tick.tick() => recorder.flush()?,
-                _ = stop.cancelled() => break,
-            }
-        }
-        while let Some(s) = inbox.try_recv() {
-            recorder.record(&s)?;
-        }
-        let stats = recorder.finish(inbox.overflowed())?;
-        info!(
-            messages = stats.messages,
-            malformed = stats.malformed,
-            foreign = stats.foreign,
-            overflowed = stats.overflowed,
-            "recording finished"
-        );
-        Ok(stats)
     }
 }

@@ -41,6 +41,7 @@ use crate::restart::{Latest, Restart};
 use crate::sink::{Event, EventSink, TrajectoryCsv};
 use crate::spec::{BINARIES, ChildSpec, common_args};
 use crate::supervisor::{Supervisor, Verdict};
+use crate::tap::{Tap, TapOptions};
 
 /// What to run.
 #[derive(Clone, Debug)]
@@ -81,6 +82,10 @@ pub struct LaunchConfig {
     pub restart: Option<RestartPolicy>,
     /// Record the bus to `<out>/run.mcap` ([`crate::mcap_record`]).
     pub record: bool,
+    /// Serve the live view ([`crate::live`]) on this address.
+    pub foxglove: Option<std::net::SocketAddr>,
+    /// Start the fleet only once a live viewer has subscribed (with `foxglove`).
+    pub wait_for_viewer: bool,
 }
 
 impl LaunchConfig {
@@ -104,6 +109,8 @@ impl LaunchConfig {
             startup: Duration::from_secs(60),
             restart: None,
             record: false,
+            foxglove: None,
+            wait_for_viewer: false,
         }
     }
 }
@@ -630,13 +637,26 @@ pub async fn run(
     let parent = format!("launcher-{}", std::process::id());
     let _parent_token = bus.announce(Role::Client, &parent).await?;
     let mut heard_on = listen(&bus, &prepared.scenario).await?;
-    // The recorder subscribes before any child starts: it has every message of the run.
-    let recording = if options.record {
-        let path = prepared.dir.join("run.mcap");
-        let recording = crate::mcap_record::Recording::start(&bus, &path, None).await?;
+    // The tap subscribes before any child starts: it has every message of the run.
+    let tap_options = TapOptions {
+        record: options.record.then(|| prepared.dir.join("run.mcap")),
+        foxglove: options.foxglove,
+        keys: None,
+        scenario: Some(prepared.scenario.clone()),
+    };
+    let recording = if tap_options.any() {
+        let tap = Tap::start(&bus, &tap_options).await?;
+        if let Some(live) = tap.live()
+            && options.wait_for_viewer
+        {
+            tokio::select! {
+                () = live.viewer() => {}
+                () = shutdown.cancelled() => {}
+            }
+        }
         let stop = CancellationToken::new();
         let until = stop.clone();
-        Some((stop, tokio::spawn(recording.run(until))))
+        Some((stop, tokio::spawn(tap.run(until))))
     } else {
         None
     };
@@ -720,7 +740,7 @@ pub async fn run(
         Some((stop, task)) => {
             stop.cancel();
             match task.await {
-                Ok(Ok(stats)) => Some(stats),
+                Ok(Ok(stats)) => stats,
                 Ok(Err(e)) => {
                     problems.push(format!("recording: {e}"));
                     None

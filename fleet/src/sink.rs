@@ -109,6 +109,8 @@ mod tests {
             velocity: [0.25, 0.0],
             heading: 0.0,
             mode: RobotMode::EarlyWarning,
+            radius: 0.0,
+            arc: None,
         };
         csv.event(&Event::State(state)).expect("line");
         csv.event(&Event::Tick(Clock {

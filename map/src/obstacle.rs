@@ -145,8 +145,8 @@ impl Obstacle {
     }
 }
 
-/// The human-readable form of [`Obstacle`].
-#[derive(Serialize, Deserialize)]
+/// The human-readable form of [`Obstacle`] (and its JSON schema).
+#[derive(Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "shape", rename_all = "lowercase", deny_unknown_fields)]
 enum TaggedObstacle {
     Circle { center: Point, radius: f64 },
@@ -158,6 +158,17 @@ enum TaggedObstacle {
 enum CompactObstacle {
     Circle { center: Point, radius: f64 },
     Polygon { points: Vec<Point> },
+}
+
+impl schemars::JsonSchema for Obstacle {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "Obstacle".into()
+    }
+
+    /// The schema of its JSON form: internally tagged by `shape`.
+    fn json_schema(generator: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        TaggedObstacle::json_schema(generator)
+    }
 }
 
 impl Serialize for Obstacle {

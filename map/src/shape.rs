@@ -128,6 +128,24 @@ impl ObstacleShape {
         }
     }
 
+    /// The polygon's area as triangles (a fan over each convex part), for drawing a filled
+    /// shape; empty for a disc.
+    pub fn triangles(&self) -> Vec<[Vector; 3]> {
+        let ObstacleShape::Polygon { parts, .. } = self else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for part in parts {
+            if let Some(poly) = part.shape.as_convex_polygon() {
+                let p = poly.points();
+                for k in 1..p.len().saturating_sub(1) {
+                    out.push([p[0], p[k], p[k + 1]]);
+                }
+            }
+        }
+        out
+    }
+
     /// Bounding box of the obstacle.
     pub fn aabb(&self) -> Aabb {
         match self {
@@ -261,6 +279,18 @@ mod tests {
         cw.reverse();
         let shape = ObstacleShape::polygon(&cw).expect("simple polygon");
         assert!((shape.distance_to_point(v(5., 6.)) - 3.0).abs() < 1e-9);
+        // Its triangles cover its area (100 - 6·8 = 52) and none lies in the pocket.
+        let triangles = shape.triangles();
+        let area: f64 = triangles.iter().map(|t| signed_area(t).abs()).sum();
+        assert!((area - 52.0).abs() < 1e-9, "{area}");
+        for t in &triangles {
+            let c = (t[0] + t[1] + t[2]) / 3.0;
+            assert!(
+                !(c.x > 2.0 && c.x < 8.0 && c.y > 2.0),
+                "{c:?} is in the pocket"
+            );
+        }
+        assert!(ObstacleShape::circle(v(0., 0.), 1.0).triangles().is_empty());
     }
 
     #[test]

@@ -19,13 +19,15 @@ use std::time::{Duration, Instant};
 use map::world::Placement;
 use map::{CollisionWorld, Vector, to_vector};
 use proto::keys::Role;
-use proto::msg::{ErrorCode, Plan, PlanError, PlanLimits, PlanRequest};
+use proto::msg::{
+    ErrorCode, PROTOCOL_VERSION, Plan, PlanError, PlanExchange, PlanLimits, PlanRequest,
+};
 use proto::{PlannerSettings, Scenario};
 use tokio::sync::Semaphore;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 use tracing::{info, warn};
-use transport::{Bus, PlanCall, PlanServer, TransportError};
+use transport::{Bus, MessagePublisher, PlanCall, PlanServer, TransportError};
 
 use crate::plan::{self, PlanMode, PlanOptions};
 
@@ -239,8 +241,36 @@ fn check_end(
     }
 }
 
-/// Answers `call` with `error`, counted and logged.
-async fn reject(call: PlanCall, error: &PlanError, stats: &ServiceStats) {
+/// Publishes a copy of each exchange on `fleet/<ns>/planner/exchanges`: requests are queries,
+/// which no subscriber (a recorder, a monitor) sees.
+struct Exchanges {
+    publisher: MessagePublisher<PlanExchange>,
+    planner: String,
+}
+
+impl Exchanges {
+    async fn publish(&self, request: Option<PlanRequest>, reply: Result<&Plan, &PlanError>) {
+        let exchange = PlanExchange {
+            version: PROTOCOL_VERSION,
+            planner: self.planner.clone(),
+            request,
+            plan: reply.ok().cloned(),
+            error: reply.err().cloned(),
+        };
+        if let Err(e) = self.publisher.put(&exchange).await {
+            warn!(cause = %e, "cannot publish the plan exchange");
+        }
+    }
+}
+
+/// Answers `call` with `error`, counted, logged and published.
+async fn reject(
+    call: PlanCall,
+    error: &PlanError,
+    stats: &ServiceStats,
+    exchanges: &Exchanges,
+    request: Option<PlanRequest>,
+) {
     stats.rejected.fetch_add(1, Ordering::Relaxed);
     if error.error == ErrorCode::Overloaded {
         stats.overloaded.fetch_add(1, Ordering::Relaxed);
@@ -249,10 +279,18 @@ async fn reject(call: PlanCall, error: &PlanError, stats: &ServiceStats) {
     if let Err(e) = call.reject(error).await {
         warn!(cause = %e, "cannot send an error reply");
     }
+    exchanges.publish(request, Err(error)).await;
 }
 
 /// Plans `job` on the pool and answers `call`.
-async fn answer(call: PlanCall, job: Job, pool: Arc<rayon::ThreadPool>, stats: Arc<ServiceStats>) {
+async fn answer(
+    call: PlanCall,
+    job: Job,
+    pool: Arc<rayon::ThreadPool>,
+    stats: Arc<ServiceStats>,
+    exchanges: Arc<Exchanges>,
+    request: Option<PlanRequest>,
+) {
     let (tx, rx) = tokio::sync::oneshot::channel();
     pool.spawn(move || {
         let _ = tx.send(job.run());
@@ -261,13 +299,16 @@ async fn answer(call: PlanCall, job: Job, pool: Arc<rayon::ThreadPool>, stats: A
         .await
         .unwrap_or_else(|_| Err(PlanError::new(ErrorCode::Internal, "the worker stopped")));
     match result {
-        Ok(plan) => match call.reply(&plan).await {
-            Ok(()) => {
-                stats.served.fetch_add(1, Ordering::Relaxed);
+        Ok(plan) => {
+            match call.reply(&plan).await {
+                Ok(()) => {
+                    stats.served.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(e) => warn!(cause = %e, "cannot send a plan reply"),
             }
-            Err(e) => warn!(cause = %e, "cannot send a plan reply"),
-        },
-        Err(error) => reject(call, &error, &stats).await,
+            exchanges.publish(request, Ok(&plan)).await;
+        }
+        Err(error) => reject(call, &error, &stats, &exchanges, request).await,
     }
 }
 
@@ -290,6 +331,10 @@ pub async fn run(
     let pool = Arc::new(pool);
     let server: PlanServer = bus.serve_plans(config.limits).await?;
     let token = bus.announce(Role::Planner, &config.id).await?;
+    let exchanges = Arc::new(Exchanges {
+        publisher: bus.publisher(&bus.keys().plan_exchanges()).await?,
+        planner: config.id.clone(),
+    });
     let shared = Arc::new(Shared {
         world0: Arc::new(config.scenario.collision_world(0.0)),
         scenario: config.scenario,
@@ -315,10 +360,11 @@ pub async fn run(
                 None => break,
             },
         };
+        let logged = request.as_ref().ok().cloned();
         let job = match request.and_then(|r| shared.prepare(r)) {
             Ok(job) => job,
             Err(error) => {
-                reject(call, &error, &stats).await;
+                reject(call, &error, &stats, &exchanges, logged).await;
                 continue;
             }
         };
@@ -327,12 +373,12 @@ pub async fn run(
                 ErrorCode::Overloaded,
                 "the planner's queue is full; retry later",
             );
-            reject(call, &error, &stats).await;
+            reject(call, &error, &stats, &exchanges, logged).await;
             continue;
         };
-        let (pool, stats) = (pool.clone(), stats.clone());
+        let (pool, stats, exchanges) = (pool.clone(), stats.clone(), exchanges.clone());
         tracker.spawn(async move {
-            answer(call, job, pool, stats).await;
+            answer(call, job, pool, stats, exchanges, logged).await;
             drop(permit);
         });
     }

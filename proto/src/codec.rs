@@ -367,6 +367,8 @@ mod tests {
             velocity: [0.0, f64::INFINITY],
             heading: 0.0,
             mode: RobotMode::Following,
+            radius: 0.0,
+            arc: None,
         };
         let bytes = encode(&s, WireEncoding::Bincode).unwrap();
         assert!(matches!(

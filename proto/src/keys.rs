@@ -100,6 +100,11 @@ impl Keys {
         format!("{}/planner/plan", self.root)
     }
 
+    /// The planners' copies of the plan exchanges: `fleet/<ns>/planner/exchanges`.
+    pub fn plan_exchanges(&self) -> String {
+        format!("{}/planner/exchanges", self.root)
+    }
+
     /// Detections of one source: `fleet/<ns>/detections/<source>`.
     ///
     /// # Errors
@@ -189,6 +194,8 @@ pub enum Topic {
     RobotState,
     /// `robots/<id>/path`: [`crate::msg::Plan`].
     RobotPath,
+    /// `planner/exchanges`: [`crate::msg::PlanExchange`].
+    PlanExchange,
 }
 
 impl Keys {
@@ -201,6 +208,7 @@ impl Keys {
             ["clock"] => Some(Topic::Clock),
             ["truth"] => Some(Topic::Truth),
             ["tracks"] => Some(Topic::Tracks),
+            ["planner", "exchanges"] => Some(Topic::PlanExchange),
             ["detections", source, ..] if !source.is_empty() => Some(Topic::Detections),
             ["robots", id, "state"] if !id.is_empty() => Some(Topic::RobotState),
             ["robots", id, "path"] if !id.is_empty() => Some(Topic::RobotPath),
@@ -249,6 +257,11 @@ mod tests {
         );
         assert_eq!(k.topic("fleet/ns-1/robots/r1/path"), Some(Topic::RobotPath));
         assert_eq!(k.topic("fleet/ns-1/tracks"), Some(Topic::Tracks));
+        assert_eq!(
+            k.topic("fleet/ns-1/planner/exchanges"),
+            Some(Topic::PlanExchange)
+        );
+        assert_eq!(k.topic("fleet/ns-1/planner/plan"), None, "the queryable");
         assert_eq!(k.topic("fleet/ns-1/truth"), Some(Topic::Truth));
         assert_eq!(k.topic("fleet/ns-1/alive/agent/r1"), None);
         assert_eq!(k.topic("fleet/ns-2/clock"), None);

@@ -62,7 +62,7 @@ macro_rules! message {
 }
 
 /// A request for a global path (`fleet/<ns>/planner/plan`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct PlanRequest {
     /// Protocol version.
     #[serde(default = "current_version")]
@@ -230,7 +230,7 @@ pub struct Plan {
 message!(Plan, "Plan");
 
 /// Stable codes of [`PlanError`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ErrorCode {
     /// The payload could not be decoded or a field is out of range.
@@ -292,7 +292,7 @@ impl std::fmt::Display for ErrorCode {
 }
 
 /// An error reply (a zenoh error reply to a query).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct PlanError {
     /// Protocol version.
     #[serde(default = "current_version")]
@@ -314,6 +314,25 @@ impl PlanError {
         }
     }
 }
+
+/// One plan request and what the planner answered (`fleet/<ns>/planner/exchanges`): plan
+/// requests are queries, which no subscriber sees, so the planner publishes a copy of each
+/// exchange for recordings and monitors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct PlanExchange {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// The planner that answered (its id).
+    pub planner: String,
+    /// The request, as decoded; `null` when it could not be decoded.
+    pub request: Option<PlanRequest>,
+    /// The plan sent back, if one was.
+    pub plan: Option<Plan>,
+    /// The error sent back, if one was.
+    pub error: Option<PlanError>,
+}
+message!(PlanExchange, "PlanExchange");
 
 /// One detection of a sensor.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -450,6 +469,13 @@ pub struct RobotState {
     pub heading: f64,
     /// What it is doing.
     pub mode: RobotMode,
+    /// Its footprint: the radius of the disc it occupies (0 when the sender does not say).
+    #[serde(default)]
+    pub radius: f64,
+    /// While avoiding: the end `[x, y]` of the arc Morphin chose this tick, one horizon ahead
+    /// (section III.B, step 5); `null` otherwise.
+    #[serde(default)]
+    pub arc: Option<Point>,
 }
 message!(RobotState, "RobotState", RobotState::check_values);
 
@@ -465,6 +491,8 @@ impl RobotState {
             velocity: [0.0, 0.0],
             heading: 0.0,
             mode: RobotMode::Following,
+            radius: 0.0,
+            arc: None,
         }
     }
 
@@ -474,7 +502,12 @@ impl RobotState {
         })?;
         validate::all_finite([("stamp", self.stamp), ("heading", self.heading)])?;
         validate::finite("position", &self.position)?;
-        validate::finite("velocity", &self.velocity)
+        validate::finite("velocity", &self.velocity)?;
+        validate::non_negative("radius", self.radius)?;
+        match &self.arc {
+            Some(end) => validate::finite("arc", end),
+            None => Ok(()),
+        }
     }
 }
 

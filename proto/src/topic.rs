@@ -7,7 +7,9 @@ use serde_json::Value;
 
 use crate::codec::{self, CodecError, WireEncoding};
 use crate::keys::Topic;
-use crate::msg::{Clock, DetectionBatch, GroundTruth, Message, Plan, RobotState, TrackBatch};
+use crate::msg::{
+    Clock, DetectionBatch, GroundTruth, Message, Plan, PlanExchange, RobotState, TrackBatch,
+};
 
 /// A message of a topic, decoded, checked and turned into JSON.
 #[derive(Clone, Debug, PartialEq)]
@@ -28,6 +30,7 @@ macro_rules! by_topic {
             Topic::Tracks => $f::<TrackBatch>($($arg),*),
             Topic::RobotState => $f::<RobotState>($($arg),*),
             Topic::RobotPath => $f::<Plan>($($arg),*),
+            Topic::PlanExchange => $f::<PlanExchange>($($arg),*),
         }
     };
 }
@@ -49,11 +52,17 @@ macro_rules! stamped {
 }
 stamped!(Clock, DetectionBatch, GroundTruth, TrackBatch, RobotState);
 
-impl Recorded for Plan {
-    fn stamp(&self) -> Option<f64> {
-        None
-    }
+/// The messages without a fleet-time stamp.
+macro_rules! unstamped {
+    ($($t:ty),*) => {
+        $(impl Recorded for $t {
+            fn stamp(&self) -> Option<f64> {
+                None
+            }
+        })*
+    };
 }
+unstamped!(Plan, PlanExchange);
 
 fn name_of<M: Recorded>() -> &'static str {
     M::NAME
@@ -85,13 +94,14 @@ fn check_json<M: Recorded>(json: &Value) -> Result<(), CodecError> {
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 6] = [
+    pub const ALL: [Topic; 7] = [
         Topic::Clock,
         Topic::Detections,
         Topic::Truth,
         Topic::Tracks,
         Topic::RobotState,
         Topic::RobotPath,
+        Topic::PlanExchange,
     ];
 
     /// The name of its message type (`RobotState`, …): the schema's name in a recording.

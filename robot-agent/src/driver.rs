@@ -68,6 +68,8 @@ pub struct Driver {
     heading: f64,
     velocity: Vector,
     mode: RobotMode,
+    /// The end of the arc Morphin chose this tick, while avoiding.
+    arc: Option<Vector>,
     /// No progress since this fleet time: `(since, target, best)`, the target key point and
     /// the smallest distance to it seen since. Progress is a new target or getting
     /// [`PROGRESS`] closer to it.
@@ -95,6 +97,7 @@ impl Driver {
             heading: d.y.atan2(d.x),
             velocity: Vector::ZERO,
             mode: RobotMode::Idle,
+            arc: None,
             stall: None,
             driven: 0.0,
         }
@@ -203,6 +206,8 @@ impl Driver {
             velocity: [self.velocity.x, self.velocity.y],
             heading: self.heading,
             mode: self.mode,
+            radius: self.radius,
+            arc: self.arc.map(|v| [v.x, v.y]),
         }
     }
 
@@ -252,6 +257,7 @@ impl Driver {
     /// `t + dt`.
     pub fn step(&mut self, t: f64, dt: f64, movers: &[Mover], fresh: bool) -> RobotState {
         let next = t + dt;
+        self.arc = None;
         if self.mode == RobotMode::Arrived || self.path.is_empty() {
             self.velocity = Vector::ZERO;
             return self.state(next);
@@ -319,6 +325,7 @@ impl Driver {
             };
             if let Some(arc) = self.morphin.decide(&motion, target, movers, &self.map) {
                 self.advance(arc.heading, speed * dt, dt);
+                self.arc = Some(arc.end);
                 self.mode = RobotMode::Avoiding;
                 self.note_progress(t);
                 return;

@@ -128,6 +128,8 @@ mod tests {
             velocity: [1.0, 0.0],
             heading: 0.0,
             mode: RobotMode::Following,
+            radius: 0.0,
+            arc: None,
         }));
         inputs.take(Input::Tracks(TrackBatch {
             version: PROTOCOL_VERSION,

@@ -1,7 +1,9 @@
 //! Recording the bus to MCAP: a run recorded with `--record` reads back whole with the Rust
 //! MCAP reader (channels, schemas, every tick once, log times in order, every message valid);
 //! `fleet record` on a live run writes a complete file on Ctrl-C, and one killed with SIGKILL
-//! leaves a file that reads back to its last chunk.
+//! leaves a file that reads back to its last chunk. The scene channels (Foxglove's protobuf
+//! schemas) decode, and show the map, the movers, the tracks, the robot, its arc, its path and
+//! its frame.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -24,14 +26,36 @@ fn messages(path: &Path) -> (Vec<(String, u64, serde_json::Value)>, bool) {
     };
     for m in stream {
         match m {
-            Ok(m) => {
+            // The bus channels; the scene channels are protobuf (see `scene`).
+            Ok(m) if m.channel.message_encoding == "json" => {
                 let json = serde_json::from_slice(&m.data).expect("a JSON message");
                 out.push((m.channel.topic.clone(), m.log_time, json));
             }
+            Ok(_) => {}
             Err(_) => return (out, false),
         }
     }
     (out, true)
+}
+
+/// The scene messages of a recording, in order: (topic, schema name, log time, protobuf).
+fn scene(path: &Path) -> Vec<(String, String, u64, Vec<u8>)> {
+    let bytes = std::fs::read(path).expect("the recording");
+    mcap::MessageStream::new(&bytes)
+        .expect("a readable file")
+        .map(|m| m.expect("a message"))
+        .filter(|m| m.channel.message_encoding == "protobuf")
+        .map(|m| {
+            let schema = m.channel.schema.as_ref().expect("a schema");
+            assert_eq!(schema.encoding, "protobuf");
+            (
+                m.channel.topic.clone(),
+                schema.name.clone(),
+                m.log_time,
+                m.data.to_vec(),
+            )
+        })
+        .collect()
 }
 
 /// Checks what every recording holds: known topics only, each message valid for its topic,
@@ -89,12 +113,27 @@ fn a_recorded_run_reads_back_whole() {
             "DetectionBatch",
             "GroundTruth",
             "Plan",
+            "PlanExchange",
             "RobotState",
-            "TrackBatch"
+            "TrackBatch",
+            "foxglove.FrameTransforms",
+            "foxglove.PosesInFrame",
+            "foxglove.SceneUpdate",
         ]
     );
-    assert!(schemas.iter().all(|(_, e)| e == "jsonschema"));
-    for s in summary.schemas.values() {
+    for (name, encoding) in &schemas {
+        let expected = if name.starts_with("foxglove.") {
+            "protobuf"
+        } else {
+            "jsonschema"
+        };
+        assert_eq!(encoding, expected, "{name}");
+    }
+    for s in summary
+        .schemas
+        .values()
+        .filter(|s| s.encoding == "jsonschema")
+    {
         let schema: serde_json::Value = serde_json::from_slice(&s.data).expect("JSON schema");
         assert_eq!(schema["title"], s.name.as_str());
     }
@@ -108,15 +147,25 @@ fn a_recorded_run_reads_back_whole() {
         keys.robot_state("r1").expect("key"),
         keys.tracks(),
         keys.truth(),
+        keys.plan_exchanges(),
+        "/robots/r1/path".to_owned(),
+        "/scene/map".to_owned(),
+        "/scene/movers".to_owned(),
+        "/scene/robots".to_owned(),
+        "/scene/tracks".to_owned(),
+        "/tf".to_owned(),
     ];
     expected.sort();
     assert_eq!(topics, expected);
-    assert!(
-        summary
-            .channels
-            .values()
-            .all(|c| c.message_encoding == "json")
-    );
+    for c in summary.channels.values() {
+        let expected = if c.topic.starts_with('/') {
+            "protobuf"
+        } else {
+            "json"
+        };
+        assert_eq!(c.message_encoding, expected, "{}", c.topic);
+    }
+    check_scene(&file, &r);
     let (msgs, clean) = messages(&file);
     assert!(clean, "the file reads to its end");
     let per_key = check(&ns, &msgs);
@@ -143,10 +192,92 @@ fn a_recorded_run_reads_back_whole() {
         t.len()
     );
     assert_eq!(per_key[&keys.truth()], t.len(), "a ground truth per tick");
+    // The plan exchanges: each request of r1 with the plan it got, as many as its paths.
+    let exchanges: Vec<&serde_json::Value> = msgs
+        .iter()
+        .filter(|(k, _, _)| *k == keys.plan_exchanges())
+        .map(|(_, _, j)| j)
+        .collect();
+    assert_eq!(
+        exchanges.len(),
+        per_key[&keys.robot_path("r1").expect("key")]
+    );
+    for e in &exchanges {
+        assert_eq!(e["request"]["robot"], "r1");
+        assert!(
+            e["plan"]["waypoints"]
+                .as_array()
+                .is_some_and(|w| w.len() >= 2)
+        );
+        assert!(e["error"].is_null());
+    }
+    let scene_messages = r["recording"]["scene_messages"].as_u64().expect("counted");
     assert_eq!(
         summary.stats.as_ref().map(|s| s.message_count),
-        Some(msgs.len() as u64)
+        Some(msgs.len() as u64 + scene_messages)
     );
+}
+
+/// The scene channels of paper-dynamic's recording: every message decodes with its
+/// Foxglove schema, and together they show the run.
+fn check_scene(file: &Path, report: &serde_json::Value) {
+    use foxglove::Decode;
+    use foxglove::messages::{FrameTransforms, PosesInFrame, SceneUpdate};
+    let scene = scene(file);
+    assert_eq!(
+        report["recording"]["scene_messages"].as_u64(),
+        Some(scene.len() as u64)
+    );
+    let (mut map, mut movers, mut tracks, mut robots, mut arcs, mut paths, mut frames) =
+        (0, 0, 0, 0, 0, 0, 0);
+    let mut last = 0;
+    for (topic, schema, log_time, data) in &scene {
+        assert!(*log_time >= last, "log time went back on {topic}");
+        last = *log_time;
+        match schema.as_str() {
+            "foxglove.SceneUpdate" => {
+                let u = SceneUpdate::decode(data.as_slice()).expect("a SceneUpdate");
+                assert!(u.entities.iter().all(|e| e.frame_id == "map"));
+                match topic.as_str() {
+                    "/scene/map" => {
+                        map += 1;
+                        // paper-dynamic: the bounds and its static obstacles.
+                        assert!(u.entities.len() > 1, "{u:?}");
+                    }
+                    "/scene/movers" => {
+                        movers += 1;
+                        let ids: Vec<&str> = u.entities.iter().map(|e| e.id.as_str()).collect();
+                        assert_eq!(ids, ["mover:A", "mover:B"]);
+                    }
+                    "/scene/tracks" => tracks += usize::from(!u.entities.is_empty()),
+                    "/scene/robots" => {
+                        robots += 1;
+                        assert_eq!(u.entities[0].id, "r1");
+                        assert_eq!(u.entities[0].cylinders.len(), 1, "the footprint");
+                        arcs += u.entities[0].lines.len();
+                    }
+                    other => panic!("a SceneUpdate on {other}"),
+                }
+            }
+            "foxglove.PosesInFrame" => {
+                assert_eq!(topic, "/robots/r1/path");
+                let p = PosesInFrame::decode(data.as_slice()).expect("PosesInFrame");
+                assert!(p.poses.len() >= 2);
+                paths += 1;
+            }
+            "foxglove.FrameTransforms" => {
+                let f = FrameTransforms::decode(data.as_slice()).expect("FrameTransforms");
+                assert_eq!(f.transforms[0].parent_frame_id, "map");
+                assert_eq!(f.transforms[0].child_frame_id, "r1");
+                frames += 1;
+            }
+            other => panic!("schema {other}"),
+        }
+    }
+    assert!(map >= 10, "the map again every second: {map}");
+    assert!(movers > 100 && tracks > 100 && robots > 100 && frames == robots);
+    assert!(arcs > 0, "r1 avoids A and B: the arcs it chose are drawn");
+    assert!(paths >= 1);
 }
 
 /// `fleet record` of namespace `ns` (`extra`: more flags) connected to `socket`.
@@ -203,9 +334,13 @@ fn a_live_recorder_stopped_or_killed_leaves_a_readable_file() {
     assert!(clean);
     assert!(!msgs.is_empty());
     check(&ns, &msgs);
+    // Without a scenario the scene has no map, but robots, frames and tracks.
+    let scene = scene(&stopped);
+    assert!(scene.iter().any(|(topic, ..)| topic == "/scene/robots"));
+    assert!(scene.iter().all(|(topic, ..)| topic != "/scene/map"));
     assert_eq!(
         summary.stats.map(|s| s.message_count),
-        Some(msgs.len() as u64)
+        Some((msgs.len() + scene.len()) as u64)
     );
     let t = ticks(&ns, &msgs);
     assert!(

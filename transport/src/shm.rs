@@ -115,8 +115,12 @@ pub struct RobotStateSample {
     pub heading: f64,
     /// [`RobotMode`] as a number.
     pub mode: u32,
-    /// Padding.
-    pub _pad: u32,
+    /// 1 when `arc` holds the end of the chosen arc.
+    pub has_arc: u32,
+    /// The footprint radius.
+    pub radius: f64,
+    /// The end of the arc Morphin chose (when `has_arc` is 1).
+    pub arc: [f64; 2],
 }
 
 /// A message with a fixed-size shared-memory form.
@@ -208,7 +212,9 @@ impl HotMessage for RobotState {
             velocity: self.velocity,
             heading: self.heading,
             mode: MODES.iter().position(|m| *m == self.mode).unwrap_or(0) as u32,
-            _pad: 0,
+            has_arc: u32::from(self.arc.is_some()),
+            radius: self.radius,
+            arc: self.arc.unwrap_or_default(),
         })
     }
 
@@ -226,6 +232,8 @@ impl HotMessage for RobotState {
             velocity: s.velocity,
             heading: s.heading,
             mode: *MODES.get(s.mode as usize)?,
+            radius: s.radius,
+            arc: (s.has_arc == 1).then_some(s.arc),
         })
     }
 }
@@ -427,6 +435,8 @@ mod tests {
             velocity: [2.0, 0.0],
             heading: 0.25,
             mode: RobotMode::Avoiding,
+            radius: 0.5,
+            arc: Some([7.0, 1.5]),
         };
         let sample = state.to_sample().expect("fits");
         assert_eq!(RobotState::from_sample(&sample), Some(state.clone()));
