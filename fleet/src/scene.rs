@@ -10,9 +10,9 @@
 //! | [`MAP_TOPIC`] | `foxglove.SceneUpdate` | the scenario, again every [`MAP_EVERY`] s of fleet time | static obstacles (filled), the world's bounds |
 //! | [`MOVERS_TOPIC`] | `foxglove.SceneUpdate` | `truth` | each moving obstacle in its true shape |
 //! | [`TRACKS_TOPIC`] | `foxglove.SceneUpdate` | `tracks` | each track: its disc, a velocity arrow, its id |
-//! | [`ROBOTS_TOPIC`] | `foxglove.SceneUpdate` | `robots/<id>/state` | each robot: footprint, heading arrow, id and mode, and the arc Morphin chose (eq. 8) while it avoids |
+//! | [`ROBOTS_TOPIC`] | `foxglove.SceneUpdate` | `robots/<id>/state`, one update a tick | each robot: footprint, heading arrow, id and mode, and the arc Morphin chose (eq. 8) while it avoids |
 //! | `/robots/<id>/path` | `foxglove.PosesInFrame` | `robots/<id>/path` | the robot's global path, again after each replan |
-//! | [`TF_TOPIC`] | `foxglove.FrameTransforms` | `robots/<id>/state` | `map` → `<id>` (position and heading) |
+//! | [`TF_TOPIC`] | `foxglove.FrameTransforms` | `robots/<id>/state`, one message a tick | `map` → `<id>` (position and heading) |
 //!
 //! The messages are protobuf-encoded, with Foxglove's own schemas (from the `foxglove`
 //! crate). Every scene message is stamped with the wall-clock receive time of the bus message
@@ -22,7 +22,7 @@
 //! Tracks and movers are sent whole each time: an update first deletes every entity of its
 //! topic, so a track that ended disappears.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 use foxglove::Encode;
 use foxglove::messages::{
@@ -126,6 +126,8 @@ pub struct Scene {
     colours: HashMap<String, usize>,
     /// Fleet time the map was last sent, if ever.
     map_sent: Option<f64>,
+    /// The robots' entities and transforms not sent yet, by id (one per robot and tick).
+    robots: BTreeMap<String, (SceneEntity, FrameTransform)>,
 }
 
 fn timestamp(log_time: u64) -> Option<Timestamp> {
@@ -306,6 +308,7 @@ impl Scene {
             radii: HashMap::new(),
             colours: HashMap::new(),
             map_sent: None,
+            robots: BTreeMap::new(),
         };
         let Some(s) = scenario else {
             return scene;
@@ -347,7 +350,11 @@ impl Scene {
     ) -> Vec<SceneMessage> {
         match topic {
             Topic::Clock => match codec::decode::<proto::msg::Clock>(payload, encoding) {
-                Ok(c) => self.map_if_due(c.stamp, log_time),
+                Ok(c) => {
+                    let mut out = self.flush(log_time);
+                    out.extend(self.map_if_due(c.stamp, log_time));
+                    out
+                }
                 Err(_) => Vec::new(),
             },
             Topic::Truth => match codec::decode::<GroundTruth>(payload, encoding) {
@@ -455,22 +462,45 @@ impl Scene {
                 mode_colour(RobotMode::Avoiding),
             ));
         }
+        let tf = FrameTransform {
+            timestamp: timestamp(log_time),
+            parent_frame_id: MAP_FRAME.to_owned(),
+            child_frame_id: s.robot.clone(),
+            translation: Some(Vector3 { x, y, z: 0.0 }),
+            rotation: pose(0.0, 0.0, 0.0, s.heading).and_then(|p| p.orientation),
+        };
+        // A robot's second state before a tick: the tick's states are complete (or there is
+        // no clock on the keys heard).
+        let out = if self.robots.contains_key(&s.robot) {
+            self.flush(log_time)
+        } else {
+            Vec::new()
+        };
+        self.robots.insert(s.robot.clone(), (e, tf));
+        out
+    }
+
+    /// The robots' states heard since the last flush, as one `SceneUpdate` and one
+    /// `FrameTransforms` logged at `log_time`; nothing when there are none. A clock tick
+    /// flushes them (the states of a tick come between two ticks), and so does the end of a
+    /// recording.
+    pub fn flush(&mut self, log_time: u64) -> Vec<SceneMessage> {
+        if self.robots.is_empty() {
+            return Vec::new();
+        }
+        let (entities, transforms) = std::mem::take(&mut self.robots).into_values().unzip();
         let update = SceneUpdate {
             deletions: Vec::new(),
-            entities: vec![e],
-        };
-        let tf = FrameTransforms {
-            transforms: vec![FrameTransform {
-                timestamp: timestamp(log_time),
-                parent_frame_id: MAP_FRAME.to_owned(),
-                child_frame_id: s.robot.clone(),
-                translation: Some(Vector3 { x, y, z: 0.0 }),
-                rotation: pose(0.0, 0.0, 0.0, s.heading).and_then(|p| p.orientation),
-            }],
+            entities,
         };
         vec![
             encoded(ROBOTS_TOPIC, SceneSchema::SceneUpdate, &update, log_time),
-            encoded(TF_TOPIC, SceneSchema::FrameTransforms, &tf, log_time),
+            encoded(
+                TF_TOPIC,
+                SceneSchema::FrameTransforms,
+                &FrameTransforms { transforms },
+                log_time,
+            ),
         ]
     }
 }
@@ -608,6 +638,19 @@ mod tests {
             ..RobotState::at("r1", 3.0, [10.0, 5.0])
         };
         let bytes = codec::encode(&state, WireEncoding::Bincode).expect("encodes");
+        assert!(
+            scene
+                .update(
+                    Topic::RobotState,
+                    "fleet/t/robots/r1/state",
+                    &bytes,
+                    WireEncoding::Bincode,
+                    41
+                )
+                .is_empty(),
+            "held until the tick is complete"
+        );
+        // The robot's next state: the first one goes out.
         let out = scene.update(
             Topic::RobotState,
             "fleet/t/robots/r1/state",
@@ -633,6 +676,35 @@ mod tests {
         assert!((q.z - (0.5f64).sqrt()).abs() < 1e-12 && (q.w - (0.5f64).sqrt()).abs() < 1e-12);
         assert_eq!(out[1].schema.schema().name, "foxglove.FrameTransforms");
         assert_eq!(out[1].schema.schema().encoding, "protobuf");
+        // A tick sends the states heard since, every robot in one update.
+        let r2 = codec::encode(&RobotState::at("r2", 3.0, [1.0, 1.0]), WireEncoding::Json)
+            .expect("encodes");
+        let key = "fleet/t/robots/r2/state";
+        assert!(
+            scene
+                .update(Topic::RobotState, key, &r2, WireEncoding::Json, 44)
+                .is_empty()
+        );
+        let clock = proto::msg::Clock {
+            version: PROTOCOL_VERSION,
+            tick: 31,
+            stamp: 3.1,
+        };
+        let clock = codec::encode(&clock, WireEncoding::Bincode).expect("encodes");
+        let out = scene.update(
+            Topic::Clock,
+            "fleet/t/clock",
+            &clock,
+            WireEncoding::Bincode,
+            45,
+        );
+        let update = SceneUpdate::decode(out[0].data.as_slice()).expect("decodes");
+        let ids: Vec<&str> = update.entities.iter().map(|e| e.id.as_str()).collect();
+        assert_eq!(ids, ["r1", "r2"]);
+        let tf = FrameTransforms::decode(out[1].data.as_slice()).expect("decodes");
+        assert_eq!(tf.transforms.len(), 2);
+        assert_eq!(out[2].topic, MAP_TOPIC, "and the map, not sent yet");
+        assert!(scene.flush(46).is_empty(), "nothing left");
         // Garbage gives no scene message.
         assert!(
             scene

@@ -17,7 +17,7 @@ use transport::{Bus, RawInbox, RawSample};
 use crate::FleetError;
 use crate::live::LiveView;
 use crate::mcap_record::{CHUNK_WALL, RecordStats, Recorder, nanos};
-use crate::scene::Scene;
+use crate::scene::{Scene, SceneMessage};
 
 /// Samples waiting for the tap before it drops and counts them.
 const BACKLOG: usize = 1 << 16;
@@ -97,15 +97,19 @@ impl Tap {
             return Ok(());
         };
         let log_time = nanos(sample.received);
-        for m in self
+        let scene = self
             .scene
-            .update(topic, &sample.key, &sample.payload, encoding, log_time)
-        {
+            .update(topic, &sample.key, &sample.payload, encoding, log_time);
+        self.emit(&scene)
+    }
+
+    fn emit(&mut self, scene: &[SceneMessage]) -> Result<(), FleetError> {
+        for m in scene {
             if let Some(r) = &mut self.recorder {
-                r.write_scene(&m)?;
+                r.write_scene(m)?;
             }
             if let Some(l) = &mut self.live {
-                l.send(&m);
+                l.send(m);
             }
         }
         Ok(())
@@ -136,7 +140,9 @@ impl Tap {
             while let Some(s) = self.inbox.try_recv() {
                 self.take(&s)?;
             }
-            Ok(())
+            // The robots' last states.
+            let last = self.scene.flush(nanos(std::time::SystemTime::now()));
+            self.emit(&last)
         });
         if let Some(live) = self.live.take() {
             live.stop().await;

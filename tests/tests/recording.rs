@@ -252,6 +252,7 @@ fn check_scene(file: &Path, report: &serde_json::Value) {
                     "/scene/tracks" => tracks += usize::from(!u.entities.is_empty()),
                     "/scene/robots" => {
                         robots += 1;
+                        assert_eq!(u.entities.len(), 1, "one update a tick");
                         assert_eq!(u.entities[0].id, "r1");
                         assert_eq!(u.entities[0].cylinders.len(), 1, "the footprint");
                         arcs += u.entities[0].lines.len();
