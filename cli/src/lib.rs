@@ -33,6 +33,11 @@ pub struct TransportArgs {
     /// Do not use iceoryx2 shared memory (zenoh only), for hosts without /dev/shm.
     #[arg(long)]
     pub no_shm: bool,
+    /// The most processes on this host that share one hot stream (sizes the iceoryx2
+    /// services); every process of a fleet gives the same number. The launcher sets it for
+    /// its children from the scenario.
+    #[arg(long, default_value_t = transport::DEFAULT_SHM_PEERS)]
+    pub shm_peers: usize,
     /// Encoding of what this process sends.
     #[arg(long, default_value = "bincode")]
     pub encoding: WireEncoding,
@@ -55,6 +60,7 @@ impl From<&TransportArgs> for TransportConfig {
             connect: a.connect.clone(),
             zenoh_config: a.config.clone(),
             shm: !a.no_shm,
+            shm_peers: a.shm_peers,
             encoding: a.encoding,
             mode: a.mode,
             tls: a.tls.as_deref().map(transport::TlsIdentity::at),

@@ -207,6 +207,8 @@ struct Prepared {
     socket: PathBuf,
     /// The robots whose agents the launcher starts (the others' run elsewhere).
     local: Vec<String>,
+    /// The size of the hot streams' iceoryx2 services ([`crate::spec::shm_peers`]).
+    shm_peers: usize,
 }
 
 /// The robots of `scenario` not in `external` (`["all"]`: none), in scenario order.
@@ -255,7 +257,9 @@ impl Prepared {
         };
         // A socket path must be short (108 bytes): it goes in the temporary folder.
         let socket = std::env::temp_dir().join(format!("fleet-{namespace}.sock"));
+        let agents = local.len().div_ceil(options.robots_per_agent.max(1));
         Ok(Prepared {
+            shm_peers: crate::spec::shm_peers(agents),
             scenario,
             namespace,
             dir,
@@ -281,6 +285,7 @@ async fn open_bus(prepared: &Prepared, options: &LaunchConfig) -> Result<Bus, Fl
     config.tls = options.tls.clone();
     config.zenoh_config = options.zenoh_config.clone();
     config.shm = !options.no_shm;
+    config.shm_peers = prepared.shm_peers;
     config.encoding = options.encoding;
     Ok(Bus::open(config, Role::Client).await?)
 }
@@ -664,7 +669,7 @@ pub async fn run(
         &prepared.namespace,
         &prepared.endpoint(),
         &options.encoding.to_string(),
-        options.no_shm,
+        (!options.no_shm).then_some(prepared.shm_peers),
     );
     let mut children = Supervisor::new(
         &prepared.bin_dir,

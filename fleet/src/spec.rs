@@ -101,8 +101,22 @@ impl ChildSpec {
     }
 }
 
-/// The arguments every child of a run gets: it is a client of the launcher at `endpoint`.
-pub fn common_args(namespace: &str, endpoint: &str, encoding: &str, no_shm: bool) -> Vec<String> {
+/// The processes on the launcher's host that may share one hot stream, for `agents` agent
+/// processes: they, the planner, the tracker, the simulator and the launcher, and room for
+/// restarted children whose dead predecessors are not cleaned up yet; never fewer than
+/// [`transport::DEFAULT_SHM_PEERS`].
+pub fn shm_peers(agents: usize) -> usize {
+    (agents + 4 + 8).max(transport::DEFAULT_SHM_PEERS)
+}
+
+/// The arguments every child of a run gets: it is a client of the launcher at `endpoint`, and
+/// its shared memory is off (`shm_peers` `None`) or sized for that many processes.
+pub fn common_args(
+    namespace: &str,
+    endpoint: &str,
+    encoding: &str,
+    shm_peers: Option<usize>,
+) -> Vec<String> {
     let mut common = vec![
         "--namespace".to_owned(),
         namespace.to_owned(),
@@ -113,8 +127,9 @@ pub fn common_args(namespace: &str, endpoint: &str, encoding: &str, no_shm: bool
         "--encoding".to_owned(),
         encoding.to_owned(),
     ];
-    if no_shm {
-        common.push("--no-shm".into());
+    match shm_peers {
+        None => common.push("--no-shm".into()),
+        Some(n) => common.extend(["--shm-peers".to_owned(), n.to_string()]),
     }
     common
 }
@@ -141,7 +156,7 @@ mod tests {
 
     #[test]
     fn each_child_knows_its_command_line() {
-        let common = common_args("ns", "unixsock-stream//tmp/x.sock", "bincode", true);
+        let common = common_args("ns", "unixsock-stream//tmp/x.sock", "bincode", None);
         assert_eq!(
             ChildSpec::planner("s.toml").command_line(&common),
             [
@@ -165,6 +180,13 @@ mod tests {
             ["--measurement-std", "0.5"]
         );
         assert!(ChildSpec::tracker(&s, false).args.is_empty());
+        let shm = common_args("ns", "e", "json", Some(shm_peers(100)));
+        assert_eq!(
+            shm[shm.len() - 2..],
+            ["--shm-peers", "112"],
+            "100 agents and more"
+        );
+        assert_eq!(shm_peers(2), transport::DEFAULT_SHM_PEERS);
         assert_eq!(
             ChildSpec::simulator("s.toml", 300.0).args[5],
             "301",

@@ -65,6 +65,10 @@ impl std::str::FromStr for ZenohMode {
     }
 }
 
+/// [`TransportConfig::shm_peers`] when nobody says: a fleet of up to about 24 agent processes
+/// on one host.
+pub const DEFAULT_SHM_PEERS: usize = 32;
+
 /// How to reach the rest of the fleet.
 #[derive(Clone, Debug)]
 pub struct TransportConfig {
@@ -78,6 +82,11 @@ pub struct TransportConfig {
     pub zenoh_config: Option<PathBuf>,
     /// Use iceoryx2 shared memory for the hot streams between processes on this host.
     pub shm: bool,
+    /// The most processes on this host that share one hot stream: it sizes each iceoryx2
+    /// service (nodes, subscribers, listeners). The processes of one fleet must agree on it
+    /// (the launcher passes its own `--shm-peers` to its children); [`DEFAULT_SHM_PEERS`] when
+    /// nobody says.
+    pub shm_peers: usize,
     /// The encoding of what this process publishes.
     pub encoding: WireEncoding,
     /// The zenoh mode; `None`: the file's, or peer without a file.
@@ -154,6 +163,7 @@ impl TransportConfig {
             connect: Vec::new(),
             zenoh_config: None,
             shm: true,
+            shm_peers: DEFAULT_SHM_PEERS,
             encoding: WireEncoding::Bincode,
             mode: None,
             tls: None,

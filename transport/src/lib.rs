@@ -36,7 +36,7 @@ pub use bus::stream::{
     AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher, Queue, RawInbox, RawPublisher,
     RawSample, key_matches,
 };
-pub use config::{DEFAULT_ENDPOINT, TlsIdentity, TransportConfig, ZenohMode};
+pub use config::{DEFAULT_ENDPOINT, DEFAULT_SHM_PEERS, TlsIdentity, TransportConfig, ZenohMode};
 pub use fanin::FanIn;
 pub use shm::HotMessage;
 

@@ -255,9 +255,15 @@ pub fn dead_nodes() -> Vec<i64> {
     dead
 }
 
+/// Publishers one hot stream may have at once (one, and those of processes restarted while
+/// their dead predecessor is not cleaned up yet).
+const MAX_PUBLISHERS: usize = 16;
+
 /// The iceoryx2 node of a process.
 pub struct Shm {
     node: Node<S>,
+    /// Processes that may share one service: its subscribers and listeners.
+    peers: usize,
 }
 
 impl std::fmt::Debug for Shm {
@@ -267,19 +273,33 @@ impl std::fmt::Debug for Shm {
 }
 
 impl Shm {
-    /// Creates the node, after removing what dead nodes left behind.
+    /// Creates the node, after removing what dead nodes left behind, for services shared by
+    /// at most [`crate::DEFAULT_SHM_PEERS`] processes.
     ///
     /// # Errors
     /// [`TransportError::Shm`] when iceoryx2 cannot create a node (no /dev/shm, say).
     pub fn open() -> Result<Shm, TransportError> {
+        Shm::with_peers(crate::DEFAULT_SHM_PEERS)
+    }
+
+    /// Creates the node for services shared by at most `peers` processes of this host (every
+    /// process of a fleet gives the same number: a service keeps the limits of the process
+    /// that created it, and refuses one that asks for more).
+    ///
+    /// # Errors
+    /// [`TransportError::Shm`] when iceoryx2 cannot create a node (no /dev/shm, say).
+    pub fn with_peers(peers: usize) -> Result<Shm, TransportError> {
         set_log_level(LogLevel::Error);
         let node = NodeBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<S>()
             .map_err(|e| shm_err("node")(format!("{e:?}")))?;
         let cleaned = node.try_cleanup_dead_nodes();
-        debug!(?cleaned, "iceoryx2 node created; dead nodes cleaned");
-        Ok(Shm { node })
+        debug!(?cleaned, peers, "iceoryx2 node created; dead nodes cleaned");
+        Ok(Shm {
+            node,
+            peers: peers.max(1),
+        })
     }
 
     pub(crate) fn pubsub<T: ZeroCopySend + std::fmt::Debug>(
@@ -292,8 +312,9 @@ impl Shm {
             .node
             .service_builder(&name)
             .publish_subscribe::<T>()
-            .max_publishers(16)
-            .max_subscribers(32)
+            .max_publishers(MAX_PUBLISHERS)
+            .max_subscribers(self.peers)
+            .max_nodes(self.peers + MAX_PUBLISHERS)
             .subscriber_max_buffer_size(16)
             .history_size(0)
             .open_or_create()
@@ -304,8 +325,9 @@ impl Shm {
             .node
             .service_builder(&event_name)
             .event()
-            .max_notifiers(16)
-            .max_listeners(32)
+            .max_notifiers(MAX_PUBLISHERS)
+            .max_listeners(self.peers)
+            .max_nodes(self.peers + MAX_PUBLISHERS)
             .open_or_create()
             .map_err(|e| shm_err("event service")(format!("{key}: {e:?}")))?;
         Ok((pubsub, event))

@@ -51,7 +51,7 @@ impl Bus {
             .map_err(|e| TransportError::Open(e.to_string()))?;
         debug!(namespace = %config.namespace, zid = %session.zid(), "zenoh session open");
         let shm = if config.shm {
-            match Shm::open() {
+            match Shm::with_peers(config.shm_peers) {
                 Ok(shm) => Some(shm),
                 Err(e) => {
                     tracing::warn!(cause = %e, "iceoryx2 unavailable: hot streams go through zenoh only");
