@@ -221,8 +221,12 @@ impl Recorder {
             }
         };
         let channel_id = self.channel(&sample.key, topic)?;
-        let data = serde_json::to_vec(&message.json).unwrap_or_default();
-        self.write(channel_id, nanos(sample.received), message.stamp, &data)?;
+        self.write(
+            channel_id,
+            nanos(sample.received),
+            message.stamp,
+            &message.json,
+        )?;
         self.stats.messages += 1;
         match self.stats.per_key.get_mut(&sample.key) {
             Some(n) => *n += 1,

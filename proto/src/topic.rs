@@ -14,8 +14,8 @@ use crate::msg::{
 /// A message of a topic, decoded, checked and turned into JSON.
 #[derive(Clone, Debug, PartialEq)]
 pub struct JsonMessage {
-    /// The message as JSON (what the JSON wire encoding sends).
-    pub json: Value,
+    /// The message as JSON text (what the JSON wire encoding sends).
+    pub json: Vec<u8>,
     /// Its fleet time, seconds, when it carries one (a path does not).
     pub stamp: Option<f64>,
 }
@@ -74,7 +74,7 @@ fn schema_of<M: Recorded>() -> Value {
 
 fn json_of<M: Recorded>(bytes: &[u8], encoding: WireEncoding) -> Result<JsonMessage, CodecError> {
     let message: M = codec::decode(bytes, encoding)?;
-    let json = serde_json::to_value(&message).map_err(|e| CodecError::Malformed {
+    let json = serde_json::to_vec(&message).map_err(|e| CodecError::Malformed {
         message: M::NAME,
         reason: e.to_string(),
     })?;
@@ -145,10 +145,11 @@ mod tests {
             .to_json(&bytes, WireEncoding::Bincode)
             .expect("json");
         assert_eq!(m.stamp, Some(2.5));
-        assert_eq!(m.json["robot"], "r1");
-        assert_eq!(m.json["version"], PROTOCOL_VERSION);
-        Topic::RobotState.check_json(&m.json).expect("valid");
-        assert!(Topic::Clock.check_json(&m.json).is_err(), "not a clock");
+        let json: Value = serde_json::from_slice(&m.json).expect("JSON");
+        assert_eq!(json["robot"], "r1");
+        assert_eq!(json["version"], PROTOCOL_VERSION);
+        Topic::RobotState.check_json(&json).expect("valid");
+        assert!(Topic::Clock.check_json(&json).is_err(), "not a clock");
         let schema = Topic::RobotState.json_schema();
         assert_eq!(schema["title"], "RobotState");
         assert!(schema["properties"]["position"].is_object(), "{schema:#}");
