@@ -543,7 +543,7 @@ fn tracks(batch: &TrackBatch, log_time: u64) -> SceneMessage {
     encoded(TRACKS_TOPIC, SceneSchema::SceneUpdate, &update, log_time)
 }
 
-/// The topic of the path of the robot whose path key is `key` (`…/robots/<id>/path`).
+/// The scene topic of robot `robot`'s global path: `/robots/<robot>/path`.
 pub fn path_topic(robot: &str) -> String {
     format!("/robots/{robot}/path")
 }
