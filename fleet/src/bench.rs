@@ -336,6 +336,246 @@ pub fn table(rows: &[Row]) -> String {
     t
 }
 
+/// What `fleet bench nav` runs.
+#[derive(Clone, Debug)]
+pub struct NavOptions {
+    /// Random episodes, seeds `seed..seed + episodes`.
+    pub episodes: usize,
+    /// The first episode's seed.
+    pub seed: u64,
+    /// The generator's ranges.
+    pub random: crate::generate::RandomParams,
+    /// Circles of these many robots.
+    pub circles: Vec<usize>,
+    /// Doorway swaps of these many robots a side.
+    pub doorways: Vec<usize>,
+    /// Robots per agent process.
+    pub per_agent: usize,
+    /// Where the scenarios and runs go.
+    pub out: PathBuf,
+}
+
+/// One run of the navigation bench.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct NavRun {
+    /// `random`, `circle-N` or `doorway-N`.
+    pub group: String,
+    /// The scenario's file name.
+    pub scenario: String,
+    /// How the run ended.
+    pub ending: Ending,
+    /// Robots.
+    pub robots: usize,
+    /// Robots arrived.
+    pub arrived: usize,
+    /// Contacts with static obstacles.
+    pub static_contacts: usize,
+    /// Contacts with moving obstacles.
+    pub mover_contacts: usize,
+    /// Contacts between robots.
+    pub robot_contacts: usize,
+    /// Each arrived robot's arrival time over its straight-line time (distance / speed).
+    pub time_ratios: Vec<f64>,
+    /// Each robot's driven length over its first path's.
+    pub length_ratios: Vec<f64>,
+    /// The smallest distance from a robot's boundary to a static obstacle (absent without).
+    pub min_clearance: Option<f64>,
+    /// Replans.
+    pub replans: usize,
+    /// Fleet seconds.
+    pub fleet_time: f64,
+    /// Wall seconds.
+    pub wall_time: f64,
+}
+
+/// Runs the navigation bench: the random episodes, the circles and the doorways, one run
+/// each, calling `each` after every run.
+///
+/// # Errors
+/// A run that cannot start.
+pub async fn navigation(
+    options: &NavOptions,
+    shutdown: &CancellationToken,
+    mut each: impl FnMut(&NavRun),
+) -> Result<Vec<NavRun>, FleetError> {
+    use crate::generate;
+    let out = &options.out;
+    std::fs::create_dir_all(out).map_err(|e| FleetError::io(out, e))?;
+    let mut jobs: Vec<(String, String, String)> = Vec::new();
+    for k in 0..options.episodes as u64 {
+        let seed = options.seed + k;
+        jobs.push((
+            "random".into(),
+            format!("random-{seed}"),
+            generate::random(seed, &options.random),
+        ));
+    }
+    for &n in &options.circles {
+        jobs.push((
+            format!("circle-{n}"),
+            format!("circle-{n}"),
+            generate::circle(n),
+        ));
+    }
+    for &n in &options.doorways {
+        jobs.push((
+            format!("doorway-{n}"),
+            format!("doorway-{n}"),
+            generate::doorway(n),
+        ));
+    }
+    let mut runs = Vec::new();
+    for (group, name, toml) in jobs {
+        if shutdown.is_cancelled() {
+            break;
+        }
+        let file = out.join(format!("{name}.toml"));
+        std::fs::write(&file, &toml).map_err(|e| FleetError::io(&file, e))?;
+        let scenario = proto::Scenario::from_toml(&toml, &file)?;
+        let dir = out.join(&name);
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut launch = LaunchConfig::new(&file);
+        launch.out = Some(dir);
+        launch.robots_per_agent = options.per_agent.max(1);
+        launch.progress = false;
+        let r = run(launch, shutdown.child_token()).await?.report;
+        let run = nav_run(group, name, &scenario, &r);
+        each(&run);
+        runs.push(run);
+    }
+    Ok(runs)
+}
+
+/// The bench's figures of one report.
+fn nav_run(group: String, name: String, scenario: &proto::Scenario, r: &crate::Report) -> NavRun {
+    let kind = |other: &str| {
+        if other.starts_with("obstacle:") {
+            0
+        } else if other.starts_with("robot:") {
+            2
+        } else {
+            1
+        }
+    };
+    let contacts = |k| r.contacts.iter().filter(|c| kind(&c.other) == k).count();
+    let mut time_ratios = Vec::new();
+    let mut length_ratios = Vec::new();
+    for robot in &r.robots {
+        let Some(spec) = scenario.robot(&robot.id) else {
+            continue;
+        };
+        let straight = (spec.goal[0] - spec.start[0]).hypot(spec.goal[1] - spec.start[1]);
+        if robot.arrived && straight > 0.0 {
+            time_ratios.push(robot.time / (straight / spec.speed));
+        }
+        if robot.planned_length > 0.0 {
+            length_ratios.push(robot.length / robot.planned_length);
+        }
+    }
+    NavRun {
+        group,
+        scenario: name,
+        ending: r.ending,
+        robots: r.robots.len(),
+        arrived: r.robots.iter().filter(|x| x.arrived).count(),
+        static_contacts: contacts(0),
+        mover_contacts: contacts(1),
+        robot_contacts: contacts(2),
+        time_ratios,
+        length_ratios,
+        min_clearance: r
+            .robots
+            .iter()
+            .filter_map(|x| x.min_clearance_driven)
+            .reduce(f64::min),
+        replans: r.robots.iter().map(|x| x.replans).sum(),
+        fleet_time: r.fleet_time,
+        wall_time: r.wall_time,
+    }
+}
+
+/// One group's line of the navigation table.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct NavSummary {
+    /// `random`, `circle-N` or `doorway-N`.
+    pub group: String,
+    /// Runs.
+    pub runs: usize,
+    /// Robots, all runs.
+    pub robots: usize,
+    /// Of them arrived.
+    pub arrived: usize,
+    /// Contacts with static obstacles, movers and robots.
+    pub contacts: [usize; 3],
+    /// Mean arrival time over the straight-line time.
+    pub time_ratio: Option<f64>,
+    /// Mean driven length over the planned length.
+    pub length_ratio: Option<f64>,
+    /// The smallest clearance to a static obstacle.
+    pub min_clearance: Option<f64>,
+    /// Wall time over fleet time, all runs.
+    pub wall_per_fleet: f64,
+}
+
+/// The runs grouped, in their order.
+pub fn nav_summary(runs: &[NavRun]) -> Vec<NavSummary> {
+    let mut groups: Vec<&str> = Vec::new();
+    for r in runs {
+        if !groups.contains(&r.group.as_str()) {
+            groups.push(&r.group);
+        }
+    }
+    let mean = |v: Vec<f64>| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    groups
+        .into_iter()
+        .map(|g| {
+            let rs: Vec<&NavRun> = runs.iter().filter(|r| r.group == g).collect();
+            let fleet: f64 = rs.iter().map(|r| r.fleet_time).sum();
+            NavSummary {
+                group: g.to_owned(),
+                runs: rs.len(),
+                robots: rs.iter().map(|r| r.robots).sum(),
+                arrived: rs.iter().map(|r| r.arrived).sum(),
+                contacts: [
+                    rs.iter().map(|r| r.static_contacts).sum(),
+                    rs.iter().map(|r| r.mover_contacts).sum(),
+                    rs.iter().map(|r| r.robot_contacts).sum(),
+                ],
+                time_ratio: mean(rs.iter().flat_map(|r| r.time_ratios.clone()).collect()),
+                length_ratio: mean(rs.iter().flat_map(|r| r.length_ratios.clone()).collect()),
+                min_clearance: rs.iter().filter_map(|r| r.min_clearance).reduce(f64::min),
+                wall_per_fleet: rs.iter().map(|r| r.wall_time).sum::<f64>() / fleet.max(1e-9),
+            }
+        })
+        .collect()
+}
+
+/// The navigation table, Markdown.
+pub fn nav_table(summary: &[NavSummary]) -> String {
+    let mut t = String::from(
+        "| scenario | runs | robots | arrived | contacts static/mover/robot | time / straight | driven / planned | min clearance | wall / fleet |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let opt = |x: Option<f64>, digits: usize| x.map_or("-".to_owned(), |v| format!("{v:.digits$}"));
+    for s in summary {
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {:.1} % | {}/{}/{} | {} | {} | {} | {:.3} |",
+            s.group,
+            s.runs,
+            s.robots,
+            100.0 * s.arrived as f64 / s.robots.max(1) as f64,
+            s.contacts[0],
+            s.contacts[1],
+            s.contacts[2],
+            opt(s.time_ratio, 2),
+            opt(s.length_ratio, 2),
+            opt(s.min_clearance, 2),
+            s.wall_per_fleet
+        );
+    }
+    t
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

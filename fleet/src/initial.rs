@@ -26,7 +26,13 @@ pub fn initial_paths(scenario: &Scenario, firsts: &BTreeMap<&str, &Plan>, limit:
         let Some(robot) = scenario.robot(id) else {
             continue;
         };
-        let driven = robot_agent::drive_without_avoiding(robot, scenario, &first.waypoints, limit);
+        let driven = robot_agent::drive_without_avoiding(
+            robot,
+            scenario,
+            &first.waypoints,
+            first.min_clearance,
+            limit,
+        );
         let mut min = BTreeMap::new();
         for (stamp, p) in &driven {
             for m in &scenario.moving {
@@ -74,6 +80,7 @@ mod tests {
             feasible: true,
             iterations: 1,
             elapsed_ms: 0.0,
+            min_clearance: None,
         };
         let firsts = BTreeMap::from([("r1", &plan)]);
         let initial = initial_paths(&scenario, &firsts, 100.0);

@@ -24,6 +24,7 @@ pub mod bench;
 pub mod certs;
 pub mod clock;
 pub mod figure;
+pub mod generate;
 pub mod initial;
 pub mod live;
 pub mod mcap_record;

@@ -7,6 +7,8 @@
 //! fleet replay FILE [--namespace NS] [--listen EP | --connect EP] [--rate X] [--keys EXPR] [--loop]
 //! fleet certs DIR --name NAME [--ip ADDR]
 //! fleet bench restarts [--robots N]
+//! fleet bench nav [--episodes N] [--circles 8,16] [--doorways 4] [--json]
+//! fleet scenario random --seed S | circle --robots N | doorway --robots N
 //! ```
 //!
 //! Exit status: 0 when every robot arrived without a collision within `[run] time_limit`, 1
@@ -45,6 +47,44 @@ enum Command {
     Record(RecordArgs),
     /// Put a recording's messages back on the bus at their recorded pace.
     Replay(ReplayArgs),
+    /// Print a generated scenario (TOML) on stdout.
+    #[command(subcommand)]
+    Scenario(ScenarioCommand),
+}
+
+#[derive(Subcommand)]
+enum ScenarioCommand {
+    /// A seeded random episode: 200 x 200, 3-7 static obstacles, 2-6 movers slower than the
+    /// robots, 1-4 robots (the generator of `fleet bench nav`).
+    Random {
+        /// The seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// N robots on a circle of radius max(80, 1.8 N), each going to the opposite point.
+    Circle {
+        /// Robots.
+        #[arg(long, default_value_t = 16)]
+        robots: usize,
+    },
+    /// N robots on each side of a wall swap sides through one gap 6 wide.
+    Doorway {
+        /// Robots a side.
+        #[arg(long, default_value_t = 4)]
+        robots: usize,
+    },
+}
+
+fn scenario(command: ScenarioCommand) -> Result<ExitCode> {
+    let text = match command {
+        ScenarioCommand::Random { seed } => {
+            fleet::generate::random(seed, &fleet::generate::RandomParams::default())
+        }
+        ScenarioCommand::Circle { robots } => fleet::generate::circle(robots.max(1)),
+        ScenarioCommand::Doorway { robots } => fleet::generate::doorway(robots.max(1)),
+    };
+    print!("{text}");
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(clap::Args)]
@@ -258,6 +298,87 @@ enum BenchCommand {
     Restarts(RestartsArgs),
     /// What --record costs: an N-robot lanes run without and with recording, in turns.
     Record(BenchRecordArgs),
+    /// The navigation benchmark: seeded random episodes, circles and doorway swaps; success
+    /// rate, contacts by kind, arrival time over straight-line time, driven over planned
+    /// length, smallest clearance, wall over fleet time.
+    Nav(NavArgs),
+}
+
+#[derive(clap::Args)]
+struct NavArgs {
+    /// Random episodes (seeds --seed, --seed + 1, ...).
+    #[arg(long, default_value_t = 20)]
+    episodes: usize,
+    /// The first episode's seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Circles of these many robots (comma-separated; empty for none).
+    #[arg(long, value_delimiter = ',', default_value = "8,16")]
+    circles: Vec<usize>,
+    /// Doorway swaps of these many robots a side (comma-separated; empty for none).
+    #[arg(long, value_delimiter = ',', default_value = "4")]
+    doorways: Vec<usize>,
+    /// Robots per agent process.
+    #[arg(long, default_value_t = 8)]
+    robots_per_agent: usize,
+    /// Print the summary and every run as JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Where the scenarios and runs go.
+    #[arg(long, default_value = "runs/bench-nav")]
+    out: PathBuf,
+}
+
+fn bench_nav(args: NavArgs) -> Result<ExitCode> {
+    let options = fleet::bench::NavOptions {
+        episodes: args.episodes,
+        seed: args.seed,
+        random: fleet::generate::RandomParams::default(),
+        circles: args.circles.into_iter().filter(|n| *n > 0).collect(),
+        doorways: args.doorways.into_iter().filter(|n| *n > 0).collect(),
+        per_agent: args.robots_per_agent.max(1),
+        out: args.out.clone(),
+    };
+    let total = options.episodes + options.circles.len() + options.doorways.len();
+    let runtime = cli::runtime()?;
+    let mut done = 0;
+    let runs = runtime.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        fleet::bench::navigation(&options, &shutdown, |r| {
+            done += 1;
+            eprintln!(
+                "[{done}/{total}] {}: {:?}, {}/{} arrived, contacts {}/{}/{}, {:.1} s fleet, {:.1} s wall",
+                r.scenario,
+                r.ending,
+                r.arrived,
+                r.robots,
+                r.static_contacts,
+                r.mover_contacts,
+                r.robot_contacts,
+                r.fleet_time,
+                r.wall_time
+            );
+        })
+        .await
+    })?;
+    let summary = fleet::bench::nav_summary(&runs);
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({ "summary": summary, "runs": runs }))?
+        );
+    } else {
+        println!("runs in {}", args.out.display());
+        print!("{}", fleet::bench::nav_table(&summary));
+    }
+    let clean = runs.iter().all(|r| {
+        r.arrived == r.robots && r.static_contacts + r.mover_contacts + r.robot_contacts == 0
+    });
+    Ok(if clean {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 #[derive(clap::Args)]
@@ -518,6 +639,8 @@ fn main() -> ExitCode {
         Command::Run(args) => run(args),
         Command::Bench(BenchCommand::Restarts(args)) => bench_restarts(args),
         Command::Bench(BenchCommand::Record(args)) => bench_record(args),
+        Command::Bench(BenchCommand::Nav(args)) => bench_nav(args),
+        Command::Scenario(command) => scenario(command),
         Command::Certs(args) => certs(args),
         Command::Router(args) => router(args),
         Command::Record(args) => record(args),

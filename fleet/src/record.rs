@@ -39,6 +39,12 @@ pub struct RobotReport {
     pub replans: usize,
     /// The length of its first global path.
     pub planned_length: f64,
+    /// The smallest distance from the robot's boundary to a static obstacle along its first
+    /// global path (absent without static obstacles or a path).
+    pub min_clearance_planned: Option<f64>,
+    /// The smallest distance from the robot's boundary to a static obstacle over the states
+    /// it reported (absent without static obstacles).
+    pub min_clearance_driven: Option<f64>,
 }
 
 /// The initial global path of one robot, driven without avoiding (Table 5's first row).
@@ -106,7 +112,7 @@ pub struct Report {
 }
 
 /// A robot's track record.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct Track {
     last: Option<RobotState>,
     length: f64,
@@ -115,6 +121,7 @@ struct Track {
     min_robot: BTreeMap<String, f64>,
     paths: Vec<Plan>,
     trajectory: Vec<Point>,
+    min_clearance: f64,
 }
 
 /// The record of a run, and what it writes when it is finished: `report.json` and `run.svg`.
@@ -131,6 +138,8 @@ pub struct RunRecord {
     origin: Option<f64>,
     /// The first clock tick's stamp.
     first_tick: Option<f64>,
+    /// The static obstacles, not inflated: the robots' clearance.
+    statics: map::CollisionWorld,
 }
 
 fn key(stamp: f64) -> i64 {
@@ -146,8 +155,21 @@ impl RunRecord {
             robots: scenario
                 .robots
                 .iter()
-                .map(|r| (r.id.clone(), Track::default()))
+                .map(|r| {
+                    let track = Track {
+                        last: None,
+                        length: 0.0,
+                        arrived_at: None,
+                        min_distance: BTreeMap::new(),
+                        min_robot: BTreeMap::new(),
+                        paths: Vec::new(),
+                        trajectory: Vec::new(),
+                        min_clearance: f64::INFINITY,
+                    };
+                    (r.id.clone(), track)
+                })
                 .collect(),
+            statics: scenario.collision_world(0.0),
             by_stamp: BTreeMap::new(),
             contacts: Vec::new(),
             fleet_time: 0.0,
@@ -191,6 +213,10 @@ impl RunRecord {
                 m.distance_at(s.position, s.stamp - origin),
             );
         }
+        let radius = self.scenario.robot(&s.robot).map_or(0.0, |r| r.radius);
+        track.min_clearance = track
+            .min_clearance
+            .min(self.statics.clearance(map::to_vector(s.position)) - radius);
         track.trajectory.push(s.position);
         track.last = Some(s.clone());
         self.fleet_time = self.fleet_time.max(s.stamp);
@@ -311,8 +337,14 @@ impl RunRecord {
         let limit = self.scenario.run.time_limit;
         let origin = self.origin.unwrap_or(0.0);
         let mut robots = Vec::new();
+        let finite = |d: f64| d.is_finite().then_some(d);
         for (id, t) in &self.robots {
             let collisions = self.contacts.iter().filter(|c| c.robot == *id).count();
+            let radius = self.scenario.robot(id).map_or(0.0, |r| r.radius);
+            let planned: Option<Vec<map::Vector>> = t
+                .paths
+                .first()
+                .map(|p| p.waypoints.iter().copied().map(map::to_vector).collect());
             robots.push(RobotReport {
                 id: id.clone(),
                 arrived: t.arrived_at.is_some_and(|a| a - origin <= limit + 1e-9),
@@ -326,6 +358,9 @@ impl RunRecord {
                 collisions,
                 replans: t.paths.len().saturating_sub(1),
                 planned_length: t.paths.first().map_or(0.0, |p| p.length),
+                min_clearance_planned: planned
+                    .and_then(|p| finite(self.statics.path_clearance(&p) - radius)),
+                min_clearance_driven: finite(t.min_clearance),
             });
             if t.paths.is_empty() {
                 problems.push(format!("robot {id} never got a global path"));

@@ -294,6 +294,7 @@ fn mode_colour(mode: RobotMode) -> Option<Color> {
         RobotMode::EarlyWarning => colour(1.0, 0.85, 0.0, 1.0),
         RobotMode::Stopped => colour(0.9, 0.0, 0.0, 1.0),
         RobotMode::Arrived => colour(0.0, 0.8, 0.2, 1.0),
+        RobotMode::Yielding => colour(0.6, 0.3, 1.0, 1.0),
         RobotMode::Idle | RobotMode::Following => colour(1.0, 1.0, 1.0, 1.0),
     }
 }
@@ -761,6 +762,7 @@ mod tests {
             feasible: true,
             iterations: 1,
             elapsed_ms: 0.0,
+            min_clearance: None,
         };
         let bytes = codec::encode(&plan, WireEncoding::Bincode).expect("encodes");
         let out = scene.update(

@@ -111,6 +111,7 @@ mod tests {
             mode: RobotMode::EarlyWarning,
             radius: 0.0,
             arc: None,
+            intent: None,
         };
         csv.event(&Event::State(state)).expect("line");
         csv.event(&Event::Tick(Clock {

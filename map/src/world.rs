@@ -295,6 +295,32 @@ impl CollisionWorld {
             .map(|o| o.distance_to_point(p))
             .fold(f64::INFINITY, f64::min)
     }
+
+    /// The smallest distance from the polyline `points` to any obstacle's solid (not
+    /// inflated), exact per segment; ∞ without obstacles. A path's clearance plus its robot's
+    /// radius.
+    pub fn path_clearance(&self, points: &[Vector]) -> f64 {
+        if let [p] = points {
+            return self.clearance(*p);
+        }
+        let mut min = f64::INFINITY;
+        for w in points.windows(2) {
+            let segment = Segment::new(w[0], w[1]);
+            for o in &self.obstacles {
+                for part in o.parts() {
+                    let d = parry2d_f64::query::distance(
+                        &Pose::IDENTITY,
+                        &segment,
+                        &part.pose,
+                        part.shape.as_ref(),
+                    )
+                    .map_or(0.0, |d| d.distance);
+                    min = min.min(d);
+                }
+            }
+        }
+        min
+    }
 }
 
 fn segment_aabb(a: Vector, b: Vector) -> Aabb {

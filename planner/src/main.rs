@@ -96,6 +96,9 @@ struct RequestArgs {
     /// The robot's radius.
     #[arg(long)]
     radius: Option<f64>,
+    /// The margin to keep from static obstacles beyond the radius (default: the service's).
+    #[arg(long)]
+    clearance: Option<f64>,
     /// The faithful optimizer alone.
     #[arg(long)]
     raw: bool,
@@ -168,6 +171,7 @@ fn request_command(args: RequestArgs) -> Result<ExitCode> {
     request.seed = args.seed;
     request.iterations = args.iterations;
     request.radius = args.radius;
+    request.clearance = args.clearance;
     request.raw = args.raw.then_some(true);
     cli::runtime_for(transport.uses_tls())?.block_on(async move {
         let bus = transport::Bus::open(transport, proto::keys::Role::Client)
@@ -185,7 +189,7 @@ fn request_command(args: RequestArgs) -> Result<ExitCode> {
                     println!("{}", serde_json::to_string(&reply)?);
                 } else {
                     println!(
-                        "{}: {} path via {:?}, length {:.3} ({} waypoints, {:.1} ms)",
+                        "{}: {} path via {:?}, length {:.3}, clearance {} ({} waypoints, {:.1} ms)",
                         reply.robot,
                         if reply.feasible {
                             "collision-free"
@@ -194,6 +198,9 @@ fn request_command(args: RequestArgs) -> Result<ExitCode> {
                         },
                         reply.method,
                         reply.length,
+                        reply
+                            .min_clearance
+                            .map_or_else(|| "unknown".to_owned(), |c| format!("{c:.3}")),
                         reply.waypoints.len(),
                         reply.elapsed_ms
                     );
@@ -241,6 +248,11 @@ struct PlanArgs {
     /// T, iterations of the harmony family (default: the scenario's, else 9000).
     #[arg(long)]
     iterations: Option<usize>,
+    /// The margin to keep from static obstacles beyond the radius (default: the robot's,
+    /// else the scenario's `[planner] clearance`, else 1). Where start and goal are not
+    /// connected at that margin a smaller one is used; the plan's `min_clearance` says which.
+    #[arg(long, value_parser = cli::non_negative)]
+    clearance: Option<f64>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -416,7 +428,8 @@ fn plan_command(args: PlanArgs) -> Result<ExitCode> {
     let mut out = std::io::stdout().lock();
     let mut all_feasible = true;
     for robot in robots {
-        let world = scenario.collision_world(robot.radius);
+        let clearance = args.clearance.unwrap_or(robot.clearance_in(&scenario));
+        let world_for = |margin: f64| scenario.collision_world(robot.radius + margin);
         let (start, goal) = (map::to_vector(robot.start), map::to_vector(robot.goal));
         for run in 0..args.runs {
             let options = PlanOptions {
@@ -427,7 +440,7 @@ fn plan_command(args: PlanArgs) -> Result<ExitCode> {
                 },
                 ..PlanOptions::new(settings.clone(), seed + run as u64)
             };
-            let plan = plan::plan(&world, start, goal, &options)
+            let plan = plan::plan_with_clearance(&world_for, clearance, start, goal, &options)
                 .with_context(|| format!("robot {}", robot.id))?
                 .for_robot(&robot.id);
             all_feasible &= plan.feasible;
@@ -477,7 +490,7 @@ fn print_path_rows(rows: &[PathRow], json: bool) -> Result<()> {
     if let Some(first) = rows.first() {
         writeln!(
             out,
-            "{} (shortest path {:.3})",
+            "{} (shortest path {:.3}, clearance 0: obstacles inflated by the robot radius alone, as in the paper)",
             first.environment, first.shortest
         )?;
     }

@@ -12,6 +12,11 @@
 //!    shortest, saying which stage produced it ([`Method`]).
 //!
 //! [`PlanMode::Raw`] is the faithful optimizer alone, one run, as the paper's tables use it.
+//!
+//! [`plan_with_clearance`] keeps a margin from the static obstacles beyond the robot's radius:
+//! it plans on the obstacles inflated by radius + clearance, and where start and goal are not
+//! connected at that margin (a narrow gap, a start close to a wall), on a smaller one
+//! ([`clearance_ladder`]), down to the radius alone. The plan's `min_clearance` says which.
 
 use std::time::Instant;
 
@@ -108,6 +113,81 @@ pub fn plan(
     goal: Vector,
     request: &PlanOptions,
 ) -> Result<Planned, Error> {
+    plan_on(world, start, goal, request, None)
+}
+
+/// The margins [`plan_with_clearance`] tries, largest first: `clearance`, its half, its
+/// quarter, and 0.
+pub fn clearance_ladder(clearance: f64) -> Vec<f64> {
+    let c = if clearance.is_finite() {
+        clearance.max(0.0)
+    } else {
+        0.0
+    };
+    if c == 0.0 {
+        return vec![0.0];
+    }
+    vec![c, c * 0.5, c * 0.25, 0.0]
+}
+
+/// Plans from `start` to `goal` keeping `clearance` from the static obstacles beyond the
+/// robot's radius where the map allows. `world_for(m)` is the map with the obstacles inflated
+/// by the radius + `m`. Each margin of [`clearance_ladder`] is tried, largest first: the first
+/// at which start and goal are free and the visibility graph connects them is planned on. The
+/// plan's `min_clearance` is the margin used; at 0 this is [`plan`] on the radius alone.
+///
+/// # Errors
+/// Those of [`plan`], for the map inflated by the radius alone.
+pub fn plan_with_clearance(
+    world_for: impl Fn(f64) -> CollisionWorld,
+    clearance: f64,
+    start: Vector,
+    goal: Vector,
+    request: &PlanOptions,
+) -> Result<Planned, Error> {
+    let started = Instant::now();
+    for margin in clearance_ladder(clearance) {
+        if margin == 0.0 {
+            break;
+        }
+        let world = world_for(margin);
+        if world.place(start) != Placement::Free || world.place(goal) != Placement::Free {
+            continue;
+        }
+        let graph = visibility::shortest_path(
+            &world,
+            start,
+            goal,
+            GraphOptions {
+                deadline: request.deadline,
+                ..GraphOptions::default()
+            },
+        );
+        if optim::passed(request.deadline) {
+            return Err(Error::DeadlineExceeded {
+                elapsed: started.elapsed(),
+            });
+        }
+        let Some(graph) = graph else { continue };
+        let mut planned = plan_on(&world, start, goal, request, Some(graph))?;
+        if planned.plan.feasible {
+            planned.plan.min_clearance = Some(margin);
+            return Ok(planned);
+        }
+    }
+    let mut planned = plan(&world_for(0.0), start, goal, request)?;
+    planned.plan.min_clearance = Some(0.0);
+    Ok(planned)
+}
+
+/// [`plan`], with the visibility graph's shortest path when the caller has it already.
+fn plan_on(
+    world: &CollisionWorld,
+    start: Vector,
+    goal: Vector,
+    request: &PlanOptions,
+    known_graph: Option<Vec<Vector>>,
+) -> Result<Planned, Error> {
     let started = Instant::now();
     let s = &request.settings;
     s.check().map_err(Error::InvalidSettings)?;
@@ -158,6 +238,7 @@ pub fn plan(
                 feasible,
                 iterations: best.iterations,
                 elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
+                min_clearance: None,
             },
             curve: best.curve.clone(),
         }
@@ -177,15 +258,17 @@ pub fn plan(
         return Ok(finish(&best, Method::Raw, path));
     }
 
-    let graph = visibility::shortest_path(
-        world,
-        start,
-        goal,
-        GraphOptions {
-            deadline: request.deadline,
-            ..GraphOptions::default()
-        },
-    );
+    let graph = known_graph.or_else(|| {
+        visibility::shortest_path(
+            world,
+            start,
+            goal,
+            GraphOptions {
+                deadline: request.deadline,
+                ..GraphOptions::default()
+            },
+        )
+    });
     let seed_vector: Vec<Vec<f64>> = graph
         .as_deref()
         .and_then(|p| model.encode(p))

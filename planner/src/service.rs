@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use map::world::Placement;
-use map::{CollisionWorld, Vector, to_vector};
+use map::{CollisionWorld, ObstacleShape, Vector, to_vector};
 use proto::keys::Role;
 use proto::msg::{
     ErrorCode, PROTOCOL_VERSION, Plan, PlanError, PlanExchange, PlanLimits, PlanRequest,
@@ -97,7 +97,11 @@ pub enum ServiceError {
 
 /// A validated request, ready for a worker.
 struct Job {
-    world: Arc<CollisionWorld>,
+    /// The static obstacles (the service's, or the request's own).
+    shapes: Arc<Vec<ObstacleShape>>,
+    bounds: (Vector, Vector),
+    radius: f64,
+    clearance: f64,
     start: Vector,
     goal: Vector,
     options: PlanOptions,
@@ -109,7 +113,17 @@ impl Job {
     fn run(mut self) -> Result<Plan, PlanError> {
         // A deadline too far to represent is none.
         self.options.deadline = Instant::now().checked_add(self.deadline);
-        match plan::plan(&self.world, self.start, self.goal, &self.options) {
+        let (min, max) = self.bounds;
+        let world_for =
+            |margin: f64| CollisionWorld::new(min, max, self.shapes.to_vec(), self.radius + margin);
+        let planned = plan::plan_with_clearance(
+            world_for,
+            self.clearance,
+            self.start,
+            self.goal,
+            &self.options,
+        );
+        match planned {
             Ok(p) if p.plan.feasible => Ok(p.for_robot(&self.robot)),
             Ok(plan::Planned { plan: p, .. }) => Err(PlanError::new(
                 ErrorCode::NoFeasiblePath,
@@ -131,8 +145,8 @@ impl Job {
 
 struct Shared {
     scenario: Scenario,
-    /// The map for a point robot, built once.
-    world0: Arc<CollisionWorld>,
+    /// The scenario's obstacles, built once.
+    shapes: Arc<Vec<ObstacleShape>>,
     max_iterations: usize,
     deadline: Duration,
 }
@@ -146,6 +160,7 @@ impl Shared {
             .algorithm()
             .map_err(|e| PlanError::new(ErrorCode::UnknownAlgorithm, e.to_string()))?;
         let radius = r.radius.unwrap_or(0.0);
+        let clearance = r.clearance.unwrap_or(self.scenario.planner.clearance);
         let mut settings: PlannerSettings = self.scenario.planner.clone();
         if let Some(a) = algorithm {
             settings.algorithm = a;
@@ -163,18 +178,14 @@ impl Shared {
             settings.iterations = t;
         }
         settings.check().map_err(|e| invalid(e.to_string()))?;
-        let world = match (&r.obstacles, radius > 0.0) {
-            (None, false) => self.world0.clone(),
-            (obstacles, _) => {
-                let shapes = match obstacles {
-                    // Checked when the request was decoded.
-                    Some(o) => o.iter().filter_map(proto::Obstacle::shape).collect(),
-                    None => self.scenario.obstacle_shapes(),
-                };
-                let w = &self.scenario.world;
-                Arc::new(CollisionWorld::new(w.min(), w.max(), shapes, radius))
-            }
+        let shapes = match &r.obstacles {
+            None => self.shapes.clone(),
+            // Checked when the request was decoded.
+            Some(o) => Arc::new(o.iter().filter_map(proto::Obstacle::shape).collect()),
         };
+        let bounds = (self.scenario.world.min(), self.scenario.world.max());
+        // Start and goal must be free for the radius; the clearance is kept where it can be.
+        let world = CollisionWorld::new(bounds.0, bounds.1, shapes.to_vec(), radius);
         let (start, goal) = (to_vector(r.start), to_vector(r.goal));
         check_end(
             &world,
@@ -192,7 +203,10 @@ impl Shared {
         )?;
         let raw = r.raw.unwrap_or(false);
         Ok(Job {
-            world,
+            shapes,
+            bounds,
+            radius,
+            clearance,
             start,
             goal,
             options: PlanOptions {
@@ -336,7 +350,7 @@ pub async fn run(
         planner: config.id.clone(),
     });
     let shared = Arc::new(Shared {
-        world0: Arc::new(config.scenario.collision_world(0.0)),
+        shapes: Arc::new(config.scenario.obstacle_shapes()),
         scenario: config.scenario,
         max_iterations: config.max_iterations,
         deadline: config.deadline,

@@ -369,6 +369,7 @@ mod tests {
             mode: RobotMode::Following,
             radius: 0.0,
             arc: None,
+            intent: None,
         };
         let bytes = encode(&s, WireEncoding::Bincode).unwrap();
         assert!(matches!(

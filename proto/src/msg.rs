@@ -86,6 +86,11 @@ pub struct PlanRequest {
     /// The robot's radius (obstacles are inflated by it); 0 when absent.
     #[serde(default)]
     pub radius: Option<f64>,
+    /// The margin to keep from static obstacles beyond the radius; the service's default
+    /// (its scenario's `[planner] clearance`) when absent. The reply's `min_clearance` says
+    /// how much the path keeps.
+    #[serde(default)]
+    pub clearance: Option<f64>,
     /// T, iterations of the harmony family; the service's default when absent, capped by the
     /// service.
     #[serde(default)]
@@ -102,6 +107,9 @@ impl PlanRequest {
         validate::finite("goal", &self.goal)?;
         if let Some(r) = self.radius {
             validate::non_negative("radius", r)?;
+        }
+        if let Some(c) = self.clearance {
+            validate::non_negative("clearance", c)?;
         }
         if let Some(obstacles) = &self.obstacles {
             validate::each("obstacles", obstacles, |o| {
@@ -178,6 +186,7 @@ impl PlanRequest {
             seed: None,
             obstacles: None,
             radius: None,
+            clearance: None,
             iterations: None,
             raw: None,
         }
@@ -226,6 +235,11 @@ pub struct Plan {
     pub iterations: usize,
     /// Planning time, milliseconds.
     pub elapsed_ms: f64,
+    /// The margin beyond the radius the path keeps from static obstacles: the clearance
+    /// asked for, or less where only a narrower passage connects start and goal (0: the
+    /// obstacles inflated by the radius alone). Absent from planners that predate it.
+    #[serde(default)]
+    pub min_clearance: Option<f64>,
 }
 message!(Plan, "Plan");
 
@@ -435,6 +449,9 @@ pub enum RobotMode {
     Stopped,
     /// At its goal.
     Arrived,
+    /// Giving way to a robot of higher priority in a crowd that made no progress (the
+    /// deadlock breaker).
+    Yielding,
 }
 
 impl RobotMode {
@@ -447,6 +464,7 @@ impl RobotMode {
             RobotMode::Avoiding => "avoiding",
             RobotMode::Stopped => "stopped",
             RobotMode::Arrived => "arrived",
+            RobotMode::Yielding => "yielding",
         }
     }
 }
@@ -476,6 +494,11 @@ pub struct RobotState {
     /// (section III.B, step 5); `null` otherwise.
     #[serde(default)]
     pub arc: Option<Point>,
+    /// The velocity `[vx, vy]` it wants: towards its path's next key point at cruise speed,
+    /// or the way it gives way when yielding. `null` when it wants none (idle, arrived,
+    /// stopped on stale input) or the sender does not say.
+    #[serde(default)]
+    pub intent: Option<Point>,
 }
 message!(RobotState, "RobotState", RobotState::check_values);
 
@@ -493,6 +516,7 @@ impl RobotState {
             mode: RobotMode::Following,
             radius: 0.0,
             arc: None,
+            intent: None,
         }
     }
 
@@ -504,6 +528,9 @@ impl RobotState {
         validate::finite("position", &self.position)?;
         validate::finite("velocity", &self.velocity)?;
         validate::non_negative("radius", self.radius)?;
+        if let Some(v) = &self.intent {
+            validate::finite("intent", v)?;
+        }
         match &self.arc {
             Some(end) => validate::finite("arc", end),
             None => Ok(()),

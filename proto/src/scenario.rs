@@ -118,6 +118,18 @@ pub struct Robot {
     /// Body radius; obstacles are inflated by it. Default 0 (a point robot, as in the paper).
     #[serde(default)]
     pub radius: f64,
+    /// The margin this robot keeps from static obstacles, beyond its radius; the fleet's
+    /// `[planner] clearance` when absent.
+    #[serde(default)]
+    pub clearance: Option<f64>,
+}
+
+impl Robot {
+    /// The margin it keeps from static obstacles: its own `clearance`, else the fleet's
+    /// default of `[planner]`.
+    pub fn clearance_in(&self, scenario: &Scenario) -> f64 {
+        self.clearance.unwrap_or(scenario.planner.clearance)
+    }
 }
 
 fn default_speed() -> f64 {
@@ -253,6 +265,9 @@ impl Robot {
         })?;
         validate::positive("speed", self.speed)?;
         validate::non_negative("radius", self.radius)?;
+        if let Some(c) = self.clearance {
+            validate::non_negative("clearance", c)?;
+        }
         validate::finite("start", &self.start)?;
         validate::finite("goal", &self.goal)
     }

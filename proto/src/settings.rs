@@ -100,6 +100,12 @@ pub struct PlannerSettings {
     pub seed: u64,
     /// Independent optimizer restarts per plan (spread over the cores).
     pub restarts: usize,
+    /// The margin every robot keeps from static obstacles beyond its radius, unless its
+    /// `[[robots]]` entry says otherwise. Paths are planned on obstacles inflated by radius +
+    /// clearance; where only a narrower passage connects start and goal, the planner keeps
+    /// less (down to 0) and says so in the plan's `min_clearance`. The paper's point robots
+    /// have 0.
+    pub clearance: f64,
 }
 
 impl Default for PlannerSettings {
@@ -113,6 +119,7 @@ impl Default for PlannerSettings {
             weights: [0.9, 0.1],
             seed: 1,
             restarts: 4,
+            clearance: 1.0,
         }
     }
 }
@@ -142,6 +149,7 @@ impl PlannerSettings {
         validate::ensure(self.range[0] < self.range[1], "range", || {
             format!("expected [low, high] with low < high, got {:?}", self.range)
         })?;
+        validate::non_negative("clearance", self.clearance)?;
         validate::finite("weights", &self.weights)?;
         validate::ensure(
             self.weights.iter().all(|w| *w >= 0.0) && self.weights[0] + self.weights[1] > 0.0,

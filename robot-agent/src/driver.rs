@@ -17,6 +17,33 @@
 //!
 //! The same driver with no movers drives the initial path "without avoiding", which is how the
 //! launcher measures Table 5's first row.
+//!
+//! # Static clearance
+//! The robot keeps its `clearance` from static obstacles where it can: the path is planned
+//! with it (or the smaller margin the plan says, `min_clearance`), the step along the path and
+//! Morphin's arcs are checked against the obstacles inflated by radius + that margin first,
+//! and only when nothing is free there against the radius alone. It never drives into an
+//! obstacle inflated by its radius.
+//!
+//! # Other robots
+//! Robots are not unknown obstacles: each sees the others' states, and they avoid each other
+//! reciprocally ([`crate::orca`]). Every tick the robot's preferred velocity (towards its
+//! target key point at cruise speed) goes through the ORCA half-planes of the robots near it;
+//! Morphin then works on the tracked movers alone, among the arcs whose velocity ORCA admits
+//! (and the ORCA velocity itself). So Morphin keeps d_c from the movers, ORCA keeps the robots
+//! apart without the mirrored hesitation of two robots predicting each other at constant
+//! velocity.
+//!
+//! When every forward arc collides the robot considers escaping (arcs all round, reversing
+//! included) before it stops, and it does not stand still inside a mover's predicted sweep
+//! when some motion keeps farther from it.
+//!
+//! # The deadlock breaker
+//! When a robot has made no progress for `yield_after` seconds and robots of higher priority
+//! are near it (priority: closer to its goal; on a tie, the smaller id), it yields: its
+//! preferred velocity becomes a half-speed step away from them and to its right, and ORCA lets
+//! the others through. Every agent applies the same rule to the same shared states, so the
+//! robots of a symmetric crowd agree on who goes first without a coordinator.
 
 use map::CollisionWorld;
 use map::to_vector;
@@ -25,6 +52,11 @@ use proto::msg::{PROTOCOL_VERSION, RobotMode, RobotState};
 use proto::{Point, Robot, Scenario};
 
 use crate::morphin::{Morphin, Motion, Mover, Threat, assess};
+use crate::movers::{Around, Peer};
+use crate::orca::{self, HalfPlane, Neighbour};
+
+/// Headings of the escape fan, all round.
+const ESCAPE_ARCS: usize = 24;
 
 /// How much closer to its target key point a robot must get to count as making progress.
 pub const PROGRESS: f64 = 1.0;
@@ -40,6 +72,12 @@ pub struct DriverSettings {
     /// track (noise, a reversal the constant-velocity filter has not caught up with yet), so
     /// that the true distance stays at d_c or more.
     pub margin: f64,
+    /// The gap robots keep between their boundaries (added to both radii in ORCA).
+    pub separation: f64,
+    /// τ of ORCA: robots avoid collisions with each other this many seconds ahead.
+    pub robot_horizon: f64,
+    /// Seconds without progress before the deadlock breaker makes the robot yield.
+    pub yield_after: f64,
 }
 
 impl Default for DriverSettings {
@@ -48,6 +86,9 @@ impl Default for DriverSettings {
             replan_after: 3.0,
             arrive_tolerance: 0.5,
             margin: 1.0,
+            separation: 0.5,
+            robot_horizon: 4.0,
+            yield_after: 2.0,
         }
     }
 }
@@ -60,7 +101,13 @@ pub struct Driver {
     radius: f64,
     goal: Vector,
     morphin: Morphin,
+    /// The obstacles inflated by the radius: never entered.
     map: CollisionWorld,
+    /// The obstacles inflated by the radius and the path's clearance: kept out of when
+    /// possible.
+    soft: CollisionWorld,
+    /// The clearance asked for.
+    clearance: f64,
     settings: DriverSettings,
     path: Vec<Vector>,
     target: usize,
@@ -70,6 +117,10 @@ pub struct Driver {
     mode: RobotMode,
     /// The end of the arc Morphin chose this tick, while avoiding.
     arc: Option<Vector>,
+    /// The velocity it wanted this tick.
+    intent: Option<Vector>,
+    /// Whether another robot was within its rolling window this tick.
+    crowded: bool,
     /// No progress since this fleet time: `(since, target, best)`, the target key point and
     /// the smallest distance to it seen since. Progress is a new target or getting
     /// [`PROGRESS`] closer to it.
@@ -83,6 +134,7 @@ impl Driver {
         let start = to_vector(robot.start);
         let goal = to_vector(robot.goal);
         let d = goal - start;
+        let clearance = robot.clearance_in(scenario);
         Driver {
             id: robot.id.clone(),
             speed: robot.speed,
@@ -90,6 +142,8 @@ impl Driver {
             goal,
             morphin: Morphin::new(scenario.morphin.clone()),
             map: scenario.collision_world(robot.radius),
+            soft: scenario.collision_world(robot.radius + clearance),
+            clearance,
             settings,
             path: Vec::new(),
             target: 0,
@@ -98,6 +152,8 @@ impl Driver {
             velocity: Vector::ZERO,
             mode: RobotMode::Idle,
             arc: None,
+            intent: None,
+            crowded: false,
             stall: None,
             driven: 0.0,
         }
@@ -138,13 +194,30 @@ impl Driver {
         self.goal
     }
 
+    /// The clearance it asks the planner for.
+    pub fn clearance(&self) -> f64 {
+        self.clearance
+    }
+
+    /// How far around it the robot looks (centre to boundary): its rolling window, or the
+    /// distance two robots at its speed close in ORCA's horizon, whichever is larger.
+    pub fn reach(&self) -> f64 {
+        let s = self.morphin.settings();
+        (s.window_radius + self.radius).max(
+            2.0 * self.speed * self.settings.robot_horizon + self.radius + self.settings.separation,
+        )
+    }
+
     /// Whether it has been blocked long enough at fleet time `t` to want a new global path.
     /// Blocked means no progress along the path (no new key point, not [`PROGRESS`] closer to
     /// the target one): stopped because every arc collides, or dodging back and forth in front
-    /// of an obstacle that the arcs can avoid but not pass.
+    /// of an obstacle that the arcs can avoid but not pass. Not among other robots: they are
+    /// no static obstacles to plan around, and they make way (ORCA and the deadlock breaker).
     pub fn wants_replan(&self, t: f64) -> bool {
-        self.stall
-            .is_some_and(|(since, _, _)| t - since >= self.settings.replan_after - 1e-9)
+        !self.crowded
+            && self
+                .stall
+                .is_some_and(|(since, _, _)| t - since >= self.settings.replan_after - 1e-9)
     }
 
     /// A replan at fleet time `t` did not help: wait another `replan_after` before the next.
@@ -167,8 +240,23 @@ impl Driver {
     }
 
     /// Follows `waypoints` from now on (the first is where the path starts, normally the
-    /// robot's position when it was planned). Restarts the blocked timer.
-    pub fn set_path(&mut self, waypoints: &[Point]) {
+    /// robot's position when it was planned), keeping `clearance` from static obstacles
+    /// beyond its radius where it can (the plan's `min_clearance`; `None`: the robot's own).
+    /// Restarts the blocked timer.
+    pub fn set_path(&mut self, waypoints: &[Point], clearance: Option<f64>) {
+        let margin = clearance
+            .unwrap_or(self.clearance)
+            .clamp(0.0, self.clearance);
+        if (self.soft.radius() - (self.radius + margin)).abs() > 1e-12 {
+            let (lo, hi) = self.map.free_bounds();
+            let r = Vector::splat(self.radius);
+            self.soft = CollisionWorld::new(
+                lo - r,
+                hi + r,
+                self.map.obstacles().to_vec(),
+                self.radius + margin,
+            );
+        }
         self.path = waypoints.iter().copied().map(to_vector).collect();
         if self.path.is_empty() {
             self.path.push(self.goal);
@@ -185,11 +273,11 @@ impl Driver {
     /// its last path `waypoints`, aiming at the key point ahead of the pose (its progress).
     /// An agent restarted in the middle of a run calls it instead of asking for a path; the
     /// robot never goes back to its start.
-    pub fn resume(&mut self, waypoints: &[Point], state: &RobotState) {
+    pub fn resume(&mut self, waypoints: &[Point], clearance: Option<f64>, state: &RobotState) {
         self.position = to_vector(state.position);
         self.heading = state.heading;
         self.velocity = to_vector(state.velocity);
-        self.set_path(waypoints);
+        self.set_path(waypoints, clearance);
         if state.mode == RobotMode::Arrived {
             self.mode = RobotMode::Arrived;
             self.velocity = Vector::ZERO;
@@ -208,6 +296,7 @@ impl Driver {
             mode: self.mode,
             radius: self.radius,
             arc: self.arc.map(|v| [v.x, v.y]),
+            intent: self.intent.map(|v| [v.x, v.y]),
         }
     }
 
@@ -217,6 +306,16 @@ impl Driver {
             position: self.position,
             velocity: self.velocity,
             radius: self.radius,
+        }
+    }
+
+    /// This robot as a peer of the others.
+    pub fn as_peer(&self) -> Peer {
+        Peer {
+            id: self.id.clone(),
+            mover: self.as_mover(),
+            mode: self.mode,
+            to_goal: (self.goal - self.position).length(),
         }
     }
 
@@ -252,12 +351,13 @@ impl Driver {
         }
     }
 
-    /// One tick: from fleet time `t` to `t + dt`, knowing `movers` (at time `t`, radii not yet
-    /// inflated by this robot's) and whether the input is `fresh`. Returns the state at
-    /// `t + dt`.
-    pub fn step(&mut self, t: f64, dt: f64, movers: &[Mover], fresh: bool) -> RobotState {
+    /// One tick: from fleet time `t` to `t + dt`, knowing what is `around` it (at time `t`;
+    /// track radii not yet inflated by this robot's) and whether the input is `fresh`.
+    /// Returns the state at `t + dt`.
+    pub fn step(&mut self, t: f64, dt: f64, around: &Around, fresh: bool) -> RobotState {
         let next = t + dt;
         self.arc = None;
+        self.intent = None;
         if self.mode == RobotMode::Arrived || self.path.is_empty() {
             self.velocity = Vector::ZERO;
             return self.state(next);
@@ -269,13 +369,22 @@ impl Driver {
             return self.state(next);
         }
         self.rejoin();
+        let d_c = self.morphin.settings().collision_distance;
+        let window = self.morphin.settings().window_radius;
+        self.crowded = around.robots.iter().any(|p| {
+            (p.mover.position - self.position).length() - p.mover.radius <= window + self.radius
+        });
         let to_goal = self.goal - self.position;
         if to_goal.length() <= (self.speed * dt).max(self.settings.arrive_tolerance) {
             // The last step, straight onto the goal, unless something is in the way.
-            let clear = movers.iter().all(|m| {
-                (m.position - self.goal).length() - m.radius - self.radius
-                    >= self.morphin.settings().collision_distance
-            });
+            let clear = around
+                .tracks
+                .iter()
+                .all(|m| (m.position - self.goal).length() - m.radius - self.radius >= d_c)
+                && around.robots.iter().all(|p| {
+                    (p.mover.position - self.goal).length() - p.mover.radius - self.radius
+                        >= self.settings.separation
+                });
             if clear || to_goal.length() <= self.settings.arrive_tolerance {
                 self.drive_to(self.goal, dt);
                 self.mode = RobotMode::Arrived;
@@ -283,7 +392,8 @@ impl Driver {
                 return self.state(next);
             }
         }
-        let inflated: Vec<Mover> = movers
+        let tracks: Vec<Mover> = around
+            .tracks
             .iter()
             .map(|m| Mover {
                 radius: m.radius + self.radius + self.settings.margin,
@@ -292,47 +402,248 @@ impl Driver {
             .collect();
         let target = self.path[self.target];
         let to_target = target - self.position;
-        let direct = to_target.y.atan2(to_target.x);
         let step_len = (self.speed * dt).min(to_target.length());
-        let dir = Vector::new(direct.cos(), direct.sin());
-        let nominal = dir * self.speed;
-        let threat = assess(self.position, nominal, &inflated, self.morphin.settings());
-        let straight_free = self
-            .map
-            .segment_free(self.position, self.position + dir * step_len);
+        let dir = if to_target.length() > 0.0 {
+            to_target / to_target.length()
+        } else {
+            Vector::new(self.heading.cos(), self.heading.sin())
+        };
+        let yielding = self.yield_velocity(t, dir, around);
+        let preferred = yielding.unwrap_or(dir * (step_len / dt.max(1e-9)));
+        self.intent = Some(preferred);
+        let planes = self.robot_planes(dt, around);
+        let velocity = orca::solve(&planes, preferred, self.speed);
+        let threat = assess(self.position, velocity, &tracks, self.morphin.settings());
+        let step = self.position + velocity * dt;
+        let step_free = self.soft.segment_free(self.position, step)
+            || (!self.soft.segment_free(self.position, self.position)
+                && self.map.segment_free(self.position, step));
         match threat {
-            Threat::Clear | Threat::EarlyWarning if straight_free => {
-                self.advance(direct, step_len, dt);
+            Threat::Clear | Threat::EarlyWarning if step_free => {
+                self.drive_velocity(velocity, dt);
                 self.note_progress(t);
-                self.mode = if threat == Threat::Clear {
+                let deviated = (velocity - preferred).length() > 0.05 * self.speed;
+                self.mode = if yielding.is_some() {
+                    RobotMode::Yielding
+                } else if deviated {
+                    RobotMode::Avoiding
+                } else if threat == Threat::Clear {
                     RobotMode::Following
                 } else {
                     RobotMode::EarlyWarning
                 };
             }
-            _ => self.avoid(t, dt, target, &inflated),
+            _ => self.avoid(t, dt, target, &tracks, &planes, velocity),
         }
         self.state(next)
     }
 
-    /// Steps 5–6: the best arc of the fan, at cruise speed, else at half speed, else stop.
-    fn avoid(&mut self, t: f64, dt: f64, target: Vector, movers: &[Mover]) {
+    /// ORCA's half-planes for the robots around.
+    fn robot_planes(&self, dt: f64, around: &Around) -> Vec<HalfPlane> {
+        let neighbours: Vec<Neighbour> = around
+            .robots
+            .iter()
+            .map(|p| Neighbour {
+                position: p.mover.position,
+                velocity: p.mover.velocity,
+                radius: p.mover.radius + self.settings.separation,
+                share: if p.cooperates() { 0.5 } else { 1.0 },
+            })
+            .collect();
+        orca::half_planes(
+            self.position,
+            self.velocity,
+            self.radius,
+            &neighbours,
+            self.settings.robot_horizon,
+            dt,
+        )
+    }
+
+    /// The deadlock breaker: after `yield_after` seconds without progress, with robots of
+    /// higher priority (closer to their goals; on a tie the smaller id) within its rolling
+    /// window, the velocity with which this robot gives way: half speed, away from them and
+    /// to the right of its way `dir`. `None`: it goes on.
+    fn yield_velocity(&self, t: f64, dir: Vector, around: &Around) -> Option<Vector> {
+        let (since, _, _) = self.stall?;
+        if t - since < self.settings.yield_after - 1e-9 {
+            return None;
+        }
+        let mine = ((self.goal - self.position).length(), self.id.as_str());
+        let window = self.morphin.settings().window_radius;
+        let mut away = Vector::ZERO;
+        let mut any = false;
+        for p in &around.robots {
+            let gap = p.mover.position - self.position;
+            if gap.length() - p.mover.radius > window + self.radius || !p.cooperates() {
+                continue;
+            }
+            let theirs = (p.to_goal, p.id.as_str());
+            let higher =
+                theirs.0 < mine.0 - 1e-9 || (theirs.0 <= mine.0 + 1e-9 && theirs.1 < mine.1);
+            if higher {
+                any = true;
+                if gap.length() > 1e-9 {
+                    away -= gap / gap.length();
+                }
+            }
+        }
+        if !any {
+            return None;
+        }
+        let right = Vector::new(dir.y, -dir.x);
+        let way = away + right * 0.5;
+        let way = if way.length() > 1e-9 {
+            way / way.length()
+        } else {
+            right
+        };
+        Some(way * (self.speed * 0.5))
+    }
+
+    /// Steps 5–6: the best arc of the fan (at cruise speed, else at half speed) among those
+    /// the robots' half-planes admit, or the ORCA velocity itself; first keeping the
+    /// clearance, then the radius only. Failing that an escape all round; else stop.
+    fn avoid(
+        &mut self,
+        t: f64,
+        dt: f64,
+        target: Vector,
+        tracks: &[Mover],
+        planes: &[HalfPlane],
+        orca_velocity: Vector,
+    ) {
+        // When the half-planes leave nothing, ORCA's velocity is the least violation: an arc
+        // may violate them no more than it does.
+        let worst = |v: Vector| planes.iter().map(|p| p.violation(v)).fold(0.0f64, f64::max);
+        let allowed = worst(orca_velocity) + 1e-6;
+        let admit = |v: Vector| worst(v) <= allowed;
+        let fan: Vec<f64> = self.morphin.steering_angles().collect();
+        let orca_speed = orca_velocity.length();
+        let orca_steering = wrap(orca_velocity.y.atan2(orca_velocity.x) - self.heading);
+        let mut chosen = None;
+        for map in [&self.soft, &self.map] {
+            let mut best: Option<crate::morphin::Arc> = None;
+            for speed in [self.speed, self.speed * 0.5] {
+                let motion = self.motion(speed);
+                best = self.morphin.decide_among(
+                    &motion,
+                    fan.iter().copied(),
+                    target,
+                    tracks,
+                    map,
+                    admit,
+                );
+                if best.is_some() {
+                    break;
+                }
+            }
+            if best.is_none() && orca_speed > 1e-3 {
+                let arc = self.morphin.evaluate(
+                    &self.motion(orca_speed),
+                    orca_steering,
+                    target,
+                    tracks,
+                    map,
+                );
+                best = arc.score.is_finite().then_some(arc);
+            }
+            if best.is_some() {
+                chosen = best;
+                break;
+            }
+        }
+        match chosen {
+            Some(arc) => {
+                self.advance(arc.heading, arc.speed * dt, dt);
+                self.arc = Some(arc.end);
+                self.mode = RobotMode::Avoiding;
+                self.note_progress(t);
+            }
+            None => self.escape(t, dt, target, tracks, &admit),
+        }
+    }
+
+    /// Every forward arc collides: an arc all round (turning away, reversing) that is free
+    /// by the same rule; else the motion that keeps farthest from the movers' predicted
+    /// sweeps, when it keeps farther than standing still; else stop.
+    fn escape(
+        &mut self,
+        t: f64,
+        dt: f64,
+        target: Vector,
+        tracks: &[Mover],
+        admit: &impl Fn(Vector) -> bool,
+    ) {
+        let all_round: Vec<f64> = (0..ESCAPE_ARCS)
+            .map(|i| wrap(std::f64::consts::TAU * i as f64 / ESCAPE_ARCS as f64))
+            .collect();
         for speed in [self.speed, self.speed * 0.5] {
-            let motion = Motion {
-                position: self.position,
-                heading: self.heading,
-                speed,
-            };
-            if let Some(arc) = self.morphin.decide(&motion, target, movers, &self.map) {
-                self.advance(arc.heading, speed * dt, dt);
+            let motion = self.motion(speed);
+            if let Some(arc) = self.morphin.decide_among(
+                &motion,
+                all_round.iter().copied(),
+                target,
+                tracks,
+                &self.map,
+                admit,
+            ) {
+                self.advance(arc.heading, arc.speed * dt, dt);
                 self.arc = Some(arc.end);
                 self.mode = RobotMode::Avoiding;
                 self.note_progress(t);
                 return;
             }
         }
-        self.halt(RobotMode::Stopped);
+        let horizon = self.morphin.settings().horizon;
+        let still = self
+            .morphin
+            .sweep_clearance(self.position, Vector::ZERO, tracks);
+        let mut best: Option<(f64, Vector)> = None;
+        for speed in [self.speed, self.speed * 0.5] {
+            for b in &all_round {
+                let h = self.heading + b;
+                let v = Vector::new(h.cos(), h.sin()) * speed;
+                if !admit(v)
+                    || !self
+                        .map
+                        .segment_free(self.position, self.position + v * horizon)
+                {
+                    continue;
+                }
+                let g = self.morphin.sweep_clearance(self.position, v, tracks);
+                if best.is_none_or(|(bg, _)| g > bg) {
+                    best = Some((g, v));
+                }
+            }
+        }
+        let d_c = self.morphin.settings().collision_distance;
+        match best {
+            Some((g, v)) if still < d_c && g > still + 0.1 => {
+                self.drive_velocity(v, dt);
+                self.mode = RobotMode::Avoiding;
+            }
+            _ => self.halt(RobotMode::Stopped),
+        }
         self.note_progress(t);
+    }
+
+    fn motion(&self, speed: f64) -> Motion {
+        Motion {
+            position: self.position,
+            heading: self.heading,
+            speed,
+        }
+    }
+
+    /// Drives `velocity` for `dt`.
+    fn drive_velocity(&mut self, velocity: Vector, dt: f64) {
+        let speed = velocity.length();
+        if speed <= 1e-12 {
+            self.velocity = Vector::ZERO;
+            return;
+        }
+        self.advance(velocity.y.atan2(velocity.x), speed * dt, dt);
     }
 
     fn advance(&mut self, heading: f64, length: f64, dt: f64) {
@@ -362,22 +673,33 @@ impl Driver {
     }
 }
 
+/// `a` in (-π, π].
+fn wrap(a: f64) -> f64 {
+    let r = a.rem_euclid(std::f64::consts::TAU);
+    if r > std::f64::consts::PI {
+        r - std::f64::consts::TAU
+    } else {
+        r
+    }
+}
+
 /// Drives `waypoints` at the robot's speed with no movers, from fleet time 0 until arrival or
 /// `until`: the positions at every tick, starting with the start. Table 5's "initial path".
 pub fn drive_without_avoiding(
     robot: &Robot,
     scenario: &Scenario,
     waypoints: &[Point],
+    clearance: Option<f64>,
     until: f64,
 ) -> Vec<(f64, Point)> {
     let mut driver = Driver::new(robot, scenario, DriverSettings::default());
-    driver.set_path(waypoints);
+    driver.set_path(waypoints, clearance);
     let dt = scenario.clock.step;
     let mut out = vec![(0.0, robot.start)];
     let mut k = 0u64;
     while !driver.arrived() && (k as f64) * dt < until {
         let t = k as f64 * dt;
-        let s = driver.step(t, dt, &[], true);
+        let s = driver.step(t, dt, &Around::default(), true);
         out.push((s.stamp, s.position));
         k += 1;
     }
@@ -387,6 +709,20 @@ pub fn drive_without_avoiding(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn tracks(movers: &[Mover]) -> Around {
+        Around {
+            tracks: movers.to_vec(),
+            robots: Vec::new(),
+        }
+    }
+
+    fn peers(robots: Vec<Peer>) -> Around {
+        Around {
+            tracks: Vec::new(),
+            robots,
+        }
+    }
 
     const OPEN: &str = r#"
 [world]
@@ -407,10 +743,10 @@ speed = 2.0
     #[test]
     fn follows_its_path_and_arrives() {
         let (s, mut d) = open();
-        d.set_path(&[[10.0, 50.0], [50.0, 70.0], [90.0, 50.0]]);
+        d.set_path(&[[10.0, 50.0], [50.0, 70.0], [90.0, 50.0]], None);
         let mut t = 0.0;
         while !d.arrived() && t < 100.0 {
-            d.step(t, s.clock.step, &[], true);
+            d.step(t, s.clock.step, &Around::default(), true);
             t += s.clock.step;
         }
         assert!(d.arrived());
@@ -423,14 +759,14 @@ speed = 2.0
     #[test]
     fn stale_input_stops_it_and_fresh_input_resumes() {
         let (s, mut d) = open();
-        d.set_path(&[[10.0, 50.0], [90.0, 50.0]]);
-        d.step(0.0, s.clock.step, &[], true);
+        d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
+        d.step(0.0, s.clock.step, &Around::default(), true);
         let at = d.position();
-        let st = d.step(0.1, s.clock.step, &[], false);
+        let st = d.step(0.1, s.clock.step, &Around::default(), false);
         assert_eq!(st.mode, RobotMode::Stopped);
         assert_eq!(st.velocity, [0.0, 0.0]);
         assert_eq!(d.position(), at);
-        let st = d.step(0.2, s.clock.step, &[], true);
+        let st = d.step(0.2, s.clock.step, &Around::default(), true);
         assert_eq!(st.mode, RobotMode::Following);
         assert!(d.position().x > at.x);
     }
@@ -444,20 +780,20 @@ speed = 2.0
             heading: 0.1,
             ..RobotState::at("r1", 20.0, [50.0, 50.5])
         };
-        d.resume(&path, &last);
+        d.resume(&path, None, &last);
         assert_eq!(
             d.target, 2,
             "progress: between the second and third key points"
         );
         let st = d.state(20.0);
         assert_eq!((st.position, st.heading), (last.position, last.heading));
-        let next = d.step(20.0, s.clock.step, &[], true);
+        let next = d.step(20.0, s.clock.step, &Around::default(), true);
         assert!(next.position[0] > 50.0, "on towards the goal: {next:?}");
         let mut arrived = last.clone();
         arrived.mode = RobotMode::Arrived;
-        d.resume(&path, &arrived);
+        d.resume(&path, None, &arrived);
         assert_eq!(
-            d.step(20.1, s.clock.step, &[], true).mode,
+            d.step(20.1, s.clock.step, &Around::default(), true).mode,
             RobotMode::Arrived
         );
     }
@@ -465,7 +801,10 @@ speed = 2.0
     #[test]
     fn rejoins_the_key_point_ahead_after_a_detour() {
         let (_, mut d) = open();
-        d.set_path(&[[10.0, 50.0], [40.0, 50.0], [60.0, 50.0], [90.0, 50.0]]);
+        d.set_path(
+            &[[10.0, 50.0], [40.0, 50.0], [60.0, 50.0], [90.0, 50.0]],
+            None,
+        );
         // Pushed off the path to beside the second key point's far side.
         d.position = Vector::new(45.0, 58.0);
         d.rejoin();
@@ -475,13 +814,13 @@ speed = 2.0
     #[test]
     fn avoids_an_oncoming_obstacle_and_stops_when_boxed_in() {
         let (s, mut d) = open();
-        d.set_path(&[[10.0, 50.0], [90.0, 50.0]]);
+        d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
         let oncoming = Mover {
             position: Vector::new(22.0, 50.0),
             velocity: Vector::new(-1.0, 0.0),
             radius: 2.0,
         };
-        let st = d.step(0.0, s.clock.step, &[oncoming], true);
+        let st = d.step(0.0, s.clock.step, &tracks(&[oncoming]), true);
         assert_eq!(st.mode, RobotMode::Avoiding);
         assert!(st.position[1] < 50.0, "passes on the right: {st:?}");
         // Walls of movers all round: no arc, the robot stops and, blocked, wants a new path.
@@ -496,12 +835,12 @@ speed = 2.0
             })
             .collect();
         let mut t = 0.1;
-        let st = d.step(t, s.clock.step, &ring, true);
+        let st = d.step(t, s.clock.step, &tracks(&ring), true);
         assert_eq!(st.mode, RobotMode::Stopped);
         assert!(!d.wants_replan(t));
         while t < 3.2 {
             t += s.clock.step;
-            d.step(t, s.clock.step, &ring, true);
+            d.step(t, s.clock.step, &tracks(&ring), true);
         }
         assert!(d.wants_replan(t));
     }
@@ -518,15 +857,15 @@ speed = 2.0
         let s = Scenario::from_toml(&text, "encounter.toml").expect("valid");
         let mut da = Driver::new(&s.robots[0], &s, DriverSettings::default());
         let mut db = Driver::new(&s.robots[1], &s, DriverSettings::default());
-        da.set_path(&[a.0, a.1]);
-        db.set_path(&[b.0, b.1]);
+        da.set_path(&[a.0, a.1], None);
+        db.set_path(&[b.0, b.1], None);
         let mut min = f64::INFINITY;
         let mut t = 0.0;
         while !(da.arrived() && db.arrived()) {
             assert!(t < 200.0, "still not arrived: {da:?} {db:?}");
-            let (ma, mb) = (da.as_mover(), db.as_mover());
-            da.step(t, 0.1, &[mb], true);
-            db.step(t, 0.1, &[ma], true);
+            let (pa, pb) = (da.as_peer(), db.as_peer());
+            da.step(t, 0.1, &peers(vec![pb]), true);
+            db.step(t, 0.1, &peers(vec![pa]), true);
             min = min.min((da.position() - db.position()).length() - 1.0);
             t += 0.1;
         }
@@ -534,12 +873,12 @@ speed = 2.0
     }
 
     #[test]
-    fn two_robots_head_on_pass_each_other_on_the_right() {
+    fn two_robots_head_on_pass_each_other() {
         let min = encounter(
             ([20.0, 100.0], [180.0, 100.0]),
             ([180.0, 100.0], [20.0, 100.0]),
         );
-        assert!(min >= 4.0, "came within {min}");
+        assert!(min >= 0.25, "came within {min}");
     }
 
     #[test]
@@ -548,6 +887,157 @@ speed = 2.0
             ([20.0, 100.0], [180.0, 100.0]),
             ([100.0, 20.0], [100.0, 180.0]),
         );
-        assert!(min >= 4.0, "came within {min}");
+        assert!(min >= 0.25, "came within {min}");
+    }
+
+    /// `n` robots evenly on a circle, each driving to the opposite point, every one seeing
+    /// all the others: (arrived, smallest gap between two robots, mean arrival time over the
+    /// straight-line time).
+    fn antipodal(n: usize, radius: f64) -> (usize, f64, f64) {
+        let c = 100.0 + radius;
+        let mut text = format!("[world]\nbounds = [0.0, 0.0, {0}, {0}]\n", 2.0 * c);
+        for i in 0..n {
+            let a = std::f64::consts::TAU * i as f64 / n as f64;
+            let (x, y) = (c + radius * a.cos(), c + radius * a.sin());
+            text.push_str(&format!(
+                "[[robots]]\nid = \"r{i:03}\"\nstart = [{x}, {y}]\ngoal = [{}, {}]\nspeed = 2.0\nradius = 0.5\n",
+                2.0 * c - x,
+                2.0 * c - y
+            ));
+        }
+        let s = Scenario::from_toml(&text, "circle.toml").expect("valid");
+        let mut drivers: Vec<Driver> = s
+            .robots
+            .iter()
+            .map(|r| {
+                let mut d = Driver::new(r, &s, DriverSettings::default());
+                d.set_path(&[r.start, r.goal], None);
+                d
+            })
+            .collect();
+        let mut arrival = vec![None; n];
+        let mut min = f64::INFINITY;
+        let mut t = 0.0;
+        while t < 4.0 * radius && arrival.iter().any(Option::is_none) {
+            let all: Vec<Peer> = drivers.iter().map(Driver::as_peer).collect();
+            for (i, d) in drivers.iter_mut().enumerate() {
+                let others = all
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, p)| {
+                        *j != i && (p.mover.position - d.position()).length() <= d.reach()
+                    })
+                    .map(|(_, p)| p.clone())
+                    .collect();
+                d.step(t, 0.1, &peers(others), true);
+            }
+            t += 0.1;
+            for (i, d) in drivers.iter().enumerate() {
+                if d.arrived() && arrival[i].is_none() {
+                    arrival[i] = Some(t);
+                }
+                for e in &drivers[i + 1..] {
+                    min = min.min((d.position() - e.position()).length() - 1.0);
+                }
+            }
+        }
+        let arrived: Vec<f64> = arrival.iter().flatten().copied().collect();
+        let straight = 2.0 * radius / 2.0;
+        let mean = arrived.iter().sum::<f64>() / arrived.len().max(1) as f64 / straight;
+        (arrived.len(), min, mean)
+    }
+
+    #[test]
+    fn a_symmetric_circle_of_robots_dissolves() {
+        for n in [8, 16] {
+            let (arrived, min, mean) = antipodal(n, 80.0);
+            assert_eq!(arrived, n, "{n} robots: {arrived} arrived");
+            assert!(min > 0.0, "{n} robots touched: {min}");
+            assert!(
+                mean <= 1.5,
+                "{n} robots: mean time {mean} x the straight line"
+            );
+        }
+    }
+
+    #[test]
+    fn the_deadlock_breaker_makes_the_lower_priority_robots_yield() {
+        let text = "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+             [[robots]]\nid = \"a\"\nstart = [50.0, 50.0]\ngoal = [60.0, 50.0]\nspeed = 2.0\n\
+             [[robots]]\nid = \"b\"\nstart = [52.0, 50.0]\ngoal = [30.0, 50.0]\nspeed = 2.0\n\
+             [[robots]]\nid = \"c\"\nstart = [48.0, 50.0]\ngoal = [70.0, 50.0]\nspeed = 2.0\n";
+        let s = Scenario::from_toml(text, "crowd.toml").expect("valid");
+        let mut drivers: Vec<Driver> = s
+            .robots
+            .iter()
+            .map(|r| {
+                let mut d = Driver::new(r, &s, DriverSettings::default());
+                d.set_path(&[r.start, r.goal], None);
+                d
+            })
+            .collect();
+        let all: Vec<Peer> = drivers.iter().map(Driver::as_peer).collect();
+        let around = |i: usize| {
+            peers(
+                all.iter()
+                    .enumerate()
+                    .filter(|(j, _)| *j != i)
+                    .map(|(_, p)| p.clone())
+                    .collect(),
+            )
+        };
+        let dir = Vector::new(1.0, 0.0);
+        for (i, d) in drivers.iter_mut().enumerate() {
+            // Not stalled yet: nobody yields.
+            assert!(d.yield_velocity(0.0, dir, &around(i)).is_none());
+            d.stall = Some((0.0, 1, 10.0));
+        }
+        // a is 10 from its goal, c 22, b 22: a goes on; b and c tie, and b (the smaller id)
+        // goes before c.
+        assert!(drivers[0].yield_velocity(2.5, dir, &around(0)).is_none());
+        let b = drivers[1]
+            .yield_velocity(2.5, dir, &around(1))
+            .expect("b yields to a");
+        let c = drivers[2]
+            .yield_velocity(2.5, dir, &around(2))
+            .expect("c yields");
+        assert!((b.length() - 1.0).abs() < 1e-9 && (c.length() - 1.0).abs() < 1e-9);
+        // c is left of a and b: it backs off to the left (away), and to its right a little.
+        assert!(c.x < 0.0, "{c:?}");
+        // Arrived robots are no one to yield to.
+        drivers[0].mode = RobotMode::Arrived;
+        let mut all_b = around(1);
+        all_b.robots.retain(|p| p.id != "c");
+        all_b.robots[0].mode = RobotMode::Arrived;
+        assert!(drivers[1].yield_velocity(2.5, dir, &all_b).is_none());
+    }
+
+    #[test]
+    fn the_clearance_is_kept_from_a_wall_beside_the_path_when_dodging() {
+        // A wall just below the path at y = 47..48; a mover comes head-on. The robot (radius
+        // 0.5, clearance 1) passes on the left rather than squeezing past the wall.
+        let text = "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[10.0, 47.0], [90.0, 47.0], [90.0, 48.0], [10.0, 48.0]]\n\
+             [[robots]]\nid = \"r\"\nstart = [5.0, 50.0]\ngoal = [95.0, 50.0]\nspeed = 2.0\nradius = 0.5\n";
+        let s = Scenario::from_toml(text, "wall.toml").expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        assert_eq!(d.clearance(), 1.0, "the fleet default");
+        d.set_path(&[[5.0, 50.0], [95.0, 50.0]], None);
+        let mut t = 0.0;
+        let mut closest = f64::INFINITY;
+        let mut mover = Vector::new(60.0, 50.0);
+        while !d.arrived() && t < 100.0 {
+            let m = Mover {
+                position: mover,
+                velocity: Vector::new(-1.0, 0.0),
+                radius: 1.0,
+            };
+            d.step(t, 0.1, &tracks(&[m]), true);
+            mover.x -= 0.1;
+            closest = closest.min(s.collision_world(0.0).clearance(d.position()) - 0.5);
+            t += 0.1;
+        }
+        assert!(d.arrived());
+        assert!(closest >= 1.0 - 1e-6, "came within {closest} of the wall");
     }
 }

@@ -20,6 +20,7 @@ pub mod driver;
 pub mod inputs;
 pub mod morphin;
 pub mod movers;
+pub mod orca;
 pub mod plan_client;
 pub mod service;
 

@@ -116,6 +116,8 @@ pub struct Arc {
     pub steering: f64,
     /// The heading it drives, radians.
     pub heading: f64,
+    /// The speed it drives at.
+    pub speed: f64,
     /// Its end point after the horizon.
     pub end: Vector,
     /// G: the smallest distance to any moving obstacle along it (∞ without one).
@@ -159,8 +161,10 @@ impl Morphin {
         })
     }
 
-    /// Scores one arc by eq. (8).
-    fn score(
+    /// Scores by eq. (8) the straight arc at heading `robot.heading + steering`, driven at
+    /// `robot.speed` for the horizon: any arc, of the fan or not (an escape, the velocity the
+    /// robots' reciprocal avoidance allows).
+    pub fn evaluate(
         &self,
         robot: &Motion,
         steering: f64,
@@ -176,6 +180,7 @@ impl Morphin {
         let mut arc = Arc {
             steering,
             heading: h,
+            speed,
             end,
             clearance: f64::INFINITY,
             score: f64::INFINITY,
@@ -224,10 +229,49 @@ impl Morphin {
         movers: &[Mover],
         map: &CollisionWorld,
     ) -> Option<Arc> {
-        self.steering_angles()
-            .map(|b| self.score(robot, b, goal, movers, map))
+        self.decide_among(robot, self.steering_angles(), goal, movers, map, |_| true)
+    }
+
+    /// The best by eq. (8) of the arcs at `steerings` from `robot`'s heading whose velocity
+    /// `admit` accepts; `None` when each collides or is refused.
+    pub fn decide_among(
+        &self,
+        robot: &Motion,
+        steerings: impl IntoIterator<Item = f64>,
+        goal: Vector,
+        movers: &[Mover],
+        map: &CollisionWorld,
+        admit: impl Fn(Vector) -> bool,
+    ) -> Option<Arc> {
+        steerings
+            .into_iter()
+            .filter(|b| {
+                let h = robot.heading + b;
+                admit(Vector::new(h.cos(), h.sin()) * robot.speed)
+            })
+            .map(|b| self.evaluate(robot, b, goal, movers, map))
             .filter(|a| a.score.is_finite())
             .min_by(|a, b| a.score.total_cmp(&b.score))
+    }
+
+    /// The smallest centre-to-boundary distance to any of `movers` over the horizon of a
+    /// robot leaving `position` at `velocity` (∞ without movers): how safe a motion is, with
+    /// standing still one of them.
+    pub fn sweep_clearance(&self, position: Vector, velocity: Vector, movers: &[Mover]) -> f64 {
+        movers
+            .iter()
+            .map(|m| {
+                let d0 = position - m.position;
+                let w = velocity - m.velocity;
+                let ww = w.length_squared();
+                let t = if ww > 0.0 {
+                    (-d0.dot(w) / ww).clamp(0.0, self.settings.horizon)
+                } else {
+                    0.0
+                };
+                (d0 + w * t).length() - m.radius
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -305,7 +349,7 @@ mod tests {
             velocity: Vector::new(0.0, -6.0),
             radius: 2.0,
         };
-        let straight = m.score(
+        let straight = m.evaluate(
             &at(p, 0.0),
             0.0,
             Vector::new(100.0, 50.0),

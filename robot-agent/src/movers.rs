@@ -5,10 +5,15 @@
 //! from their drivers before any of them steps. Tracks are moved on from their batch's stamp,
 //! and a track on top of a robot of the fleet is dropped: a live sensor sees robots too, and
 //! the robot's own state describes it better.
+//!
+//! Each robot looks only at what is near it ([`TickMovers::around`]): robots and tracks sit
+//! in a uniform grid built once per tick, and a query visits the cells within reach. The work
+//! of a tick grows with the number of robots times their neighbours, not with its square.
 
 use std::collections::HashMap;
 
 use map::{Vector, to_vector};
+use proto::msg::RobotMode;
 
 use crate::inputs::Inputs;
 use crate::morphin::Mover;
@@ -38,39 +43,156 @@ fn peer(s: &proto::msg::RobotState, radius: f64, age: f64, stale_after: f64) -> 
     }
 }
 
+/// A robot of the fleet at a tick, as the others see it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Peer {
+    /// Its id.
+    pub id: String,
+    /// Where it is, how it moves, its radius.
+    pub mover: Mover,
+    /// What it is doing (an arrived or stopped robot does not make way).
+    pub mode: RobotMode,
+    /// Its distance to its goal: the deadlock breaker's priority.
+    pub to_goal: f64,
+}
+
+impl Peer {
+    /// Whether it runs the reciprocal rule (it moves out of the way): not when it stands
+    /// still for good or for lack of input.
+    pub fn cooperates(&self) -> bool {
+        !matches!(
+            self.mode,
+            RobotMode::Arrived | RobotMode::Stopped | RobotMode::Idle
+        )
+    }
+}
+
+/// What one robot looks at in a tick: the tracks and the other robots within its reach.
+#[derive(Clone, Debug, Default)]
+pub struct Around {
+    /// Tracks that may come within its rolling window during the horizon.
+    pub tracks: Vec<Mover>,
+    /// Other robots within its reach.
+    pub robots: Vec<Peer>,
+}
+
+impl Around {
+    /// Tracks and robots as movers (for the planner's replan around them).
+    pub fn movers(&self) -> Vec<Mover> {
+        let mut all = self.tracks.clone();
+        all.extend(self.robots.iter().map(|p| p.mover));
+        all
+    }
+}
+
+/// The side of a grid cell.
+const CELL: f64 = 16.0;
+
+/// Indices of discs in a uniform grid of [`CELL`]-wide cells, by their centres.
+#[derive(Clone, Debug, Default)]
+struct Grid {
+    cells: HashMap<(i64, i64), Vec<u32>>,
+    /// The largest radius plus the longest reach of a moving disc: how far past a cell's
+    /// edge a disc of the cell may extend.
+    spread: f64,
+}
+
+fn cell_of(p: Vector) -> (i64, i64) {
+    // Saturating casts: a far-away or non-finite point lands in an edge cell.
+    ((p.x / CELL).floor() as i64, (p.y / CELL).floor() as i64)
+}
+
+impl Grid {
+    fn new<'a>(discs: impl Iterator<Item = &'a Mover>, lookahead: f64) -> Grid {
+        let mut grid = Grid::default();
+        for (i, m) in discs.enumerate() {
+            grid.spread = grid.spread.max(m.radius + m.velocity.length() * lookahead);
+            grid.cells
+                .entry(cell_of(m.position))
+                .or_default()
+                .push(i as u32);
+        }
+        grid
+    }
+
+    /// The indices of discs whose centre may be within `reach + spread` of `p`, in index
+    /// order.
+    fn near(&self, p: Vector, reach: f64) -> Vec<u32> {
+        let r = reach + self.spread;
+        let (lo, hi) = (cell_of(p - Vector::splat(r)), cell_of(p + Vector::splat(r)));
+        let mut out = Vec::new();
+        let span = |a: i64, b: i64| b.saturating_sub(a).saturating_add(1);
+        if span(lo.0, hi.0).saturating_mul(span(lo.1, hi.1)) > self.cells.len() as i64 {
+            // Fewer occupied cells than cells in reach: visit the occupied ones.
+            for (c, ids) in &self.cells {
+                if (lo.0..=hi.0).contains(&c.0) && (lo.1..=hi.1).contains(&c.1) {
+                    out.extend_from_slice(ids);
+                }
+            }
+        } else {
+            for x in lo.0..=hi.0 {
+                for y in lo.1..=hi.1 {
+                    if let Some(ids) = self.cells.get(&(x, y)) {
+                        out.extend_from_slice(ids);
+                    }
+                }
+            }
+        }
+        out.sort_unstable();
+        out
+    }
+}
+
 /// What every hosted robot avoids at one tick.
 #[derive(Clone, Debug)]
 pub struct TickMovers {
-    /// Every robot of the fleet, by id, in id order.
-    pub robots: Vec<(String, Mover)>,
+    /// Every robot of the fleet, in id order.
+    pub robots: Vec<Peer>,
     /// The tracks, when fresh; empty when stale.
     pub tracks: Vec<Mover>,
     /// Whether the tracks are fresh (a robot on stale tracks stops).
     pub fresh: bool,
+    robot_grid: Grid,
+    track_grid: Grid,
+    lookahead: f64,
 }
 
+/// What the agent knows of each robot of the scenario: its radius and its goal.
+pub type FleetInfo<'a> = HashMap<&'a str, (f64, Vector)>;
+
 impl TickMovers {
-    /// The movers at fleet time `t`: the peers of `inputs` (radii from `radius_of`), the
-    /// `hosted` robots as their drivers see them, and the tracks when at most `stale_after`
-    /// seconds old.
+    /// The movers at fleet time `t`: the peers of `inputs` (radii and goals from `fleet`),
+    /// the `hosted` robots as their drivers see them, and the tracks when at most
+    /// `stale_after` seconds old. `lookahead` is the horizon over which a query must find
+    /// what can come near (a track's speed times it widens its reach).
     pub fn at(
         t: f64,
         inputs: &Inputs,
-        hosted: impl IntoIterator<Item = (String, Mover)>,
-        radius_of: &HashMap<&str, f64>,
+        hosted: impl IntoIterator<Item = Peer>,
+        fleet: &FleetInfo<'_>,
         stale_after: f64,
+        lookahead: f64,
     ) -> TickMovers {
-        let mut robots: Vec<(String, Mover)> = inputs
+        let mut robots: Vec<Peer> = inputs
             .peers_at(t)
             .map(|s| {
-                let radius = radius_of.get(s.robot.as_str()).copied().unwrap_or(0.0);
+                let (radius, goal) = fleet
+                    .get(s.robot.as_str())
+                    .copied()
+                    .unwrap_or((0.0, to_vector(s.position)));
                 let age = (t - s.stamp).max(0.0);
-                (s.robot.clone(), peer(s, radius, age, stale_after))
+                let mover = peer(s, radius, age, stale_after);
+                Peer {
+                    id: s.robot.clone(),
+                    to_goal: (goal - mover.position).length(),
+                    mover,
+                    mode: s.mode,
+                }
             })
             .collect();
         robots.extend(hosted);
         // The same order however the robots are spread over processes.
-        robots.sort_by(|a, b| a.0.cmp(&b.0));
+        robots.sort_by(|a, b| a.id.cmp(&b.id));
         let fresh = inputs.fresh_at(t, stale_after);
         let tracks = match &inputs.tracks {
             Some(batch) if fresh => batch
@@ -84,31 +206,56 @@ impl TickMovers {
                         radius: tr.radius,
                     }
                 })
-                .filter(|m| {
-                    !robots.iter().any(|(_, r)| {
-                        (r.position - m.position).length() <= r.radius + SAME_AS_ROBOT
-                    })
-                })
-                .collect(),
+                .collect::<Vec<Mover>>(),
             _ => Vec::new(),
         };
+        let robot_grid = Grid::new(robots.iter().map(|p| &p.mover), 0.0);
+        let tracks: Vec<Mover> = tracks
+            .into_iter()
+            .filter(|m| {
+                robot_grid
+                    .near(m.position, SAME_AS_ROBOT)
+                    .into_iter()
+                    .map(|i| &robots[i as usize].mover)
+                    .all(|r| (r.position - m.position).length() > r.radius + SAME_AS_ROBOT)
+            })
+            .collect();
+        let track_grid = Grid::new(tracks.iter(), lookahead);
         TickMovers {
             robots,
             tracks,
             fresh,
+            robot_grid,
+            track_grid,
+            lookahead,
         }
     }
 
-    /// What robot `id` avoids: the tracks, then every other robot.
-    pub fn for_robot(&self, id: &str) -> Vec<Mover> {
-        let mut movers = self.tracks.clone();
-        movers.extend(
-            self.robots
-                .iter()
-                .filter(|(r, _)| *r != id)
-                .map(|(_, m)| *m),
-        );
-        movers
+    /// What robot `id` at `position` looks at: the tracks that may come within `reach` of
+    /// it over the lookahead (at their speed), and the other robots within `reach`
+    /// (centre to boundary), both in a deterministic order.
+    pub fn around(&self, id: &str, position: Vector, reach: f64) -> Around {
+        let tracks = self
+            .track_grid
+            .near(position, reach)
+            .into_iter()
+            .map(|i| self.tracks[i as usize])
+            .filter(|m| {
+                (m.position - position).length() - m.radius
+                    <= reach + m.velocity.length() * self.lookahead
+            })
+            .collect();
+        let robots = self
+            .robot_grid
+            .near(position, reach)
+            .into_iter()
+            .map(|i| &self.robots[i as usize])
+            .filter(|p| {
+                p.id != id && (p.mover.position - position).length() - p.mover.radius <= reach
+            })
+            .cloned()
+            .collect();
+        Around { tracks, robots }
     }
 }
 
@@ -116,7 +263,7 @@ impl TickMovers {
 mod tests {
     use super::*;
     use crate::inputs::Input;
-    use proto::msg::{PROTOCOL_VERSION, RobotMode, RobotState, Track, TrackBatch};
+    use proto::msg::{PROTOCOL_VERSION, RobotState, Track, TrackBatch};
 
     fn inputs() -> Inputs {
         let mut inputs = Inputs::default();
@@ -130,6 +277,7 @@ mod tests {
             mode: RobotMode::Following,
             radius: 0.0,
             arc: None,
+            intent: None,
         }));
         inputs.take(Input::Tracks(TrackBatch {
             version: PROTOCOL_VERSION,
@@ -155,36 +303,103 @@ mod tests {
         inputs
     }
 
-    fn hosted() -> Vec<(String, Mover)> {
-        vec![(
-            "r1".to_owned(),
-            Mover {
+    fn hosted() -> Vec<Peer> {
+        vec![Peer {
+            id: "r1".to_owned(),
+            mover: Mover {
                 position: Vector::new(0.0, 0.0),
                 velocity: Vector::new(0.0, 1.0),
                 radius: 0.5,
             },
-        )]
+            mode: RobotMode::Following,
+            to_goal: 10.0,
+        }]
+    }
+
+    fn fleet() -> FleetInfo<'static> {
+        HashMap::from([
+            ("r1", (0.5, Vector::new(0.0, 10.0))),
+            ("r2", (1.0, Vector::new(30.5, 0.0))),
+        ])
     }
 
     #[test]
     fn peers_and_tracks_are_moved_to_the_tick_and_robots_are_not_tracks() {
-        let radii = HashMap::from([("r1", 0.5), ("r2", 1.0)]);
-        let m = TickMovers::at(1.5, &inputs(), hosted(), &radii, 0.5);
+        let m = TickMovers::at(1.5, &inputs(), hosted(), &fleet(), 0.5, 3.0);
         assert!(m.fresh);
-        let ids: Vec<&str> = m.robots.iter().map(|(id, _)| id.as_str()).collect();
+        let ids: Vec<&str> = m.robots.iter().map(|p| p.id.as_str()).collect();
         assert_eq!(ids, ["r1", "r2"], "in id order");
-        assert_eq!(m.robots[1].1.position, Vector::new(10.5, 0.0));
-        assert_eq!(m.robots[1].1.radius, 1.0);
+        assert_eq!(m.robots[1].mover.position, Vector::new(10.5, 0.0));
+        assert_eq!(m.robots[1].mover.radius, 1.0);
+        assert_eq!(m.robots[1].to_goal, 20.0);
         assert_eq!(m.tracks.len(), 1, "the track on r2 is r2");
         assert_eq!(m.tracks[0].position, Vector::new(0.0, 19.0));
-        let r1 = m.for_robot("r1");
-        assert_eq!(r1.len(), 2, "the track and r2");
-        assert!(r1.iter().all(|x| x.position != Vector::new(0.0, 0.0)));
+        let r1 = m.around("r1", Vector::new(0.0, 0.0), 30.0);
+        assert_eq!(
+            (r1.tracks.len(), r1.robots.len()),
+            (1, 1),
+            "the track and r2"
+        );
+        assert_eq!(r1.robots[0].id, "r2");
+    }
+
+    #[test]
+    fn a_robot_sees_only_what_is_within_its_reach() {
+        let m = TickMovers::at(1.5, &inputs(), hosted(), &fleet(), 0.5, 5.0);
+        // r2 is 10.5 away (9.5 to its boundary), the track 19 away (17 to its boundary)
+        // moving at 2 towards r1: 10 more in the 5 s lookahead.
+        let near = m.around("r1", Vector::new(0.0, 0.0), 9.0);
+        assert!(near.robots.is_empty(), "r2 is out of reach");
+        assert_eq!(
+            near.tracks.len(),
+            1,
+            "the track comes within reach in the lookahead"
+        );
+        let far = m.around("r1", Vector::new(-200.0, 0.0), 9.0);
+        assert!(far.robots.is_empty() && far.tracks.is_empty());
+    }
+
+    #[test]
+    fn the_grid_finds_the_same_as_a_scan() {
+        let movers: Vec<Mover> = (0..200)
+            .map(|i| {
+                let a = i as f64 * 0.37;
+                Mover {
+                    position: Vector::new(a.cos() * (i as f64), a.sin() * (i as f64)),
+                    velocity: Vector::ZERO,
+                    radius: 0.5 + (i % 3) as f64,
+                }
+            })
+            .collect();
+        let grid = Grid::new(movers.iter(), 0.0);
+        for q in [
+            Vector::new(0.0, 0.0),
+            Vector::new(50.0, -30.0),
+            Vector::new(-150.0, 90.0),
+        ] {
+            for reach in [5.0, 20.0, 60.0] {
+                let found: Vec<u32> = grid
+                    .near(q, reach)
+                    .into_iter()
+                    .filter(|&i| {
+                        let m = &movers[i as usize];
+                        (m.position - q).length() - m.radius <= reach
+                    })
+                    .collect();
+                let scan: Vec<u32> = (0..movers.len() as u32)
+                    .filter(|&i| {
+                        let m = &movers[i as usize];
+                        (m.position - q).length() - m.radius <= reach
+                    })
+                    .collect();
+                assert_eq!(found, scan, "at {q:?} within {reach}");
+            }
+        }
     }
 
     #[test]
     fn stale_tracks_are_no_movers() {
-        let m = TickMovers::at(1.6, &inputs(), hosted(), &HashMap::new(), 0.5);
+        let m = TickMovers::at(1.6, &inputs(), hosted(), &fleet(), 0.5, 3.0);
         assert!(!m.fresh);
         assert!(m.tracks.is_empty());
         assert_eq!(m.robots.len(), 2, "robots still are");
@@ -192,13 +407,12 @@ mod tests {
 
     #[test]
     fn a_peer_heard_of_no_more_stands_still_where_it_may_have_stopped() {
-        let radii = HashMap::from([("r2", 1.0)]);
         // r2's state is of t = 1.0, at (10, 0) going +x at 1; stale after 0.5.
-        let fresh = TickMovers::at(1.4, &inputs(), hosted(), &radii, 0.5);
-        assert_eq!(fresh.robots[1].1.velocity, Vector::new(1.0, 0.0));
+        let fresh = TickMovers::at(1.4, &inputs(), hosted(), &fleet(), 0.5, 3.0);
+        assert_eq!(fresh.robots[1].mover.velocity, Vector::new(1.0, 0.0));
         for t in [1.6, 5.0, 100.0] {
-            let m = TickMovers::at(t, &inputs(), hosted(), &radii, 0.5);
-            let r2 = m.robots[1].1;
+            let m = TickMovers::at(t, &inputs(), hosted(), &fleet(), 0.5, 3.0);
+            let r2 = m.robots[1].mover;
             assert_eq!(r2.velocity, Vector::ZERO, "at {t}");
             // The disc covers every place from the last state to 0.5 s on: x in [10, 10.5].
             assert_eq!(r2.position, Vector::new(10.25, 0.0));

@@ -58,6 +58,7 @@ impl<'a> PlanClient<'a> {
         let g = driver.goal();
         let mut request = PlanRequest::new(driver.id(), [p.x, p.y], [g.x, g.y]);
         request.radius = Some(driver.radius());
+        request.clearance = Some(driver.clearance());
         request.obstacles = obstacles;
         let until = Instant::now() + patience;
         let mut backoff = FIRST_BACKOFF;

@@ -23,7 +23,7 @@
 //! ([`Driver::resume`]), the other robots' states and the tracks of the snapshot are its
 //! first inputs, and the ticks its robots already answered are behind it.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::HashSet;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -42,7 +42,7 @@ use transport::{
 
 use crate::driver::{Driver, DriverSettings};
 use crate::inputs::{Barrier, Input, Inputs};
-use crate::movers::TickMovers;
+use crate::movers::{FleetInfo, TickMovers};
 use crate::plan_client::{PlanClient, replan_obstacles};
 
 /// Errors of the agent.
@@ -320,7 +320,7 @@ async fn host(
         let last_path = config.resume.as_ref().and_then(|s| s.path(id));
         match (last, last_path) {
             (Some(last), Some(plan)) => {
-                driver.resume(&plan.waypoints, last);
+                driver.resume(&plan.waypoints, plan.min_clearance, last);
                 info!(robot = %id, stamp = last.stamp, position = ?last.position, "resumed from the last state");
                 hosted.push(Hosted {
                     driver,
@@ -330,7 +330,7 @@ async fn host(
                 continue;
             }
             // A pose but no path: plan from where the robot is, not from its start.
-            (Some(last), None) => driver.resume(&[], last),
+            (Some(last), None) => driver.resume(&[], None, last),
             (None, _) => {}
         }
         let Some(plan) = client.plan(&driver, None, config.plan_patience).await? else {
@@ -343,7 +343,7 @@ async fn host(
         if !plan.feasible {
             warn!(robot = %id, "the planner found no collision-free path; driving its best attempt");
         }
-        driver.set_path(&plan.waypoints);
+        driver.set_path(&plan.waypoints, plan.min_clearance);
         stats.plans.fetch_add(1, Ordering::Relaxed);
         let state = hot_state(bus, id).await?;
         let path = path_publisher(bus, id).await?;
@@ -381,18 +381,20 @@ async fn drive(
     stats: &AgentStats,
 ) -> Result<(), AgentError> {
     let id = h.driver.id().to_owned();
-    let around = movers.for_robot(&id);
+    let around = movers.around(&id, h.driver.position(), h.driver.reach());
+    // `wants_replan` is false among robots: they make way, they are no obstacles to plan
+    // around. The tracked movers near it are.
     if movers.fresh && h.driver.wants_replan(t) {
         stats.replans.fetch_add(1, Ordering::Relaxed);
         info!(robot = %id, stamp = t, "blocked; asking for a new path");
-        let obstacles = replan_obstacles(&config.scenario, &h.driver, &around);
+        let obstacles = replan_obstacles(&config.scenario, &h.driver, &around.tracks);
         match client
             .plan(&h.driver, Some(obstacles), config.input_wait())
             .await
         {
             Ok(Some(plan)) if plan.feasible => {
                 stats.plans.fetch_add(1, Ordering::Relaxed);
-                h.driver.set_path(&plan.waypoints);
+                h.driver.set_path(&plan.waypoints, plan.min_clearance);
                 h.path.put(&plan).await?;
             }
             Ok(_) => h.driver.retry_later(t),
@@ -465,10 +467,10 @@ pub async fn run(
     if let Some(snapshot) = &config.resume {
         ticks.resume(snapshot, &hosted_ids, scenario.clock.step);
     }
-    let radius_of: HashMap<&str, f64> = scenario
+    let fleet: FleetInfo<'_> = scenario
         .robots
         .iter()
-        .map(|r| (r.id.as_str(), r.radius))
+        .map(|r| (r.id.as_str(), (r.radius, map::to_vector(r.goal))))
         .collect();
     while let Some(tick) = subs.next_tick(&mut ticks, &shutdown, &stats).await {
         let t = tick.stamp;
@@ -488,11 +490,10 @@ pub async fn run(
         let movers = TickMovers::at(
             t,
             &ticks.inputs,
-            hosted
-                .iter()
-                .map(|h| (h.driver.id().to_owned(), h.driver.as_mover())),
-            &radius_of,
+            hosted.iter().map(|h| h.driver.as_peer()),
+            &fleet,
             config.stale_after,
+            scenario.morphin.horizon,
         );
         for h in hosted.iter_mut() {
             drive(h, t, dt, &movers, &config, &client, &stats).await?;

@@ -121,6 +121,10 @@ pub struct RobotStateSample {
     pub radius: f64,
     /// The end of the arc Morphin chose (when `has_arc` is 1).
     pub arc: [f64; 2],
+    /// 1 when `intent` holds the wanted velocity.
+    pub has_intent: u64,
+    /// The velocity the robot wants (when `has_intent` is 1).
+    pub intent: [f64; 2],
 }
 
 /// A message with a fixed-size shared-memory form.
@@ -184,13 +188,14 @@ impl HotMessage for TrackBatch {
     }
 }
 
-const MODES: [RobotMode; 6] = [
+const MODES: [RobotMode; 7] = [
     RobotMode::Idle,
     RobotMode::Following,
     RobotMode::EarlyWarning,
     RobotMode::Avoiding,
     RobotMode::Stopped,
     RobotMode::Arrived,
+    RobotMode::Yielding,
 ];
 
 impl HotMessage for RobotState {
@@ -215,6 +220,8 @@ impl HotMessage for RobotState {
             has_arc: u32::from(self.arc.is_some()),
             radius: self.radius,
             arc: self.arc.unwrap_or_default(),
+            has_intent: u64::from(self.intent.is_some()),
+            intent: self.intent.unwrap_or_default(),
         })
     }
 
@@ -234,6 +241,7 @@ impl HotMessage for RobotState {
             mode: *MODES.get(s.mode as usize)?,
             radius: s.radius,
             arc: (s.has_arc == 1).then_some(s.arc),
+            intent: (s.has_intent == 1).then_some(s.intent),
         })
     }
 }
@@ -459,6 +467,7 @@ mod tests {
             mode: RobotMode::Avoiding,
             radius: 0.5,
             arc: Some([7.0, 1.5]),
+            intent: Some([2.0, 0.5]),
         };
         let sample = state.to_sample().expect("fits");
         assert_eq!(RobotState::from_sample(&sample), Some(state.clone()));
