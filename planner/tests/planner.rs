@@ -280,3 +280,77 @@ fn a_passed_deadline_stops_the_plan_and_none_changes_nothing() {
         );
     }
 }
+
+/// A wall across a 100 × 100 world with a gap of `gap` at y = 50, a robot of radius 0.5
+/// crossing it from (20, 30) to (80, 90): the straight line meets the wall.
+fn gap_world(gap: f64) -> Scenario {
+    let (lo, hi) = (50.0 - gap / 2.0, 50.0 + gap / 2.0);
+    let text = format!(
+        "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+         [[obstacles]]\nshape = \"polygon\"\npoints = [[48.0, 0.0], [52.0, 0.0], [52.0, {lo}], [48.0, {lo}]]\n\
+         [[obstacles]]\nshape = \"polygon\"\npoints = [[48.0, {hi}], [52.0, {hi}], [52.0, 100.0], [48.0, 100.0]]\n\
+         [[robots]]\nid = \"r\"\nstart = [20.0, 30.0]\ngoal = [80.0, 90.0]\nradius = 0.5\n"
+    );
+    Scenario::from_toml(&text, "gap.toml").expect("valid")
+}
+
+fn with_clearance(s: &Scenario, clearance: f64) -> Plan {
+    let r = request(s, quick(), 3, PlanMode::Complete);
+    let world_for = |m: f64| s.collision_world(0.5 + m);
+    plan::plan_with_clearance(world_for, clearance, r.start, r.goal, &r.options)
+        .expect("plans")
+        .plan
+}
+
+fn path_clearance(s: &Scenario, plan: &Plan) -> f64 {
+    let pts: Vec<Vector> = plan.waypoints.iter().copied().map(map::to_vector).collect();
+    s.collision_world(0.0).path_clearance(&pts) - 0.5
+}
+
+#[test]
+fn the_clearance_is_kept_where_the_gap_allows_it() {
+    // A gap of 10: the robot's centre has 10 - 2 · (0.5 + 1) = 7 of room at clearance 1.
+    let s = gap_world(10.0);
+    let p = with_clearance(&s, 1.0);
+    assert!(p.feasible);
+    assert_eq!(p.min_clearance, Some(1.0));
+    let kept = path_clearance(&s, &p);
+    assert!(kept >= 1.0 - 1e-6, "the path keeps {kept}");
+    // The same map at clearance 0: a path along the corners, shorter.
+    let tight = with_clearance(&s, 0.0);
+    assert_eq!(tight.min_clearance, Some(0.0));
+    assert!(tight.length < p.length, "{} vs {}", tight.length, p.length);
+    assert!(path_clearance(&s, &tight) < 0.5);
+}
+
+#[test]
+fn a_narrower_gap_gets_a_smaller_margin_and_says_so() {
+    // A gap of 3: at clearance 1 the robot needs 3 (touching counts), at 0.5 it needs 2.
+    let s = gap_world(3.0);
+    let p = with_clearance(&s, 1.0);
+    assert!(p.feasible, "{p:?}");
+    assert_eq!(p.min_clearance, Some(0.5), "the ladder's next step");
+    assert!(path_clearance(&s, &p) >= 0.5 - 1e-6);
+    // A gap of 1.2 leaves only the radius: 0.
+    let s = gap_world(1.2);
+    let p = with_clearance(&s, 1.0);
+    assert!(p.feasible);
+    assert_eq!(p.min_clearance, Some(0.0));
+    // Closed: no feasible path at any margin, and the plan says 0.
+    let s = gap_world(0.8);
+    let p = with_clearance(&s, 1.0);
+    assert!(!p.feasible);
+}
+
+#[test]
+fn a_start_close_to_a_wall_falls_back_instead_of_failing() {
+    // The start 0.9 from the wall (boundary 0.4 from it): free for the radius, not at
+    // clearance 1 or 0.5; the plan keeps 0.25.
+    let text = "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+         [[obstacles]]\nshape = \"polygon\"\npoints = [[40.0, 40.0], [60.0, 40.0], [60.0, 60.0], [40.0, 60.0]]\n\
+         [[robots]]\nid = \"r\"\nstart = [39.1, 50.0]\ngoal = [10.0, 90.0]\nradius = 0.5\n";
+    let s = Scenario::from_toml(text, "wall.toml").expect("valid");
+    let p = with_clearance(&s, 1.0);
+    assert!(p.feasible);
+    assert_eq!(p.min_clearance, Some(0.25));
+}

@@ -103,9 +103,8 @@ pub struct Driver {
     morphin: Morphin,
     /// The obstacles inflated by the radius: never entered.
     map: CollisionWorld,
-    /// The obstacles inflated by the radius and the path's clearance: kept out of when
-    /// possible.
-    soft: CollisionWorld,
+    /// The margin beyond the radius kept from static obstacles where possible: the path's.
+    keep: f64,
     /// The clearance asked for.
     clearance: f64,
     settings: DriverSettings,
@@ -121,6 +120,10 @@ pub struct Driver {
     intent: Option<Vector>,
     /// Whether another robot was within its rolling window this tick.
     crowded: bool,
+    /// Slower than a quarter of its speed since this fleet time (not arrived).
+    slow_since: Option<f64>,
+    /// Yielding until this fleet time.
+    yield_until: f64,
     /// No progress since this fleet time: `(since, target, best)`, the target key point and
     /// the smallest distance to it seen since. Progress is a new target or getting
     /// [`PROGRESS`] closer to it.
@@ -142,7 +145,7 @@ impl Driver {
             goal,
             morphin: Morphin::new(scenario.morphin.clone()),
             map: scenario.collision_world(robot.radius),
-            soft: scenario.collision_world(robot.radius + clearance),
+            keep: clearance,
             clearance,
             settings,
             path: Vec::new(),
@@ -154,6 +157,8 @@ impl Driver {
             arc: None,
             intent: None,
             crowded: false,
+            slow_since: None,
+            yield_until: f64::NEG_INFINITY,
             stall: None,
             driven: 0.0,
         }
@@ -244,19 +249,9 @@ impl Driver {
     /// beyond its radius where it can (the plan's `min_clearance`; `None`: the robot's own).
     /// Restarts the blocked timer.
     pub fn set_path(&mut self, waypoints: &[Point], clearance: Option<f64>) {
-        let margin = clearance
+        self.keep = clearance
             .unwrap_or(self.clearance)
             .clamp(0.0, self.clearance);
-        if (self.soft.radius() - (self.radius + margin)).abs() > 1e-12 {
-            let (lo, hi) = self.map.free_bounds();
-            let r = Vector::splat(self.radius);
-            self.soft = CollisionWorld::new(
-                lo - r,
-                hi + r,
-                self.map.obstacles().to_vec(),
-                self.radius + margin,
-            );
-        }
         self.path = waypoints.iter().copied().map(to_vector).collect();
         if self.path.is_empty() {
             self.path.push(self.goal);
@@ -415,9 +410,9 @@ impl Driver {
         let velocity = orca::solve(&planes, preferred, self.speed);
         let threat = assess(self.position, velocity, &tracks, self.morphin.settings());
         let step = self.position + velocity * dt;
-        let step_free = self.soft.segment_free(self.position, step)
-            || (!self.soft.segment_free(self.position, self.position)
-                && self.map.segment_free(self.position, step));
+        // Within the clearance already (a start by a wall, pushed by a robot): on, as long as
+        // the step comes no closer than the level it is at.
+        let step_free = self.map.segment_clear(self.position, step, self.level());
         match threat {
             Threat::Clear | Threat::EarlyWarning if step_free => {
                 self.drive_velocity(velocity, dt);
@@ -435,7 +430,26 @@ impl Driver {
             }
             _ => self.avoid(t, dt, target, &tracks, &planes, velocity),
         }
+        if self.velocity.length() < 0.25 * self.speed {
+            self.slow_since.get_or_insert(t);
+        } else {
+            self.slow_since = None;
+        }
         self.state(next)
+    }
+
+    /// The margins tried from static obstacles, largest first: the path's clearance, its
+    /// half, its quarter, none.
+    fn margins(&self) -> [f64; 4] {
+        [self.keep, self.keep * 0.5, self.keep * 0.25, 0.0]
+    }
+
+    /// The largest of [`Self::margins`] the robot keeps where it is.
+    fn level(&self) -> f64 {
+        self.margins()
+            .into_iter()
+            .find(|&m| self.map.segment_clear(self.position, self.position, m))
+            .unwrap_or(0.0)
     }
 
     /// ORCA's half-planes for the robots around.
@@ -460,13 +474,16 @@ impl Driver {
         )
     }
 
-    /// The deadlock breaker: after `yield_after` seconds without progress, with robots of
-    /// higher priority (closer to their goals; on a tie the smaller id) within its rolling
-    /// window, the velocity with which this robot gives way: half speed, away from them and
-    /// to the right of its way `dir`. `None`: it goes on.
-    fn yield_velocity(&self, t: f64, dir: Vector, around: &Around) -> Option<Vector> {
-        let (since, _, _) = self.stall?;
-        if t - since < self.settings.yield_after - 1e-9 {
+    /// The deadlock breaker: after `yield_after` seconds at under a quarter of its speed,
+    /// with robots of higher priority (closer to their goals; on a tie the smaller id) within
+    /// its rolling window, the velocity with which this robot gives way: half speed, away
+    /// from them and to the right of its way `dir`, for `yield_after` seconds or until none
+    /// is near. `None`: it goes on.
+    fn yield_velocity(&mut self, t: f64, dir: Vector, around: &Around) -> Option<Vector> {
+        let stuck = self
+            .slow_since
+            .is_some_and(|since| t - since >= self.settings.yield_after - 1e-9);
+        if t >= self.yield_until && !stuck {
             return None;
         }
         let mine = ((self.goal - self.position).length(), self.id.as_str());
@@ -489,7 +506,11 @@ impl Driver {
             }
         }
         if !any {
+            self.yield_until = t;
             return None;
+        }
+        if t >= self.yield_until {
+            self.yield_until = t + self.settings.yield_after;
         }
         let right = Vector::new(dir.y, -dir.x);
         let way = away + right * 0.5;
@@ -522,7 +543,7 @@ impl Driver {
         let orca_speed = orca_velocity.length();
         let orca_steering = wrap(orca_velocity.y.atan2(orca_velocity.x) - self.heading);
         let mut chosen = None;
-        for map in [&self.soft, &self.map] {
+        for margin in self.margins() {
             let mut best: Option<crate::morphin::Arc> = None;
             for speed in [self.speed, self.speed * 0.5] {
                 let motion = self.motion(speed);
@@ -531,7 +552,8 @@ impl Driver {
                     fan.iter().copied(),
                     target,
                     tracks,
-                    map,
+                    &self.map,
+                    margin,
                     admit,
                 );
                 if best.is_some() {
@@ -544,7 +566,8 @@ impl Driver {
                     orca_steering,
                     target,
                     tracks,
-                    map,
+                    &self.map,
+                    margin,
                 );
                 best = arc.score.is_finite().then_some(arc);
             }
@@ -586,6 +609,7 @@ impl Driver {
                 target,
                 tracks,
                 &self.map,
+                0.0,
                 admit,
             ) {
                 self.advance(arc.heading, arc.speed * dt, dt);
@@ -894,6 +918,10 @@ speed = 2.0
     /// all the others: (arrived, smallest gap between two robots, mean arrival time over the
     /// straight-line time).
     fn antipodal(n: usize, radius: f64) -> (usize, f64, f64) {
+        antipodal_with(n, radius, DriverSettings::default())
+    }
+
+    fn antipodal_with(n: usize, radius: f64, settings: DriverSettings) -> (usize, f64, f64) {
         let c = 100.0 + radius;
         let mut text = format!("[world]\nbounds = [0.0, 0.0, {0}, {0}]\n", 2.0 * c);
         for i in 0..n {
@@ -910,7 +938,7 @@ speed = 2.0
             .robots
             .iter()
             .map(|r| {
-                let mut d = Driver::new(r, &s, DriverSettings::default());
+                let mut d = Driver::new(r, &s, settings.clone());
                 d.set_path(&[r.start, r.goal], None);
                 d
             })
@@ -961,6 +989,28 @@ speed = 2.0
     }
 
     #[test]
+    #[ignore = "a tuning sweep: cargo test -p robot-agent tune -- --ignored --nocapture"]
+    fn tune() {
+        let env = |k: &str, d: f64| {
+            std::env::var(k)
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(d)
+        };
+        let settings = DriverSettings {
+            robot_horizon: env("TAU", 4.0),
+            yield_after: env("YIELD", 2.0),
+            separation: env("SEP", 0.5),
+            ..DriverSettings::default()
+        };
+        for n in [16, 32, 64, 100] {
+            let r = (1.8 * n as f64).max(80.0);
+            let (arrived, min, mean) = antipodal_with(n, r, settings.clone());
+            println!("n {n}: arrived {arrived}, min gap {min:.3}, time ratio {mean:.3}");
+        }
+    }
+
+    #[test]
     fn the_deadlock_breaker_makes_the_lower_priority_robots_yield() {
         let text = "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
              [[robots]]\nid = \"a\"\nstart = [50.0, 50.0]\ngoal = [60.0, 50.0]\nspeed = 2.0\n\
@@ -990,7 +1040,7 @@ speed = 2.0
         for (i, d) in drivers.iter_mut().enumerate() {
             // Not stalled yet: nobody yields.
             assert!(d.yield_velocity(0.0, dir, &around(i)).is_none());
-            d.stall = Some((0.0, 1, 10.0));
+            d.slow_since = Some(0.0);
         }
         // a is 10 from its goal, c 22, b 22: a goes on; b and c tie, and b (the smaller id)
         // goes before c.

@@ -163,7 +163,8 @@ impl Morphin {
 
     /// Scores by eq. (8) the straight arc at heading `robot.heading + steering`, driven at
     /// `robot.speed` for the horizon: any arc, of the fan or not (an escape, the velocity the
-    /// robots' reciprocal avoidance allows).
+    /// robots' reciprocal avoidance allows). The arc collides with the static map when it
+    /// comes within the map's radius plus `margin` of an obstacle.
     pub fn evaluate(
         &self,
         robot: &Motion,
@@ -171,6 +172,7 @@ impl Morphin {
         goal: Vector,
         movers: &[Mover],
         map: &CollisionWorld,
+        margin: f64,
     ) -> Arc {
         let (position, heading, speed) = (robot.position, robot.heading, robot.speed);
         let s = &self.settings;
@@ -185,7 +187,7 @@ impl Morphin {
             clearance: f64::INFINITY,
             score: f64::INFINITY,
         };
-        if !map.segment_free(position, end) {
+        if !map.segment_clear(position, end, margin) {
             return arc;
         }
         // Robot and mover both move in straight lines over the arc, so their distance is
@@ -229,11 +231,21 @@ impl Morphin {
         movers: &[Mover],
         map: &CollisionWorld,
     ) -> Option<Arc> {
-        self.decide_among(robot, self.steering_angles(), goal, movers, map, |_| true)
+        self.decide_among(
+            robot,
+            self.steering_angles(),
+            goal,
+            movers,
+            map,
+            0.0,
+            |_| true,
+        )
     }
 
     /// The best by eq. (8) of the arcs at `steerings` from `robot`'s heading whose velocity
-    /// `admit` accepts; `None` when each collides or is refused.
+    /// `admit` accepts, keeping `margin` beyond the map's radius from static obstacles;
+    /// `None` when each collides or is refused.
+    #[allow(clippy::too_many_arguments)]
     pub fn decide_among(
         &self,
         robot: &Motion,
@@ -241,6 +253,7 @@ impl Morphin {
         goal: Vector,
         movers: &[Mover],
         map: &CollisionWorld,
+        margin: f64,
         admit: impl Fn(Vector) -> bool,
     ) -> Option<Arc> {
         steerings
@@ -249,7 +262,7 @@ impl Morphin {
                 let h = robot.heading + b;
                 admit(Vector::new(h.cos(), h.sin()) * robot.speed)
             })
-            .map(|b| self.evaluate(robot, b, goal, movers, map))
+            .map(|b| self.evaluate(robot, b, goal, movers, map, margin))
             .filter(|a| a.score.is_finite())
             .min_by(|a, b| a.score.total_cmp(&b.score))
     }
@@ -355,6 +368,7 @@ mod tests {
             Vector::new(100.0, 50.0),
             &[crossing],
             &map,
+            0.0,
         );
         assert!(straight.score.is_infinite());
         let arc = m
