@@ -349,6 +349,9 @@ pub struct NavOptions {
     pub circles: Vec<usize>,
     /// Doorway swaps of these many robots a side.
     pub doorways: Vec<usize>,
+    /// Scale episodes of these many robots ([`crate::generate::RandomParams::scale`]), seed
+    /// `seed`.
+    pub scale: Vec<usize>,
     /// Robots per agent process.
     pub per_agent: usize,
     /// Where the scenarios and runs go.
@@ -422,6 +425,13 @@ pub async fn navigation(
             format!("doorway-{n}"),
             format!("doorway-{n}"),
             generate::doorway(n),
+        ));
+    }
+    for &n in &options.scale {
+        jobs.push((
+            format!("scale-{n}"),
+            format!("scale-{n}"),
+            generate::random(options.seed, &generate::RandomParams::scale(n)),
         ));
     }
     let mut runs = Vec::new();

@@ -71,6 +71,27 @@ impl Default for RandomParams {
     }
 }
 
+impl RandomParams {
+    /// A fleet of `n` robots of radius 0.5 in a square of side 64·√n, with 0.6·n static
+    /// obstacles of radius 3–8 and n/10 movers: the scale episodes of `fleet bench nav
+    /// --scale`.
+    pub fn scale(n: usize) -> RandomParams {
+        let n = n.max(1);
+        let statics = (0.6 * n as f64).round() as usize;
+        RandomParams {
+            size: 64.0 * (n as f64).sqrt().max(3.2),
+            obstacles: (statics, statics),
+            obstacle_radius: (3.0, 8.0),
+            movers: (n / 10, n / 10),
+            mover_radius: (1.0, 2.0),
+            robots: (n, n),
+            robot_radius: (0.5, 0.5),
+            min_trip: 60.0,
+            ..RandomParams::default()
+        }
+    }
+}
+
 /// The collision distance d_c the generator keeps movers' paths from starts and goals: the
 /// `[morphin]` default.
 const D_C: f64 = 5.0;
@@ -224,9 +245,11 @@ pub fn random(seed: u64, params: &RandomParams) -> String {
             }
         }
     }
+    // Three times the longest trip at the slowest speed, and at least 8 minutes.
+    let limit = (3.0 * size * std::f64::consts::SQRT_2 / params.robot_speed.0).max(480.0);
     let _ = write!(
         toml,
-        "\n[sensors]\nrate_hz = 10.0\nnoise_std = 0.1\nseed = {seed}\n\n[clock]\nmode = \"lockstep\"\nstep = 0.1\n\n[run]\ntime_limit = 480.0\n"
+        "\n[sensors]\nrate_hz = 10.0\nnoise_std = 0.1\nseed = {seed}\n\n[clock]\nmode = \"lockstep\"\nstep = 0.1\n\n[run]\ntime_limit = {limit:.1}\n"
     );
     toml
 }
@@ -342,6 +365,16 @@ mod tests {
                 assert_eq!(w.place(map::to_vector(r.goal)), Placement::Free);
             }
         }
+    }
+
+    #[test]
+    fn a_scale_episode_has_its_robots_and_obstacles() {
+        let text = random(3, &RandomParams::scale(100));
+        let s = Scenario::from_toml(&text, "scale.toml").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.robots.len(), 100);
+        assert_eq!(s.obstacles.len(), 60);
+        assert_eq!(s.moving.len(), 10);
+        assert_eq!(s.world.bounds[2], 640.0);
     }
 
     #[test]

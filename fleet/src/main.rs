@@ -73,6 +73,16 @@ enum ScenarioCommand {
         #[arg(long, default_value_t = 4)]
         robots: usize,
     },
+    /// A scale episode: N robots in a square of side 64 sqrt(N), 0.6 N static obstacles,
+    /// N/10 movers.
+    Scale {
+        /// Robots.
+        #[arg(long, default_value_t = 100)]
+        robots: usize,
+        /// The seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
 }
 
 fn scenario(command: ScenarioCommand) -> Result<ExitCode> {
@@ -82,6 +92,9 @@ fn scenario(command: ScenarioCommand) -> Result<ExitCode> {
         }
         ScenarioCommand::Circle { robots } => fleet::generate::circle(robots.max(1)),
         ScenarioCommand::Doorway { robots } => fleet::generate::doorway(robots.max(1)),
+        ScenarioCommand::Scale { robots, seed } => {
+            fleet::generate::random(seed, &fleet::generate::RandomParams::scale(robots))
+        }
     };
     print!("{text}");
     Ok(ExitCode::SUCCESS)
@@ -312,12 +325,16 @@ struct NavArgs {
     /// The first episode's seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Circles of these many robots (comma-separated; empty for none).
+    /// Circles of these many robots (comma-separated; 0 for none).
     #[arg(long, value_delimiter = ',', default_value = "8,16")]
     circles: Vec<usize>,
-    /// Doorway swaps of these many robots a side (comma-separated; empty for none).
+    /// Doorway swaps of these many robots a side (comma-separated; 0 for none).
     #[arg(long, value_delimiter = ',', default_value = "4")]
     doorways: Vec<usize>,
+    /// Scale episodes of these many robots: a square of side 64 sqrt(N), 0.6 N static
+    /// obstacles, N/10 movers (comma-separated; 0 for none).
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    scale: Vec<usize>,
     /// Robots per agent process.
     #[arg(long, default_value_t = 8)]
     robots_per_agent: usize,
@@ -336,10 +353,12 @@ fn bench_nav(args: NavArgs) -> Result<ExitCode> {
         random: fleet::generate::RandomParams::default(),
         circles: args.circles.into_iter().filter(|n| *n > 0).collect(),
         doorways: args.doorways.into_iter().filter(|n| *n > 0).collect(),
+        scale: args.scale.into_iter().filter(|n| *n > 0).collect(),
         per_agent: args.robots_per_agent.max(1),
         out: args.out.clone(),
     };
-    let total = options.episodes + options.circles.len() + options.doorways.len();
+    let total =
+        options.episodes + options.circles.len() + options.doorways.len() + options.scale.len();
     let runtime = cli::runtime()?;
     let mut done = 0;
     let runs = runtime.block_on(async {

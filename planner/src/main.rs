@@ -440,7 +440,7 @@ fn plan_command(args: PlanArgs) -> Result<ExitCode> {
                 },
                 ..PlanOptions::new(settings.clone(), seed + run as u64)
             };
-            let plan = plan::plan_with_clearance(&world_for, clearance, start, goal, &options)
+            let plan = plan::plan_with_clearance(world_for, clearance, start, goal, &options)
                 .with_context(|| format!("robot {}", robot.id))?
                 .for_robot(&robot.id);
             all_feasible &= plan.feasible;
