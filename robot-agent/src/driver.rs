@@ -439,17 +439,26 @@ impl Driver {
     }
 
     /// The margins tried from static obstacles, largest first: the path's clearance, its
-    /// half, its quarter, none.
-    fn margins(&self) -> [f64; 4] {
-        [self.keep, self.keep * 0.5, self.keep * 0.25, 0.0]
+    /// half, its quarter, the margin the robot has where it is (no closer than now), none.
+    fn margins(&self) -> [f64; 5] {
+        let level = self.level();
+        let mut m = [self.keep, self.keep * 0.5, self.keep * 0.25, level, 0.0];
+        m.sort_by(|a, b| b.total_cmp(a));
+        m
     }
 
-    /// The largest of [`Self::margins`] the robot keeps where it is.
+    /// The margin beyond its radius the robot has where it is, up to the path's clearance:
+    /// to the nearest static obstacle and to the bounds, a hair less (so that a step that
+    /// keeps it is free).
     fn level(&self) -> f64 {
-        self.margins()
-            .into_iter()
-            .find(|&m| self.map.segment_clear(self.position, self.position, m))
-            .unwrap_or(0.0)
+        let (lo, hi) = self.map.free_bounds();
+        let p = self.position;
+        let bounds = (p.x - lo.x)
+            .min(hi.x - p.x)
+            .min(p.y - lo.y)
+            .min(hi.y - p.y);
+        let obstacles = self.map.clearance(p) - self.radius;
+        (obstacles.min(bounds) - 1e-6).clamp(0.0, self.keep)
     }
 
     /// ORCA's half-planes for the robots around.
