@@ -453,10 +453,7 @@ impl Driver {
     fn level(&self) -> f64 {
         let (lo, hi) = self.map.free_bounds();
         let p = self.position;
-        let bounds = (p.x - lo.x)
-            .min(hi.x - p.x)
-            .min(p.y - lo.y)
-            .min(hi.y - p.y);
+        let bounds = (p.x - lo.x).min(hi.x - p.x).min(p.y - lo.y).min(hi.y - p.y);
         let obstacles = self.map.clearance(p) - self.radius;
         (obstacles.min(bounds) - 1e-6).clamp(0.0, self.keep)
     }
@@ -1069,6 +1066,56 @@ speed = 2.0
         all_b.robots.retain(|p| p.id != "c");
         all_b.robots[0].mode = RobotMode::Arrived;
         assert!(drivers[1].yield_velocity(2.5, dir, &all_b).is_none());
+    }
+
+    #[test]
+    fn a_robot_that_every_arc_fails_leaves_a_movers_sweep_rather_than_wait_in_it() {
+        // A wall just ahead (every forward arc of 6 runs into it) and a mover coming fast from
+        // behind: every arc, all round, comes within d_c of it, and standing still it would
+        // drive into the robot. The robot moves out of its way (sideways) instead of stopping.
+        let text = "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[53.0, 0.0], [60.0, 0.0], [60.0, 100.0], [53.0, 100.0]]\n\
+             [[robots]]\nid = \"r\"\nstart = [50.0, 50.0]\ngoal = [90.0, 50.0]\nspeed = 2.0\nradius = 0.5\n";
+        let s = Scenario::from_toml(text, "sweep.toml").expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        d.set_path(
+            &[[50.0, 50.0], [50.0, 95.0], [90.0, 95.0], [90.0, 50.0]],
+            None,
+        );
+        d.target = 3;
+        let mover = Mover {
+            position: Vector::new(40.0, 50.0),
+            velocity: Vector::new(4.0, 0.0),
+            radius: 1.0,
+        };
+        let st = d.step(0.0, 0.1, &tracks(&[mover]), true);
+        assert_eq!(st.mode, RobotMode::Avoiding, "{st:?}");
+        assert!((st.position[1] - 50.0).abs() > 0.1, "moved aside: {st:?}");
+    }
+
+    #[test]
+    fn a_robot_facing_a_dead_end_turns_round_instead_of_stopping() {
+        // A pocket open to the west; the robot inside heads east, where its target is: every
+        // arc of the ±90° fan runs into a wall, an arc all round does not.
+        let text = "[world]\nbounds = [0.0, 0.0, 200.0, 200.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[52.0, 40.0], [60.0, 40.0], [60.0, 60.0], [52.0, 60.0]]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[40.0, 52.0], [52.0, 52.0], [52.0, 60.0], [40.0, 60.0]]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[40.0, 40.0], [52.0, 40.0], [52.0, 48.0], [40.0, 48.0]]\n\
+             [[robots]]\nid = \"r\"\nstart = [50.0, 50.0]\ngoal = [100.0, 50.0]\nspeed = 2.0\n";
+        let s = Scenario::from_toml(text, "pocket.toml").expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        d.set_path(&[[50.0, 50.0], [100.0, 50.0]], None);
+        // It drives up to its clearance from the east wall, then turns round.
+        let mut t = 0.0;
+        let mut turned = false;
+        for _ in 0..30 {
+            let st = d.step(t, 0.1, &Around::default(), true);
+            assert_ne!(st.mode, RobotMode::Stopped, "{st:?}");
+            assert!(st.position[0] <= 51.0 + 1e-6, "kept its clearance: {st:?}");
+            turned |= st.mode == RobotMode::Avoiding && st.velocity[0] < 0.0;
+            t += 0.1;
+        }
+        assert!(turned, "it never turned round");
     }
 
     #[test]
