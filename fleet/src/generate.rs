@@ -26,7 +26,8 @@
 
 use std::fmt::Write as _;
 
-use map::{CollisionWorld, ObstacleShape, Vector, world::Placement};
+use map::world::{Placement, point_segment_distance};
+use map::{CollisionWorld, ObstacleShape, Vector};
 use rand::{Rng, RngExt, SeedableRng};
 
 /// The ranges of a random episode.
@@ -229,7 +230,7 @@ pub fn random(seed: u64, params: &RandomParams) -> String {
                 }
                 let near_end = ends
                     .iter()
-                    .any(|(p, r)| segment_distance(*p, a, b) < radius + r + D_C);
+                    .any(|(p, r)| point_segment_distance(*p, a, b) < radius + r + D_C);
                 if near_end {
                     continue;
                 }
@@ -252,17 +253,6 @@ pub fn random(seed: u64, params: &RandomParams) -> String {
         "\n[sensors]\nrate_hz = 10.0\nnoise_std = 0.1\nseed = {seed}\n\n[clock]\nmode = \"lockstep\"\nstep = 0.1\n\n[run]\ntime_limit = {limit:.1}\n"
     );
     toml
-}
-
-fn segment_distance(p: Vector, a: Vector, b: Vector) -> f64 {
-    let ab = b - a;
-    let len2 = ab.length_squared();
-    let u = if len2 > 0.0 {
-        ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + ab * u - p).length()
 }
 
 /// `n` robots on a circle of radius max(80, 1.8·n), each going to the opposite point.

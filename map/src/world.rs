@@ -380,7 +380,8 @@ fn segment_distance(a: Vector, b: Vector, c: Vector, d: Vector) -> f64 {
         .min(point_segment_distance(d, a, b))
 }
 
-fn point_segment_distance(p: Vector, a: Vector, b: Vector) -> f64 {
+/// The distance from `p` to the segment `ab`.
+pub fn point_segment_distance(p: Vector, a: Vector, b: Vector) -> f64 {
     let d = b - a;
     let l2 = d.length_squared();
     let t = if l2 > 0.0 {
