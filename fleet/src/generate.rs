@@ -53,6 +53,9 @@ pub struct RandomParams {
     pub robot_speed: (f64, f64),
     /// The least distance from a robot's start to its goal.
     pub min_trip: f64,
+    /// What a mover's path keeps from every start and goal beyond both radii: d_c by
+    /// default; 0 lets movers drive over them (robots that have arrived must step aside).
+    pub mover_gap: f64,
 }
 
 impl Default for RandomParams {
@@ -68,6 +71,7 @@ impl Default for RandomParams {
             robot_radius: (0.0, 1.5),
             robot_speed: (1.5, 2.5),
             min_trip: 60.0,
+            mover_gap: D_C,
         }
     }
 }
@@ -230,7 +234,7 @@ pub fn random(seed: u64, params: &RandomParams) -> String {
                 }
                 let near_end = ends
                     .iter()
-                    .any(|(p, r)| point_segment_distance(*p, a, b) < radius + r + D_C);
+                    .any(|(p, r)| point_segment_distance(*p, a, b) < radius + r + params.mover_gap);
                 if near_end {
                     continue;
                 }

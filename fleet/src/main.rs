@@ -338,6 +338,10 @@ struct NavArgs {
     /// Robots per agent process.
     #[arg(long, default_value_t = 8)]
     robots_per_agent: usize,
+    /// Let the random episodes' movers drive over starts and goals (by default their paths
+    /// keep d_c from them): a robot that has arrived must step aside.
+    #[arg(long)]
+    movers_over_goals: bool,
     /// Print the summary and every run as JSON instead of the table.
     #[arg(long)]
     json: bool,
@@ -350,7 +354,14 @@ fn bench_nav(args: NavArgs) -> Result<ExitCode> {
     let options = fleet::bench::NavOptions {
         episodes: args.episodes,
         seed: args.seed,
-        random: fleet::generate::RandomParams::default(),
+        random: fleet::generate::RandomParams {
+            mover_gap: if args.movers_over_goals {
+                0.0
+            } else {
+                fleet::generate::RandomParams::default().mover_gap
+            },
+            ..fleet::generate::RandomParams::default()
+        },
         circles: args.circles.into_iter().filter(|n| *n > 0).collect(),
         doorways: args.doorways.into_iter().filter(|n| *n > 0).collect(),
         scale: args.scale.into_iter().filter(|n| *n > 0).collect(),

@@ -353,8 +353,24 @@ impl Driver {
         let next = t + dt;
         self.arc = None;
         self.intent = None;
-        if self.mode == RobotMode::Arrived || self.path.is_empty() {
+        if self.path.is_empty() {
             self.velocity = Vector::ZERO;
+            return self.state(next);
+        }
+        if self.mode == RobotMode::Arrived {
+            self.velocity = Vector::ZERO;
+            // At its goal, a robot still steps out of a mover's way; it comes back after.
+            if fresh && !around.tracks.is_empty() {
+                let tracks = self.inflate(&around.tracks);
+                let planes = self.robot_planes(dt, around);
+                let admit = |v: Vector| planes.iter().all(|p| p.violation(v) <= 1e-6);
+                if let Some(v) = self.out_of_sweep(&tracks, &admit) {
+                    self.drive_velocity(v, dt);
+                    self.mode = RobotMode::Avoiding;
+                    self.target = self.path.len() - 1;
+                    self.stall = None;
+                }
+            }
             return self.state(next);
         }
         if !fresh {
@@ -380,21 +396,27 @@ impl Driver {
                     (p.mover.position - self.goal).length() - p.mover.radius - self.radius
                         >= self.settings.separation
                 });
-            if clear || to_goal.length() <= self.settings.arrive_tolerance {
+            // Within the tolerance it takes its goal beside a mover that stays where it is,
+            // not in front of one that comes at it.
+            let nothing_coming = || {
+                let tracks = self.inflate(&around.tracks);
+                let still = self
+                    .morphin
+                    .sweep_clearance(self.goal, Vector::ZERO, &tracks);
+                let now = tracks
+                    .iter()
+                    .map(|m| (m.position - self.goal).length() - m.radius)
+                    .fold(f64::INFINITY, f64::min);
+                still >= d_c || still >= now - 1e-6
+            };
+            if clear || (to_goal.length() <= self.settings.arrive_tolerance && nothing_coming()) {
                 self.drive_to(self.goal, dt);
                 self.mode = RobotMode::Arrived;
                 self.velocity = Vector::ZERO;
                 return self.state(next);
             }
         }
-        let tracks: Vec<Mover> = around
-            .tracks
-            .iter()
-            .map(|m| Mover {
-                radius: m.radius + self.radius + self.settings.margin,
-                ..*m
-            })
-            .collect();
+        let tracks = self.inflate(&around.tracks);
         let target = self.path[self.target];
         let to_target = target - self.position;
         let step_len = (self.speed * dt).min(to_target.length());
@@ -456,6 +478,17 @@ impl Driver {
         let bounds = (p.x - lo.x).min(hi.x - p.x).min(p.y - lo.y).min(hi.y - p.y);
         let obstacles = self.map.clearance(p) - self.radius;
         (obstacles.min(bounds) - 1e-6).clamp(0.0, self.keep)
+    }
+
+    /// The tracks with their radii grown by this robot's radius and the margin.
+    fn inflate(&self, tracks: &[Mover]) -> Vec<Mover> {
+        tracks
+            .iter()
+            .map(|m| Mover {
+                radius: m.radius + self.radius + self.settings.margin,
+                ..*m
+            })
+            .collect()
     }
 
     /// ORCA's half-planes for the robots around.
@@ -625,14 +658,33 @@ impl Driver {
                 return;
             }
         }
+        match self.out_of_sweep(tracks, admit) {
+            Some(v) => {
+                self.drive_velocity(v, dt);
+                self.mode = RobotMode::Avoiding;
+            }
+            None => self.halt(RobotMode::Stopped),
+        }
+        self.note_progress(t);
+    }
+
+    /// When standing still would leave the robot inside a mover's predicted sweep (closer
+    /// than d_c): the velocity, all round at cruise or half speed, free of static obstacles
+    /// over the horizon and admitted by `admit`, that keeps farthest from the movers, if it
+    /// keeps farther than standing still. `None`: standing still is safe, or the best there is.
+    fn out_of_sweep(&self, tracks: &[Mover], admit: &impl Fn(Vector) -> bool) -> Option<Vector> {
+        let d_c = self.morphin.settings().collision_distance;
         let horizon = self.morphin.settings().horizon;
         let still = self
             .morphin
             .sweep_clearance(self.position, Vector::ZERO, tracks);
+        if still >= d_c {
+            return None;
+        }
         let mut best: Option<(f64, Vector)> = None;
         for speed in [self.speed, self.speed * 0.5] {
-            for b in &all_round {
-                let h = self.heading + b;
+            for i in 0..ESCAPE_ARCS {
+                let h = self.heading + std::f64::consts::TAU * i as f64 / ESCAPE_ARCS as f64;
                 let v = Vector::new(h.cos(), h.sin()) * speed;
                 if !admit(v)
                     || !self
@@ -647,15 +699,7 @@ impl Driver {
                 }
             }
         }
-        let d_c = self.morphin.settings().collision_distance;
-        match best {
-            Some((g, v)) if still < d_c && g > still + 0.1 => {
-                self.drive_velocity(v, dt);
-                self.mode = RobotMode::Avoiding;
-            }
-            _ => self.halt(RobotMode::Stopped),
-        }
-        self.note_progress(t);
+        best.filter(|(g, _)| *g > still + 0.1).map(|(_, v)| v)
     }
 
     fn motion(&self, speed: f64) -> Motion {
@@ -1091,6 +1135,36 @@ speed = 2.0
         let st = d.step(0.0, 0.1, &tracks(&[mover]), true);
         assert_eq!(st.mode, RobotMode::Avoiding, "{st:?}");
         assert!((st.position[1] - 50.0).abs() > 0.1, "moved aside: {st:?}");
+    }
+
+    #[test]
+    fn an_arrived_robot_steps_out_of_a_movers_way_and_comes_back() {
+        let (s, mut d) = open();
+        d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
+        d.position = Vector::new(90.0, 50.0);
+        let st = d.step(0.0, s.clock.step, &Around::default(), true);
+        assert_eq!(st.mode, RobotMode::Arrived);
+        // A mover drives along y = 50 over the goal, from the west at 1.5.
+        let mut mover = Vector::new(75.0, 50.0);
+        let mut t = 0.1;
+        let mut left = false;
+        let mut closest = f64::INFINITY;
+        while t < 60.0 {
+            let m = Mover {
+                position: mover,
+                velocity: Vector::new(1.5, 0.0),
+                radius: 1.0,
+            };
+            let st = d.step(t, s.clock.step, &tracks(&[m]), true);
+            left |= st.mode != RobotMode::Arrived;
+            closest = closest.min((d.position() - mover).length() - 1.0);
+            mover.x += 1.5 * s.clock.step;
+            t += s.clock.step;
+        }
+        assert!(left, "it never moved off its goal");
+        assert!(closest > 0.5, "the mover came within {closest}");
+        assert!(d.arrived(), "back on its goal: {:?}", d.state(t));
+        assert!((d.position() - d.goal()).length() < 1e-9);
     }
 
     #[test]
