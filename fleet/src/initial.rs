@@ -10,8 +10,12 @@ use crate::record::{Initial, InitialPath};
 
 /// Lowers `map[id]` to `d`.
 pub(crate) fn min_into(map: &mut BTreeMap<String, f64>, id: &str, d: f64) {
-    let e = map.entry(id.to_owned()).or_insert(f64::INFINITY);
-    *e = e.min(d);
+    match map.get_mut(id) {
+        Some(e) => *e = e.min(d),
+        None => {
+            map.insert(id.to_owned(), d);
+        }
+    }
 }
 
 /// The initial paths `firsts` (robot id → its first plan) driven without avoiding for at most

@@ -114,11 +114,14 @@ pub struct Report {
 /// A robot's track record.
 #[derive(Debug)]
 struct Track {
+    radius: f64,
     last: Option<RobotState>,
     length: f64,
     arrived_at: Option<f64>,
     min_distance: BTreeMap<String, f64>,
-    min_robot: BTreeMap<String, f64>,
+    /// The smallest distance to each robot, by index ([`RunRecord::robots`]); infinite for a
+    /// robot never met at an equal stamp.
+    min_robot: Vec<f64>,
     paths: Vec<Plan>,
     trajectory: Vec<Point>,
     min_clearance: f64,
@@ -128,9 +131,12 @@ struct Track {
 pub struct RunRecord {
     scenario: Scenario,
     dir: PathBuf,
-    robots: BTreeMap<String, Track>,
-    /// The positions of every robot at a stamp, until all have reported it.
-    by_stamp: BTreeMap<i64, HashMap<String, Point>>,
+    /// The robots in the order of their ids; a robot's index is its place here.
+    robots: Vec<(String, Track)>,
+    index: HashMap<String, usize>,
+    /// The positions of the robots (by index) that have reported a stamp, until all have.
+    by_stamp: BTreeMap<i64, Vec<(usize, Point)>>,
+    arrived: usize,
     contacts: Vec<Contact>,
     fleet_time: f64,
     /// The fleet time the run began: 0 with the simulator, the first tick's UNIX time on a
@@ -149,26 +155,38 @@ fn key(stamp: f64) -> i64 {
 impl RunRecord {
     /// The record of a run of `scenario` whose files go into `dir`.
     pub fn new(scenario: &Scenario, dir: &Path) -> RunRecord {
+        let radii: BTreeMap<&str, f64> = scenario
+            .robots
+            .iter()
+            .map(|r| (r.id.as_str(), r.radius))
+            .collect();
+        let robots: Vec<(String, Track)> = radii
+            .iter()
+            .map(|(id, radius)| {
+                let track = Track {
+                    radius: *radius,
+                    last: None,
+                    length: 0.0,
+                    arrived_at: None,
+                    min_distance: BTreeMap::new(),
+                    min_robot: vec![f64::INFINITY; radii.len()],
+                    paths: Vec::new(),
+                    trajectory: Vec::new(),
+                    min_clearance: f64::INFINITY,
+                };
+                ((*id).to_owned(), track)
+            })
+            .collect();
         RunRecord {
             scenario: scenario.clone(),
             dir: dir.to_owned(),
-            robots: scenario
-                .robots
+            index: robots
                 .iter()
-                .map(|r| {
-                    let track = Track {
-                        last: None,
-                        length: 0.0,
-                        arrived_at: None,
-                        min_distance: BTreeMap::new(),
-                        min_robot: BTreeMap::new(),
-                        paths: Vec::new(),
-                        trajectory: Vec::new(),
-                        min_clearance: f64::INFINITY,
-                    };
-                    (r.id.clone(), track)
-                })
+                .enumerate()
+                .map(|(i, (id, _))| (id.clone(), i))
                 .collect(),
+            robots,
+            arrived: 0,
             statics: scenario.collision_world(0.0),
             by_stamp: BTreeMap::new(),
             contacts: Vec::new(),
@@ -187,24 +205,30 @@ impl RunRecord {
                 false
             }
             Event::State(s) => self
-                .robots
-                .get(&s.robot)
+                .track(&s.robot)
                 .is_some_and(|t| t.last.as_ref().is_none_or(|l| s.stamp > l.stamp)),
             _ => true,
         }
     }
 
+    /// The record of robot `id`.
+    fn track(&self, id: &str) -> Option<&Track> {
+        self.index.get(id).map(|&i| &self.robots[i].1)
+    }
+
     /// Records an accepted robot state.
     fn state(&mut self, s: &RobotState) {
-        let Some(track) = self.robots.get_mut(&s.robot) else {
+        let Some(&i) = self.index.get(&s.robot) else {
             return;
         };
+        let track = &mut self.robots[i].1;
         let origin = *self.origin.get_or_insert(s.stamp);
         if let Some(l) = &track.last {
             track.length += (s.position[0] - l.position[0]).hypot(s.position[1] - l.position[1]);
         }
         if s.mode == RobotMode::Arrived && track.arrived_at.is_none() {
             track.arrived_at = Some(s.stamp);
+            self.arrived += 1;
         }
         for m in &self.scenario.moving {
             min_into(
@@ -213,41 +237,31 @@ impl RunRecord {
                 m.distance_at(s.position, s.stamp - origin),
             );
         }
-        let radius = self.scenario.robot(&s.robot).map_or(0.0, |r| r.radius);
         track.min_clearance = track
             .min_clearance
-            .min(self.statics.clearance(map::to_vector(s.position)) - radius);
+            .min(self.statics.clearance(map::to_vector(s.position)) - track.radius);
         track.trajectory.push(s.position);
         track.last = Some(s.clone());
         self.fleet_time = self.fleet_time.max(s.stamp);
-        self.robot_distances(s);
+        self.robot_distances(i, s);
     }
 
-    /// Robot to robot, at equal stamps.
-    fn robot_distances(&mut self, s: &RobotState) {
-        let at = self.by_stamp.entry(key(s.stamp)).or_default();
-        at.insert(s.robot.clone(), s.position);
-        let radius = |id: &str| self.scenario.robot(id).map_or(0.0, |r| r.radius);
-        let me = radius(&s.robot);
-        let pairs: Vec<(String, f64)> = at
-            .iter()
-            .filter(|(id, _)| **id != s.robot)
-            .map(|(id, p)| {
-                let d = (p[0] - s.position[0]).hypot(p[1] - s.position[1]) - me - radius(id);
-                (id.clone(), d)
-            })
-            .collect();
-        let complete = at.len() == self.robots.len();
-        for (other, d) in pairs {
-            if let Some(t) = self.robots.get_mut(&s.robot) {
-                min_into(&mut t.min_robot, &other, d);
-            }
-            if let Some(t) = self.robots.get_mut(&other) {
-                min_into(&mut t.min_robot, &s.robot, d);
-            }
+    /// Robot to robot, at equal stamps: robot `i`'s state `s` against those of the robots that
+    /// reported the same stamp before it.
+    fn robot_distances(&mut self, i: usize, s: &RobotState) {
+        let k = key(s.stamp);
+        let at = self.by_stamp.entry(k).or_default();
+        let me = self.robots[i].1.radius;
+        for &(j, p) in at.iter() {
+            let d =
+                (p[0] - s.position[0]).hypot(p[1] - s.position[1]) - me - self.robots[j].1.radius;
+            let mine = &mut self.robots[i].1.min_robot[j];
+            *mine = mine.min(d);
+            let theirs = &mut self.robots[j].1.min_robot[i];
+            *theirs = theirs.min(d);
         }
-        if complete {
-            let k = key(s.stamp);
+        at.push((i, s.position));
+        if at.len() == self.robots.len() {
             self.by_stamp.retain(|&stamp, _| stamp > k);
         }
         // Bound the memory when a robot has stopped reporting.
@@ -258,8 +272,8 @@ impl RunRecord {
 
     /// Records a path an agent published.
     fn path(&mut self, reply: &Plan) {
-        if let Some(t) = self.robots.get_mut(&reply.robot) {
-            t.paths.push(reply.clone());
+        if let Some(&i) = self.index.get(&reply.robot) {
+            self.robots[i].1.paths.push(reply.clone());
         }
     }
 
@@ -292,10 +306,7 @@ impl RunRecord {
 
     /// How many robots have arrived.
     pub fn arrived(&self) -> usize {
-        self.robots
-            .values()
-            .filter(|t| t.arrived_at.is_some())
-            .count()
+        self.arrived
     }
 
     /// Whether every robot has arrived.
@@ -305,7 +316,7 @@ impl RunRecord {
 
     /// Whether every robot has its first path.
     pub fn all_planned(&self) -> bool {
-        self.robots.values().all(|t| !t.paths.is_empty())
+        self.robots.iter().all(|(_, t)| !t.paths.is_empty())
     }
 
     /// The first path of each robot, and the path it drove.
@@ -340,7 +351,7 @@ impl RunRecord {
         let finite = |d: f64| d.is_finite().then_some(d);
         for (id, t) in &self.robots {
             let collisions = self.contacts.iter().filter(|c| c.robot == *id).count();
-            let radius = self.scenario.robot(id).map_or(0.0, |r| r.radius);
+            let radius = t.radius;
             let planned: Option<Vec<map::Vector>> = t
                 .paths
                 .first()
@@ -354,7 +365,13 @@ impl RunRecord {
                     .map_or(0.0, |a| a - origin),
                 length: t.length,
                 min_distance: t.min_distance.clone(),
-                min_robot_distance: t.min_robot.clone(),
+                min_robot_distance: self
+                    .robots
+                    .iter()
+                    .zip(&t.min_robot)
+                    .filter(|(_, d)| d.is_finite())
+                    .map(|((other, _), d)| (other.clone(), *d))
+                    .collect(),
                 collisions,
                 replans: t.paths.len().saturating_sub(1),
                 planned_length: t.paths.first().map_or(0.0, |p| p.length),

@@ -192,17 +192,27 @@ impl Barrier {
             && self.new_tracker == NewTracker::No;
     }
 
+    /// Whether tick `t` still waits for anything, given `inputs`: [`Barrier::missing`] is not
+    /// empty. It stops at the first input missing, for the loop that asks after every input.
+    pub fn waiting(&self, t: f64, inputs: &Inputs) -> bool {
+        (self.want_tracks && !self.trackers_up.is_empty() && !inputs.tracks_at(t))
+            || self
+                .peer_ids
+                .iter()
+                .any(|id| self.peer_missing(id, t, inputs))
+    }
+
+    fn peer_missing(&self, id: &str, t: f64, inputs: &Inputs) -> bool {
+        self.peers_up.contains(id) && !self.late_peers.contains_key(id) && !inputs.peer_at(id, t)
+    }
+
     /// What tick `t` still waits for, given `inputs`.
     pub fn missing(&self, t: f64, inputs: &Inputs) -> Missing {
         Missing {
             peers: self
                 .peer_ids
                 .iter()
-                .filter(|id| {
-                    self.peers_up.contains(*id)
-                        && !self.late_peers.contains_key(*id)
-                        && !inputs.peer_at(id, t)
-                })
+                .filter(|id| self.peer_missing(id, t, inputs))
                 .cloned()
                 .collect(),
             // Due at the tick, and a tracker is still alive to send them.
@@ -253,6 +263,13 @@ fn follow(alive: &mut HashSet<String>, change: Liveliness) {
 mod tests {
     use super::*;
     use proto::msg::PROTOCOL_VERSION;
+
+    /// What `barrier` misses at `t`, checked against [`Barrier::waiting`].
+    fn missing_at(barrier: &Barrier, t: f64, inputs: &Inputs) -> Missing {
+        let m = barrier.missing(t, inputs);
+        assert_eq!(barrier.waiting(t, inputs), !m.is_empty(), "at {t}: {m:?}");
+        m
+    }
 
     fn state(robot: &str, stamp: f64) -> RobotState {
         RobotState {
@@ -308,12 +325,15 @@ mod tests {
         let mut barrier = Barrier::new(vec!["r2".into(), "r3".into()], &sensors);
         let mut inputs = Inputs::default();
         barrier.begin(0.0, &inputs);
-        assert!(barrier.missing(0.0, &inputs).is_empty(), "nobody alive");
+        assert!(
+            missing_at(&barrier, 0.0, &inputs).is_empty(),
+            "nobody alive"
+        );
         barrier.follow_agents(Liveliness::Up("r2".into()));
         barrier.follow_trackers(Liveliness::Up("tracker".into()));
         barrier.begin(0.1, &inputs);
         assert_eq!(
-            barrier.missing(0.1, &inputs),
+            missing_at(&barrier, 0.1, &inputs),
             Missing {
                 peers: vec!["r2".into()],
                 tracks: false,
@@ -323,13 +343,16 @@ mod tests {
         // The tracker's first batch: from now on its tracks are waited for.
         inputs.take(Input::Tracks(tracks(0.1)));
         barrier.begin(0.2, &inputs);
-        let missing = barrier.missing(0.2, &inputs);
+        let missing = missing_at(&barrier, 0.2, &inputs);
         assert!(missing.tracks);
         barrier.give_up(0.2, missing);
-        assert!(barrier.missing(0.2, &inputs).is_empty(), "given up");
+        assert!(missing_at(&barrier, 0.2, &inputs).is_empty(), "given up");
         barrier.end(&inputs);
         barrier.begin(0.3, &inputs);
-        assert!(barrier.missing(0.3, &inputs).is_empty(), "still given up");
+        assert!(
+            missing_at(&barrier, 0.3, &inputs).is_empty(),
+            "still given up"
+        );
         // They come late, the tick after they were given up (each a tick behind): that is
         // enough to wait for them again.
         inputs.take(Input::Peer(state("r2", 0.2)));
@@ -337,7 +360,7 @@ mod tests {
         barrier.end(&inputs);
         barrier.begin(0.4, &inputs);
         assert_eq!(
-            barrier.missing(0.4, &inputs),
+            missing_at(&barrier, 0.4, &inputs),
             Missing {
                 peers: vec!["r2".into()],
                 tracks: true,
@@ -345,29 +368,32 @@ mod tests {
             "back in the barrier once they came"
         );
         barrier.follow_agents(Liveliness::Down("r2".into()));
-        assert!(barrier.missing(0.4, &inputs).peers.is_empty());
+        assert!(missing_at(&barrier, 0.4, &inputs).peers.is_empty());
         barrier.follow_trackers(Liveliness::Down("tracker".into()));
         assert!(
-            !barrier.missing(0.4, &inputs).tracks,
+            !missing_at(&barrier, 0.4, &inputs).tracks,
             "the tracker went away during the tick"
         );
         // A tracker that just came up is not waited for until a batch of it has come: the
         // detections of a tick may go out before it is subscribed.
         barrier.follow_trackers(Liveliness::Up("tracker-2".into()));
         barrier.begin(0.6, &inputs);
-        assert!(!barrier.missing(0.6, &inputs).tracks);
+        assert!(!missing_at(&barrier, 0.6, &inputs).tracks);
         barrier.begin(0.8, &inputs);
-        assert!(!barrier.missing(0.8, &inputs).tracks, "nothing of it yet");
+        assert!(
+            !missing_at(&barrier, 0.8, &inputs).tracks,
+            "nothing of it yet"
+        );
         inputs.take(Input::Tracks(tracks(0.8)));
         barrier.begin(1.0, &inputs);
         assert!(
-            barrier.missing(1.0, &inputs).tracks,
+            missing_at(&barrier, 1.0, &inputs).tracks,
             "heard from: waited for"
         );
         // A tracker up before the first tick (the fleet starts it first) is waited for at once.
         let mut fresh = Barrier::new(Vec::new(), &sensors);
         fresh.follow_trackers(Liveliness::Up("tracker".into()));
         fresh.begin(0.0, &Inputs::default());
-        assert!(fresh.missing(0.0, &Inputs::default()).tracks);
+        assert!(missing_at(&fresh, 0.0, &Inputs::default()).tracks);
     }
 }

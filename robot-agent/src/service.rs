@@ -221,8 +221,11 @@ impl Subscriptions {
             while let Some(change) = self.trackers_alive.try_recv() {
                 state.barrier.follow_trackers(change);
             }
-            let missing = state.barrier.missing(t, &state.inputs);
-            if missing.is_empty() {
+            // Everything already queued first: the states of an agent's robots come together.
+            while let Some(input) = self.inputs.try_recv() {
+                state.inputs.take(input);
+            }
+            if !state.barrier.waiting(t, &state.inputs) {
                 return true;
             }
             tokio::select! {
@@ -240,6 +243,7 @@ impl Subscriptions {
                     None => return false,
                 },
                 _ = tokio::time::sleep_until(deadline) => {
+                    let missing = state.barrier.missing(t, &state.inputs);
                     if missing.tracks {
                         stats.late_inputs.fetch_add(1, Ordering::Relaxed);
                         warn!(stamp = t, "no tracks for this tick in time; not waiting for them until they come");
@@ -495,9 +499,12 @@ pub async fn run(
             config.stale_after,
             scenario.morphin.horizon,
         );
+        // Other processes wake once for the states of all the robots of this tick.
+        let burst = bus.hold_wakeups();
         for h in hosted.iter_mut() {
             drive(h, t, dt, &movers, &config, &client, &stats).await?;
         }
+        drop(burst);
         stats.ticks.fetch_add(1, Ordering::Relaxed);
     }
     drop(tokens);

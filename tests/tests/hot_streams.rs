@@ -211,3 +211,72 @@ async fn a_publisher_with_its_own_shared_memory_is_heard_through_zenoh() {
     }
     bus.close().await;
 }
+
+/// The states of many robots published in held bursts, as an agent publishes those of its
+/// robots each tick, reach another process's fan-in through shared memory: every state once,
+/// none lost while its wake-up waited for the end of the burst.
+#[tokio::test(flavor = "multi_thread")]
+async fn held_bursts_of_robot_states_arrive_whole_and_once() {
+    use proto::msg::RobotState;
+    use transport::{FanIn, TransportConfig, ZenohMode};
+
+    let dir = TempDir::new("hot-burst");
+    let ns = unique_namespace("burst");
+    let hub = listening_bus(&ns, &dir.endpoint("z"), true).await;
+    let mut config = TransportConfig::new(&ns);
+    config.connect = hub.config().listen.clone();
+    config.mode = Some(ZenohMode::Client);
+    let agent = Bus::open(config, Role::Agent).await.expect("agent bus");
+    assert!(hub.shm_enabled() && agent.shm_enabled());
+
+    let ids: Vec<String> = (0..12).map(|i| format!("r{i}")).collect();
+    let mut fan = FanIn::new(1024);
+    fan.add_robot_states(&hub, ids.iter().map(String::as_str), |s: RobotState| s)
+        .await
+        .expect("subscribed");
+    let mut publishers = Vec::new();
+    for id in &ids {
+        let key = agent.keys().robot_state(id).expect("key");
+        publishers.push(
+            agent
+                .hot_publisher::<RobotState>(&key)
+                .await
+                .expect("publisher"),
+        );
+    }
+    const TICKS: usize = 5;
+    for tick in 1..=TICKS {
+        let burst = agent.hold_wakeups();
+        for (id, publisher) in ids.iter().zip(&publishers) {
+            let state = RobotState::at(id, tick as f64 * 0.1, [tick as f64, 0.0]);
+            publisher.publish(&state).await.expect("published");
+        }
+        drop(burst);
+    }
+    let mut seen: BTreeMap<(String, u64), usize> = BTreeMap::new();
+    let until = tokio::time::Instant::now() + DEADLINE;
+    while seen.len() < ids.len() * TICKS {
+        let s = tokio::time::timeout_at(until, fan.recv())
+            .await
+            .expect("every state in time")
+            .expect("open");
+        *seen
+            .entry((s.robot, (s.stamp * 10.0).round() as u64))
+            .or_default() += 1;
+    }
+    while let Ok(Some(s)) = tokio::time::timeout(Duration::from_millis(300), fan.recv()).await {
+        *seen
+            .entry((s.robot, (s.stamp * 10.0).round() as u64))
+            .or_default() += 1;
+    }
+    assert_eq!(seen.len(), ids.len() * TICKS);
+    assert!(
+        seen.values().all(|&n| n == 1),
+        "a state came twice: {seen:?}"
+    );
+    assert_eq!(fan.refused(), 0);
+    drop(fan);
+    drop(publishers);
+    agent.close().await;
+    hub.close().await;
+}

@@ -3,17 +3,19 @@
 //! The agent, the simulator and the launcher each subscribe to one stream per robot (and a few
 //! others) and handle everything in one loop. A `FanIn` forwards each subscription into a
 //! bounded channel through a task of its own [`JoinSet`], so the readers stop when the `FanIn`
-//! is dropped, and nothing is left running.
+//! is dropped, and nothing is left running. The robot states, one stream per robot, skip the
+//! task: both halves of each stream (the process's shared-memory reader and the zenoh
+//! callback) put them straight into the channel, which saves a task wake-up per state.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use proto::keys::Keys;
 use proto::msg::RobotState;
 use tokio::sync::mpsc;
 use tokio::task::JoinSet;
 
-use crate::bus::hot::HotSubscriber;
+use crate::bus::hot::{HotSubscriber, Received, Sink};
 use crate::bus::stream::{Inbox, Incoming};
 use crate::shm::HotMessage;
 use crate::{Bus, TransportError};
@@ -23,6 +25,10 @@ pub struct FanIn<T> {
     tx: mpsc::Sender<T>,
     rx: mpsc::Receiver<T>,
     readers: JoinSet<()>,
+    /// The zenoh halves of the streams delivered straight into `tx`, with no task between
+    /// ([`FanIn::add_robot_states`]); their shared-memory halves stop with `stopped`.
+    direct: Vec<zenoh::pubsub::Subscriber<()>>,
+    stopped: Arc<AtomicBool>,
     /// The refusal counters of the hot subscriptions.
     refused: Vec<Arc<AtomicU64>>,
 }
@@ -43,6 +49,8 @@ impl<T: Send + 'static> FanIn<T> {
             tx,
             rx,
             readers: JoinSet::new(),
+            direct: Vec::new(),
+            stopped: Arc::new(AtomicBool::new(false)),
             refused: Vec::new(),
         }
     }
@@ -96,6 +104,8 @@ impl<T: Send + 'static> FanIn<T> {
     /// Stops the readers; items already queued can still be taken with [`FanIn::try_recv`].
     pub fn stop(&mut self) {
         self.readers.abort_all();
+        self.stopped.store(true, Ordering::Relaxed);
+        self.direct.clear();
     }
 
     /// Subscribes to the hot state stream of each robot of `ids` and forwards them wrapped by
@@ -134,16 +144,43 @@ impl<T: Send + 'static> FanIn<T> {
         use_shm: bool,
     ) -> Result<(), TransportError> {
         let keys: &Keys = bus.keys();
+        let refused = Arc::new(AtomicU64::new(0));
+        self.refused.push(refused.clone());
+        let sink: Arc<dyn Sink<RobotState>> = Arc::new(Wrapped {
+            tx: self.tx.clone(),
+            wrap,
+            stopped: self.stopped.clone(),
+        });
         for id in ids {
             let key = keys.robot_state(id)?;
-            let sub = if use_shm {
-                bus.hot_subscriber::<RobotState>(&key).await?
-            } else {
-                bus.hot_observer::<RobotState>(&key).await?
-            };
-            self.add_hot(sub, wrap);
+            self.direct.push(
+                bus.hot_into(&key, use_shm, sink.clone(), refused.clone())
+                    .await?,
+            );
         }
         Ok(())
+    }
+}
+
+/// A fan-in's channel as the sink of one kind of hot stream: messages wrapped on the way in.
+struct Wrapped<M, T> {
+    tx: mpsc::Sender<T>,
+    wrap: fn(M) -> T,
+    stopped: Arc<AtomicBool>,
+}
+
+impl<M: Send + 'static, T: Send + 'static> Sink<M> for Wrapped<M, T> {
+    fn deliver(&self, received: Received<M>) {
+        if self.stopped.load(Ordering::Relaxed) {
+            return;
+        }
+        if self.tx.try_send((self.wrap)(received.message)).is_err() {
+            tracing::debug!("fan-in full; sample dropped");
+        }
+    }
+
+    fn closed(&self) -> bool {
+        self.stopped.load(Ordering::Relaxed) || self.tx.is_closed()
     }
 }
 

@@ -30,7 +30,7 @@ pub mod shm;
 pub mod wire;
 
 pub use bus::Bus;
-pub use bus::hot::{HotPoller, HotPublisher, HotSubscriber, Received};
+pub use bus::hot::{HotPoller, HotPublisher, HotSubscriber, Received, WakeHold};
 pub use bus::plan::{PlanCall, PlanCallError, PlanServer};
 pub use bus::stream::{
     AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher, Queue, RawInbox, RawPublisher,

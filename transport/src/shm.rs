@@ -7,6 +7,7 @@
 //! leaves them behind).
 
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 use iceoryx2::node::NodeView;
 use iceoryx2::port::subscriber::Subscriber;
@@ -16,6 +17,7 @@ use tracing::{debug, warn};
 use zenoh::bytes::ZBytes;
 
 use crate::TransportError;
+use crate::bus::wake::{self, Reader, Stream, Waker};
 
 /// The iceoryx2 service flavour of the fleet.
 pub(crate) type S = ipc_threadsafe::Service;
@@ -267,11 +269,17 @@ pub fn dead_nodes() -> Vec<i64> {
 /// their dead predecessor is not cleaned up yet).
 const MAX_PUBLISHERS: usize = 16;
 
-/// The iceoryx2 node of a process.
+/// The iceoryx2 node of a process, and its one notifier and reader thread of the namespace's
+/// wake service (see the `wake` module of [`crate::bus`]), made when first needed.
 pub struct Shm {
+    // Dropped in this order: the reader thread with its ports, the notifier, the node.
+    reader: Mutex<Option<Reader>>,
+    waker: Mutex<Option<Arc<Waker>>>,
     node: Node<S>,
     /// Processes that may share one service: its subscribers and listeners.
     peers: usize,
+    /// The name of the wake service.
+    wake: String,
 }
 
 impl std::fmt::Debug for Shm {
@@ -305,15 +313,77 @@ impl Shm {
         let cleaned = node.try_cleanup_dead_nodes();
         debug!(?cleaned, peers, "iceoryx2 node created; dead nodes cleaned");
         Ok(Shm {
+            reader: Mutex::new(None),
+            waker: Mutex::new(None),
             node,
             peers: peers.max(1),
+            wake: "fleet/shm-wake".to_owned(),
         })
+    }
+
+    /// Wakes readers through the wake service of the namespace whose keys start with `root`
+    /// (`fleet/<ns>`), so that fleets side by side do not wake each other.
+    pub(crate) fn in_namespace(mut self, root: &str) -> Shm {
+        self.wake = format!("{root}/shm-wake");
+        self
+    }
+
+    /// The wake service: every process of the namespace has at most one notifier and one
+    /// listener on it.
+    fn wake_service(&self) -> Result<PortFactoryEvent, TransportError> {
+        let name = ServiceName::new(&self.wake)
+            .map_err(|e| shm_err("service name")(format!("{}: {e:?}", self.wake)))?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .event_id_max_value(wake::EVENT_IDS - 1)
+            .max_notifiers(self.peers + MAX_PUBLISHERS)
+            .max_listeners(self.peers + MAX_PUBLISHERS)
+            .max_nodes(self.peers + MAX_PUBLISHERS)
+            .disable_notifier_created_event()
+            .disable_notifier_dropped_event()
+            .disable_notifier_dead_event()
+            .open_or_create()
+            .map_err(|e| shm_err("wake service")(format!("{}: {e:?}", self.wake)))
+    }
+
+    /// The notifier of this process, made on first use.
+    pub(crate) fn waker(&self) -> Result<Arc<Waker>, TransportError> {
+        let mut waker = self.waker.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(w) = waker.as_ref() {
+            return Ok(w.clone());
+        }
+        let notifier = self
+            .wake_service()?
+            .notifier_builder()
+            .create()
+            .map_err(|e| shm_err("notifier")(format!("{e:?}")))?;
+        let w = Arc::new(Waker::new(notifier));
+        *waker = Some(w.clone());
+        Ok(w)
+    }
+
+    /// Hands `stream` to this process's reader thread, started on first use.
+    pub(crate) fn read(&self, stream: Stream) -> Result<(), TransportError> {
+        let mut reader = self.reader.lock().unwrap_or_else(|e| e.into_inner());
+        let started = match reader.take() {
+            Some(r) => r,
+            None => Reader::start(
+                self.wake_service()?
+                    .listener_builder()
+                    .create()
+                    .map_err(|e| shm_err("listener")(format!("{e:?}")))?,
+            )?,
+        };
+        let added = started.add(stream);
+        *reader = Some(started);
+        added
     }
 
     pub(crate) fn pubsub<T: ZeroCopySend + std::fmt::Debug>(
         &self,
         key: &str,
-    ) -> Result<(PortFactoryPubSub<T>, PortFactoryEvent), TransportError> {
+    ) -> Result<PortFactoryPubSub<T>, TransportError> {
         let name =
             ServiceName::new(key).map_err(|e| shm_err("service name")(format!("{key}: {e:?}")))?;
         let pubsub = self
@@ -327,18 +397,7 @@ impl Shm {
             .history_size(0)
             .open_or_create()
             .map_err(|e| shm_err("publish-subscribe service")(format!("{key}: {e:?}")))?;
-        let event_name = ServiceName::new(&format!("{key}/event"))
-            .map_err(|e| shm_err("service name")(format!("{e:?}")))?;
-        let event = self
-            .node
-            .service_builder(&event_name)
-            .event()
-            .max_notifiers(MAX_PUBLISHERS)
-            .max_listeners(self.peers)
-            .max_nodes(self.peers + MAX_PUBLISHERS)
-            .open_or_create()
-            .map_err(|e| shm_err("event service")(format!("{key}: {e:?}")))?;
-        Ok((pubsub, event))
+        Ok(pubsub)
     }
 }
 

@@ -1,7 +1,8 @@
 //! Hot streams between processes on one host: iceoryx2 zero-copy shared memory beside zenoh.
 //!
 //! A [`HotPublisher`] writes each message twice: into an iceoryx2 publish-subscribe service
-//! (a `#[repr(C)]` sample, service name = the key expression) for subscribers on this host, and
+//! (a `#[repr(C)]` sample, service name = the key expression) for subscribers on this host,
+//! woken through the namespace's one event service (one reader thread per process), and
 //! onto zenoh for everybody else, with an attachment that says who sent it: the sender's *host*
 //! (see [`host_id`]) and whether it also went through shared memory. A [`HotSubscriber`] reads
 //! iceoryx2 samples and zenoh samples and drops a zenoh sample when it came from its own host
@@ -11,23 +12,26 @@
 //! everything through zenoh.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::Duration;
+use std::sync::atomic::{AtomicU64, Ordering};
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use proto::codec::{self, WireEncoding};
 use tokio::sync::mpsc;
 use tracing::{debug, warn};
 
+use crate::bus::wake::{Drain, Stream, Waker, event_of};
 use crate::shm::{HotMessage, S, attachment, host_id, parse_attachment, receive, shm_err};
 use crate::wire;
 use crate::{Bus, TransportError, zenoh_err};
 
-/// The iceoryx2 side of a [`HotPublisher`]: the publisher and the notifier that wakes readers.
-type ShmPublisher<M> = (Publisher<S, <M as HotMessage>::Sample, ()>, Notifier<S>);
+/// The iceoryx2 side of a [`HotPublisher`]: the publisher, the process's notifier that wakes
+/// readers, and the stream's event id.
+type ShmPublisher<M> = (
+    Publisher<S, <M as HotMessage>::Sample, ()>,
+    Arc<Waker>,
+    usize,
+);
 
 /// Publishes one hot stream: iceoryx2 for this host, zenoh for the rest.
 pub struct HotPublisher<M: HotMessage> {
@@ -45,14 +49,12 @@ impl<M: HotMessage> HotPublisher<M> {
     /// out through zenoh.
     pub async fn publish(&self, message: &M) -> Result<(), TransportError> {
         let mut via_shm = false;
-        if let (Some((publisher, notifier)), Some(sample)) = (&self.shm, message.to_sample()) {
+        if let (Some((publisher, waker, event)), Some(sample)) = (&self.shm, message.to_sample()) {
             match publisher.loan_uninit() {
                 Ok(slot) => match slot.write_payload(sample).send() {
                     Ok(_) => {
                         via_shm = true;
-                        if let Err(e) = notifier.notify() {
-                            debug!(cause = ?e, "iceoryx2 notify");
-                        }
+                        waker.wake(*event);
                     }
                     Err(e) => warn!(cause = ?e, "iceoryx2 send failed; zenoh only"),
                 },
@@ -69,12 +71,26 @@ impl<M: HotMessage> HotPublisher<M> {
     }
 }
 
+/// Holds back the shared-memory wake-ups of this process's hot publishers while it lives
+/// ([`Bus::hold_wakeups`]); when the last hold goes, each stream that published is woken once.
+#[must_use = "the wake-ups are sent when the hold is dropped"]
+pub struct WakeHold(Option<Arc<Waker>>);
+
+impl Drop for WakeHold {
+    fn drop(&mut self) {
+        if let Some(waker) = self.0.take() {
+            waker.release();
+        }
+    }
+}
+
 /// Receives one hot stream from both sides, each sample once.
+///
+/// Dropping it closes its channel: the process's reader thread lets its iceoryx2 subscriber go
+/// within one sweep, and at the latest when the [`Bus`] closes.
 pub struct HotSubscriber<M: HotMessage> {
     rx: mpsc::Receiver<Received<M>>,
     refused: Arc<AtomicU64>,
-    stop: Arc<AtomicBool>,
-    reader: Option<std::thread::JoinHandle<()>>,
     _zenoh: zenoh::pubsub::Subscriber<()>,
 }
 
@@ -97,17 +113,6 @@ impl<M: HotMessage> HotSubscriber<M> {
     /// shared with the readers.
     pub fn refused(&self) -> Arc<AtomicU64> {
         self.refused.clone()
-    }
-}
-
-impl<M: HotMessage> Drop for HotSubscriber<M> {
-    /// Stops the shared-memory reader and waits for it (at most one 50 ms wait), so that its
-    /// iceoryx2 ports are released before the node goes: nothing is left in /dev/shm.
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(reader) = self.reader.take() {
-            let _ = reader.join();
-        }
     }
 }
 
@@ -140,6 +145,18 @@ impl Bus {
         self.shm().is_some()
     }
 
+    /// Holds back the shared-memory wake-ups of this process's hot publishers until the
+    /// returned guard goes: for a burst, such as the states of every robot an agent drives in
+    /// one tick, so that each reader wakes once for all of it. Samples are written at once; only
+    /// the notifications wait. With shared memory off it does nothing.
+    pub fn hold_wakeups(&self) -> WakeHold {
+        let waker = self.shm().and_then(|shm| shm.waker().ok());
+        if let Some(w) = &waker {
+            w.hold();
+        }
+        WakeHold(waker)
+    }
+
     /// A publisher of the hot stream on `key`.
     ///
     /// # Errors
@@ -150,17 +167,13 @@ impl Bus {
     ) -> Result<HotPublisher<M>, TransportError> {
         let shm = match self.shm() {
             Some(shm) => {
-                let (pubsub, event) = shm.pubsub::<M::Sample>(key)?;
-                let publisher = pubsub
+                let publisher = shm
+                    .pubsub::<M::Sample>(key)?
                     .publisher_builder()
                     .max_loaned_samples(4)
                     .create()
                     .map_err(|e| shm_err("publisher")(format!("{e:?}")))?;
-                let notifier = event
-                    .notifier_builder()
-                    .create()
-                    .map_err(|e| shm_err("notifier")(format!("{e:?}")))?;
-                Some((publisher, notifier))
+                Some((publisher, shm.waker()?, event_of(key)))
             }
             None => None,
         };
@@ -185,8 +198,8 @@ impl Bus {
         let shm = self
             .shm()
             .ok_or_else(|| shm_err("poller")("shared memory is off on this bus".into()))?;
-        let (pubsub, _) = shm.pubsub::<M::Sample>(key)?;
-        let subscriber = pubsub
+        let subscriber = shm
+            .pubsub::<M::Sample>(key)?
             .subscriber_builder()
             .create()
             .map_err(|e| shm_err("subscriber")(format!("{e:?}")))?;
@@ -229,95 +242,109 @@ impl Bus {
         use_shm: bool,
     ) -> Result<HotSubscriber<M>, TransportError> {
         let (tx, rx) = mpsc::channel::<Received<M>>(1024);
-        let stop = Arc::new(AtomicBool::new(false));
         let refused = Arc::new(AtomicU64::new(0));
+        let zenoh = self
+            .hot_into(key, use_shm, Arc::new(tx), refused.clone())
+            .await?;
+        Ok(HotSubscriber {
+            rx,
+            refused,
+            _zenoh: zenoh,
+        })
+    }
+
+    /// Delivers the hot stream on `key` into `sink` from both sides (shared memory only when
+    /// `use_shm` and `key` is exact), each sample once; samples refused are counted in
+    /// `refused`. The stream lasts as long as the returned zenoh subscriber and the sink is
+    /// open.
+    pub(crate) async fn hot_into<M: HotMessage>(
+        &self,
+        key: &str,
+        use_shm: bool,
+        sink: Arc<dyn Sink<M>>,
+        refused: Arc<AtomicU64>,
+    ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
         let exact = !key.contains('*');
         let shm = self.shm().filter(|_| exact && use_shm);
         let local_shm = shm.is_some();
-        let mut reader = None;
         if let Some(shm) = shm {
-            {
-                let (pubsub, event) = shm.pubsub::<M::Sample>(key)?;
-                let subscriber = pubsub
-                    .subscriber_builder()
-                    .create()
-                    .map_err(|e| shm_err("subscriber")(format!("{e:?}")))?;
-                let listener = event
-                    .listener_builder()
-                    .create()
-                    .map_err(|e| shm_err("listener")(format!("{e:?}")))?;
-                reader = Some(spawn_shm_reader::<M>(
+            let subscriber = shm
+                .pubsub::<M::Sample>(key)?
+                .subscriber_builder()
+                .create()
+                .map_err(|e| shm_err("subscriber")(format!("{e:?}")))?;
+            shm.read(Stream {
+                event: event_of(key),
+                drain: Box::new(ShmDrain::<M> {
                     subscriber,
-                    listener,
-                    tx.clone(),
-                    stop.clone(),
-                    refused.clone(),
-                    key.to_owned(),
-                )?);
-            }
+                    sink: sink.clone(),
+                    refused: refused.clone(),
+                    key: key.to_owned(),
+                }),
+            })?;
         }
         let host = host_id();
-        let ztx = tx;
-        let zrefused = refused.clone();
-        let subscriber = self
-            .session()
+        self.session()
             .declare_subscriber(key.to_owned())
             .callback(move |sample| {
                 if local_shm && parse_attachment(sample.attachment()) == Some((host, true)) {
                     return; // delivered zero-copy
                 }
                 match wire::decode_marked::<M>(&sample.payload().to_bytes(), sample.encoding()) {
-                    Ok((message, _)) => {
-                        if ztx.try_send(Received { message, via_shm: false }).is_err() {
-                            debug!("hot subscriber full; sample dropped");
-                        }
-                    }
+                    Ok((message, _)) => sink.deliver(Received {
+                        message,
+                        via_shm: false,
+                    }),
                     Err(e) => {
-                        zrefused.fetch_add(1, Ordering::Relaxed);
+                        refused.fetch_add(1, Ordering::Relaxed);
                         warn!(key = %sample.key_expr(), cause = %e, "dropped a malformed hot sample")
                     }
                 }
             })
             .await
-            .map_err(zenoh_err("subscriber"))?;
-        Ok(HotSubscriber {
-            rx,
-            refused,
-            stop,
-            reader,
-            _zenoh: subscriber,
-        })
+            .map_err(zenoh_err("subscriber"))
     }
 }
 
-fn spawn_shm_reader<M: HotMessage>(
+/// Where the messages of a hot stream go, from both sides.
+pub(crate) trait Sink<M>: Send + Sync + 'static {
+    /// Hands `received` on; when there is no room it is dropped (and logged).
+    fn deliver(&self, received: Received<M>);
+    /// Whether nobody reads any more.
+    fn closed(&self) -> bool;
+}
+
+impl<M: Send + 'static> Sink<M> for mpsc::Sender<Received<M>> {
+    fn deliver(&self, received: Received<M>) {
+        if self.try_send(received).is_err() {
+            debug!("hot subscriber full; sample dropped");
+        }
+    }
+
+    fn closed(&self) -> bool {
+        self.is_closed()
+    }
+}
+
+/// One stream's iceoryx2 subscriber, drained by the process's reader thread into its sink.
+struct ShmDrain<M: HotMessage> {
     subscriber: Subscriber<S, M::Sample, ()>,
-    listener: Listener<S>,
-    tx: mpsc::Sender<Received<M>>,
-    stop: Arc<AtomicBool>,
+    sink: Arc<dyn Sink<M>>,
     refused: Arc<AtomicU64>,
     key: String,
-) -> Result<std::thread::JoinHandle<()>, TransportError> {
-    std::thread::Builder::new()
-        .name("shm-reader".into())
-        .spawn(move || {
-            while !stop.load(Ordering::Relaxed) && !tx.is_closed() {
-                while let Some(message) = receive::<M>(&subscriber, &key, &refused) {
-                    if tx
-                        .try_send(Received {
-                            message,
-                            via_shm: true,
-                        })
-                        .is_err()
-                    {
-                        debug!("hot subscriber full; sample dropped");
-                    }
-                }
-                if let Err(e) = listener.timed_wait(|_| {}, Duration::from_millis(50)) {
-                    warn!(%key, cause = ?e, "iceoryx2 listener");
-                    std::thread::sleep(Duration::from_millis(50));
-                }
-            }
-        })
-        .map_err(|e| shm_err("reader thread")(e.to_string()))
+}
+
+impl<M: HotMessage> Drain for ShmDrain<M> {
+    fn drain(&mut self) -> bool {
+        if self.sink.closed() {
+            return false;
+        }
+        while let Some(message) = receive::<M>(&self.subscriber, &self.key, &self.refused) {
+            self.sink.deliver(Received {
+                message,
+                via_shm: true,
+            });
+        }
+        true
+    }
 }

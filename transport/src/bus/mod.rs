@@ -8,6 +8,7 @@
 pub mod hot;
 pub mod plan;
 pub mod stream;
+pub(crate) mod wake;
 
 use std::time::Duration;
 
@@ -52,7 +53,7 @@ impl Bus {
         debug!(namespace = %config.namespace, zid = %session.zid(), "zenoh session open");
         let shm = if config.shm {
             match Shm::with_peers(config.shm_peers) {
-                Ok(shm) => Some(shm),
+                Ok(shm) => Some(shm.in_namespace(keys.root())),
                 Err(e) => {
                     tracing::warn!(cause = %e, "iceoryx2 unavailable: hot streams go through zenoh only");
                     None
