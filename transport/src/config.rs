@@ -186,6 +186,19 @@ impl TransportConfig {
                 c
             }
         };
+        if self.zenoh_config.is_none() {
+            // A fleet starts all its processes at once: with one agent per robot, more of them
+            // may knock at the launcher's router than zenoh lets wait (100), and on a loaded
+            // host a handshake takes longer than its default 10 s.
+            let pending = (2 * self.shm_peers).max(100);
+            for (key, value) in [
+                ("transport/unicast/accept_pending", pending.to_string()),
+                ("transport/unicast/accept_timeout", "30000".to_owned()),
+                ("transport/unicast/open_timeout", "30000".to_owned()),
+            ] {
+                config.insert_json5(key, &value).map_err(cfg_err)?;
+            }
+        }
         let mode = match (self.mode, &self.zenoh_config) {
             (Some(mode), _) => Some(mode),
             (None, None) => Some(ZenohMode::Peer),
@@ -291,6 +304,16 @@ mod tests {
         assert_eq!(
             json(&p, Role::Agent, "connect/endpoints"),
             format!(r#"["{DEFAULT_ENDPOINT}"]"#)
+        );
+        let mut big = TransportConfig::new("ns");
+        big.shm_peers = 212;
+        assert_eq!(
+            json(&big, Role::Client, "transport/unicast/accept_pending"),
+            "424"
+        );
+        assert_eq!(
+            json(&p, Role::Client, "transport/unicast/accept_pending"),
+            "100"
         );
         assert!("router".parse::<ZenohMode>() == Ok(ZenohMode::Router));
         assert!("hub".parse::<ZenohMode>().is_err());
