@@ -87,7 +87,8 @@ impl Drop for WakeHold {
 /// Receives one hot stream from both sides, each sample once.
 ///
 /// Dropping it closes its channel: the process's reader thread lets its iceoryx2 subscriber go
-/// within one sweep, and at the latest when the [`Bus`] closes.
+/// the next time it looks at the stream (a wake-up of it, or a sweep: within 500 ms), and at the
+/// latest when the [`Bus`] closes.
 pub struct HotSubscriber<M: HotMessage> {
     rx: mpsc::Receiver<Received<M>>,
     refused: Arc<AtomicU64>,
