@@ -108,8 +108,11 @@ pub fn half_planes(
             let unit = if w_len > EPS {
                 w / w_len
             } else {
-                // Exactly on top of each other with equal velocities: any direction will do,
-                // as long as both robots pick opposite ones (by their relative position).
+                // The relative velocity closes exactly the overlap in one step (for instance
+                // both robots on one spot with equal velocities): no direction is better, and
+                // this one is arbitrary. Both robots of such a pair pick +x, so this plane alone
+                // does not separate them; their preferred velocities, towards their own goals,
+                // make the next relative velocity differ.
                 Vector::new(1.0, 0.0)
             };
             (Vector::new(unit.y, -unit.x), unit * (r / dt - w_len))
