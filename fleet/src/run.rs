@@ -314,10 +314,9 @@ async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetErr
         heard(i, Event::Tick)
     });
     if scenario.run.restart == RestartPolicy::OnFailure {
-        heard_on.add_hot(
-            bus.hot_observer::<TrackBatch>(&keys.tracks()).await?,
-            Heard::Tracks,
-        );
+        heard_on
+            .observe_hot_stream::<TrackBatch>(bus, &keys.tracks(), Heard::Tracks)
+            .await?;
     }
     Ok(heard_on)
 }

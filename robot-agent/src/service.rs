@@ -161,10 +161,9 @@ impl Subscriptions {
     async fn open(bus: &Bus, peer_ids: &[String]) -> Result<Self, AgentError> {
         let keys = bus.keys();
         let mut inputs = FanIn::new(4096);
-        inputs.add_hot(
-            bus.hot_subscriber::<TrackBatch>(&keys.tracks()).await?,
-            Input::Tracks,
-        );
+        inputs
+            .add_hot_stream::<TrackBatch>(bus, &keys.tracks(), Input::Tracks)
+            .await?;
         inputs
             .add_robot_states(bus, peer_ids.iter().map(String::as_str), Input::Peer)
             .await?;

@@ -2,10 +2,10 @@
 //!
 //! The agent, the simulator and the launcher each subscribe to one stream per robot (and a few
 //! others) and handle everything in one loop. A `FanIn` forwards each subscription into a
-//! bounded channel through a task of its own [`JoinSet`], so the readers stop when the `FanIn`
-//! is dropped, and nothing is left running. The robot states, one stream per robot, skip the
-//! task: both halves of each stream (the process's shared-memory reader and the zenoh
-//! callback) put them straight into the channel, which saves a task wake-up per state.
+//! bounded channel, so that nothing is left running once the `FanIn` is dropped. A zenoh
+//! stream goes through a task of its own [`JoinSet`]; a hot stream (tracks, robot states) has
+//! no task: both its halves (the process's shared-memory reader and the zenoh callback) put
+//! its messages straight into the channel, which saves a task wake-up per message.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -15,7 +15,7 @@ use proto::msg::RobotState;
 use tokio::sync::mpsc;
 use tokio::task::JoinSet;
 
-use crate::bus::hot::{HotSubscriber, Received, Sink};
+use crate::bus::hot::{Received, Sink};
 use crate::bus::stream::{Inbox, Incoming};
 use crate::shm::HotMessage;
 use crate::{Bus, TransportError};
@@ -25,8 +25,8 @@ pub struct FanIn<T> {
     tx: mpsc::Sender<T>,
     rx: mpsc::Receiver<T>,
     readers: JoinSet<()>,
-    /// The zenoh halves of the streams delivered straight into `tx`, with no task between
-    /// ([`FanIn::add_robot_states`]); their shared-memory halves stop with `stopped`.
+    /// The zenoh halves of the hot streams delivered straight into `tx`, with no task between;
+    /// their shared-memory halves stop with `stopped`.
     direct: Vec<zenoh::pubsub::Subscriber<()>>,
     stopped: Arc<AtomicBool>,
     /// The refusal counters of the hot subscriptions.
@@ -53,19 +53,6 @@ impl<T: Send + 'static> FanIn<T> {
             stopped: Arc::new(AtomicBool::new(false)),
             refused: Vec::new(),
         }
-    }
-
-    /// Forwards every message of a hot subscription, wrapped by `wrap`.
-    pub fn add_hot<M: HotMessage>(&mut self, mut subscriber: HotSubscriber<M>, wrap: fn(M) -> T) {
-        self.refused.push(subscriber.refused());
-        let tx = self.tx.clone();
-        self.readers.spawn(async move {
-            while let Some(r) = subscriber.recv().await {
-                if tx.send(wrap(r.message)).await.is_err() {
-                    break;
-                }
-            }
-        });
     }
 
     /// Forwards every sample of a zenoh subscription, well-formed or not, wrapped by `wrap`.
@@ -144,17 +131,58 @@ impl<T: Send + 'static> FanIn<T> {
         use_shm: bool,
     ) -> Result<(), TransportError> {
         let keys: &Keys = bus.keys();
+        let keys = ids
+            .into_iter()
+            .map(|id| keys.robot_state(id))
+            .collect::<Result<Vec<_>, _>>()?;
+        self.hot_streams(bus, &keys, wrap, use_shm).await
+    }
+
+    /// Forwards every message of the hot stream on `key` (shared memory for an exact key on
+    /// this host, zenoh otherwise, each sample once), wrapped by `wrap`.
+    ///
+    /// # Errors
+    /// A subscription that cannot be made.
+    pub async fn add_hot_stream<M: HotMessage>(
+        &mut self,
+        bus: &Bus,
+        key: &str,
+        wrap: fn(M) -> T,
+    ) -> Result<(), TransportError> {
+        self.hot_streams(bus, &[key.to_owned()], wrap, true).await
+    }
+
+    /// As [`FanIn::add_hot_stream`], through zenoh alone ([`Bus::hot_observer`]).
+    ///
+    /// # Errors
+    /// A subscription that cannot be made.
+    pub async fn observe_hot_stream<M: HotMessage>(
+        &mut self,
+        bus: &Bus,
+        key: &str,
+        wrap: fn(M) -> T,
+    ) -> Result<(), TransportError> {
+        self.hot_streams(bus, &[key.to_owned()], wrap, false).await
+    }
+
+    /// Delivers the hot streams on `keys` straight into the channel, from both halves.
+    async fn hot_streams<M: HotMessage>(
+        &mut self,
+        bus: &Bus,
+        keys: &[String],
+        wrap: fn(M) -> T,
+        use_shm: bool,
+    ) -> Result<(), TransportError> {
         let refused = Arc::new(AtomicU64::new(0));
         self.refused.push(refused.clone());
-        let sink: Arc<dyn Sink<RobotState>> = Arc::new(Wrapped {
+        let sink: Arc<dyn Sink<M>> = Arc::new(Wrapped {
             tx: self.tx.clone(),
             wrap,
             stopped: self.stopped.clone(),
         });
-        for id in ids {
-            let key = keys.robot_state(id)?;
+        for key in keys {
             self.direct.push(
-                bus.hot_into(&key, use_shm, sink.clone(), refused.clone())
+                bus.hot_into(key, use_shm, sink.clone(), refused.clone())
                     .await?,
             );
         }
