@@ -12,6 +12,8 @@
 //!   polygon predicates that validation needs.
 //! - [`world`]: [`CollisionWorld`], the inflated obstacles behind a BVH broad phase and the
 //!   world bounds, with segment, polyline and point queries.
+//! - [`motion`]: how a robot base moves: unicycle or holonomic, its limits, the dynamic
+//!   window and one step of motion, shared by the simulator, bases and agents.
 //! - `figure` (feature `figure`): an SVG chart of the map, one palette, one legend.
 //!
 //! The whole workspace uses `f64` (parry2d-f64); points are `[x, y]` arrays ([`Point`]) in
@@ -20,6 +22,7 @@
 
 #[cfg(feature = "figure")]
 pub mod figure;
+pub mod motion;
 pub mod obstacle;
 pub mod shape;
 pub mod world;

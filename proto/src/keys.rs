@@ -148,6 +148,35 @@ impl Keys {
         Ok(format!("{}/robots/{id}/path", self.root))
     }
 
+    /// A robot's velocity commands, from its agent to its base:
+    /// `fleet/<ns>/robots/<id>/cmd`.
+    ///
+    /// # Errors
+    /// [`InvalidName`] for a bad robot id.
+    pub fn robot_cmd(&self, id: &str) -> Result<String, InvalidName> {
+        check("robot id", id)?;
+        Ok(format!("{}/robots/{id}/cmd", self.root))
+    }
+
+    /// Every robot's velocity commands: `fleet/<ns>/robots/*/cmd`.
+    pub fn all_robot_cmds(&self) -> String {
+        format!("{}/robots/*/cmd", self.root)
+    }
+
+    /// A robot's odometry, from whatever moves it: `fleet/<ns>/robots/<id>/odom`.
+    ///
+    /// # Errors
+    /// [`InvalidName`] for a bad robot id.
+    pub fn robot_odom(&self, id: &str) -> Result<String, InvalidName> {
+        check("robot id", id)?;
+        Ok(format!("{}/robots/{id}/odom", self.root))
+    }
+
+    /// Every robot's odometry: `fleet/<ns>/robots/*/odom`.
+    pub fn all_robot_odom(&self) -> String {
+        format!("{}/robots/*/odom", self.root)
+    }
+
     /// Every robot's global path: `fleet/<ns>/robots/*/path`.
     pub fn all_robot_paths(&self) -> String {
         format!("{}/robots/*/path", self.root)
@@ -196,6 +225,10 @@ pub enum Topic {
     RobotPath,
     /// `planner/exchanges`: [`crate::msg::PlanExchange`].
     PlanExchange,
+    /// `robots/<id>/cmd`: [`crate::msg::VelocityCommand`].
+    RobotCmd,
+    /// `robots/<id>/odom`: [`crate::msg::Odometry`].
+    RobotOdom,
 }
 
 impl Keys {
@@ -212,6 +245,8 @@ impl Keys {
             ["detections", source, ..] if !source.is_empty() => Some(Topic::Detections),
             ["robots", id, "state"] if !id.is_empty() => Some(Topic::RobotState),
             ["robots", id, "path"] if !id.is_empty() => Some(Topic::RobotPath),
+            ["robots", id, "cmd"] if !id.is_empty() => Some(Topic::RobotCmd),
+            ["robots", id, "odom"] if !id.is_empty() => Some(Topic::RobotOdom),
             _ => None,
         }
     }
@@ -220,6 +255,13 @@ impl Keys {
     pub fn everything(&self) -> String {
         format!("{}/**", self.root)
     }
+}
+
+/// The robot id of a key `fleet/<ns>/robots/<id>/<what>`; `None` for another key.
+pub fn robot_of(key: &str) -> Option<&str> {
+    let mut parts = key.rsplit('/');
+    let (_what, id, robots) = (parts.next()?, parts.next()?, parts.next()?);
+    (robots == "robots" && !id.is_empty()).then_some(id)
 }
 
 /// The id at the end of a liveliness key `fleet/<ns>/alive/<role>/<id>`.

@@ -10,6 +10,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use map::motion::{Pose, Twist};
 use map::{Obstacle, Point};
 
 use crate::settings::{Algorithm, UnknownAlgorithm};
@@ -535,6 +536,116 @@ impl RobotState {
             Some(end) => validate::finite("arc", end),
             None => Ok(()),
         }
+    }
+}
+
+/// A velocity command for one robot's base (`fleet/<ns>/robots/<id>/cmd`), published by its
+/// agent every tick: a body-frame twist, as a ROS `geometry_msgs/Twist`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct VelocityCommand {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// The robot.
+    pub robot: String,
+    /// Seconds on the fleet clock: the time of the odometry it answers.
+    pub stamp: f64,
+    /// `[v_forward, v_left]`, units/s in the body frame (a unicycle's `v_left` is 0).
+    pub linear: Point,
+    /// Turn rate, rad/s counter-clockwise.
+    pub angular: f64,
+}
+message!(VelocityCommand, "VelocityCommand", VelocityCommand::check_values);
+
+impl VelocityCommand {
+    /// The command as a twist.
+    pub fn twist(&self) -> Twist {
+        Twist {
+            forward: self.linear[0],
+            left: self.linear[1],
+            angular: self.angular,
+        }
+    }
+
+    /// Robot `robot`'s command `twist` at fleet time `stamp`.
+    pub fn new(robot: &str, stamp: f64, twist: Twist) -> VelocityCommand {
+        VelocityCommand {
+            version: PROTOCOL_VERSION,
+            robot: robot.to_owned(),
+            stamp,
+            linear: [twist.forward, twist.left],
+            angular: twist.angular,
+        }
+    }
+
+    fn check_values(&self) -> Result<(), Invalid> {
+        validate::ensure(!self.robot.is_empty(), "robot", || {
+            "must not be empty".into()
+        })?;
+        validate::all_finite([("stamp", self.stamp), ("angular", self.angular)])?;
+        validate::finite("linear", &self.linear)
+    }
+}
+
+/// Where one robot's base is and how it moves (`fleet/<ns>/robots/<id>/odom`), published by
+/// whatever moves it (the simulator, a base driver): a pose in the scenario's map frame and a
+/// body-frame twist, as a ROS `nav_msgs/Odometry`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Odometry {
+    /// Protocol version.
+    #[serde(default = "current_version")]
+    pub version: u32,
+    /// The robot.
+    pub robot: String,
+    /// Seconds on the fleet clock.
+    pub stamp: f64,
+    /// `[x, y, heading]`: position and heading (radians from the x axis) in the map frame.
+    pub pose: [f64; 3],
+    /// `[v_forward, v_left]`, units/s in the body frame.
+    pub linear: Point,
+    /// Turn rate, rad/s counter-clockwise.
+    pub angular: f64,
+}
+message!(Odometry, "Odometry", Odometry::check_values);
+
+impl Odometry {
+    /// Robot `robot` at `pose` with `twist` at fleet time `stamp`.
+    pub fn new(robot: &str, stamp: f64, pose: Pose, twist: Twist) -> Odometry {
+        Odometry {
+            version: PROTOCOL_VERSION,
+            robot: robot.to_owned(),
+            stamp,
+            pose: [pose.x, pose.y, pose.heading],
+            linear: [twist.forward, twist.left],
+            angular: twist.angular,
+        }
+    }
+
+    /// Its pose.
+    pub fn pose(&self) -> Pose {
+        Pose {
+            x: self.pose[0],
+            y: self.pose[1],
+            heading: self.pose[2],
+        }
+    }
+
+    /// Its twist.
+    pub fn twist(&self) -> Twist {
+        Twist {
+            forward: self.linear[0],
+            left: self.linear[1],
+            angular: self.angular,
+        }
+    }
+
+    fn check_values(&self) -> Result<(), Invalid> {
+        validate::ensure(!self.robot.is_empty(), "robot", || {
+            "must not be empty".into()
+        })?;
+        validate::all_finite([("stamp", self.stamp), ("angular", self.angular)])?;
+        validate::finite("pose", &self.pose)?;
+        validate::finite("linear", &self.linear)
     }
 }
 

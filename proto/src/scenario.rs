@@ -7,6 +7,7 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
+use map::motion::{Kinematics, Limits};
 use map::world::Placement;
 use map::{CollisionWorld, Obstacle, ObstacleShape, Point, Vector, to_vector};
 use serde::{Deserialize, Serialize};
@@ -122,9 +123,59 @@ pub struct Robot {
     /// `[planner] clearance` when absent.
     #[serde(default)]
     pub clearance: Option<f64>,
+    /// How its base moves: `unicycle` (a differential drive, the default) or `holonomic`.
+    #[serde(default)]
+    pub kinematics: Kinematics,
+    /// Largest rise of its speed per second (units/s²); default `speed / 0.5 s`.
+    #[serde(default)]
+    pub max_accel: Option<f64>,
+    /// Largest fall of its speed per second, braking (units/s²); default `speed / 0.25 s`.
+    #[serde(default)]
+    pub max_decel: Option<f64>,
+    /// Largest turn rate (rad/s); default 2.5.
+    #[serde(default)]
+    pub max_yaw_rate: Option<f64>,
+    /// Largest change of its turn rate per second (rad/s²); default 10.
+    #[serde(default)]
+    pub max_yaw_accel: Option<f64>,
+    /// Seconds of fleet time a velocity command holds: without a newer one the base brakes
+    /// to a stop (its watchdog); default 0.5.
+    #[serde(default = "default_cmd_timeout")]
+    pub cmd_timeout: f64,
+}
+
+/// Default turn rate limit, rad/s.
+pub const DEFAULT_YAW_RATE: f64 = 2.5;
+/// Default turn acceleration limit, rad/s².
+pub const DEFAULT_YAW_ACCEL: f64 = 10.0;
+
+fn default_cmd_timeout() -> f64 {
+    0.5
 }
 
 impl Robot {
+    /// What its base can do: the limits of the scenario, else the defaults.
+    pub fn limits(&self) -> Limits {
+        Limits {
+            kinematics: self.kinematics,
+            speed: self.speed,
+            max_accel: self.max_accel.unwrap_or(self.speed / 0.5),
+            max_decel: self.max_decel.unwrap_or(self.speed / 0.25),
+            max_yaw_rate: self.max_yaw_rate.unwrap_or(DEFAULT_YAW_RATE),
+            max_yaw_accel: self.max_yaw_accel.unwrap_or(DEFAULT_YAW_ACCEL),
+        }
+    }
+
+    /// The heading it starts with: towards its goal (along x when they coincide).
+    pub fn start_heading(&self) -> f64 {
+        let d = [self.goal[0] - self.start[0], self.goal[1] - self.start[1]];
+        if d[0] == 0.0 && d[1] == 0.0 {
+            0.0
+        } else {
+            d[1].atan2(d[0])
+        }
+    }
+
     /// The margin it keeps from static obstacles: its own `clearance`, else the fleet's
     /// default of `[planner]`.
     pub fn clearance_in(&self, scenario: &Scenario) -> f64 {
@@ -268,6 +319,17 @@ impl Robot {
         if let Some(c) = self.clearance {
             validate::non_negative("clearance", c)?;
         }
+        for (field, v) in [
+            ("max_accel", self.max_accel),
+            ("max_decel", self.max_decel),
+            ("max_yaw_rate", self.max_yaw_rate),
+            ("max_yaw_accel", self.max_yaw_accel),
+        ] {
+            if let Some(v) = v {
+                validate::positive(field, v)?;
+            }
+        }
+        validate::positive("cmd_timeout", self.cmd_timeout)?;
         validate::finite("start", &self.start)?;
         validate::finite("goal", &self.goal)
     }

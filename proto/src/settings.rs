@@ -179,6 +179,10 @@ pub struct Sensors {
     /// Seed of the noise and the dropout.
     #[serde(default = "default_seed")]
     pub seed: u64,
+    /// Standard deviation of the Gaussian noise the simulator adds to each coordinate of the
+    /// odometry pose it publishes (the heading gets a tenth of it, in radians).
+    #[serde(default)]
+    pub odom_noise: f64,
 }
 
 fn default_rate() -> f64 {
@@ -197,6 +201,7 @@ impl Default for Sensors {
             dropout: 0.0,
             ids: false,
             seed: default_seed(),
+            odom_noise: 0.0,
         }
     }
 }
@@ -209,6 +214,7 @@ impl Sensors {
             || format!("must be in (0, 1000], got {}", self.rate_hz),
         )?;
         validate::non_negative("noise_std", self.noise_std)?;
+        validate::non_negative("odom_noise", self.odom_noise)?;
         validate::ensure((0.0..=1.0).contains(&self.dropout), "dropout", || {
             format!("must be in [0, 1], got {}", self.dropout)
         })

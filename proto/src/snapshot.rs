@@ -12,7 +12,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::msg::{Message, PROTOCOL_VERSION, Plan, RobotState, TrackBatch};
+use crate::msg::{
+    Message, Odometry, PROTOCOL_VERSION, Plan, RobotState, TrackBatch, VelocityCommand,
+};
 use crate::validate::{self, Invalid};
 
 /// Why a snapshot cannot be written or read.
@@ -60,12 +62,28 @@ pub struct Snapshot {
     pub paths: Vec<Plan>,
     /// The latest track batch.
     pub tracks: Option<TrackBatch>,
+    /// The latest odometry of each robot, by robot id.
+    #[serde(default)]
+    pub odometry: Vec<Odometry>,
+    /// The latest velocity command of each robot, by robot id.
+    #[serde(default)]
+    pub commands: Vec<VelocityCommand>,
 }
 
 impl Snapshot {
     /// The latest state of robot `id`.
     pub fn state(&self, id: &str) -> Option<&RobotState> {
         self.states.iter().find(|s| s.robot == id)
+    }
+
+    /// The latest odometry of robot `id`.
+    pub fn odometry(&self, id: &str) -> Option<&Odometry> {
+        self.odometry.iter().find(|o| o.robot == id)
+    }
+
+    /// The latest command of robot `id`.
+    pub fn command(&self, id: &str) -> Option<&VelocityCommand> {
+        self.commands.iter().find(|c| c.robot == id)
     }
 
     /// The latest path of robot `id`.
@@ -96,6 +114,8 @@ impl Snapshot {
         validate::non_negative("stamp", self.stamp)?;
         validate::each("states", &self.states, Message::check)?;
         validate::each("paths", &self.paths, Message::check)?;
+        validate::each("odometry", &self.odometry, Message::check)?;
+        validate::each("commands", &self.commands, Message::check)?;
         if let Some(tracks) = &self.tracks {
             tracks.check()?;
         }
@@ -163,6 +183,8 @@ mod tests {
             states: vec![state("r1", 4.2), state("r2", 4.1)],
             paths: Vec::new(),
             tracks: None,
+            odometry: Vec::new(),
+            commands: Vec::new(),
         };
         snapshot.save(&file).expect("save");
         let back = Snapshot::load(&file).expect("load");

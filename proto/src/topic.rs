@@ -8,7 +8,8 @@ use serde_json::Value;
 use crate::codec::{self, CodecError, WireEncoding};
 use crate::keys::Topic;
 use crate::msg::{
-    Clock, DetectionBatch, GroundTruth, Message, Plan, PlanExchange, RobotState, TrackBatch,
+    Clock, DetectionBatch, GroundTruth, Message, Odometry, Plan, PlanExchange, RobotState, TrackBatch,
+    VelocityCommand,
 };
 
 /// A message of a topic, decoded, checked and turned into JSON.
@@ -31,6 +32,8 @@ macro_rules! by_topic {
             Topic::RobotState => $f::<RobotState>($($arg),*),
             Topic::RobotPath => $f::<Plan>($($arg),*),
             Topic::PlanExchange => $f::<PlanExchange>($($arg),*),
+            Topic::RobotCmd => $f::<VelocityCommand>($($arg),*),
+            Topic::RobotOdom => $f::<Odometry>($($arg),*),
         }
     };
 }
@@ -50,7 +53,15 @@ macro_rules! stamped {
         })*
     };
 }
-stamped!(Clock, DetectionBatch, GroundTruth, TrackBatch, RobotState);
+stamped!(
+    Clock,
+    DetectionBatch,
+    GroundTruth,
+    TrackBatch,
+    RobotState,
+    VelocityCommand,
+    Odometry
+);
 
 /// The messages without a fleet-time stamp.
 macro_rules! unstamped {
@@ -94,7 +105,7 @@ fn check_json<M: Recorded>(json: &Value) -> Result<(), CodecError> {
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 7] = [
+    pub const ALL: [Topic; 9] = [
         Topic::Clock,
         Topic::Detections,
         Topic::Truth,
@@ -102,6 +113,8 @@ impl Topic {
         Topic::RobotState,
         Topic::RobotPath,
         Topic::PlanExchange,
+        Topic::RobotCmd,
+        Topic::RobotOdom,
     ];
 
     /// The name of its message type (`RobotState`, …): the schema's name in a recording.

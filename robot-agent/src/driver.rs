@@ -15,8 +15,12 @@
 //!    (stopped, or dodging back and forth in front of an obstacle it cannot pass), it asks for
 //!    a new global path.
 //!
-//! The same driver with no movers drives the initial path "without avoiding", which is how the
-//! launcher measures Table 5's first row.
+//! The driver never moves the robot itself: it reads where the robot is from its odometry
+//! ([`Driver::observe`]), decides the velocity it wants by the steps above, and returns the
+//! velocity command its base can follow in one tick ([`crate::control::track`], within the
+//! dynamic window of its [`Limits`]). [`simulate_tick`] closes the loop in process with the
+//! same motion model the simulator uses; with no movers it drives the initial path "without
+//! avoiding", which is how the launcher measures Table 5's first row.
 //!
 //! # Static clearance
 //! The robot keeps its `clearance` from static obstacles where it can: the path is planned
@@ -46,9 +50,10 @@
 //! robots of a symmetric crowd agree on who goes first without a coordinator.
 
 use map::CollisionWorld;
+use map::motion::{self, Kinematics, Limits, Pose, Twist};
 use map::to_vector;
 use parry2d_f64::math::Vector;
-use proto::msg::{PROTOCOL_VERSION, RobotMode, RobotState};
+use proto::msg::{Odometry, PROTOCOL_VERSION, RobotMode, RobotState};
 use proto::{Point, Robot, Scenario};
 
 use crate::morphin::{Morphin, Motion, Mover, Threat, assess};
@@ -129,6 +134,14 @@ pub struct Driver {
     /// [`PROGRESS`] closer to it.
     stall: Option<(f64, usize, f64)>,
     driven: f64,
+    /// What its base can do.
+    limits: Limits,
+    /// Its body-frame twist, from odometry.
+    twist: Twist,
+    /// The map-frame velocity it wants this tick.
+    wanted: Vector,
+    /// The fleet time of its latest odometry, if any came.
+    odometry_stamp: Option<f64>,
 }
 
 impl Driver {
@@ -151,7 +164,11 @@ impl Driver {
             path: Vec::new(),
             target: 0,
             position: start,
-            heading: d.y.atan2(d.x),
+            heading: if d.length() > 0.0 {
+                d.y.atan2(d.x)
+            } else {
+                0.0
+            },
             velocity: Vector::ZERO,
             mode: RobotMode::Idle,
             arc: None,
@@ -161,7 +178,54 @@ impl Driver {
             yield_until: f64::NEG_INFINITY,
             stall: None,
             driven: 0.0,
+            limits: robot.limits(),
+            twist: Twist::ZERO,
+            wanted: Vector::ZERO,
+            odometry_stamp: None,
         }
+    }
+
+    /// What its base can do.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// Its pose.
+    pub fn pose(&self) -> Pose {
+        Pose {
+            x: self.position.x,
+            y: self.position.y,
+            heading: self.heading,
+        }
+    }
+
+    /// Its body-frame twist, as its odometry says.
+    pub fn twist(&self) -> Twist {
+        self.twist
+    }
+
+    /// The fleet time of the latest odometry it took, if any.
+    pub fn odometry_stamp(&self) -> Option<f64> {
+        self.odometry_stamp
+    }
+
+    /// Takes the robot's odometry: where it is and how it moves. The distance driven grows by
+    /// the way from the last pose.
+    pub fn observe(&mut self, odometry: &Odometry) {
+        self.observe_pose(odometry.stamp, odometry.pose(), odometry.twist());
+    }
+
+    /// [`Driver::observe`] of a pose and twist at fleet time `stamp`.
+    pub fn observe_pose(&mut self, stamp: f64, pose: Pose, twist: Twist) {
+        let p = Vector::new(pose.x, pose.y);
+        if self.odometry_stamp.is_some() {
+            self.driven += (p - self.position).length();
+        }
+        self.position = p;
+        self.heading = pose.heading;
+        self.twist = twist;
+        self.velocity = to_vector(twist.world(pose.heading));
+        self.odometry_stamp = Some(stamp);
     }
 
     /// The robot's id.
@@ -346,19 +410,41 @@ impl Driver {
         }
     }
 
-    /// One tick: from fleet time `t` to `t + dt`, knowing what is `around` it (at time `t`;
-    /// track radii not yet inflated by this robot's) and whether the input is `fresh`.
-    /// Returns the state at `t + dt`.
-    pub fn step(&mut self, t: f64, dt: f64, around: &Around, fresh: bool) -> RobotState {
-        let next = t + dt;
+    /// One tick at fleet time `t` (the time of its latest odometry), `dt` long, knowing what
+    /// is `around` it (at time `t`; track radii not yet inflated by this robot's) and whether
+    /// the input is `fresh`. Returns the velocity command for the tick, one its base can
+    /// follow, and its state at `t` (the pose of its odometry, what it wants, its mode).
+    pub fn step(&mut self, t: f64, dt: f64, around: &Around, fresh: bool) -> (Twist, RobotState) {
+        self.decide(t, dt, around, fresh);
+        let reverse = matches!(self.mode, RobotMode::Avoiding | RobotMode::Yielding);
+        let mut cmd = crate::control::track(
+            &self.limits,
+            self.heading,
+            self.twist,
+            self.wanted,
+            reverse,
+            dt,
+        );
+        // Never into a static obstacle: the arc the command makes, checked for one tick.
+        let next = motion::integrate(self.pose(), cmd, dt);
+        if !self
+            .map
+            .segment_free(self.position, Vector::new(next.x, next.y))
+        {
+            cmd = self.limits.reach(self.twist, Twist::ZERO, dt);
+        }
+        (cmd, self.state(t))
+    }
+
+    /// Steps 1–6: the velocity it wants this tick (`self.wanted`) and its mode.
+    fn decide(&mut self, t: f64, dt: f64, around: &Around, fresh: bool) {
         self.arc = None;
         self.intent = None;
+        self.wanted = Vector::ZERO;
         if self.path.is_empty() {
-            self.velocity = Vector::ZERO;
-            return self.state(next);
+            return;
         }
         if self.mode == RobotMode::Arrived {
-            self.velocity = Vector::ZERO;
             // At its goal, a robot still steps out of a mover's way; it comes back after.
             if fresh && !around.tracks.is_empty() {
                 let tracks = self.inflate(&around.tracks);
@@ -371,13 +457,13 @@ impl Driver {
                     self.stall = None;
                 }
             }
-            return self.state(next);
+            return;
         }
         if !fresh {
             // Stale input is unsafe input: stop where we are. Not "blocked": no replan.
             self.halt(RobotMode::Stopped);
             self.stall = None;
-            return self.state(next);
+            return;
         }
         self.rejoin();
         let d_c = self.morphin.settings().collision_distance;
@@ -410,16 +496,28 @@ impl Driver {
                 still >= d_c || still >= now - 1e-6
             };
             if clear || (to_goal.length() <= self.settings.arrive_tolerance && nothing_coming()) {
-                self.drive_to(self.goal, dt);
-                self.mode = RobotMode::Arrived;
-                self.velocity = Vector::ZERO;
-                return self.state(next);
+                // Arrived once it is there and can stop within the tick; until then it
+                // brakes onto the goal.
+                if to_goal.length() <= self.settings.arrive_tolerance
+                    && self.velocity.length() <= self.limits.max_decel * dt + 1e-9
+                {
+                    self.halt(RobotMode::Arrived);
+                } else {
+                    self.drive_to(self.goal, dt);
+                    self.mode = RobotMode::Following;
+                    self.note_progress(t);
+                }
+                return;
             }
         }
         let tracks = self.inflate(&around.tracks);
         let target = self.path[self.target];
         let to_target = target - self.position;
-        let step_len = (self.speed * dt).min(to_target.length());
+        let mut step_len = (self.speed * dt).min(to_target.length());
+        if self.target + 1 == self.path.len() {
+            // Towards the goal: no faster than it can brake to a stop on it.
+            step_len = step_len.min((2.0 * self.limits.max_decel * to_target.length()).sqrt() * dt);
+        }
         let dir = if to_target.length() > 0.0 {
             to_target / to_target.length()
         } else {
@@ -452,12 +550,21 @@ impl Driver {
             }
             _ => self.avoid(t, dt, target, &tracks, &planes, velocity),
         }
-        if self.velocity.length() < 0.25 * self.speed {
+        if self.velocity.length().max(self.wanted.length()) < 0.25 * self.speed {
             self.slow_since.get_or_insert(t);
         } else {
             self.slow_since = None;
         }
-        self.state(next)
+    }
+
+    /// How far its base may stray from the velocity it wants, for ORCA: a unicycle cannot
+    /// follow a sideways velocity at once (Alonso-Mora et al. 2010 add the tracking error to
+    /// the radius); a tick's travel at top speed bounds it.
+    fn tracking_error(&self, dt: f64) -> f64 {
+        match self.limits.kinematics {
+            Kinematics::Unicycle => self.limits.speed * dt,
+            Kinematics::Holonomic => 0.0,
+        }
     }
 
     /// The margins tried from static obstacles, largest first: the path's clearance, its
@@ -506,7 +613,7 @@ impl Driver {
         orca::half_planes(
             self.position,
             self.velocity,
-            self.radius,
+            self.radius + self.tracking_error(dt),
             &neighbours,
             self.settings.robot_horizon,
             dt,
@@ -710,39 +817,39 @@ impl Driver {
         }
     }
 
-    /// Drives `velocity` for `dt`.
-    fn drive_velocity(&mut self, velocity: Vector, dt: f64) {
-        let speed = velocity.length();
-        if speed <= 1e-12 {
-            self.velocity = Vector::ZERO;
-            return;
-        }
-        self.advance(velocity.y.atan2(velocity.x), speed * dt, dt);
+    /// Wants `velocity` this tick.
+    fn drive_velocity(&mut self, velocity: Vector, _dt: f64) {
+        self.wanted = velocity;
     }
 
+    /// Wants to go `length` along `heading` this tick.
     fn advance(&mut self, heading: f64, length: f64, dt: f64) {
         let dir = Vector::new(heading.cos(), heading.sin());
-        self.position += dir * length;
-        self.heading = heading;
-        self.velocity = if dt > 0.0 {
+        self.wanted = if dt > 0.0 {
             dir * (length / dt)
         } else {
             Vector::ZERO
         };
-        self.driven += length;
     }
 
+    /// Wants to be at `p` at the end of the tick, no faster than its speed and than it can
+    /// brake to a stop on `p`.
     fn drive_to(&mut self, p: Vector, dt: f64) {
         let d = p - self.position;
         let len = d.length();
-        if len > 0.0 {
-            self.advance(d.y.atan2(d.x), len, dt);
+        if len <= 1e-12 || dt <= 0.0 {
+            self.wanted = Vector::ZERO;
+            return;
         }
-        self.position = p;
+        let speed = self
+            .speed
+            .min(len / dt)
+            .min((2.0 * self.limits.max_decel * len).sqrt());
+        self.wanted = d / len * speed;
     }
 
     fn halt(&mut self, mode: RobotMode) {
-        self.velocity = Vector::ZERO;
+        self.wanted = Vector::ZERO;
         self.mode = mode;
     }
 }
@@ -757,8 +864,28 @@ fn wrap(a: f64) -> f64 {
     }
 }
 
-/// Drives `waypoints` at the robot's speed with no movers, from fleet time 0 until arrival or
-/// `until`: the positions at every tick, starting with the start. Table 5's "initial path".
+/// One tick of `driver` in closed loop with the motion model its base follows (what the
+/// simulator does with its command): decides at `t`, moves to `t + dt`, observes. Returns the
+/// state at `t + dt`.
+pub fn simulate_tick(
+    driver: &mut Driver,
+    t: f64,
+    dt: f64,
+    around: &Around,
+    fresh: bool,
+) -> RobotState {
+    if driver.odometry_stamp.is_none() {
+        driver.odometry_stamp = Some(t);
+    }
+    let (cmd, _) = driver.step(t, dt, around, fresh);
+    let (pose, twist) = motion::step(driver.pose(), driver.twist, Some(cmd), &driver.limits, dt);
+    driver.observe_pose(t + dt, pose, twist);
+    driver.state(t + dt)
+}
+
+/// Drives `waypoints` at the robot's speed within its limits with no movers, from fleet time
+/// 0 until arrival or `until`: the positions at every tick, starting with the start. Table
+/// 5's "initial path".
 pub fn drive_without_avoiding(
     robot: &Robot,
     scenario: &Scenario,
@@ -773,7 +900,7 @@ pub fn drive_without_avoiding(
     let mut k = 0u64;
     while !driver.arrived() && (k as f64) * dt < until {
         let t = k as f64 * dt;
-        let s = driver.step(t, dt, &Around::default(), true);
+        let s = simulate_tick(&mut driver, t, dt, &Around::default(), true);
         out.push((s.stamp, s.position));
         k += 1;
     }
@@ -820,27 +947,28 @@ speed = 2.0
         d.set_path(&[[10.0, 50.0], [50.0, 70.0], [90.0, 50.0]], None);
         let mut t = 0.0;
         while !d.arrived() && t < 100.0 {
-            d.step(t, s.clock.step, &Around::default(), true);
+            simulate_tick(&mut d, t, s.clock.step, &Around::default(), true);
             t += s.clock.step;
         }
         assert!(d.arrived());
         let expected = 2.0 * (40.0f64.hypot(20.0));
         // Key points are taken within a step of reach, so a corner is cut by a little.
         assert!((d.driven() - expected).abs() < 1.0, "{}", d.driven());
-        assert!((t - d.driven() / 2.0).abs() < 0.2, "{t}");
+        // Speeding up, turning at the corner and braking onto the goal take a little time.
+        assert!(t - d.driven() / 2.0 > 0.0 && t - d.driven() / 2.0 < 1.5, "{t}");
     }
 
     #[test]
     fn stale_input_stops_it_and_fresh_input_resumes() {
         let (s, mut d) = open();
         d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
-        d.step(0.0, s.clock.step, &Around::default(), true);
+        simulate_tick(&mut d, 0.0, s.clock.step, &Around::default(), true);
         let at = d.position();
-        let st = d.step(0.1, s.clock.step, &Around::default(), false);
+        let st = simulate_tick(&mut d, 0.1, s.clock.step, &Around::default(), false);
         assert_eq!(st.mode, RobotMode::Stopped);
         assert_eq!(st.velocity, [0.0, 0.0]);
         assert_eq!(d.position(), at);
-        let st = d.step(0.2, s.clock.step, &Around::default(), true);
+        let st = simulate_tick(&mut d, 0.2, s.clock.step, &Around::default(), true);
         assert_eq!(st.mode, RobotMode::Following);
         assert!(d.position().x > at.x);
     }
@@ -861,13 +989,13 @@ speed = 2.0
         );
         let st = d.state(20.0);
         assert_eq!((st.position, st.heading), (last.position, last.heading));
-        let next = d.step(20.0, s.clock.step, &Around::default(), true);
+        let next = simulate_tick(&mut d, 20.0, s.clock.step, &Around::default(), true);
         assert!(next.position[0] > 50.0, "on towards the goal: {next:?}");
         let mut arrived = last.clone();
         arrived.mode = RobotMode::Arrived;
         d.resume(&path, None, &arrived);
         assert_eq!(
-            d.step(20.1, s.clock.step, &Around::default(), true).mode,
+            simulate_tick(&mut d, 20.1, s.clock.step, &Around::default(), true).mode,
             RobotMode::Arrived
         );
     }
@@ -894,7 +1022,7 @@ speed = 2.0
             velocity: Vector::new(-1.0, 0.0),
             radius: 2.0,
         };
-        let st = d.step(0.0, s.clock.step, &tracks(&[oncoming]), true);
+        let st = simulate_tick(&mut d, 0.0, s.clock.step, &tracks(&[oncoming]), true);
         assert_eq!(st.mode, RobotMode::Avoiding);
         assert!(st.position[1] < 50.0, "passes on the right: {st:?}");
         // Walls of movers all round: no arc, the robot stops and, blocked, wants a new path.
@@ -909,12 +1037,12 @@ speed = 2.0
             })
             .collect();
         let mut t = 0.1;
-        let st = d.step(t, s.clock.step, &tracks(&ring), true);
+        let st = simulate_tick(&mut d, t, s.clock.step, &tracks(&ring), true);
         assert_eq!(st.mode, RobotMode::Stopped);
         assert!(!d.wants_replan(t));
         while t < 3.2 {
             t += s.clock.step;
-            d.step(t, s.clock.step, &tracks(&ring), true);
+            simulate_tick(&mut d, t, s.clock.step, &tracks(&ring), true);
         }
         assert!(d.wants_replan(t));
     }
@@ -938,8 +1066,8 @@ speed = 2.0
         while !(da.arrived() && db.arrived()) {
             assert!(t < 200.0, "still not arrived: {da:?} {db:?}");
             let (pa, pb) = (da.as_peer(), db.as_peer());
-            da.step(t, 0.1, &peers(vec![pb]), true);
-            db.step(t, 0.1, &peers(vec![pa]), true);
+            simulate_tick(&mut da, t, 0.1, &peers(vec![pb]), true);
+            simulate_tick(&mut db, t, 0.1, &peers(vec![pa]), true);
             min = min.min((da.position() - db.position()).length() - 1.0);
             t += 0.1;
         }
@@ -1007,7 +1135,7 @@ speed = 2.0
                     })
                     .map(|(_, p)| p.clone())
                     .collect();
-                d.step(t, 0.1, &peers(others), true);
+                simulate_tick(d, t, 0.1, &peers(others), true);
             }
             t += 0.1;
             for (i, d) in drivers.iter().enumerate() {
@@ -1132,9 +1260,21 @@ speed = 2.0
             velocity: Vector::new(4.0, 0.0),
             radius: 1.0,
         };
-        let st = d.step(0.0, 0.1, &tracks(&[mover]), true);
+        let st = simulate_tick(&mut d, 0.0, 0.1, &tracks(&[mover]), true);
         assert_eq!(st.mode, RobotMode::Avoiding, "{st:?}");
-        assert!((st.position[1] - 50.0).abs() > 0.1, "moved aside: {st:?}");
+        // A unicycle heading east turns first, then drives out of the mover's way.
+        let mut closest = f64::INFINITY;
+        for k in 1..40 {
+            let t = f64::from(k) * 0.1;
+            let m = Mover {
+                position: mover.position + mover.velocity * t,
+                ..mover
+            };
+            simulate_tick(&mut d, t, 0.1, &tracks(&[m]), true);
+            closest = closest.min((d.position() - m.position).length() - 1.5);
+        }
+        assert!(closest > 0.0, "the mover hit it: {closest}");
+        assert!((d.position().y - 50.0).abs() > 1.0, "moved aside: {:?}", d.position());
     }
 
     #[test]
@@ -1142,7 +1282,7 @@ speed = 2.0
         let (s, mut d) = open();
         d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
         d.position = Vector::new(90.0, 50.0);
-        let st = d.step(0.0, s.clock.step, &Around::default(), true);
+        let st = simulate_tick(&mut d, 0.0, s.clock.step, &Around::default(), true);
         assert_eq!(st.mode, RobotMode::Arrived);
         // A mover drives along y = 50 over the goal, from the west at 1.5.
         let mut mover = Vector::new(75.0, 50.0);
@@ -1155,7 +1295,7 @@ speed = 2.0
                 velocity: Vector::new(1.5, 0.0),
                 radius: 1.0,
             };
-            let st = d.step(t, s.clock.step, &tracks(&[m]), true);
+            let st = simulate_tick(&mut d, t, s.clock.step, &tracks(&[m]), true);
             left |= st.mode != RobotMode::Arrived;
             closest = closest.min((d.position() - mover).length() - 1.0);
             mover.x += 1.5 * s.clock.step;
@@ -1164,7 +1304,7 @@ speed = 2.0
         assert!(left, "it never moved off its goal");
         assert!(closest > 0.5, "the mover came within {closest}");
         assert!(d.arrived(), "back on its goal: {:?}", d.state(t));
-        assert!((d.position() - d.goal()).length() < 1e-9);
+        assert!((d.position() - d.goal()).length() <= DriverSettings::default().arrive_tolerance);
     }
 
     #[test]
@@ -1183,7 +1323,7 @@ speed = 2.0
         let mut t = 0.0;
         let mut turned = false;
         for _ in 0..30 {
-            let st = d.step(t, 0.1, &Around::default(), true);
+            let st = simulate_tick(&mut d, t, 0.1, &Around::default(), true);
             assert_ne!(st.mode, RobotMode::Stopped, "{st:?}");
             assert!(st.position[0] <= 51.0 + 1e-6, "kept its clearance: {st:?}");
             turned |= st.mode == RobotMode::Avoiding && st.velocity[0] < 0.0;
@@ -1212,7 +1352,7 @@ speed = 2.0
                 velocity: Vector::new(-1.0, 0.0),
                 radius: 1.0,
             };
-            d.step(t, 0.1, &tracks(&[m]), true);
+            simulate_tick(&mut d, t, 0.1, &tracks(&[m]), true);
             mover.x -= 0.1;
             closest = closest.min(s.collision_world(0.0).clearance(d.position()) - 0.5);
             t += 0.1;

@@ -1,18 +1,20 @@
 //! The inputs of a tick and the barrier that waits for them.
 //!
-//! [`Inputs`] is what the agent knows of the world besides its own robots: the latest track
-//! batch and the last few states of every other robot. [`Barrier`] decides, on the lockstep
-//! clock, what a tick still waits for: the tracks of the tick when a sensor reading was due at
-//! it (by the scenario's `[sensors]` schedule, and only while a tracker is alive), and the
-//! state at the tick of every other robot whose agent is alive. An input that does not come in
+//! [`Inputs`] is what the agent knows of the world: the latest track batch, the last few
+//! states of every robot, and the latest odometry of its own. [`Barrier`] decides, on the
+//! lockstep clock, what a tick still waits for: the odometry of its robots at the tick, the
+//! tracks of the tick when a sensor reading was due at it (by the scenario's `[sensors]`
+//! schedule, and only while a tracker is alive), and the state of every other robot whose
+//! agent is alive at the tick before (its answer to that tick). An input that does not come in
 //! time is given up for that tick and not waited for again until it comes back. Both are
 //! plain data: the async loop in [`crate::service`] feeds them.
 
 use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 
-use proto::msg::{RobotState, TrackBatch};
+use proto::msg::{Odometry, RobotState, TrackBatch};
 use proto::settings::{ReadingSchedule, Sensors};
-use transport::Liveliness;
+use tracing::warn;
+use transport::{Incoming, Liveliness};
 
 /// Stamps this close count as equal.
 const STAMP_EPS: f64 = 1e-9;
@@ -21,12 +23,14 @@ const STAMP_EPS: f64 = 1e-9;
 const PEER_HISTORY: usize = 4;
 
 /// An input of a tick, as the fan-in of the agent's subscriptions delivers it.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub enum Input {
     /// A track batch from the tracker.
     Tracks(TrackBatch),
     /// Another robot's state.
     Peer(RobotState),
+    /// The odometry of a robot of this agent, as it came.
+    Odometry(Incoming<Odometry>),
 }
 
 /// What the agent knows of the world besides its own robots. The messages were checked when
@@ -41,6 +45,10 @@ pub struct Inputs {
     /// answered the tick being handled; its state at the tick is the one used, so that the
     /// outcome does not depend on who was faster.
     peers: BTreeMap<String, VecDeque<RobotState>>,
+    /// The latest odometry of each robot of this agent.
+    odometry: HashMap<String, Odometry>,
+    /// Odometry samples refused: undecodable, bad values, a robot other than its key's.
+    pub refused: u64,
 }
 
 impl Inputs {
@@ -63,7 +71,37 @@ impl Inputs {
                     }
                 }
             }
+            Input::Odometry(Incoming::Message { key, message }) => {
+                if proto::keys::robot_of(&key) != Some(message.robot.as_str()) {
+                    self.refused += 1;
+                    warn!(%key, robot = %message.robot, "refused odometry for another robot than its key's");
+                    return;
+                }
+                let newer = self
+                    .odometry
+                    .get(&message.robot)
+                    .is_none_or(|o| message.stamp > o.stamp);
+                if newer {
+                    self.odometry.insert(message.robot.clone(), message);
+                }
+            }
+            Input::Odometry(Incoming::Malformed { key, error }) => {
+                self.refused += 1;
+                warn!(%key, %error, "refused an odometry sample");
+            }
         }
+    }
+
+    /// The latest odometry of robot `id` (of this agent).
+    pub fn odometry(&self, id: &str) -> Option<&Odometry> {
+        self.odometry.get(id)
+    }
+
+    /// Whether robot `id`'s odometry of time `t` (or later) is in.
+    pub fn odometry_at(&self, id: &str, t: f64) -> bool {
+        self.odometry
+            .get(id)
+            .is_some_and(|o| o.stamp >= t - STAMP_EPS)
     }
 
     /// Whether the tracks of time `t` (or later) are in.
@@ -103,8 +141,10 @@ impl Inputs {
 /// What a tick still waits for.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Missing {
-    /// Peers whose state at the tick is not in.
+    /// Peers whose state of the tick before is not in.
     pub peers: Vec<String>,
+    /// Robots of this agent whose odometry at the tick is not in.
+    pub odometry: Vec<String>,
     /// The tick's tracks are due and not in.
     pub tracks: bool,
 }
@@ -112,7 +152,7 @@ pub struct Missing {
 impl Missing {
     /// Nothing is missing.
     pub fn is_empty(&self) -> bool {
-        self.peers.is_empty() && !self.tracks
+        self.peers.is_empty() && self.odometry.is_empty() && !self.tracks
     }
 }
 
@@ -142,6 +182,13 @@ pub struct Barrier {
     schedule: ReadingSchedule,
     /// Whether tracks are due at the tick being handled.
     want_tracks: bool,
+    /// How far behind the tick the peers' states are waited for: a peer answers tick `k`
+    /// with its state at `t_k`, so tick `k + 1` waits for that one.
+    peer_lag: f64,
+    /// The robots of this agent, whose odometry at the tick is waited for.
+    hosted: Vec<String>,
+    /// Robots of this agent whose odometry was given up, with the tick it was given up at.
+    late_odometry: HashMap<String, f64>,
 }
 
 impl Barrier {
@@ -157,7 +204,28 @@ impl Barrier {
             ticked: false,
             schedule: ReadingSchedule::new(sensors),
             want_tracks: false,
+            peer_lag: 0.0,
+            hosted: Vec::new(),
+            late_odometry: HashMap::new(),
         }
+    }
+
+    /// Waits for the peers' states `lag` seconds before the tick (none before time 0), and
+    /// for the odometry of the robots `hosted` at the tick.
+    pub fn with_odometry(mut self, lag: f64, hosted: Vec<String>) -> Barrier {
+        self.peer_lag = lag;
+        self.hosted = hosted;
+        self
+    }
+
+    /// The stamp of the peers' states tick `t` waits for; `None` before the first.
+    fn peer_time(&self, t: f64) -> Option<f64> {
+        let tp = t - self.peer_lag;
+        (tp >= -STAMP_EPS).then_some(tp)
+    }
+
+    fn odometry_missing(&self, id: &str, t: f64, inputs: &Inputs) -> bool {
+        !self.late_odometry.contains_key(id) && !inputs.odometry_at(id, t)
     }
 
     /// An agent's liveliness changed.
@@ -197,9 +265,14 @@ impl Barrier {
     pub fn waiting(&self, t: f64, inputs: &Inputs) -> bool {
         (self.want_tracks && !self.trackers_up.is_empty() && !inputs.tracks_at(t))
             || self
-                .peer_ids
+                .hosted
                 .iter()
-                .any(|id| self.peer_missing(id, t, inputs))
+                .any(|id| self.odometry_missing(id, t, inputs))
+            || self.peer_time(t).is_some_and(|tp| {
+                self.peer_ids
+                    .iter()
+                    .any(|id| self.peer_missing(id, tp, inputs))
+            })
     }
 
     fn peer_missing(&self, id: &str, t: f64, inputs: &Inputs) -> bool {
@@ -208,11 +281,21 @@ impl Barrier {
 
     /// What tick `t` still waits for, given `inputs`.
     pub fn missing(&self, t: f64, inputs: &Inputs) -> Missing {
-        Missing {
-            peers: self
+        let peers = match self.peer_time(t) {
+            Some(tp) => self
                 .peer_ids
                 .iter()
-                .filter(|id| self.peer_missing(id, t, inputs))
+                .filter(|id| self.peer_missing(id, tp, inputs))
+                .cloned()
+                .collect(),
+            None => Vec::new(),
+        };
+        Missing {
+            peers,
+            odometry: self
+                .hosted
+                .iter()
+                .filter(|id| self.odometry_missing(id, t, inputs))
                 .cloned()
                 .collect(),
             // Due at the tick, and a tracker is still alive to send them.
@@ -226,8 +309,11 @@ impl Barrier {
             self.tracks_late = Some(t);
             self.want_tracks = false;
         }
+        let tp = self.peer_time(t).unwrap_or(t);
         self.late_peers
-            .extend(missing.peers.into_iter().map(|id| (id, t)));
+            .extend(missing.peers.into_iter().map(|id| (id, tp)));
+        self.late_odometry
+            .extend(missing.odometry.into_iter().map(|id| (id, t)));
     }
 
     /// Ends a tick: inputs given up that have come since (those of the tick they were given
@@ -237,6 +323,8 @@ impl Barrier {
             self.tracks_late = None;
         }
         self.late_peers.retain(|id, g| !inputs.peer_at(id, *g));
+        self.late_odometry
+            .retain(|id, g| !inputs.odometry_at(id, *g));
     }
 }
 
@@ -336,6 +424,7 @@ mod tests {
             missing_at(&barrier, 0.1, &inputs),
             Missing {
                 peers: vec!["r2".into()],
+                odometry: Vec::new(),
                 tracks: false,
             },
             "no reading due at 0.1 s at 5 Hz"
@@ -363,6 +452,7 @@ mod tests {
             missing_at(&barrier, 0.4, &inputs),
             Missing {
                 peers: vec!["r2".into()],
+                odometry: Vec::new(),
                 tracks: true,
             },
             "back in the barrier once they came"
@@ -395,5 +485,44 @@ mod tests {
         fresh.follow_trackers(Liveliness::Up("tracker".into()));
         fresh.begin(0.0, &Inputs::default());
         assert!(missing_at(&fresh, 0.0, &Inputs::default()).tracks);
+    }
+
+    #[test]
+    fn a_tick_waits_for_its_robots_odometry_and_the_peers_answers_to_the_tick_before() {
+        let mut barrier = Barrier::new(vec!["r2".into()], &Sensors::default())
+            .with_odometry(0.1, vec!["r1".into()]);
+        barrier.follow_agents(Liveliness::Up("r2".into()));
+        let mut inputs = Inputs::default();
+        barrier.begin(0.0, &inputs);
+        assert_eq!(
+            missing_at(&barrier, 0.0, &inputs),
+            Missing {
+                peers: Vec::new(),
+                odometry: vec!["r1".into()],
+                tracks: false,
+            },
+            "no peer state before time 0"
+        );
+        let odom = |robot: &str, stamp: f64| {
+            Input::Odometry(Incoming::Message {
+                key: format!("fleet/ns/robots/{robot}/odom"),
+                message: Odometry::new(robot, stamp, Default::default(), Default::default()),
+            })
+        };
+        inputs.take(odom("r1", 0.0));
+        assert!(missing_at(&barrier, 0.0, &inputs).is_empty());
+        barrier.end(&inputs);
+        barrier.begin(0.1, &inputs);
+        inputs.take(odom("r1", 0.1));
+        assert_eq!(missing_at(&barrier, 0.1, &inputs).peers, vec!["r2"]);
+        inputs.take(Input::Peer(state("r2", 0.0)));
+        assert!(missing_at(&barrier, 0.1, &inputs).is_empty());
+        // Odometry of another robot on r1's key is refused.
+        inputs.take(Input::Odometry(Incoming::Message {
+            key: "fleet/ns/robots/r1/odom".into(),
+            message: Odometry::new("r9", 5.0, Default::default(), Default::default()),
+        }));
+        assert_eq!(inputs.refused, 1);
+        assert!(!inputs.odometry_at("r1", 5.0));
     }
 }

@@ -16,6 +16,7 @@
 //!   of a replan.
 //! - [`service`]: the process: subscriptions, the tick loop, the robot states it publishes.
 
+pub mod control;
 pub mod driver;
 pub mod inputs;
 pub mod morphin;

@@ -1,8 +1,8 @@
 //! The movers at a tick: every other robot and every fresh track where it is at the tick's
 //! time, the same whichever process hosts which robot.
 //!
-//! Remote robots come from their states, moved on by their velocity to the tick; hosted ones
-//! from their drivers before any of them steps. Tracks are moved on from their batch's stamp,
+//! Every robot, hosted here or elsewhere, comes from its state of the tick before, moved on by
+//! its velocity to the tick: so each process sees the same robots. Tracks are moved on from their batch's stamp,
 //! and a track on top of a robot of the fleet is dropped: a live sensor sees robots too, and
 //! the robot's own state describes it better.
 //!
@@ -161,20 +161,22 @@ pub struct TickMovers {
 pub type FleetInfo<'a> = HashMap<&'a str, (f64, Vector)>;
 
 impl TickMovers {
-    /// The movers at fleet time `t`: the peers of `inputs` (radii and goals from `fleet`),
-    /// the `hosted` robots as their drivers see them, and the tracks when at most
-    /// `stale_after` seconds old. `lookahead` is the horizon over which a query must find
-    /// what can come near (a track's speed times it widens its reach).
+    /// The movers at fleet time `t`: the robots of `inputs` as their states of `peer_lag`
+    /// seconds before say (a robot answers a tick with its state at it, so the states of the
+    /// tick before are the ones every process has; radii and goals from `fleet`), moved on to
+    /// `t`, and the tracks when at most `stale_after` seconds old. `lookahead` is the horizon
+    /// over which a query must find what can come near (a track's speed times it widens its
+    /// reach).
     pub fn at(
         t: f64,
+        peer_lag: f64,
         inputs: &Inputs,
-        hosted: impl IntoIterator<Item = Peer>,
         fleet: &FleetInfo<'_>,
         stale_after: f64,
         lookahead: f64,
     ) -> TickMovers {
-        let mut robots: Vec<Peer> = inputs
-            .peers_at(t)
+        let robots: Vec<Peer> = inputs
+            .peers_at(t - peer_lag)
             .map(|s| {
                 let (radius, goal) = fleet
                     .get(s.robot.as_str())
@@ -190,9 +192,7 @@ impl TickMovers {
                 }
             })
             .collect();
-        robots.extend(hosted);
-        // The same order however the robots are spread over processes.
-        robots.sort_by(|a, b| a.id.cmp(&b.id));
+        // In the order of the robots' ids (`peers_at`), however they are spread over processes.
         let fresh = inputs.fresh_at(t, stale_after);
         let tracks = match &inputs.tracks {
             Some(batch) if fresh => batch
@@ -300,20 +300,12 @@ mod tests {
                 },
             ],
         }));
+        // r1, of this agent or another: at (0, 0) at 1.5, going +y at 1.
+        inputs.take(Input::Peer(RobotState {
+            velocity: [0.0, 1.0],
+            ..RobotState::at("r1", 1.0, [0.0, -0.5])
+        }));
         inputs
-    }
-
-    fn hosted() -> Vec<Peer> {
-        vec![Peer {
-            id: "r1".to_owned(),
-            mover: Mover {
-                position: Vector::new(0.0, 0.0),
-                velocity: Vector::new(0.0, 1.0),
-                radius: 0.5,
-            },
-            mode: RobotMode::Following,
-            to_goal: 10.0,
-        }]
     }
 
     fn fleet() -> FleetInfo<'static> {
@@ -325,7 +317,7 @@ mod tests {
 
     #[test]
     fn peers_and_tracks_are_moved_to_the_tick_and_robots_are_not_tracks() {
-        let m = TickMovers::at(1.5, &inputs(), hosted(), &fleet(), 0.5, 3.0);
+        let m = TickMovers::at(1.5, 0.0, &inputs(), &fleet(), 0.5, 3.0);
         assert!(m.fresh);
         let ids: Vec<&str> = m.robots.iter().map(|p| p.id.as_str()).collect();
         assert_eq!(ids, ["r1", "r2"], "in id order");
@@ -345,7 +337,7 @@ mod tests {
 
     #[test]
     fn a_robot_sees_only_what_is_within_its_reach() {
-        let m = TickMovers::at(1.5, &inputs(), hosted(), &fleet(), 0.5, 5.0);
+        let m = TickMovers::at(1.5, 0.0, &inputs(), &fleet(), 0.5, 5.0);
         // r2 is 10.5 away (9.5 to its boundary), the track 19 away (17 to its boundary)
         // moving at 2 towards r1: 10 more in the 5 s lookahead.
         let near = m.around("r1", Vector::new(0.0, 0.0), 9.0);
@@ -399,7 +391,7 @@ mod tests {
 
     #[test]
     fn stale_tracks_are_no_movers() {
-        let m = TickMovers::at(1.6, &inputs(), hosted(), &fleet(), 0.5, 3.0);
+        let m = TickMovers::at(1.6, 0.0, &inputs(), &fleet(), 0.5, 3.0);
         assert!(!m.fresh);
         assert!(m.tracks.is_empty());
         assert_eq!(m.robots.len(), 2, "robots still are");
@@ -408,10 +400,10 @@ mod tests {
     #[test]
     fn a_peer_heard_of_no_more_stands_still_where_it_may_have_stopped() {
         // r2's state is of t = 1.0, at (10, 0) going +x at 1; stale after 0.5.
-        let fresh = TickMovers::at(1.4, &inputs(), hosted(), &fleet(), 0.5, 3.0);
+        let fresh = TickMovers::at(1.4, 0.0, &inputs(), &fleet(), 0.5, 3.0);
         assert_eq!(fresh.robots[1].mover.velocity, Vector::new(1.0, 0.0));
         for t in [1.6, 5.0, 100.0] {
-            let m = TickMovers::at(t, &inputs(), hosted(), &fleet(), 0.5, 3.0);
+            let m = TickMovers::at(t, 0.0, &inputs(), &fleet(), 0.5, 3.0);
             let r2 = m.robots[1].mover;
             assert_eq!(r2.velocity, Vector::ZERO, "at {t}");
             // The disc covers every place from the last state to 0.5 s on: x in [10, 10.5].

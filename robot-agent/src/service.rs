@@ -3,12 +3,19 @@
 //! For each robot it hosts, the agent
 //! 1. asks the planner service for a global path ([`crate::plan_client`]) and publishes the
 //!    path it got on `fleet/<ns>/robots/<id>/path`;
-//! 2. publishes the robot's state at fleet time 0 and announces the robot with a liveliness
-//!    token `fleet/<ns>/alive/agent/<id>` (the simulator's lockstep barrier counts these);
-//! 3. answers every [`Clock`] tick `k` with the robot's state at `t_{k+1}`, driven by the
-//!    [`Driver`] from the tracks (`fleet/<ns>/tracks`) and the other robots' states
-//!    (`fleet/<ns>/robots/<id>/state`), both through the hot path (iceoryx2 on one host);
+//! 2. announces the robot with a liveliness token `fleet/<ns>/alive/agent/<id>` (the
+//!    simulator's lockstep barrier counts these);
+//! 3. answers every [`Clock`] tick `k` with the robot's [`VelocityCommand`] for `t_k`
+//!    (`fleet/<ns>/robots/<id>/cmd`) and its [`RobotState`] at `t_k`
+//!    (`fleet/<ns>/robots/<id>/state`, through the hot path: iceoryx2 on one host), decided
+//!    by the [`Driver`] from the robot's odometry at `t_k` (`fleet/<ns>/robots/<id>/odom`,
+//!    from the simulator or the robot's base), the tracks (`fleet/<ns>/tracks`) and the other
+//!    robots' states of the tick before;
 //! 4. asks for a new path from where the robot is when it has been blocked too long.
+//!
+//! It never moves a robot itself: a robot whose odometry has not come is not driven (and
+//! is logged once); one whose odometry is older than `stale_after` gets a zero command, and
+//! every robot gets one when the agent stops.
 //!
 //! On the lockstep clock a tick's inputs are waited for, so that a run is reproducible
 //! ([`crate::inputs::Barrier`]); an input that does not come within half the scenario's
@@ -30,7 +37,8 @@ use std::time::Duration;
 
 use proto::Scenario;
 use proto::keys::Role;
-use proto::msg::{Clock, ErrorCode, Plan, RobotState, TrackBatch};
+use map::motion::Twist;
+use proto::msg::{Clock, ErrorCode, Odometry, Plan, RobotState, TrackBatch, VelocityCommand};
 use proto::settings::ClockMode;
 use proto::snapshot::Snapshot;
 use tokio::time::Instant;
@@ -135,8 +143,10 @@ pub struct AgentStats {
     pub malformed: AtomicU64,
     /// Robot-ticks driven on stale tracks (the robot stopped).
     pub stale: AtomicU64,
-    /// Tick inputs given up after the wait (tracks or another robot's state).
+    /// Tick inputs given up after the wait (tracks, another robot's state, odometry).
     pub late_inputs: AtomicU64,
+    /// Robot-ticks with stale odometry or none (the robot got a zero command, or none).
+    pub no_odometry: AtomicU64,
 }
 
 /// One robot of this process.
@@ -144,6 +154,9 @@ struct Hosted {
     driver: Driver,
     state: HotPublisher<RobotState>,
     path: MessagePublisher<Plan>,
+    cmd: MessagePublisher<VelocityCommand>,
+    /// Whether the lack of odometry has been logged.
+    told_no_odometry: bool,
 }
 
 /// What the agent listens to.
@@ -157,10 +170,15 @@ struct Subscriptions {
 
 impl Subscriptions {
     /// Subscribes to the tracks, the states of the robots `peer_ids` hosted elsewhere, the
-    /// clock and the liveliness of agents and trackers.
-    async fn open(bus: &Bus, peer_ids: &[String]) -> Result<Self, AgentError> {
+    /// odometry of the robots `hosted` here, the clock and the liveliness of agents and
+    /// trackers.
+    async fn open(bus: &Bus, peer_ids: &[String], hosted: &[String]) -> Result<Self, AgentError> {
         let keys = bus.keys();
         let mut inputs = FanIn::new(4096);
+        for id in hosted {
+            let key = keys.robot_odom(id).map_err(TransportError::from)?;
+            inputs.add_inbox(bus.subscribe::<Odometry>(&key, 256).await?, Input::Odometry);
+        }
         inputs
             .add_hot_stream::<TrackBatch>(bus, &keys.tracks(), Input::Tracks)
             .await?;
@@ -251,6 +269,10 @@ impl Subscriptions {
                         stats.late_inputs.fetch_add(1, Ordering::Relaxed);
                         warn!(robot = %id, stamp = t, "no state of this robot for the tick in time; not waiting for it until it reports");
                     }
+                    for id in &missing.odometry {
+                        stats.late_inputs.fetch_add(1, Ordering::Relaxed);
+                        warn!(robot = %id, stamp = t, "no odometry of this robot for the tick in time; not waiting for it until it comes");
+                    }
                     state.barrier.give_up(t, missing);
                     return true;
                 }
@@ -267,20 +289,17 @@ struct Ticks {
 }
 
 impl Ticks {
-    /// Starts from `snapshot`: the ticks the hosted robots already answered are behind, the
-    /// other robots' states and the tracks are the first inputs.
-    fn resume(&mut self, snapshot: &Snapshot, hosted: &HashSet<&str>, step: f64) {
+    /// Starts from `snapshot`: the ticks the hosted robots already answered (a state
+    /// stamped `t_k` answers tick `k`) are behind, the robots' states and the tracks are the
+    /// first inputs.
+    fn resume(&mut self, snapshot: &Snapshot, hosted: &HashSet<&str>) {
         self.last_tick = snapshot
             .states
             .iter()
             .filter(|s| hosted.contains(s.robot.as_str()))
-            .map(|s| s.stamp - step)
+            .map(|s| s.stamp)
             .reduce(f64::min);
-        for state in snapshot
-            .states
-            .iter()
-            .filter(|s| !hosted.contains(s.robot.as_str()))
-        {
+        for state in &snapshot.states {
             self.inputs.take(Input::Peer(state.clone()));
         }
         if let Some(tracks) = &snapshot.tracks {
@@ -329,6 +348,8 @@ async fn host(
                     driver,
                     state: hot_state(bus, id).await?,
                     path: path_publisher(bus, id).await?,
+                    cmd: cmd_publisher(bus, id).await?,
+                    told_no_odometry: false,
                 });
                 continue;
             }
@@ -355,6 +376,8 @@ async fn host(
             driver,
             state,
             path,
+            cmd: cmd_publisher(bus, id).await?,
+            told_no_odometry: false,
         });
     }
     Ok(Some(hosted))
@@ -366,14 +389,63 @@ async fn hot_state(bus: &Bus, id: &str) -> Result<HotPublisher<RobotState>, Agen
     Ok(bus.hot_publisher(&key).await?)
 }
 
+/// The publisher of robot `id`'s velocity commands.
+async fn cmd_publisher(
+    bus: &Bus,
+    id: &str,
+) -> Result<MessagePublisher<VelocityCommand>, AgentError> {
+    let key = bus.keys().robot_cmd(id).map_err(TransportError::from)?;
+    Ok(bus.publisher(&key).await?)
+}
+
 /// The publisher of robot `id`'s paths.
 async fn path_publisher(bus: &Bus, id: &str) -> Result<MessagePublisher<Plan>, AgentError> {
     let key = bus.keys().robot_path(id).map_err(TransportError::from)?;
     Ok(bus.publisher(&key).await?)
 }
 
+/// Where hosted robot `h` is at tick `t`, from `inputs`: `false` when its odometry has not
+/// come or is older than `stale_after` (then it gets a zero command, mode `stopped`).
+async fn locate(
+    h: &mut Hosted,
+    t: f64,
+    inputs: &Inputs,
+    config: &AgentConfig,
+    stats: &AgentStats,
+) -> Result<bool, AgentError> {
+    let id = h.driver.id().to_owned();
+    let Some(odom) = inputs.odometry(&id) else {
+        stats.no_odometry.fetch_add(1, Ordering::Relaxed);
+        if !h.told_no_odometry {
+            h.told_no_odometry = true;
+            warn!(robot = %id, stamp = t, "no odometry from this robot's base yet; not driving it");
+        }
+        return Ok(false);
+    };
+    if h.driver.odometry_stamp().is_none_or(|s| odom.stamp > s) {
+        h.driver.observe(odom);
+    }
+    if t - odom.stamp > config.stale_after + 1e-9 {
+        stats.no_odometry.fetch_add(1, Ordering::Relaxed);
+        if !h.told_no_odometry {
+            h.told_no_odometry = true;
+            warn!(robot = %id, stamp = t, odometry = odom.stamp, "odometry stale; commanding zero");
+        }
+        h.cmd
+            .put(&VelocityCommand::new(&id, t, Twist::ZERO))
+            .await?;
+        let mut state = h.driver.state(t);
+        state.mode = proto::msg::RobotMode::Stopped;
+        state.velocity = [0.0, 0.0];
+        h.state.publish(&state).await?;
+        return Ok(false);
+    }
+    h.told_no_odometry = false;
+    Ok(true)
+}
+
 /// Drives hosted robot `h` through tick `t` (step `dt`) among `movers`, replanning first when
-/// it has been blocked too long.
+/// it has been blocked too long: publishes its command and state of `t`, which it returns.
 async fn drive(
     h: &mut Hosted,
     t: f64,
@@ -382,7 +454,7 @@ async fn drive(
     config: &AgentConfig,
     client: &PlanClient<'_>,
     stats: &AgentStats,
-) -> Result<(), AgentError> {
+) -> Result<RobotState, AgentError> {
     let id = h.driver.id().to_owned();
     let around = movers.around(&id, h.driver.position(), h.driver.reach());
     // `wants_replan` is false among robots: they make way, they are no obstacles to plan
@@ -410,9 +482,10 @@ async fn drive(
     if !movers.fresh {
         stats.stale.fetch_add(1, Ordering::Relaxed);
     }
-    let state = h.driver.step(t, dt, &around, movers.fresh);
+    let (twist, state) = h.driver.step(t, dt, &around, movers.fresh);
+    h.cmd.put(&VelocityCommand::new(&id, t, twist)).await?;
     h.state.publish(&state).await?;
-    Ok(())
+    Ok(state)
 }
 
 /// Runs the agent until shutdown or the bus closes.
@@ -437,38 +510,28 @@ pub async fn run(
         .filter(|id| !hosted_ids.contains(id.as_str()))
         .collect();
     // Inputs first, so that nothing published after our announcement is missed.
-    let mut subs = Subscriptions::open(&bus, &peer_ids).await?;
+    let mut subs = Subscriptions::open(&bus, &peer_ids, &config.robots).await?;
     let client = PlanClient::new(&bus, config.plan_timeout, &shutdown);
     // 1. The global paths.
     let Some(mut hosted) = host(&bus, &config, &client, &stats).await? else {
         return Ok(());
     };
-    // 2. Where the robots are, then who they are. The simulator of a resumed run already has
-    // the pose of every robot that reported.
-    if !config.realtime {
-        for h in &hosted {
-            let reported = config
-                .resume
-                .as_ref()
-                .is_some_and(|s| s.state(h.driver.id()).is_some());
-            if !reported {
-                h.state.publish(&h.driver.state(0.0)).await?;
-            }
-        }
-    }
+    // 2. Who they are.
     let mut tokens = Vec::new();
     for h in &hosted {
         tokens.push(bus.announce(Role::Agent, h.driver.id()).await?);
     }
     info!(robots = ?config.robots, realtime = config.realtime, "agent running");
     // 3. The ticks.
+    let step = scenario.clock.step;
     let mut ticks = Ticks {
         inputs: Inputs::default(),
-        barrier: Barrier::new(peer_ids, &scenario.sensors),
+        barrier: Barrier::new(peer_ids, &scenario.sensors)
+            .with_odometry(step, config.robots.clone()),
         last_tick: None,
     };
     if let Some(snapshot) = &config.resume {
-        ticks.resume(snapshot, &hosted_ids, scenario.clock.step);
+        ticks.resume(snapshot, &hosted_ids);
     }
     let fleet: FleetInfo<'_> = scenario
         .robots
@@ -492,24 +555,43 @@ pub async fn run(
         ticks.barrier.end(&ticks.inputs);
         let movers = TickMovers::at(
             t,
+            step,
             &ticks.inputs,
-            hosted.iter().map(|h| h.driver.as_peer()),
             &fleet,
             config.stale_after,
             scenario.morphin.horizon,
         );
         // Other processes wake once for the states of all the robots of this tick.
         let burst = bus.hold_wakeups();
+        let mut states = Vec::with_capacity(hosted.len());
         for h in hosted.iter_mut() {
-            drive(h, t, dt, &movers, &config, &client, &stats).await?;
+            if locate(h, t, &ticks.inputs, &config, &stats).await? {
+                states.push(drive(h, t, dt, &movers, &config, &client, &stats).await?);
+            }
         }
         drop(burst);
+        // The hosted robots are seen at the next tick as every process sees them.
+        for state in states {
+            ticks.inputs.take(Input::Peer(state));
+        }
         stats.ticks.fetch_add(1, Ordering::Relaxed);
     }
+    // A base left with a moving command would go on until its watchdog: stop every robot.
+    let t = ticks.last_tick.unwrap_or(0.0);
+    for h in &hosted {
+        if let Err(e) = h
+            .cmd
+            .put(&VelocityCommand::new(h.driver.id(), t, Twist::ZERO))
+            .await
+        {
+            warn!(robot = %h.driver.id(), error = %e, "could not send the zero command");
+        }
+    }
     drop(tokens);
-    stats
-        .malformed
-        .fetch_add(subs.inputs.refused(), Ordering::Relaxed);
+    stats.malformed.fetch_add(
+        subs.inputs.refused() + ticks.inputs.refused,
+        Ordering::Relaxed,
+    );
     info!(ticks = stats.ticks.load(Ordering::Relaxed), "agent stopped");
     Ok(())
 }

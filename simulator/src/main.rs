@@ -5,7 +5,8 @@
 //! ```
 //!
 //! It publishes detections on `fleet/<ns>/detections/sim`, ground truth on `fleet/<ns>/truth`
-//! and the clock on `fleet/<ns>/clock`, and reads the robots' states. Ctrl-C stops it.
+//! the robots' odometry on `fleet/<ns>/robots/<id>/odom` and the clock on `fleet/<ns>/clock`,
+//! and moves the robots by their velocity commands (`fleet/<ns>/robots/<id>/cmd`). Ctrl-C stops it.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -65,7 +66,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
         tracing::info!(
             ticks = stats.ticks.load(Relaxed),
             readings = stats.readings.load(Relaxed),
-            states = stats.states.load(Relaxed),
+            commands = stats.commands.load(Relaxed),
+            clamped = stats.clamped.load(Relaxed),
             rejected = stats.rejected.load(Relaxed),
             timeouts = stats.timeouts.load(Relaxed),
             contacts = stats.contacts.load(Relaxed),

@@ -2,12 +2,14 @@
 //!
 //! Each tick `k` (fleet time `t_k = k · step`) the simulator publishes, in this order: the
 //! detections when a sensor reading is due (`fleet/<ns>/detections/sim`), the ground truth
-//! (`fleet/<ns>/truth`), then the [`Clock`] tick `k` (`fleet/<ns>/clock`). An agent answers a
-//! tick with the [`proto::msg::RobotState`] of each robot it drives at `t_{k+1}`. Then the
-//! world steps to `t_{k+1}`:
+//! (`fleet/<ns>/truth`), every robot's [`Odometry`] at `t_k` (`fleet/<ns>/robots/<id>/odom`),
+//! then the [`Clock`] tick `k` (`fleet/<ns>/clock`). An agent answers a tick with the
+//! [`VelocityCommand`] of each robot it drives, stamped `t_k`
+//! (`fleet/<ns>/robots/<id>/cmd`). Then the world steps to `t_{k+1}`, each robot following
+//! its latest command within its limits ([`SimWorld::step`]):
 //!
-//! - `lockstep`: as soon as every robot in the [`Barrier`] has reported a state stamped
-//!   `t_{k+1}` or later; a robot silent for `agent_timeout` wall seconds is logged and dropped
+//! - `lockstep`: as soon as every robot in the [`Barrier`] has its command stamped `t_k` or
+//!   later; a robot silent for `agent_timeout` wall seconds is logged and dropped
 //!   from it, and rejoins with its next report. With no agent at all the clock runs free.
 //!   Under a supervisor (the launcher's `supervised` tokens) a robot whose agent died stays
 //!   in the barrier until the restarted agent answers, and no tick steps while a supervised
@@ -25,13 +27,18 @@ use std::time::Duration;
 
 use proto::Scenario;
 use proto::keys::Role;
-use proto::msg::{Clock, DetectionBatch, GroundTruth, PROTOCOL_VERSION, RobotState};
+use proto::msg::{
+    Clock, DetectionBatch, GroundTruth, Odometry, PROTOCOL_VERSION, VelocityCommand,
+};
 use proto::settings::ClockMode;
 use proto::snapshot::Snapshot;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
-use transport::{AliveWatch, Bus, FanIn, Liveliness, MessagePublisher, TransportError};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64Mcg;
+use transport::{AliveWatch, Bus, Inbox, Incoming, Liveliness, MessagePublisher, TransportError};
 
 use crate::barrier::{Barrier, Change};
 use crate::sensor::Sensor;
@@ -91,9 +98,11 @@ pub struct SimStats {
     pub ticks: AtomicU64,
     /// Detection batches published.
     pub readings: AtomicU64,
-    /// Robot states applied.
-    pub states: AtomicU64,
-    /// Robot states refused (unknown robot, bad values, malformed).
+    /// Velocity commands taken.
+    pub commands: AtomicU64,
+    /// Velocity commands beyond their robot's limits (clamped, never obeyed as they were).
+    pub clamped: AtomicU64,
+    /// Velocity commands refused (unknown robot, bad values, malformed, out of order).
     pub rejected: AtomicU64,
     /// Agents dropped from the lockstep barrier after the timeout.
     pub timeouts: AtomicU64,
@@ -106,24 +115,68 @@ struct Outputs {
     detections: MessagePublisher<DetectionBatch>,
     truth: MessagePublisher<GroundTruth>,
     clock: MessagePublisher<Clock>,
+    /// Each robot's odometry publisher, in the world's robot order.
+    odometry: Vec<MessagePublisher<Odometry>>,
+    /// The odometry of the current tick, as published (noise included): published again to
+    /// an agent that rejoins.
+    last_odometry: Vec<Odometry>,
+    odom_noise: Option<(Normal<f64>, Pcg64Mcg)>,
 }
 
 impl Outputs {
-    async fn open(bus: &Bus, source: &str) -> Result<Outputs, SimError> {
+    async fn open(bus: &Bus, source: &str, scenario: &Scenario) -> Result<Outputs, SimError> {
         let keys = bus.keys();
+        let mut ids: Vec<&str> = scenario.robots.iter().map(|r| r.id.as_str()).collect();
+        ids.sort_unstable();
+        let mut odometry = Vec::new();
+        for id in ids {
+            let key = keys.robot_odom(id).map_err(TransportError::from)?;
+            odometry.push(bus.publisher(&key).await?);
+        }
+        let sensors = &scenario.sensors;
+        let odom_noise = (sensors.odom_noise > 0.0)
+            .then(|| Normal::new(0.0, sensors.odom_noise).ok())
+            .flatten()
+            .map(|n| (n, Pcg64Mcg::seed_from_u64(sensors.seed ^ 0x6f64_6f6d)));
         Ok(Outputs {
             detections: bus
                 .publisher(&keys.detections(source).map_err(TransportError::from)?)
                 .await?,
             truth: bus.publisher(&keys.truth()).await?,
             clock: bus.publisher(&keys.clock()).await?,
+            odometry,
+            last_odometry: Vec::new(),
+            odom_noise,
         })
+    }
+
+    /// Publishes every robot's odometry of the current tick: the truth, plus the
+    /// `[sensors] odom_noise` on the pose.
+    async fn publish_odometry(&mut self, world: &SimWorld) -> Result<(), SimError> {
+        let mut all = world.odometry();
+        if let Some((noise, rng)) = &mut self.odom_noise {
+            for o in &mut all {
+                o.pose[0] += noise.sample(rng);
+                o.pose[1] += noise.sample(rng);
+                o.pose[2] = map::motion::wrap(o.pose[2] + 0.1 * noise.sample(rng));
+            }
+        }
+        self.last_odometry = all;
+        self.republish_odometry().await
+    }
+
+    /// Publishes the odometry of the current tick again, as it was.
+    async fn republish_odometry(&self) -> Result<(), SimError> {
+        for (publisher, odom) in self.odometry.iter().zip(&self.last_odometry) {
+            publisher.put(odom).await?;
+        }
+        Ok(())
     }
 
     /// Publishes the world at its current tick: the detections when a reading is due, the
     /// ground truth with the contacts since the last tick, then the clock.
     async fn publish(
-        &self,
+        &mut self,
         world: &mut SimWorld,
         sensor: &mut Sensor,
         source: &str,
@@ -146,6 +199,7 @@ impl Outputs {
                 contacts: world.take_contacts(),
             })
             .await?;
+        self.publish_odometry(world).await?;
         self.tick(world).await
     }
 
@@ -162,10 +216,10 @@ impl Outputs {
     }
 }
 
-/// What the simulator hears: the robots' states, the agents' liveliness and the supervisor's
-/// tokens.
+/// What the simulator hears: the robots' velocity commands, the agents' liveliness and the
+/// supervisor's tokens.
 struct Inputs {
-    states: FanIn<RobotState>,
+    commands: Inbox<VelocityCommand>,
     alive: AliveWatch,
     supervised: AliveWatch,
     trackers: AliveWatch,
@@ -242,22 +296,44 @@ impl Inputs {
         }
     }
 
-    /// Applies a robot's state to the world and reports it to the barrier of the tick that
-    /// began at `tick_start`; a state the world refuses is counted and logged.
+    /// Gives a robot's velocity command to the world and reports it to the barrier of the
+    /// tick that began at `tick_start`: a command stamped `t_k` answers tick `k`, whose
+    /// step ends at `t_k + step`. A command the world refuses is counted and logged, one
+    /// beyond the robot's limits is counted, logged and clamped.
     fn apply(
         world: &mut SimWorld,
         barrier: &mut Barrier,
-        state: &RobotState,
+        incoming: Incoming<VelocityCommand>,
         tick_start: Instant,
         stats: &SimStats,
     ) {
-        if let Err(reason) = world.set_robot(state) {
+        let (key, cmd) = match incoming {
+            Incoming::Message { key, message } => (key, message),
+            Incoming::Malformed { key, error } => {
+                stats.rejected.fetch_add(1, Ordering::Relaxed);
+                warn!(%key, %error, "refused a velocity command");
+                return;
+            }
+        };
+        if proto::keys::robot_of(&key) != Some(cmd.robot.as_str()) {
             stats.rejected.fetch_add(1, Ordering::Relaxed);
-            warn!(%reason, "dropped a robot state");
+            warn!(%key, robot = %cmd.robot, "refused a velocity command for another robot than its key's");
             return;
         }
-        stats.states.fetch_add(1, Ordering::Relaxed);
-        barrier.reported(&state.robot, state.stamp, tick_start);
+        match world.command(&cmd) {
+            Err(reason) => {
+                stats.rejected.fetch_add(1, Ordering::Relaxed);
+                warn!(%reason, "dropped a velocity command");
+                return;
+            }
+            Ok(true) => {
+                stats.clamped.fetch_add(1, Ordering::Relaxed);
+                warn!(robot = %cmd.robot, stamp = cmd.stamp, linear = ?cmd.linear, angular = cmd.angular, "a command beyond the robot's limits; clamped");
+            }
+            Ok(false) => {}
+        }
+        stats.commands.fetch_add(1, Ordering::Relaxed);
+        barrier.reported(&cmd.robot, cmd.stamp + world.step_length(), tick_start);
     }
 
     /// Waits at most `wait` for an agent of every robot; `Ok(false)` on shutdown.
@@ -323,8 +399,8 @@ impl Inputs {
         while let Some(change) = self.alive.try_recv() {
             rejoined |= Self::follow(barrier, change);
         }
-        while let Some(state) = self.states.try_recv() {
-            Self::apply(world, barrier, &state, tick_start, stats);
+        while let Some(cmd) = self.commands.try_recv() {
+            Self::apply(world, barrier, cmd, tick_start, stats);
         }
         barrier.begin(tick_start);
         loop {
@@ -360,9 +436,9 @@ impl Inputs {
                     Some(change) => Self::follow_tracker(barrier, change, true),
                     None => return Waited::Stop,
                 },
-                state = self.states.recv() => {
-                    let Some(state) = state else { return Waited::Stop };
-                    Self::apply(world, barrier, &state, tick_start, stats);
+                cmd = self.commands.recv() => {
+                    let Some(cmd) = cmd else { return Waited::Stop };
+                    Self::apply(world, barrier, cmd, tick_start, stats);
                 },
                 _ = tokio::time::sleep_until(wake) => {
                     if !lockstep {
@@ -389,13 +465,12 @@ pub async fn run(
     stats: Arc<SimStats>,
 ) -> Result<(), SimError> {
     let scenario = &config.scenario;
-    let outputs = Outputs::open(&bus, &config.source).await?;
-    let mut states = FanIn::new(4096);
-    states
-        .add_robot_states(&bus, scenario.robots.iter().map(|r| r.id.as_str()), |s| s)
+    let mut outputs = Outputs::open(&bus, &config.source, scenario).await?;
+    let commands = bus
+        .subscribe::<VelocityCommand>(&bus.keys().all_robot_cmds(), 4096)
         .await?;
     let mut inputs = Inputs {
-        states,
+        commands,
         alive: bus.watch_alive(Role::Agent).await?,
         supervised: bus.watch_alive(Role::Supervised).await?,
         trackers: bus.watch_alive(Role::Tracker).await?,
@@ -413,7 +488,12 @@ pub async fn run(
     if let Some(snapshot) = &config.resume {
         let (tick, stamp) = snapshot.next_tick(scenario.clock.step);
         world
-            .resume(tick, &snapshot.states)
+            .resume(
+                tick,
+                &snapshot.odometry,
+                &snapshot.commands,
+                &snapshot.states,
+            )
             .map_err(SimError::Resume)?;
         info!(
             tick,
@@ -456,7 +536,10 @@ pub async fn run(
                 )
                 .await
             {
-                Waited::Rejoined => outputs.tick(&world).await?,
+                Waited::Rejoined => {
+                    outputs.republish_odometry().await?;
+                    outputs.tick(&world).await?
+                }
                 other => break other,
             }
         };

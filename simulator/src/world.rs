@@ -8,12 +8,13 @@
 //! bodies (they are sensors: nothing is pushed, every overlap is reported), and each event that
 //! starts becomes a [`Contact`].
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::sync::mpsc;
 
 use map::{Obstacle, ObstacleShape};
 use proto::Scenario;
-use proto::msg::{Contact, RobotState, TruthObstacle};
+use map::motion::{self, Limits, Pose, Twist};
+use proto::msg::{Contact, Odometry, RobotState, TruthObstacle, VelocityCommand};
 use rapier2d_f64::prelude::*;
 
 /// Smallest collider radius given to a point robot, so that rapier can see it.
@@ -38,17 +39,25 @@ impl Owner {
     }
 }
 
+/// A robot's base in the world: where it is, how it moves, what it was last asked for.
 struct RobotBody {
     body: RigidBodyHandle,
-    position: [f64; 2],
+    pose: Pose,
+    twist: Twist,
+    limits: Limits,
+    cmd_timeout: f64,
+    /// The latest command and its stamp.
+    cmd: Option<(f64, Twist)>,
+    /// Commands beyond its limits (top speed, turn rate, sideways, or its dynamic window).
+    clamped: u64,
 }
-
+ 
 /// The simulated world: where everything is at the current tick.
 pub struct SimWorld {
     physics: PhysicsWorld,
     scenario: Scenario,
     moving: Vec<RigidBodyHandle>,
-    robots: HashMap<String, RobotBody>,
+    robots: BTreeMap<String, RobotBody>,
     owners: HashMap<ColliderHandle, Owner>,
     events: mpsc::Receiver<CollisionEvent>,
     collector: ChannelEventCollector,
@@ -69,6 +78,11 @@ impl std::fmt::Debug for SimWorld {
 
 fn v(p: [f64; 2]) -> Vector {
     Vector::new(p[0], p[1])
+}
+
+/// A pose as rapier's.
+fn iso(p: Pose) -> rapier2d_f64::math::Pose {
+    rapier2d_f64::math::Pose::new(Vector::new(p.x, p.y), p.heading)
 }
 
 impl SimWorld {
@@ -111,11 +125,40 @@ impl SimWorld {
         let (tx, events) = mpsc::channel();
         let (force_tx, _) = mpsc::channel();
         let (tear_tx, _) = mpsc::channel();
+        let mut robots = BTreeMap::new();
+        for r in &scenario.robots {
+            let pose = Pose {
+                x: r.start[0],
+                y: r.start[1],
+                heading: r.start_heading(),
+            };
+            let body = RigidBodyBuilder::kinematic_position_based().pose(iso(pose));
+            // A sensor: rapier reports its intersections with any body type and nothing is
+            // pushed around (the base follows its commands).
+            let collider = ColliderBuilder::ball(r.radius.max(POINT_ROBOT_RADIUS))
+                .sensor(true)
+                .active_events(ActiveEvents::COLLISION_EVENTS)
+                .active_collision_types(ActiveCollisionTypes::all());
+            let (handle, collider) = physics.insert(body, collider);
+            owners.insert(collider, Owner::Robot(r.id.clone()));
+            robots.insert(
+                r.id.clone(),
+                RobotBody {
+                    body: handle,
+                    pose,
+                    twist: Twist::ZERO,
+                    limits: r.limits(),
+                    cmd_timeout: r.cmd_timeout,
+                    cmd: None,
+                    clamped: 0,
+                },
+            );
+        }
         SimWorld {
             physics,
             scenario: scenario.clone(),
             moving,
-            robots: HashMap::new(),
+            robots,
             owners,
             events,
             collector: ChannelEventCollector::new(tx, force_tx, tear_tx),
@@ -125,13 +168,21 @@ impl SimWorld {
         }
     }
 
-    /// Puts the world at tick `tick` of a run that was under way: the moving obstacles where
-    /// the fleet time puts them, each robot of `states` at its pose (a restarted simulator
-    /// resuming from a [`proto::snapshot::Snapshot`]). Contacts begin afresh from there.
+    /// Puts the world at tick `tick` of a run that was under way (a restarted simulator
+    /// resuming from a [`proto::snapshot::Snapshot`]): the moving obstacles where the fleet
+    /// time puts them; each robot one step on from its latest `odometry` under its latest
+    /// command in `commands` (where the dead simulator would have put it), else at the pose
+    /// of its latest state in `states`. Contacts begin afresh from there.
     ///
     /// # Errors
-    /// The first state refused (a robot the scenario does not know).
-    pub fn resume(&mut self, tick: u64, states: &[RobotState]) -> Result<(), String> {
+    /// The first robot the scenario does not know.
+    pub fn resume(
+        &mut self,
+        tick: u64,
+        odometry: &[Odometry],
+        commands: &[VelocityCommand],
+        states: &[RobotState],
+    ) -> Result<(), String> {
         self.tick = tick;
         let now = self.time();
         for (m, &handle) in self.scenario.moving.iter().zip(&self.moving) {
@@ -139,8 +190,37 @@ impl SimWorld {
                 body.set_translation(v(m.state_at(now).position), true);
             }
         }
+        let unknown = |id: &str| format!("robot `{id}` is not in the scenario");
         for state in states {
-            self.set_robot(state)?;
+            let r = self
+                .robots
+                .get_mut(&state.robot)
+                .ok_or_else(|| unknown(&state.robot))?;
+            r.pose = Pose {
+                x: state.position[0],
+                y: state.position[1],
+                heading: state.heading,
+            };
+            r.twist = Twist::from_world(state.velocity, state.heading, 0.0);
+            r.twist = r.limits.bound(r.twist);
+        }
+        for odom in odometry {
+            let r = self
+                .robots
+                .get_mut(&odom.robot)
+                .ok_or_else(|| unknown(&odom.robot))?;
+            let cmd = commands
+                .iter()
+                .find(|c| c.robot == odom.robot && c.stamp >= odom.stamp - 1e-9)
+                .map(VelocityCommand::twist);
+            let gap = (now - odom.stamp).max(0.0);
+            (r.pose, r.twist) = motion::step(odom.pose(), odom.twist(), cmd, &r.limits, gap);
+            r.cmd = None;
+        }
+        for r in self.robots.values() {
+            if let Some(body) = self.physics.bodies.get_mut(r.body) {
+                body.set_position(iso(r.pose), true);
+            }
         }
         Ok(())
     }
@@ -150,59 +230,67 @@ impl SimWorld {
         self.tick
     }
 
+    /// Seconds a tick lasts.
+    pub fn step_length(&self) -> f64 {
+        self.step
+    }
+
     /// Seconds on the fleet clock now.
     pub fn time(&self) -> f64 {
         self.tick as f64 * self.step
     }
 
-    /// The robots that have entered the world.
+    /// Every robot's position, in id order.
     pub fn robots(&self) -> impl Iterator<Item = (&str, [f64; 2])> {
-        self.robots.iter().map(|(id, r)| (id.as_str(), r.position))
+        self.robots
+            .iter()
+            .map(|(id, r)| (id.as_str(), [r.pose.x, r.pose.y]))
     }
 
-    /// Moves a robot to the pose it reported (its values checked when it was decoded); its
-    /// first report puts it into the world. A robot the scenario does not know is refused.
+    /// Every robot's odometry now, in id order: its true pose and twist.
+    pub fn odometry(&self) -> Vec<Odometry> {
+        let now = self.time();
+        self.robots
+            .iter()
+            .map(|(id, r)| Odometry::new(id, now, r.pose, r.twist))
+            .collect()
+    }
+
+    /// Takes a robot's velocity command (its values checked when it was decoded): the base
+    /// follows it from the next step on, within its limits. Returns whether the command was
+    /// beyond them (clamped, and counted); a robot the scenario does not know is refused.
     ///
     /// # Errors
-    /// Why the state was refused.
-    pub fn set_robot(&mut self, state: &RobotState) -> Result<(), String> {
-        let Some(robot) = self.scenario.robot(&state.robot) else {
-            return Err(format!("robot `{}` is not in the scenario", state.robot));
+    /// Why the command was refused.
+    pub fn command(&mut self, cmd: &VelocityCommand) -> Result<bool, String> {
+        let Some(r) = self.robots.get_mut(&cmd.robot) else {
+            return Err(format!("robot `{}` is not in the scenario", cmd.robot));
         };
-        let radius = robot.radius.max(POINT_ROBOT_RADIUS);
-        match self.robots.get_mut(&state.robot) {
-            Some(r) => {
-                r.position = state.position;
-                if let Some(body) = self.physics.bodies.get_mut(r.body) {
-                    body.set_next_kinematic_translation(v(state.position));
-                }
-            }
-            None => {
-                let body =
-                    RigidBodyBuilder::kinematic_position_based().translation(v(state.position));
-                // A sensor: rapier reports its intersections with any body type and nothing
-                // is pushed around (poses come from the agents).
-                let collider = ColliderBuilder::ball(radius)
-                    .sensor(true)
-                    .active_events(ActiveEvents::COLLISION_EVENTS)
-                    .active_collision_types(ActiveCollisionTypes::all());
-                let (handle, collider) = self.physics.insert(body, collider);
-                self.owners
-                    .insert(collider, Owner::Robot(state.robot.clone()));
-                self.robots.insert(
-                    state.robot.clone(),
-                    RobotBody {
-                        body: handle,
-                        position: state.position,
-                    },
-                );
-            }
+        if r.cmd.is_some_and(|(stamp, _)| cmd.stamp < stamp) {
+            return Err(format!(
+                "a command stamped {} after one stamped {} for robot `{}`",
+                cmd.stamp,
+                r.cmd.map_or(0.0, |c| c.0),
+                cmd.robot
+            ));
         }
-        Ok(())
+        let twist = cmd.twist();
+        let beyond = !r.limits.admits(r.twist, twist, self.step);
+        if beyond {
+            r.clamped += 1;
+        }
+        r.cmd = Some((cmd.stamp, twist));
+        Ok(beyond)
     }
 
-    /// Advances one tick: moving obstacles to where their paths put them, robots to their
-    /// last reported poses; records the contacts that begin.
+    /// Commands beyond a robot's limits so far, by robot id.
+    pub fn clamped(&self) -> impl Iterator<Item = (&str, u64)> {
+        self.robots.iter().map(|(id, r)| (id.as_str(), r.clamped))
+    }
+
+    /// Advances one tick: moving obstacles to where their paths put them, each robot by its
+    /// latest command within its limits (braking to a stop, the watchdog, when it has none
+    /// newer than its `cmd_timeout`); records the contacts that begin.
     ///
     /// Rapier detects contacts at the start of a step, on the poses of the current tick: a
     /// contact is stamped with that tick's time and the robot's pose then.
@@ -212,11 +300,18 @@ impl SimWorld {
         let poses: HashMap<String, [f64; 2]> = self
             .robots
             .iter()
-            .filter_map(|(id, r)| {
-                let p = self.physics.bodies.get(r.body)?.translation();
-                Some((id.clone(), [p.x, p.y]))
-            })
+            .map(|(id, r)| (id.clone(), [r.pose.x, r.pose.y]))
             .collect();
+        for r in self.robots.values_mut() {
+            let cmd = r
+                .cmd
+                .filter(|(stamp, _)| *stamp >= now - r.cmd_timeout - 1e-9)
+                .map(|(_, twist)| twist);
+            (r.pose, r.twist) = motion::step(r.pose, r.twist, cmd, &r.limits, self.step);
+            if let Some(body) = self.physics.bodies.get_mut(r.body) {
+                body.set_next_kinematic_position(iso(r.pose));
+            }
+        }
         for (m, &handle) in self.scenario.moving.iter().zip(&self.moving) {
             if let Some(body) = self.physics.bodies.get_mut(handle) {
                 body.set_next_kinematic_translation(v(m.state_at(next).position));
