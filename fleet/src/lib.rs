@@ -10,6 +10,7 @@
 //! - [`restart`]: what a restarted child resumes from; the restarts in the report.
 //! - [`clock`]: the fleet clock of a live run.
 //! - [`sink`]: the events of a run and the [`sink::EventSink`]s they go to; `trajectory.csv`.
+//! - [`driven`]: what the bases did, from their odometry, against their limits.
 //! - [`record`]: the run's record: distances to moving obstacles (Table 5's measure),
 //!   contacts, arrivals; `report.json` and `run.svg`.
 //! - [`mcap_record`]: the bus recorded to MCAP (`--record`, `fleet record`).
@@ -23,6 +24,7 @@ use std::path::{Path, PathBuf};
 pub mod bench;
 pub mod certs;
 pub mod clock;
+pub mod driven;
 pub mod figure;
 pub mod generate;
 pub mod initial;

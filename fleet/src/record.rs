@@ -45,6 +45,9 @@ pub struct RobotReport {
     /// The smallest distance from the robot's boundary to a static obstacle over the states
     /// it reported (absent without static obstacles).
     pub min_clearance_driven: Option<f64>,
+    /// What its base did, from its odometry: top speed, acceleration, braking, turn rate and
+    /// whether they kept to its limits (absent when no odometry came).
+    pub driven: Option<crate::driven::Driven>,
 }
 
 /// The initial global path of one robot, driven without avoiding (Table 5's first row).
@@ -125,6 +128,7 @@ struct Track {
     paths: Vec<Plan>,
     trajectory: Vec<Point>,
     min_clearance: f64,
+    motion: crate::driven::DrivenTrack,
 }
 
 /// The record of a run, and what it writes when it is finished: `report.json` and `run.svg`.
@@ -155,16 +159,17 @@ fn key(stamp: f64) -> i64 {
 impl RunRecord {
     /// The record of a run of `scenario` whose files go into `dir`.
     pub fn new(scenario: &Scenario, dir: &Path) -> RunRecord {
-        let radii: BTreeMap<&str, f64> = scenario
+        let radii: BTreeMap<&str, (f64, map::motion::Limits)> = scenario
             .robots
             .iter()
-            .map(|r| (r.id.as_str(), r.radius))
+            .map(|r| (r.id.as_str(), (r.radius, r.limits())))
             .collect();
         let robots: Vec<(String, Track)> = radii
             .iter()
-            .map(|(id, radius)| {
+            .map(|(id, (radius, limits))| {
                 let track = Track {
                     radius: *radius,
+                    motion: crate::driven::DrivenTrack::new(*limits),
                     last: None,
                     length: 0.0,
                     arrived_at: None,
@@ -201,7 +206,9 @@ impl RunRecord {
     /// run is over, and what was still in flight when it stopped varies from run to run).
     pub fn accepts(&self, event: &Event) -> bool {
         match event {
-            Event::State(_) | Event::Tick(_) if !self.robots.is_empty() && self.all_arrived() => {
+            Event::State(_) | Event::Tick(_) | Event::Odometry(_)
+                if !self.robots.is_empty() && self.all_arrived() =>
+            {
                 false
             }
             Event::State(s) => self
@@ -378,9 +385,20 @@ impl RunRecord {
                 min_clearance_planned: planned
                     .and_then(|p| finite(self.statics.path_clearance(&p) - radius)),
                 min_clearance_driven: finite(t.min_clearance),
+                driven: t.motion.driven(),
             });
             if t.paths.is_empty() {
                 problems.push(format!("robot {id} never got a global path"));
+            }
+            match t.motion.driven() {
+                None => problems.push(format!(
+                    "robot {id}: no odometry came from its base (its position is not known)"
+                )),
+                Some(d) if !d.limits_kept => problems.push(format!(
+                    "robot {id} drove beyond its limits: top speed {:.3}, acceleration {:.3}, braking {:.3}, turn rate {:.3}",
+                    d.top_speed, d.max_accel, d.max_decel, d.max_yaw_rate
+                )),
+                Some(_) => {}
             }
         }
         let firsts: BTreeMap<&str, &Plan> = self
@@ -421,6 +439,11 @@ impl EventSink for RunRecord {
             Event::Path(p) => self.path(p),
             Event::Truth(t) => self.contacts(&t.contacts),
             Event::Tick(c) => self.tick(c.stamp),
+            Event::Odometry(o) => {
+                if let Some(&i) = self.index.get(&o.robot) {
+                    self.robots[i].1.motion.take(o);
+                }
+            }
         }
         Ok(())
     }

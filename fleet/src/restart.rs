@@ -9,7 +9,9 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use proto::msg::{Clock, PROTOCOL_VERSION, Plan, RobotState, TrackBatch};
+use proto::msg::{
+    Clock, Odometry, PROTOCOL_VERSION, Plan, RobotState, TrackBatch, VelocityCommand,
+};
 use proto::snapshot::Snapshot;
 use serde::Serialize;
 
@@ -38,9 +40,22 @@ pub struct Latest {
     states: BTreeMap<String, RobotState>,
     paths: BTreeMap<String, Plan>,
     tracks: Option<TrackBatch>,
+    odometry: BTreeMap<String, Odometry>,
+    commands: BTreeMap<String, VelocityCommand>,
 }
 
 impl Latest {
+    /// Takes a velocity command, when newer than the one held for its robot.
+    pub fn command(&mut self, cmd: VelocityCommand) {
+        if self
+            .commands
+            .get(&cmd.robot)
+            .is_none_or(|c| cmd.stamp >= c.stamp)
+        {
+            self.commands.insert(cmd.robot.clone(), cmd);
+        }
+    }
+
     /// Takes an accepted event of the run.
     pub fn take(&mut self, event: &Event) {
         match event {
@@ -54,6 +69,15 @@ impl Latest {
             }
             Event::Path(p) => {
                 self.paths.insert(p.robot.clone(), p.clone());
+            }
+            Event::Odometry(o) => {
+                if self
+                    .odometry
+                    .get(&o.robot)
+                    .is_none_or(|l| o.stamp >= l.stamp)
+                {
+                    self.odometry.insert(o.robot.clone(), o.clone());
+                }
             }
             Event::Truth(_) => {}
         }
@@ -75,6 +99,8 @@ impl Latest {
             states: self.states.values().cloned().collect(),
             paths: self.paths.values().cloned().collect(),
             tracks: self.tracks.clone(),
+            odometry: self.odometry.values().cloned().collect(),
+            commands: self.commands.values().cloned().collect(),
         }
     }
 

@@ -28,7 +28,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use proto::Scenario;
 use proto::codec::WireEncoding;
 use proto::keys::Role;
-use proto::msg::{Clock, GroundTruth, Plan, TrackBatch};
+use proto::msg::{Clock, GroundTruth, Odometry, Plan, TrackBatch, VelocityCommand};
 use proto::settings::RestartPolicy;
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
@@ -129,6 +129,7 @@ pub struct Outcome {
 enum Heard {
     Event(Event),
     Tracks(TrackBatch),
+    Command(Incoming<VelocityCommand>),
     Malformed(String),
 }
 
@@ -313,6 +314,16 @@ async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetErr
     heard_on.add_inbox(bus.subscribe::<Clock>(&keys.clock(), 65_536).await?, |i| {
         heard(i, Event::Tick)
     });
+    heard_on.add_inbox(
+        bus.subscribe::<Odometry>(&keys.all_robot_odom(), 65_536)
+            .await?,
+        |i| heard(i, Event::Odometry),
+    );
+    heard_on.add_inbox(
+        bus.subscribe::<VelocityCommand>(&keys.all_robot_cmds(), 65_536)
+            .await?,
+        Heard::Command,
+    );
     if scenario.run.restart == RestartPolicy::OnFailure {
         heard_on
             .observe_hot_stream::<TrackBatch>(bus, &keys.tracks(), Heard::Tracks)
@@ -564,6 +575,13 @@ async fn watch(
             heard = heard_on.recv() => match heard {
                 None => break Ending::Interrupted,
                 Some(Heard::Tracks(batch)) => sinks.latest.tracks(batch),
+                Some(Heard::Command(Incoming::Message { message, .. })) => {
+                    sinks.latest.command(message);
+                }
+                Some(Heard::Command(Incoming::Malformed { key, error })) => {
+                    warn!(%key, %error, "refused a malformed velocity command");
+                    malformed += 1;
+                }
                 Some(Heard::Malformed(what)) => {
                     warn!(%what, "refused a malformed sample");
                     malformed += 1;

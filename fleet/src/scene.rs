@@ -374,7 +374,9 @@ impl Scene {
                 Ok(p) => vec![path(key, &p, log_time)],
                 Err(_) => Vec::new(),
             },
-            Topic::Detections | Topic::PlanExchange => Vec::new(),
+            Topic::Detections | Topic::PlanExchange | Topic::RobotCmd | Topic::RobotOdom => {
+                Vec::new()
+            }
         }
     }
 

@@ -11,7 +11,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use proto::msg::{Clock, GroundTruth, Plan, RobotState};
+use proto::msg::{Clock, GroundTruth, Odometry, Plan, RobotState};
 
 use crate::FleetError;
 use crate::record::Report;
@@ -27,6 +27,8 @@ pub enum Event {
     Truth(GroundTruth),
     /// A fleet clock tick.
     Tick(Clock),
+    /// A robot's odometry, from the simulator or its base.
+    Odometry(Odometry),
 }
 
 /// Where the events of a run go.

@@ -191,6 +191,7 @@ impl SimWorld {
             }
         }
         let unknown = |id: &str| format!("robot `{id}` is not in the scenario");
+        let step = self.step;
         for state in states {
             let r = self
                 .robots
@@ -213,8 +214,8 @@ impl SimWorld {
                 .iter()
                 .find(|c| c.robot == odom.robot && c.stamp >= odom.stamp - 1e-9)
                 .map(VelocityCommand::twist);
-            let gap = (now - odom.stamp).max(0.0);
-            (r.pose, r.twist) = motion::step(odom.pose(), odom.twist(), cmd, &r.limits, gap);
+            // The snapshot's odometry is of the tick before this one.
+            (r.pose, r.twist) = motion::step(odom.pose(), odom.twist(), cmd, &r.limits, step);
             r.cmd = None;
         }
         for r in self.robots.values() {
@@ -409,6 +410,7 @@ id = "r1"
 start = [10.0, 50.0]
 goal = [90.0, 50.0]
 radius = 1.0
+speed = 10.0
 [[moving]]
 id = "A"
 radius = 2.0
@@ -422,8 +424,33 @@ step = 0.1
         .expect("valid")
     }
 
-    fn state(position: [f64; 2]) -> RobotState {
-        RobotState::at("r1", 0.0, position)
+    fn forward(w: &SimWorld, v: f64) -> VelocityCommand {
+        VelocityCommand::new(
+            "r1",
+            w.time(),
+            Twist {
+                forward: v,
+                left: 0.0,
+                angular: 0.0,
+            },
+        )
+    }
+
+    /// Drives r1 east, speeding up within its limits, until it is at `x`; then brakes.
+    fn drive_to_x(w: &mut SimWorld, x: f64) {
+        while w.robots().next().is_some_and(|(_, p)| p[0] < x - 1.0) {
+            let current = w.odometry()[0].twist();
+            let limits = w.scenario.robots[0].limits();
+            let want = Twist {
+                forward: 10.0,
+                ..Twist::ZERO
+            };
+            let cmd = limits.reach(current, want, 0.1);
+            let mut c = forward(w, 0.0);
+            c.linear = [cmd.forward, 0.0];
+            assert_eq!(w.command(&c), Ok(false), "within its limits");
+            w.step();
+        }
     }
 
     #[test]
@@ -440,19 +467,79 @@ step = 0.1
     }
 
     #[test]
+    fn robots_start_at_their_starts_facing_their_goals_and_follow_their_commands() {
+        let s = scenario();
+        let mut w = SimWorld::new(&s);
+        let odom = w.odometry();
+        assert_eq!(odom[0].pose, [10.0, 50.0, 0.0]);
+        drive_to_x(&mut w, 30.0);
+        let p = w.robots().next().expect("r1").1;
+        assert!(p[0] > 28.0 && (p[1] - 50.0).abs() < 1e-9, "{p:?}");
+    }
+
+    #[test]
+    fn a_command_beyond_the_limits_is_clamped_and_counted() {
+        let s = scenario();
+        let mut w = SimWorld::new(&s);
+        assert_eq!(w.command(&forward(&w, 100.0)), Ok(true));
+        w.step();
+        // 20 units/s² (speed / 0.5 s) for 0.1 s.
+        assert!((w.odometry()[0].linear[0] - 2.0).abs() < 1e-9);
+        assert_eq!(w.clamped().collect::<Vec<_>>(), vec![("r1", 1)]);
+        let mut ghost = forward(&w, 1.0);
+        ghost.robot = "ghost".into();
+        assert!(w.command(&ghost).is_err());
+        let mut old = forward(&w, 1.0);
+        w.command(&forward(&w, 1.0)).expect("in order");
+        assert!(w.command(&old).is_ok(), "the same stamp is not out of order");
+        old.stamp = -1.0;
+        assert!(w.command(&old).is_err(), "out of order");
+    }
+
+    #[test]
+    fn without_a_fresh_command_the_watchdog_brakes_the_robot_to_a_stop() {
+        let s = scenario();
+        let mut w = SimWorld::new(&s);
+        drive_to_x(&mut w, 25.0);
+        let moving = w.odometry()[0].linear[0];
+        assert!(moving > 5.0, "{moving}");
+        // Its last command holds for cmd_timeout (0.5 s), then it brakes at 40 units/s².
+        let last = forward(&w, moving);
+        w.command(&last).expect("valid");
+        for _ in 0..6 {
+            w.step();
+        }
+        assert!((w.odometry()[0].linear[0] - moving).abs() < 1e-9);
+        for _ in 0..4 {
+            w.step();
+        }
+        assert_eq!(w.odometry()[0].linear[0], 0.0);
+    }
+
+    #[test]
     fn rapier_reports_the_contacts_of_a_robot() {
         let s = scenario();
         let mut w = SimWorld::new(&s);
         // The robot waits in the moving obstacle's way, then stands inside the static wall.
-        w.set_robot(&state([50.0, 50.0])).expect("known robot");
-        for _ in 0..40 {
+        drive_to_x(&mut w, 50.0);
+        for _ in 0..80 {
+            w.command(&forward(&w, 0.0)).expect("valid");
             w.step();
         }
         let contacts = w.take_contacts();
-        assert_eq!(contacts.len(), 1, "{contacts:?}");
-        assert_eq!(contacts[0].other, "A");
-        assert!(contacts[0].stamp > 2.0 && contacts[0].stamp < 3.0);
-        w.set_robot(&state([50.0, 5.0])).expect("known robot");
+        assert!(contacts.iter().any(|c| c.other == "A"), "{contacts:?}");
+        let tick = w.tick();
+        let inside = Odometry::new(
+            "r1",
+            w.time() - 0.1,
+            Pose {
+                x: 50.0,
+                y: 5.0,
+                heading: 0.0,
+            },
+            Twist::ZERO,
+        );
+        w.resume(tick, &[inside], &[], &[]).expect("known robot");
         w.step();
         w.step();
         let contacts = w.take_contacts();
@@ -460,42 +547,36 @@ step = 0.1
             contacts.iter().any(|c| c.other == "obstacle:0"),
             "{contacts:?}"
         );
-        let mut other = state([1.0, 1.0]);
-        other.robot = "ghost".into();
-        assert!(w.set_robot(&other).is_err());
     }
 
     #[test]
     fn a_resumed_world_is_the_world_that_ran_to_the_same_tick() {
         let s = scenario();
         let mut ran = SimWorld::new(&s);
-        ran.set_robot(&state([10.0, 50.0])).expect("known robot");
-        for _ in 0..25 {
+        let (mut odom, mut cmd) = (Vec::new(), Vec::new());
+        for k in 0..25 {
+            odom = ran.odometry();
+            cmd = vec![forward(&ran, f64::from(k) * 0.2)];
+            ran.command(&cmd[0]).expect("valid");
             ran.step();
         }
         let mut resumed = SimWorld::new(&s);
-        resumed
-            .resume(25, &[state([10.0, 50.0])])
-            .expect("known robot");
+        resumed.resume(25, &odom, &cmd, &[]).expect("known robot");
         assert_eq!(resumed.tick(), 25);
         assert_eq!(resumed.truth(), ran.truth());
-        assert_eq!(
-            resumed.robots().collect::<Vec<_>>(),
-            vec![("r1", [10.0, 50.0])]
-        );
+        assert_eq!(resumed.odometry(), ran.odometry());
         ran.step();
         resumed.step();
         assert_eq!(resumed.truth(), ran.truth());
-        let mut ghost = state([1.0, 1.0]);
+        let mut ghost = RobotState::at("ghost", 1.0, [1.0, 1.0]);
         ghost.robot = "ghost".into();
-        assert!(SimWorld::new(&s).resume(3, &[ghost]).is_err());
+        assert!(SimWorld::new(&s).resume(3, &[], &[], &[ghost]).is_err());
     }
 
     #[test]
     fn a_robot_in_free_space_has_no_contact() {
         let s = scenario();
         let mut w = SimWorld::new(&s);
-        w.set_robot(&state([10.0, 50.0])).expect("known robot");
         for _ in 0..100 {
             w.step();
         }
