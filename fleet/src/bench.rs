@@ -385,6 +385,12 @@ pub struct NavRun {
     pub min_clearance: Option<f64>,
     /// Replans.
     pub replans: usize,
+    /// Robots whose odometry kept their limits (speed, acceleration, braking, turn rate).
+    pub limits_kept: usize,
+    /// The largest turn rate any robot drove (rad/s).
+    pub max_yaw_rate: f64,
+    /// The largest acceleration or braking any robot drove (units/s²).
+    pub max_accel: f64,
     /// Fleet seconds.
     pub fleet_time: f64,
     /// Wall seconds.
@@ -499,6 +505,21 @@ fn nav_run(group: String, name: String, scenario: &proto::Scenario, r: &crate::R
             .filter_map(|x| x.min_clearance_driven)
             .reduce(f64::min),
         replans: r.robots.iter().map(|x| x.replans).sum(),
+        limits_kept: r
+            .robots
+            .iter()
+            .filter(|x| x.driven.as_ref().is_some_and(|d| d.limits_kept))
+            .count(),
+        max_yaw_rate: r
+            .robots
+            .iter()
+            .filter_map(|x| x.driven.as_ref().map(|d| d.max_yaw_rate))
+            .fold(0.0, f64::max),
+        max_accel: r
+            .robots
+            .iter()
+            .filter_map(|x| x.driven.as_ref().map(|d| d.max_accel.max(d.max_decel)))
+            .fold(0.0, f64::max),
         fleet_time: r.fleet_time,
         wall_time: r.wall_time,
     }
@@ -523,6 +544,10 @@ pub struct NavSummary {
     pub length_ratio: Option<f64>,
     /// The smallest clearance to a static obstacle.
     pub min_clearance: Option<f64>,
+    /// Robots that kept their kinematic limits, all runs.
+    pub limits_kept: usize,
+    /// The largest turn rate and acceleration (or braking) driven, all runs.
+    pub peaks: [f64; 2],
     /// Wall time over fleet time, all runs.
     pub wall_per_fleet: f64,
 }
@@ -554,6 +579,11 @@ pub fn nav_summary(runs: &[NavRun]) -> Vec<NavSummary> {
                 time_ratio: mean(rs.iter().flat_map(|r| r.time_ratios.clone()).collect()),
                 length_ratio: mean(rs.iter().flat_map(|r| r.length_ratios.clone()).collect()),
                 min_clearance: rs.iter().filter_map(|r| r.min_clearance).reduce(f64::min),
+                limits_kept: rs.iter().map(|r| r.limits_kept).sum(),
+                peaks: [
+                    rs.iter().map(|r| r.max_yaw_rate).fold(0.0, f64::max),
+                    rs.iter().map(|r| r.max_accel).fold(0.0, f64::max),
+                ],
                 wall_per_fleet: rs.iter().map(|r| r.wall_time).sum::<f64>() / fleet.max(1e-9),
             }
         })
@@ -563,13 +593,13 @@ pub fn nav_summary(runs: &[NavRun]) -> Vec<NavSummary> {
 /// The navigation table, Markdown.
 pub fn nav_table(summary: &[NavSummary]) -> String {
     let mut t = String::from(
-        "| scenario | runs | robots | arrived | contacts static/mover/robot | time / straight | driven / planned | min clearance | wall / fleet |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| scenario | runs | robots | arrived | contacts static/mover/robot | time / straight | driven / planned | min clearance | limits kept (peak rad/s, units/s²) | wall / fleet |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let opt = |x: Option<f64>, digits: usize| x.map_or("-".to_owned(), |v| format!("{v:.digits$}"));
     for s in summary {
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {:.1} % | {}/{}/{} | {} | {} | {} | {:.3} |",
+            "| {} | {} | {} | {:.1} % | {}/{}/{} | {} | {} | {} | {}/{} ({:.2}, {:.1}) | {:.3} |",
             s.group,
             s.runs,
             s.robots,
@@ -580,6 +610,10 @@ pub fn nav_table(summary: &[NavSummary]) -> String {
             opt(s.time_ratio, 2),
             opt(s.length_ratio, 2),
             opt(s.min_clearance, 2),
+            s.limits_kept,
+            s.robots,
+            s.peaks[0],
+            s.peaks[1],
             s.wall_per_fleet
         );
     }

@@ -5,8 +5,9 @@ use map::motion::Limits;
 use proto::msg::Odometry;
 use serde::Serialize;
 
-/// How far past a limit a figure may be and still count as kept (rounding).
-const TOLERANCE: f64 = 1e-6;
+/// How far past a limit, relatively, a figure may be and still count as kept: rounding, and
+/// stamps of UNIX seconds (about 0.2 µs apart at their magnitude) over steps of milliseconds.
+const TOLERANCE: f64 = 1e-3;
 
 /// What one robot's base did over a run.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -68,7 +69,7 @@ impl DrivenTrack {
         d.top_speed = d.top_speed.max(speed);
         d.max_yaw_rate = d.max_yaw_rate.max(odom.angular.abs());
         let l = &self.limits;
-        let within = |v: f64, limit: f64| v <= limit * (1.0 + TOLERANCE) + TOLERANCE;
+        let within = |v: f64, limit: f64| v <= limit * (1.0 + TOLERANCE) + 1e-9;
         d.limits_kept = within(d.top_speed, l.speed)
             && within(d.max_accel, l.max_accel)
             && within(d.max_decel, l.max_decel)

@@ -402,7 +402,9 @@ fn bench_nav(args: NavArgs) -> Result<ExitCode> {
         print!("{}", fleet::bench::nav_table(&summary));
     }
     let clean = runs.iter().all(|r| {
-        r.arrived == r.robots && r.static_contacts + r.mover_contacts + r.robot_contacts == 0
+        r.arrived == r.robots
+            && r.limits_kept == r.robots
+            && r.static_contacts + r.mover_contacts + r.robot_contacts == 0
     });
     Ok(if clean {
         ExitCode::SUCCESS

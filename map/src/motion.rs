@@ -200,7 +200,10 @@ impl Limits {
         let k = if n > limit { limit / n } else { 1.0 };
         let mut v = (from.0 + d.0 * k, from.1 + d.1 * k);
         let s = v.0.hypot(v.1);
-        let (hi, lo) = (s0 + self.max_accel * dt, (s0 - self.max_decel * dt).max(0.0));
+        let (hi, lo) = (
+            s0 + self.max_accel * dt,
+            (s0 - self.max_decel * dt).max(0.0),
+        );
         let target = s.clamp(lo, hi);
         if s > EPS && (target - s).abs() > EPS {
             v = (v.0 * target / s, v.1 * target / s);
@@ -332,7 +335,10 @@ mod tests {
             let next = l.reach(v, want, 0.1);
             let (s0, s1) = (v.speed(), next.speed());
             assert!(s1 <= 2.0 + 1e-9);
-            assert!(s1 - s0 <= 0.4 + 1e-9 && s0 - s1 <= 0.8 + 1e-9, "{s0} -> {s1}");
+            assert!(
+                s1 - s0 <= 0.4 + 1e-9 && s0 - s1 <= 0.8 + 1e-9,
+                "{s0} -> {s1}"
+            );
             v = next;
         }
     }

@@ -555,7 +555,11 @@ pub struct VelocityCommand {
     /// Turn rate, rad/s counter-clockwise.
     pub angular: f64,
 }
-message!(VelocityCommand, "VelocityCommand", VelocityCommand::check_values);
+message!(
+    VelocityCommand,
+    "VelocityCommand",
+    VelocityCommand::check_values
+);
 
 impl VelocityCommand {
     /// The command as a twist.

@@ -8,8 +8,8 @@ use serde_json::Value;
 use crate::codec::{self, CodecError, WireEncoding};
 use crate::keys::Topic;
 use crate::msg::{
-    Clock, DetectionBatch, GroundTruth, Message, Odometry, Plan, PlanExchange, RobotState, TrackBatch,
-    VelocityCommand,
+    Clock, DetectionBatch, GroundTruth, Message, Odometry, Plan, PlanExchange, RobotState,
+    TrackBatch, VelocityCommand,
 };
 
 /// A message of a topic, decoded, checked and turned into JSON.

@@ -115,14 +115,7 @@ mod tests {
             kinematics: Kinematics::Holonomic,
             ..unicycle()
         };
-        let cmd = track(
-            &limits,
-            0.0,
-            Twist::ZERO,
-            Vector::new(0.0, 2.0),
-            false,
-            0.1,
-        );
+        let cmd = track(&limits, 0.0, Twist::ZERO, Vector::new(0.0, 2.0), false, 0.1);
         assert!(cmd.left > 0.39 && cmd.forward.abs() < 1e-12, "{cmd:?}");
         let p = drive(&limits, Vector::new(0.0, 10.0), 100);
         assert!(p.x.abs() < 0.1 && (p.y - 10.0).abs() < 0.3, "{p:?}");

@@ -955,7 +955,10 @@ speed = 2.0
         // Key points are taken within a step of reach, so a corner is cut by a little.
         assert!((d.driven() - expected).abs() < 1.0, "{}", d.driven());
         // Speeding up, turning at the corner and braking onto the goal take a little time.
-        assert!(t - d.driven() / 2.0 > 0.0 && t - d.driven() / 2.0 < 1.5, "{t}");
+        assert!(
+            t - d.driven() / 2.0 > 0.0 && t - d.driven() / 2.0 < 1.5,
+            "{t}"
+        );
     }
 
     #[test]
@@ -1274,7 +1277,11 @@ speed = 2.0
             closest = closest.min((d.position() - m.position).length() - 1.5);
         }
         assert!(closest > 0.0, "the mover hit it: {closest}");
-        assert!((d.position().y - 50.0).abs() > 1.0, "moved aside: {:?}", d.position());
+        assert!(
+            (d.position().y - 50.0).abs() > 1.0,
+            "moved aside: {:?}",
+            d.position()
+        );
     }
 
     #[test]

@@ -35,9 +35,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
+use map::motion::Twist;
 use proto::Scenario;
 use proto::keys::Role;
-use map::motion::Twist;
 use proto::msg::{Clock, ErrorCode, Odometry, Plan, RobotState, TrackBatch, VelocityCommand};
 use proto::settings::ClockMode;
 use proto::snapshot::Snapshot;

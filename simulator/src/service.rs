@@ -27,17 +27,15 @@ use std::time::Duration;
 
 use proto::Scenario;
 use proto::keys::Role;
-use proto::msg::{
-    Clock, DetectionBatch, GroundTruth, Odometry, PROTOCOL_VERSION, VelocityCommand,
-};
+use proto::msg::{Clock, DetectionBatch, GroundTruth, Odometry, PROTOCOL_VERSION, VelocityCommand};
 use proto::settings::ClockMode;
 use proto::snapshot::Snapshot;
-use tokio::time::Instant;
-use tokio_util::sync::CancellationToken;
-use tracing::{debug, info, warn};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
+use tokio::time::Instant;
+use tokio_util::sync::CancellationToken;
+use tracing::{debug, info, warn};
 use transport::{AliveWatch, Bus, Inbox, Incoming, Liveliness, MessagePublisher, TransportError};
 
 use crate::barrier::{Barrier, Change};

@@ -11,9 +11,9 @@
 use std::collections::{BTreeMap, HashMap};
 use std::sync::mpsc;
 
+use map::motion::{self, Limits, Pose, Twist};
 use map::{Obstacle, ObstacleShape};
 use proto::Scenario;
-use map::motion::{self, Limits, Pose, Twist};
 use proto::msg::{Contact, Odometry, RobotState, TruthObstacle, VelocityCommand};
 use rapier2d_f64::prelude::*;
 
@@ -51,7 +51,7 @@ struct RobotBody {
     /// Commands beyond its limits (top speed, turn rate, sideways, or its dynamic window).
     clamped: u64,
 }
- 
+
 /// The simulated world: where everything is at the current tick.
 pub struct SimWorld {
     physics: PhysicsWorld,
@@ -491,7 +491,10 @@ step = 0.1
         assert!(w.command(&ghost).is_err());
         let mut old = forward(&w, 1.0);
         w.command(&forward(&w, 1.0)).expect("in order");
-        assert!(w.command(&old).is_ok(), "the same stamp is not out of order");
+        assert!(
+            w.command(&old).is_ok(),
+            "the same stamp is not out of order"
+        );
         old.stamp = -1.0;
         assert!(w.command(&old).is_err(), "out of order");
     }

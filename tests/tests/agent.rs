@@ -173,6 +173,15 @@ async fn the_robot_stops_without_fresh_tracks_and_drives_on_when_they_return() {
         m.stamp > stopped.stamp + 1.0
     })
     .await;
+    // It brakes within its limits (a second is more than enough), then stands still.
     assert_eq!(again.mode, RobotMode::Stopped);
-    assert_eq!(again.position, stopped.position);
+    assert_eq!(again.velocity, [0.0, 0.0]);
+    let dx =
+        (again.position[0] - stopped.position[0]).hypot(again.position[1] - stopped.position[1]);
+    assert!(dx < 1.0, "braked over {dx}");
+    let still = until_state(&gate, &mut states, "standing still", |m| {
+        m.stamp > again.stamp + 1.0
+    })
+    .await;
+    assert_eq!(still.position, again.position);
 }

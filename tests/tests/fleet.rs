@@ -170,14 +170,13 @@ fn the_same_scenario_twice_drives_the_same_trajectory() {
     assert_eq!(trajectories[0], trajectories[1], "lockstep runs differ");
 }
 
-#[test]
-fn without_the_simulator_the_fleet_drives_on_live_tracks_in_real_time() {
-    let dir = TempDir::new("fleet-live");
-    let ns = unique_namespace("live");
+/// A live scenario: one robot, real time, with `time_limit`.
+fn live_scenario(dir: &TempDir, time_limit: f64) -> std::path::PathBuf {
     let scenario = dir.0.join("live.toml");
     std::fs::write(
         &scenario,
-        r#"
+        format!(
+            r#"
 [world]
 bounds = [0.0, 0.0, 200.0, 200.0]
 [[robots]]
@@ -185,15 +184,26 @@ id = "r1"
 start = [20.0, 100.0]
 goal = [44.0, 100.0]
 speed = 6.0
+max_yaw_rate = 3.0
 [clock]
 mode = "realtime"
 step = 0.1
 [run]
-time_limit = 120.0
-"#,
+time_limit = {time_limit}
+"#
+        ),
     )
     .expect("scenario");
-    // A live source (the circle example, JSON, UNIX-time stamps) on a listener of its own
+    scenario
+}
+
+#[test]
+fn without_the_simulator_the_fleet_drives_a_live_base_on_live_tracks_in_real_time() {
+    let dir = TempDir::new("fleet-live");
+    let ns = unique_namespace("live");
+    let scenario = live_scenario(&dir, 120.0);
+    // A live source (the circle example, JSON, UNIX-time stamps) and a live base (the unicycle
+    // example: JSON odometry, the robot's limits and a watchdog) on a listener of their own
     // network, which the launcher joins with --connect.
     let rt = tokio::runtime::Runtime::new().expect("runtime");
     let endpoint = dir.endpoint("site");
@@ -204,6 +214,11 @@ time_limit = 120.0
         .args(tests::hub_args(&ns, &endpoint))
         .args(["--center", "150,150", "--radius", "10", "--source", "lidar"]);
     let _source = Child::spawn(source);
+    let mut base = std::process::Command::new(tests::example("simulator", "unicycle_base"));
+    base.args(tests::hub_args(&ns, &endpoint))
+        .args(["--robot", "r1", "--scenario"])
+        .arg(&scenario);
+    let _base = Child::spawn(base);
     let out = dir.0.join("run");
     let r = run_ok(
         scenario.to_str().expect("utf-8 path"),
@@ -212,10 +227,41 @@ time_limit = 120.0
         &["--no-sim", "--connect", &endpoint],
     );
     assert_eq!(r["ending"], "completed");
-    assert_eq!(r["robots"][0]["arrived"], true);
+    let robot = &r["robots"][0];
+    assert_eq!(robot["arrived"], true);
     // Real time: about 4 s of driving, on UNIX-time stamps relative to the first tick.
-    let t = num(&r["robots"][0]["time"]);
+    let t = num(&robot["time"]);
     assert!(t > 3.0 && t < 120.0, "arrival time {t}");
+    // Every pose came from the base's odometry, within the robot's limits.
+    let driven = &robot["driven"];
+    assert!(num(&driven["samples"]) > 20.0, "{driven}");
+    assert_eq!(driven["limits_kept"], true, "{driven}");
+    assert!(num(&driven["top_speed"]) > 1.0, "{driven}");
+    assert!(num(&robot["length"]) > 20.0, "{robot}");
+    assert_nothing_left(&out);
+}
+
+#[test]
+fn a_live_robot_whose_odometry_never_comes_is_reported_not_driven() {
+    let dir = TempDir::new("fleet-no-base");
+    let ns = unique_namespace("no-base");
+    let scenario = live_scenario(&dir, 3.0);
+    let out = dir.0.join("run");
+    let mut child = start(
+        scenario.to_str().expect("utf-8 path"),
+        &out,
+        &ns,
+        &["--no-sim"],
+    );
+    let status = wait(&mut child, DEADLINE);
+    assert_eq!(status.code(), Some(1), "exit status {status}");
+    let r = report(&out);
+    assert_eq!(r["ending"], "time_limit");
+    let robot = &r["robots"][0];
+    assert_eq!(robot["arrived"], false);
+    assert!(robot["driven"].is_null(), "{robot}");
+    let problems = r["problems"].to_string();
+    assert!(problems.contains("no odometry"), "{problems}");
     assert_nothing_left(&out);
 }
 
