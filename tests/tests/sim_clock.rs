@@ -5,8 +5,9 @@
 use std::process::Command;
 use std::time::Duration;
 
+use map::motion::Twist;
 use proto::keys::Role;
-use proto::msg::{Clock, GroundTruth, RobotState};
+use proto::msg::{Clock, GroundTruth, VelocityCommand};
 use tests::{Child, TempDir, binary, listening_bus, unique_namespace};
 use transport::{Inbox, Incoming};
 
@@ -23,6 +24,10 @@ id = "r1"
 start = [50.0, 30.0]
 goal = [90.0, 50.0]
 radius = 0.5
+speed = 50.0
+kinematics = "holonomic"
+max_accel = 1000.0
+max_decel = 1000.0
 [[moving]]
 id = "A"
 radius = 2.0
@@ -42,12 +47,10 @@ async fn next_tick(clock: &mut Inbox<Clock>, within: Duration) -> Option<Clock> 
     }
 }
 
-fn state(stamp: f64, position: [f64; 2]) -> RobotState {
-    RobotState {
-        velocity: [0.0, -10.0],
-        heading: -std::f64::consts::FRAC_PI_2,
-        ..RobotState::at("r1", stamp, position)
-    }
+/// The command at `stamp` that drives r1 (holonomic, facing its goal) straight down at 50.
+fn down(stamp: f64) -> VelocityCommand {
+    let heading = 20.0f64.atan2(40.0);
+    VelocityCommand::new("r1", stamp, Twist::from_world([0.0, -50.0], heading, 0.0))
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -66,10 +69,10 @@ async fn lockstep_waits_for_agents_and_survives_a_silent_or_dead_one() {
         .subscribe::<GroundTruth>(&bus.keys().truth(), 100_000)
         .await
         .expect("truth");
-    let states = bus
-        .hot_publisher::<RobotState>(&bus.keys().robot_state("r1").expect("key"))
+    let commands = bus
+        .publisher::<VelocityCommand>(&bus.keys().robot_cmd("r1").expect("key"))
         .await
-        .expect("state publisher");
+        .expect("command publisher");
     let token = bus.announce(Role::Agent, "r1").await.expect("agent token");
     let mut cmd = Command::new(binary("simulator", "simulator"));
     cmd.args(tests::hub_args(&ns, &endpoint))
@@ -78,17 +81,14 @@ async fn lockstep_waits_for_agents_and_survives_a_silent_or_dead_one() {
         .arg(&scenario);
     let mut sim = Child::spawn(cmd);
 
-    // Ticks 0..=4: the agent answers each; the clock follows, one tick per answer. The robot
-    // walks down 5 units a tick from (50, 30) into the wall (y <= 10).
+    // Ticks 0..=4: the agent answers each with a command; the clock follows, one tick per
+    // answer. The robot drives down 5 units a tick from (50, 30) into the wall (y <= 10).
     let position = |k: u64| [50.0, 30.0 - 5.0 * k as f64];
     for k in 0..=4u64 {
         let tick = next_tick(&mut clock, DEADLINE).await.expect("a tick");
         assert_eq!(tick.tick, k, "ticks in order, none skipped");
         assert!((tick.stamp - k as f64 * 0.1).abs() < 1e-9);
-        states
-            .publish(&state((k + 1) as f64 * 0.1, position(k + 1)))
-            .await
-            .expect("publish");
+        commands.put(&down(tick.stamp)).await.expect("publish");
     }
     // Tick 5 comes; the agent stays silent: no tick 6 before the 1 s agent timeout ...
     assert_eq!(next_tick(&mut clock, DEADLINE).await.expect("tick").tick, 5);
