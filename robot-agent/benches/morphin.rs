@@ -1,7 +1,9 @@
 //! One Morphin decision with 100 tracks in the rolling window (target ≤ 50 µs).
 //!
 //! `cargo bench -p robot-agent`. The map is env2; the robot is in open space with 100 movers
-//! scattered within 12 units of it, so that every arc is checked against all of them.
+//! scattered within 12 units of it, so that every arc is checked against all of them. The
+//! straight fan is the paper's linearised one (a holonomic base's); the turning fan is a
+//! differential-drive base's, its arcs checked in chords.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use parry2d_f64::math::Vector;
@@ -47,6 +49,24 @@ fn decide(c: &mut Criterion) {
         c.bench_function(&format!("morphin_decision_100_tracks_{name}"), |b| {
             b.iter(|| morphin.decide(&robot, goal, &movers, &map))
         });
+        // Under way at half speed, turning a little: ±1 rad/s reachable within the tick.
+        let fan = morphin.turning_fan(&robot, (-0.8, 1.2), 1.0, 2.0, 4.0);
+        let turning = || {
+            morphin.decide_among(
+                &robot,
+                fan.iter().copied(),
+                goal,
+                &movers,
+                &map,
+                0.0,
+                |_| true,
+            )
+        };
+        eprintln!("{name}: best turning arc {:?}", turning());
+        c.bench_function(
+            &format!("morphin_turning_decision_100_tracks_{name}"),
+            |b| b.iter(turning),
+        );
     }
 }
 

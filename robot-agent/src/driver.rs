@@ -56,7 +56,7 @@ use parry2d_f64::math::Vector;
 use proto::msg::{Odometry, PROTOCOL_VERSION, RobotMode, RobotState};
 use proto::{Point, Robot, Scenario};
 
-use crate::morphin::{Morphin, Motion, Mover, Threat, assess};
+use crate::morphin::{Arc, Morphin, Motion, Mover, Steer, Threat, assess};
 use crate::movers::{Around, Peer};
 use crate::orca::{self, HalfPlane, Neighbour};
 
@@ -140,6 +140,9 @@ pub struct Driver {
     twist: Twist,
     /// The map-frame velocity it wants this tick.
     wanted: Vector,
+    /// The command itself, when this tick's choice is one (a Morphin arc of a
+    /// differential-drive base: its (v, ω) inside the dynamic window).
+    command: Option<Twist>,
     /// The fleet time of its latest odometry, if any came.
     odometry_stamp: Option<f64>,
 }
@@ -181,6 +184,7 @@ impl Driver {
             limits: robot.limits(),
             twist: Twist::ZERO,
             wanted: Vector::ZERO,
+            command: None,
             odometry_stamp: None,
         }
     }
@@ -417,14 +421,17 @@ impl Driver {
     pub fn step(&mut self, t: f64, dt: f64, around: &Around, fresh: bool) -> (Twist, RobotState) {
         self.decide(t, dt, around, fresh);
         let reverse = matches!(self.mode, RobotMode::Avoiding | RobotMode::Yielding);
-        let mut cmd = crate::control::track(
-            &self.limits,
-            self.heading,
-            self.twist,
-            self.wanted,
-            reverse,
-            dt,
-        );
+        let mut cmd = match self.command {
+            Some(arc) => self.limits.reach(self.twist, arc, dt),
+            None => crate::control::track(
+                &self.limits,
+                self.heading,
+                self.twist,
+                self.wanted,
+                reverse,
+                dt,
+            ),
+        };
         // Never into a static obstacle: the arc the command makes, checked for one tick.
         let next = motion::integrate(self.pose(), cmd, dt);
         if !self
@@ -441,6 +448,7 @@ impl Driver {
         self.arc = None;
         self.intent = None;
         self.wanted = Vector::ZERO;
+        self.command = None;
         if self.path.is_empty() {
             return;
         }
@@ -685,27 +693,33 @@ impl Driver {
         let worst = |v: Vector| planes.iter().map(|p| p.violation(v)).fold(0.0f64, f64::max);
         let allowed = worst(orca_velocity) + 1e-6;
         let admit = |v: Vector| worst(v) <= allowed;
-        let fan: Vec<f64> = self.morphin.steering_angles().collect();
+        // An arc is judged by its velocity over the coming tick.
+        let admit_arc = |s: &Steer| admit(s.velocity_at(0.5 * dt));
+        let fans = [
+            self.fan(self.speed, dt),
+            self.fan(self.speed * 0.5, dt),
+            self.braking_fan(dt),
+        ];
         let orca_speed = orca_velocity.length();
         let orca_steering = wrap(orca_velocity.y.atan2(orca_velocity.x) - self.heading);
+        let motion = self.motion(self.speed);
         let mut chosen = None;
         for margin in self.margins() {
-            let mut best: Option<crate::morphin::Arc> = None;
-            for speed in [self.speed, self.speed * 0.5] {
-                let motion = self.motion(speed);
-                best = self.morphin.decide_among(
-                    &motion,
-                    fan.iter().copied(),
-                    target,
-                    tracks,
-                    &self.map,
-                    margin,
-                    admit,
-                );
-                if best.is_some() {
-                    break;
-                }
-            }
+            let d_c = self.morphin.settings().collision_distance;
+            let mut best = fans.iter().enumerate().find_map(|(i, fan)| {
+                self.morphin
+                    .decide_among(
+                        &motion,
+                        fan.iter().copied(),
+                        target,
+                        tracks,
+                        &self.map,
+                        margin,
+                        admit_arc,
+                    )
+                    // Stopping is for the escape to judge when a mover is within d_c.
+                    .filter(|a| i < 2 || a.clearance >= d_c)
+            });
             if best.is_none() && orca_speed > 1e-3 {
                 let arc = self.morphin.evaluate(
                     &self.motion(orca_speed),
@@ -724,13 +738,79 @@ impl Driver {
         }
         match chosen {
             Some(arc) => {
-                self.advance(arc.heading, arc.speed * dt, dt);
-                self.arc = Some(arc.end);
+                self.drive_arc(&arc, dt);
                 self.mode = RobotMode::Avoiding;
                 self.note_progress(t);
             }
             None => self.escape(t, dt, target, tracks, &admit),
         }
+    }
+
+    /// The fan Morphin scores at `speed`: for a differential-drive base its arcs as (v, ω)
+    /// inside the dynamic window (turn rates it reaches within `dt`, the speed ramping from
+    /// the current one at its limits); for a holonomic base the paper's straight segments
+    /// (it follows any direction; [`crate::control::track`] keeps the command in the window).
+    fn fan(&self, speed: f64, dt: f64) -> Vec<Steer> {
+        let motion = self.motion(speed);
+        match self.limits.kinematics {
+            Kinematics::Holonomic => self
+                .morphin
+                .steering_angles()
+                .map(|b| Steer::straight(self.heading + b, speed))
+                .collect(),
+            Kinematics::Unicycle => {
+                let l = &self.limits;
+                let w0 = self.twist.angular;
+                let turn = l.max_yaw_accel * dt;
+                let lo = (w0 - turn).max(-l.max_yaw_rate);
+                let hi = (w0 + turn).min(l.max_yaw_rate);
+                let (first, accel) = self.ramp(speed, dt);
+                self.morphin
+                    .turning_fan(&motion, (lo.min(hi), hi.max(lo)), first, speed, accel)
+            }
+        }
+    }
+
+    /// A differential-drive base's last resort before an escape: braking to a stop while
+    /// turning, its arcs at speed 0 (it stops where it is, turned). Nothing for a holonomic
+    /// base, whose escape reverses at once.
+    fn braking_fan(&self, dt: f64) -> Vec<Steer> {
+        match self.limits.kinematics {
+            Kinematics::Holonomic => Vec::new(),
+            Kinematics::Unicycle => self.fan(0.0, dt),
+        }
+    }
+
+    /// Towards `speed`: the forward speed a differential-drive base commands this tick (a
+    /// command holds for the whole tick) and the rate its speed changes at after it.
+    fn ramp(&self, speed: f64, dt: f64) -> (f64, f64) {
+        let v0 = self.twist.forward;
+        let l = &self.limits;
+        let accel = if speed >= v0 && v0 >= 0.0 {
+            l.max_accel
+        } else {
+            l.max_decel
+        };
+        (v0 + (speed - v0).clamp(-accel * dt, accel * dt), accel)
+    }
+
+    /// Drives `arc` this tick: a turning arc is its own command (its turn rate, its speed a
+    /// tick along its ramp); a straight one is the velocity wanted.
+    fn drive_arc(&mut self, arc: &Arc, dt: f64) {
+        // The turning fan's arcs leave at the robot's heading; the others are velocities.
+        if self.limits.kinematics == Kinematics::Unicycle && arc.heading == self.heading {
+            let (forward, _) = self.ramp(arc.speed, dt);
+            self.command = Some(Twist {
+                forward,
+                left: 0.0,
+                angular: arc.angular,
+            });
+            let h = self.heading + arc.angular * dt * 0.5;
+            self.wanted = Vector::new(h.cos(), h.sin()) * forward;
+        } else {
+            self.advance(arc.heading, arc.speed * dt, dt);
+        }
+        self.arc = Some(arc.end);
     }
 
     /// Every forward arc collides: an arc all round (turning away, reversing) that is free
@@ -751,12 +831,14 @@ impl Driver {
             let motion = self.motion(speed);
             if let Some(arc) = self.morphin.decide_among(
                 &motion,
-                all_round.iter().copied(),
+                all_round
+                    .iter()
+                    .map(|b| Steer::straight(self.heading + b, speed)),
                 target,
                 tracks,
                 &self.map,
                 0.0,
-                admit,
+                |s: &Steer| admit(s.velocity_at(0.0)),
             ) {
                 self.advance(arc.heading, arc.speed * dt, dt);
                 self.arc = Some(arc.end);
@@ -1014,6 +1096,38 @@ speed = 2.0
         d.position = Vector::new(45.0, 58.0);
         d.rejoin();
         assert_eq!(d.target, 2, "the key point ahead, not (40, 50) behind");
+    }
+
+    #[test]
+    fn a_differential_drive_base_is_commanded_the_arc_morphin_chose() {
+        let (s, mut d) = open();
+        d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
+        let dt = s.clock.step;
+        // Under way at 1 unit/s when a mover comes at it.
+        let twist = Twist {
+            forward: 1.0,
+            left: 0.0,
+            angular: 0.0,
+        };
+        d.observe_pose(0.0, d.pose(), twist);
+        let oncoming = Mover {
+            position: Vector::new(22.0, 50.0),
+            velocity: Vector::new(-1.0, 0.0),
+            radius: 2.0,
+        };
+        let (cmd, st) = d.step(0.0, dt, &tracks(&[oncoming]), true);
+        assert_eq!(st.mode, RobotMode::Avoiding);
+        // The arc's own (v, ω): inside the window, so the base follows it as it is.
+        let l = *d.limits();
+        assert_eq!(l.reach(twist, cmd, dt), cmd);
+        assert!(
+            cmd.angular < 0.0,
+            "turns right, to pass on the right: {cmd:?}"
+        );
+        assert!(cmd.angular.abs() <= l.max_yaw_accel * dt + 1e-9);
+        assert!((cmd.forward - 1.0).abs() <= l.max_accel.max(l.max_decel) * dt + 1e-9);
+        // The arc's end is where that motion leads over the horizon: right of the way.
+        assert!(st.arc.expect("an arc")[1] < 50.0);
     }
 
     #[test]
