@@ -7,11 +7,13 @@
 //! robot of the scenario, newer than that robot's last), in the order they came, and is
 //! finished once with the report, whatever the ending.
 
+use std::collections::HashMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use proto::msg::{Clock, GroundTruth, Odometry, Plan, RobotState};
+use map::motion::Twist;
+use proto::msg::{Clock, GroundTruth, Odometry, Plan, RobotMode, RobotState};
 
 use crate::FleetError;
 use crate::record::Report;
@@ -46,11 +48,13 @@ pub trait EventSink: Send {
     fn finish(&mut self, report: &Report) -> Result<(), FleetError>;
 }
 
-/// `trajectory.csv`: `stamp,robot,x,y,vx,vy,heading,mode`, one line per robot state, written
-/// as the states come.
+/// `trajectory.csv`: `stamp,robot,x,y,vx,vy,heading,mode`, one line per odometry sample
+/// (where the robot is by the simulator or its base, its velocity in the map frame), with the
+/// mode its agent last reported; written as the samples come.
 pub struct TrajectoryCsv {
     path: PathBuf,
     csv: BufWriter<File>,
+    modes: HashMap<String, RobotMode>,
 }
 
 impl TrajectoryCsv {
@@ -64,26 +68,39 @@ impl TrajectoryCsv {
         let mut csv = BufWriter::new(file);
         writeln!(csv, "stamp,robot,x,y,vx,vy,heading,mode")
             .map_err(|e| FleetError::io(&path, e))?;
-        Ok(TrajectoryCsv { path, csv })
+        Ok(TrajectoryCsv {
+            path,
+            csv,
+            modes: HashMap::new(),
+        })
     }
 }
 
 impl EventSink for TrajectoryCsv {
     fn event(&mut self, event: &Event) -> Result<(), FleetError> {
-        if let Event::State(s) = event {
-            writeln!(
-                self.csv,
-                "{},{},{},{},{},{},{},{}",
-                s.stamp,
-                s.robot,
-                s.position[0],
-                s.position[1],
-                s.velocity[0],
-                s.velocity[1],
-                s.heading,
-                s.mode.as_str()
-            )
-            .map_err(|e| FleetError::io(&self.path, e))?;
+        match event {
+            Event::State(s) => {
+                self.modes.insert(s.robot.clone(), s.mode);
+            }
+            Event::Odometry(o) => {
+                let [x, y, heading] = o.pose;
+                let twist = Twist {
+                    forward: o.linear[0],
+                    left: o.linear[1],
+                    angular: o.angular,
+                };
+                let [vx, vy] = twist.world(heading);
+                let mode = self.modes.get(&o.robot).copied().unwrap_or(RobotMode::Idle);
+                writeln!(
+                    self.csv,
+                    "{},{},{x},{y},{vx},{vy},{heading},{}",
+                    o.stamp,
+                    o.robot,
+                    mode.as_str()
+                )
+                .map_err(|e| FleetError::io(&self.path, e))?;
+            }
+            _ => {}
         }
         Ok(())
     }
@@ -99,7 +116,7 @@ mod tests {
     use proto::msg::{PROTOCOL_VERSION, RobotMode};
 
     #[test]
-    fn the_csv_has_a_line_per_state() {
+    fn the_csv_has_a_line_per_odometry_sample_with_the_agents_mode() {
         let dir = std::env::temp_dir().join(format!("fleet-csv-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("dir");
         let mut csv = TrajectoryCsv::create(&dir).expect("csv");
@@ -115,7 +132,25 @@ mod tests {
             arc: None,
             intent: None,
         };
-        csv.event(&Event::State(state)).expect("line");
+        let odometry = |stamp: f64| {
+            Event::Odometry(Odometry::new(
+                "r1",
+                stamp,
+                map::motion::Pose {
+                    x: 1.0,
+                    y: 2.0,
+                    heading: std::f64::consts::FRAC_PI_2,
+                },
+                Twist {
+                    forward: 0.25,
+                    left: 0.0,
+                    angular: 0.5,
+                },
+            ))
+        };
+        csv.event(&odometry(0.4)).expect("line");
+        csv.event(&Event::State(state)).expect("not a line");
+        csv.event(&odometry(0.5)).expect("line");
         csv.event(&Event::Tick(Clock {
             version: PROTOCOL_VERSION,
             tick: 5,
@@ -126,7 +161,9 @@ mod tests {
         let text = std::fs::read_to_string(dir.join("trajectory.csv")).expect("read");
         assert_eq!(
             text,
-            "stamp,robot,x,y,vx,vy,heading,mode\n0.5,r1,1,2,0.25,0,0,early_warning\n"
+            "stamp,robot,x,y,vx,vy,heading,mode\n\
+             0.4,r1,1,2,0.000000000000000015308084989341915,0.25,1.5707963267948966,idle\n\
+             0.5,r1,1,2,0.000000000000000015308084989341915,0.25,1.5707963267948966,early_warning\n"
         );
         let _ = std::fs::remove_dir_all(&dir);
     }
