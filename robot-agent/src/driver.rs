@@ -432,15 +432,28 @@ impl Driver {
                 dt,
             ),
         };
-        // Never into a static obstacle: the arc the command makes, checked for one tick.
-        let next = motion::integrate(self.pose(), cmd, dt);
-        if !self
-            .map
-            .segment_free(self.position, Vector::new(next.x, next.y))
-        {
+        // Never into a static obstacle: the command is driven only when, after its tick, the
+        // base can still brake to a stop without touching one; else it brakes now.
+        if !self.can_stop_after(cmd, dt) {
             cmd = self.limits.reach(self.twist, Twist::ZERO, dt);
         }
         (cmd, self.state(t))
+    }
+
+    /// Whether, driving `cmd` for `dt` and then braking at `max_decel` (straight on, the
+    /// braking distance v² / 2·max_decel), the robot keeps off every static obstacle.
+    fn can_stop_after(&self, cmd: Twist, dt: f64) -> bool {
+        let next = motion::integrate(self.pose(), cmd, dt);
+        let at = Vector::new(next.x, next.y);
+        let [vx, vy] = cmd.world(next.heading);
+        let v = Vector::new(vx, vy);
+        let speed = v.length();
+        let stop = if speed > 1e-9 {
+            at + v / speed * (speed * speed / (2.0 * self.limits.max_decel.max(1e-9)))
+        } else {
+            at
+        };
+        self.map.segment_free(self.position, at) && self.map.segment_free(at, stop)
     }
 
     /// Steps 1–6: the velocity it wants this tick (`self.wanted`) and its mode.
@@ -703,9 +716,17 @@ impl Driver {
         let orca_speed = orca_velocity.length();
         let orca_steering = wrap(orca_velocity.y.atan2(orca_velocity.x) - self.heading);
         let motion = self.motion(self.speed);
+        let level = self.level();
         let mut chosen = None;
         for margin in self.margins() {
             let d_c = self.morphin.settings().collision_distance;
+            // A differential-drive base does not curve closer to a wall than it is: the
+            // escape backs it out instead.
+            let fans = if margin < level && self.limits.kinematics == Kinematics::Unicycle {
+                &fans[..0]
+            } else {
+                &fans[..]
+            };
             let mut best = fans.iter().enumerate().find_map(|(i, fan)| {
                 self.morphin
                     .decide_among(
@@ -771,13 +792,16 @@ impl Driver {
         }
     }
 
-    /// A differential-drive base's last resort before an escape: braking to a stop while
-    /// turning, its arcs at speed 0 (it stops where it is, turned). Nothing for a holonomic
-    /// base, whose escape reverses at once.
+    /// A differential-drive base's last resort before an escape while it is under way:
+    /// braking to a stop while turning, its arcs at speed 0 (it stops where it is, turned).
+    /// Nothing for a holonomic base, whose escape reverses at once.
     fn braking_fan(&self, dt: f64) -> Vec<Steer> {
+        // Once it can stop within a tick, turning on the spot is no avoidance: the escape
+        // (which may back up) decides.
+        let moving = self.twist.forward.abs() > self.limits.max_decel * dt;
         match self.limits.kinematics {
-            Kinematics::Holonomic => Vec::new(),
-            Kinematics::Unicycle => self.fan(0.0, dt),
+            Kinematics::Unicycle if moving => self.fan(0.0, dt),
+            _ => Vec::new(),
         }
     }
 
@@ -1426,6 +1450,40 @@ speed = 2.0
         assert!(closest > 0.5, "the mover came within {closest}");
         assert!(d.arrived(), "back on its goal: {:?}", d.state(t));
         assert!((d.position() - d.goal()).length() <= DriverSettings::default().arrive_tolerance);
+    }
+
+    #[test]
+    fn a_robot_too_fast_for_the_wall_ahead_brakes_in_time() {
+        // A wall across the way at x = 52; the robot comes at it at full speed from wherever
+        // it still can stop: it never touches it, whatever its avoidance wants.
+        let text = "[world]\nbounds = [0.0, 0.0, 200.0, 200.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[52.0, 20.0], [60.0, 20.0], [60.0, 80.0], [52.0, 80.0]]\n\
+             [[robots]]\nid = \"r\"\nstart = [40.0, 50.0]\ngoal = [100.0, 50.0]\nspeed = 2.0\nradius = 0.5\n";
+        let s = Scenario::from_toml(text, "wall.toml").expect("valid");
+        for x in [51.0, 51.1, 51.2] {
+            let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+            d.set_path(&[[x, 50.0], [100.0, 50.0]], None);
+            let twist = Twist {
+                forward: 2.0,
+                left: 0.0,
+                angular: 0.0,
+            };
+            d.observe_pose(
+                0.0,
+                Pose {
+                    x,
+                    y: 50.0,
+                    heading: 0.0,
+                },
+                twist,
+            );
+            let mut t = 0.0;
+            for _ in 0..20 {
+                let st = simulate_tick(&mut d, t, 0.1, &Around::default(), true);
+                assert!(st.position[0] <= 51.5 + 1e-9, "from {x}: {st:?}");
+                t += 0.1;
+            }
+        }
     }
 
     #[test]
