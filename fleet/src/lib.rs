@@ -17,6 +17,8 @@
 //! - [`replay`]: a recording back on the bus at its recorded pace (`fleet replay`).
 //! - [`initial`]: the initial global paths driven without avoiding (Table 5's first row).
 //! - [`figure`]: `run.svg` in the style of the paper's Fig. 10.
+//! - [`ros2_view`]: the fleet as ROS 2 tools see it (`[ros2]`): robots and tracks as RViz
+//!   markers, `/clock`.
 //! - [`bench`]: `fleet bench restarts`, every kind of child killed in an N-robot run.
 
 use std::path::{Path, PathBuf};
@@ -33,6 +35,7 @@ pub mod mcap_record;
 pub mod record;
 pub mod replay;
 pub mod restart;
+pub mod ros2_view;
 pub mod run;
 pub mod scene;
 pub mod sink;

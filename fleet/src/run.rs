@@ -38,6 +38,7 @@ use crate::FleetError;
 use crate::clock::LiveClock;
 use crate::record::{Ending, Report, RunRecord};
 use crate::restart::{Latest, Restart};
+use crate::ros2_view::Ros2View;
 use crate::sink::{Event, EventSink, TrajectoryCsv};
 use crate::spec::{BINARIES, ChildSpec, common_args};
 use crate::supervisor::{Supervisor, Verdict};
@@ -682,6 +683,7 @@ pub async fn run(
     } else {
         None
     };
+    let ros2 = Ros2View::start(&bus, &prepared.scenario).await?;
     let common = common_args(
         &prepared.namespace,
         &prepared.endpoint(),
@@ -758,6 +760,9 @@ pub async fn run(
     )
     .await?;
     drop(supervised);
+    if let Some(view) = ros2 {
+        view.stop().await;
+    }
     let recorded = match recording {
         Some((stop, task)) => {
             stop.cancel();

@@ -19,6 +19,8 @@
 //! - [`codec`]: bincode and JSON, with version and value checks on decoding.
 //! - [`topic`]: each topic's messages as JSON and their JSON schemas, for recordings.
 //! - [`snapshot`]: where the fleet is, for a process restarted in the middle of a run.
+//! - [`ros2`]: ROS 2 as rmw_zenoh speaks it (CDR messages, keys, attachments, liveliness
+//!   tokens) and the fleet's messages in it.
 //!
 //! The whole workspace uses `f64`; points are `[x, y]` arrays ([`Point`]) in the schema and
 //! the messages.
@@ -27,6 +29,7 @@ pub mod codec;
 pub mod keys;
 pub mod moving;
 pub mod msg;
+pub mod ros2;
 pub mod scenario;
 pub mod settings;
 pub mod snapshot;

@@ -13,7 +13,10 @@ use map::{CollisionWorld, Obstacle, ObstacleShape, Point, Vector, to_vector};
 use serde::{Deserialize, Serialize};
 
 use crate::moving::MovingObstacle;
-use crate::settings::{ClockSettings, MorphinSettings, PlannerSettings, RunSettings, Sensors};
+use crate::settings::{
+    Base, ClockMode, ClockSettings, MorphinSettings, PlannerSettings, Ros2Cmd, Ros2Frame,
+    Ros2Settings, RunSettings, Sensors,
+};
 use crate::validate::{self, Invalid};
 
 /// Why a scenario could not be loaded.
@@ -81,6 +84,9 @@ pub struct Scenario {
     /// The run's limits.
     #[serde(default)]
     pub run: RunSettings,
+    /// ROS 2 on zenoh; absent: the fleet speaks only its own keys.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ros2: Option<Ros2Settings>,
 }
 
 /// The world rectangle. Paths may not leave it.
@@ -142,6 +148,18 @@ pub struct Robot {
     /// to a stop (its watchdog); default 0.5.
     #[serde(default = "default_cmd_timeout")]
     pub cmd_timeout: f64,
+    /// What moves it: `fleet` (the simulator, or a live base on the fleet's keys) or `ros2`.
+    #[serde(default)]
+    pub base: Base,
+    /// A ROS 2 robot's namespace, `/<id>` by default.
+    #[serde(default)]
+    pub ros2_namespace: Option<String>,
+    /// The frame of a ROS 2 robot's odometry: `odom` (default) or `map`.
+    #[serde(default)]
+    pub ros2_frame: Ros2Frame,
+    /// What a ROS 2 robot takes on `cmd_vel`: `twist` (default) or `twist_stamped`.
+    #[serde(default)]
+    pub ros2_cmd: Ros2Cmd,
 }
 
 /// Default turn rate limit, rad/s.
@@ -294,7 +312,35 @@ impl Scenario {
         self.sensors.check().map_err(|e| e.within("sensors"))?;
         self.clock.check().map_err(|e| e.within("clock"))?;
         self.morphin.check().map_err(|e| e.within("morphin"))?;
-        self.run.check().map_err(|e| e.within("run"))
+        self.run.check().map_err(|e| e.within("run"))?;
+        if let Some(r) = &self.ros2 {
+            r.check().map_err(|e| e.within("ros2"))?;
+        }
+        self.check_ros2_robots()
+    }
+
+    /// A ROS 2 robot needs `[ros2]` and real time (its base keeps its own clock), and a
+    /// namespace of its own.
+    fn check_ros2_robots(&self) -> Result<(), Invalid> {
+        let mut namespaces = HashSet::new();
+        validate::each("robots", &self.robots, |robot| {
+            if robot.base != Base::Ros2 {
+                return Ok(());
+            }
+            validate::ensure(self.ros2.is_some(), "base", || {
+                "a ROS 2 base needs a [ros2] table (its domain)".into()
+            })?;
+            validate::ensure(self.clock.mode == ClockMode::Realtime, "base", || {
+                "a ROS 2 base runs on its own time: [clock] mode = \"realtime\"".into()
+            })?;
+            let ns = robot.ros2_namespace();
+            validate::ensure(valid_ros_namespace(&ns), "ros2_namespace", || {
+                format!("`{ns}` is not a ROS namespace (/name[/name...], letters, digits, _)")
+            })?;
+            validate::ensure(namespaces.insert(ns.clone()), "ros2_namespace", || {
+                format!("`{ns}` is another robot's too")
+            })
+        })
     }
 }
 
@@ -308,7 +354,29 @@ impl World {
     }
 }
 
+/// `/robot1`, `/site/robot_2`: a slash, then names of letters, digits and `_` not starting
+/// with a digit, separated by single slashes.
+fn valid_ros_namespace(ns: &str) -> bool {
+    let Some(rest) = ns.strip_prefix('/') else {
+        return false;
+    };
+    !rest.is_empty()
+        && rest.split('/').all(|n| {
+            n.chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+                && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        })
+}
+
 impl Robot {
+    /// Its ROS 2 namespace: `ros2_namespace`, or `/<id>`.
+    pub fn ros2_namespace(&self) -> String {
+        self.ros2_namespace
+            .clone()
+            .unwrap_or_else(|| format!("/{}", self.id))
+    }
+
     /// The robot's own fields (the map is checked by the scenario).
     fn check(&self) -> Result<(), Invalid> {
         validate::ensure(!self.id.trim().is_empty(), "id", || {

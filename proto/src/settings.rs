@@ -534,3 +534,56 @@ mod tests {
         assert_eq!(bad.check().unwrap_err().field, "population");
     }
 }
+
+/// ROS 2 on zenoh (`[ros2]`): with it, the fleet speaks rmw_zenoh's format to ROS 2 nodes.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ros2Settings {
+    /// The ROS domain (`ROS_DOMAIN_ID`), 0 by default.
+    #[serde(default)]
+    pub domain: u32,
+}
+
+impl Ros2Settings {
+    pub(crate) fn check(&self) -> Result<(), Invalid> {
+        // ROS 2 domains are 0..=232 (the DDS port formula); rmw_zenoh takes any, ROS tools
+        // refuse more.
+        validate::ensure(self.domain <= 232, "domain", || {
+            format!("{} is not a ROS domain id (0 to 232)", self.domain)
+        })
+    }
+}
+
+/// What moves a robot and tells where it is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Base {
+    /// The fleet's own contract (`robots/<id>/cmd`, `robots/<id>/odom`): the simulator, or a
+    /// live base speaking it.
+    #[default]
+    Fleet,
+    /// A ROS 2 robot: `<ns>/cmd_vel` out, `<ns>/odom` in, over rmw_zenoh.
+    Ros2,
+}
+
+/// The frame a ROS 2 robot's odometry is in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ros2Frame {
+    /// The scenario's map frame already (a localised robot).
+    Map,
+    /// Its odometry frame: (0, 0, 0) is where it stands at its `start`, facing its goal.
+    #[default]
+    Odom,
+}
+
+/// The message a ROS 2 robot takes on `cmd_vel`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ros2Cmd {
+    /// `geometry_msgs/msg/Twist`.
+    #[default]
+    Twist,
+    /// `geometry_msgs/msg/TwistStamped` (Nav2's default since Jazzy).
+    TwistStamped,
+}

@@ -14,6 +14,8 @@
 //! - [`movers`]: every robot and fresh track where it is at a tick. No I/O.
 //! - [`plan_client`]: paths from the planner service, with retries and backoff; the obstacles
 //!   of a replan.
+//! - [`ros2_base`]: a ROS 2 robot's base on the fleet's keys: `cmd_vel` out, `odom` in,
+//!   `plan` out, over rmw_zenoh.
 //! - [`service`]: the process: subscriptions, the tick loop, the robot states it publishes.
 
 pub mod control;
@@ -23,6 +25,7 @@ pub mod morphin;
 pub mod movers;
 pub mod orca;
 pub mod plan_client;
+pub mod ros2_base;
 pub mod service;
 
 pub use driver::{Driver, DriverSettings, drive_without_avoiding};

@@ -97,6 +97,17 @@ fn run(cli: Cli) -> Result<ExitCode> {
             stats.stale.load(Relaxed),
             stats.late_inputs.load(Relaxed),
         );
+        let ros2 = &stats.ros2;
+        if ros2.odometry.load(Relaxed) + ros2.dropped.load(Relaxed) + ros2.commands.load(Relaxed)
+            > 0
+        {
+            eprintln!(
+                "robot-agent: ROS 2: {} odometry taken, {} samples dropped, {} commands sent",
+                ros2.odometry.load(Relaxed),
+                ros2.dropped.load(Relaxed),
+                ros2.commands.load(Relaxed),
+            );
+        }
         result.context("robot agent")?;
         Ok(ExitCode::SUCCESS)
     })

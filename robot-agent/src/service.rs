@@ -52,6 +52,7 @@ use crate::driver::{Driver, DriverSettings};
 use crate::inputs::{Barrier, Input, Inputs};
 use crate::movers::{FleetInfo, TickMovers};
 use crate::plan_client::{PlanClient, replan_obstacles};
+use crate::ros2_base::{self, BridgeStats};
 
 /// Errors of the agent.
 #[derive(Debug, thiserror::Error)]
@@ -147,6 +148,8 @@ pub struct AgentStats {
     pub late_inputs: AtomicU64,
     /// Robot-ticks with stale odometry or none (the robot got a zero command, or none).
     pub no_odometry: AtomicU64,
+    /// The ROS 2 robots' bridges.
+    pub ros2: Arc<BridgeStats>,
 }
 
 /// One robot of this process.
@@ -511,9 +514,19 @@ pub async fn run(
         .collect();
     // Inputs first, so that nothing published after our announcement is missed.
     let mut subs = Subscriptions::open(&bus, &peer_ids, &config.robots).await?;
+    // The ROS 2 robots' bases, on the fleet's keys.
+    let ros2_robots: Vec<&proto::Robot> = scenario
+        .robots
+        .iter()
+        .filter(|r| hosted_ids.contains(r.id.as_str()) && r.base == proto::settings::Base::Ros2)
+        .collect();
+    let bridges_stop = CancellationToken::new();
+    let bridges =
+        ros2_base::start(&bus, scenario, &ros2_robots, &bridges_stop, &stats.ros2).await?;
     let client = PlanClient::new(&bus, config.plan_timeout, &shutdown);
     // 1. The global paths.
     let Some(mut hosted) = host(&bus, &config, &client, &stats).await? else {
+        bridges_stop.cancel();
         return Ok(());
     };
     // 2. Who they are.
@@ -586,6 +599,10 @@ pub async fn run(
         {
             warn!(robot = %h.driver.id(), error = %e, "could not send the zero command");
         }
+    }
+    bridges_stop.cancel();
+    for b in bridges {
+        let _ = b.await;
     }
     drop(tokens);
     stats.malformed.fetch_add(

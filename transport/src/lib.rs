@@ -32,6 +32,7 @@ pub mod wire;
 pub use bus::Bus;
 pub use bus::hot::{HotPoller, HotPublisher, HotSubscriber, Received, WakeHold};
 pub use bus::plan::{PlanCall, PlanCallError, PlanServer};
+pub use bus::ros2::{Ros2Inbox, Ros2Publisher, Ros2Sample};
 pub use bus::stream::{
     AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher, Queue, RawInbox, RawPublisher,
     RawSample, key_matches,
@@ -39,6 +40,8 @@ pub use bus::stream::{
 pub use config::{DEFAULT_ENDPOINT, DEFAULT_SHM_PEERS, TlsIdentity, TransportConfig, ZenohMode};
 pub use fanin::FanIn;
 pub use shm::HotMessage;
+/// A liveliness token: what it announces lasts while it lives.
+pub use zenoh::liveliness::LivelinessToken;
 
 use proto::codec::CodecError;
 use proto::keys::InvalidName;

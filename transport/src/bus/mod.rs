@@ -7,6 +7,7 @@
 
 pub mod hot;
 pub mod plan;
+pub mod ros2;
 pub mod stream;
 pub(crate) mod wake;
 

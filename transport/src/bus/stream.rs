@@ -257,7 +257,7 @@ impl Bus {
 
     /// A subscription to `key` whose samples `make` turns into the items of a [`Queue`] of
     /// `capacity`.
-    async fn queue<T: Send + 'static>(
+    pub(crate) async fn queue<T: Send + 'static>(
         &self,
         key: &str,
         capacity: usize,

@@ -1,0 +1,262 @@
+//! ROS 2 on zenoh, checked against implementations that share no code with the fleet: Python
+//! `rosbags` (CDR, type hashes) and `eclipse-zenoh`, driving a stand-in ROS 2 robot
+//! (`tests/python/ros2_robot.py`) that speaks only rmw_zenoh's format.
+//!
+//! They need a Python with both packages: `.ci/run` makes one (a venv with
+//! `eclipse-zenoh==1.10.2` and `rosbags`) and runs these with `--ignored`, naming it in
+//! `FLEET_PYTHON`. A plain `cargo test` lists them as ignored.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use proto::msg::{Odometry, RobotState, Track, VelocityCommand};
+use proto::ros2::{self, RosType, convert, msgs};
+use proto::settings::Ros2Frame;
+use serde_json::{Value, json};
+use tests::launcher::{DEADLINE, assert_nothing_left, num, report, start, wait};
+use tests::{Child, TempDir, unique_namespace, workspace_root};
+
+const NEEDS_PYTHON: &str =
+    "needs FLEET_PYTHON with eclipse-zenoh and rosbags; .ci/run installs them";
+
+fn python() -> PathBuf {
+    std::env::var_os("FLEET_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| "python3".into())
+}
+
+fn script(name: &str) -> PathBuf {
+    workspace_root().join("tests/python").join(name)
+}
+
+fn sample<T: RosType>(m: &T) -> Value {
+    json!({
+        "type": T::INFO.name,
+        "hash": T::INFO.hash,
+        "message": m,
+        "cdr": ros2::encode(m).expect("encodes").iter().map(|b| format!("{b:02x}")).collect::<String>(),
+    })
+}
+
+#[test]
+#[ignore = "needs FLEET_PYTHON with eclipse-zenoh and rosbags; .ci/run installs them"]
+fn type_hashes_and_cdr_bytes_are_those_of_rosbags() {
+    let cmd = VelocityCommand {
+        version: 1,
+        robot: "r1".into(),
+        stamp: 1_797_000_000.25,
+        linear: [0.5, 0.0],
+        angular: -0.3,
+    };
+    let origin = map::motion::Pose {
+        x: 20.0,
+        y: 100.0,
+        heading: 0.4,
+    };
+    let odometry = Odometry {
+        version: 1,
+        robot: "r1".into(),
+        stamp: 12.75,
+        pose: [21.0, 100.5, 0.6],
+        linear: [0.8, 0.0],
+        angular: 0.2,
+    };
+    let mut odom = convert::odometry_to_ros(&odometry, Ros2Frame::Odom, origin);
+    odom.pose.covariance.0[0] = 0.01;
+    odom.twist.covariance.0[35] = 0.02;
+    let mut states = vec![
+        RobotState::at("r1", 3.0, [10.0, 20.0]),
+        RobotState::at("r2", 3.0, [30.0, 5.0]),
+    ];
+    states[1].radius = 0.4;
+    let tracks = [Track {
+        id: 7,
+        position: [50.0, 60.0],
+        velocity: [1.0, -1.0],
+        radius: 2.0,
+        covariance: None,
+    }];
+    let samples = vec![
+        sample(&convert::twist_of(&cmd)),
+        sample(&convert::twist_stamped_of(&cmd)),
+        sample(&odom),
+        sample(&convert::path_of(
+            &[[0.0, 0.0], [3.0, 4.0], [3.0, 9.0]],
+            5.5,
+        )),
+        sample(&convert::robot_markers(&states, 3.0)),
+        sample(&convert::track_markers(&tracks, 3.0)),
+        sample(&convert::clock_of(42.000_000_5)),
+    ];
+    assert_eq!(
+        samples.len(),
+        ros2::TYPES.len() + 1,
+        "every type, markers twice"
+    );
+    let dir = TempDir::new("ros2-cdr");
+    let file = dir.0.join("samples.json");
+    std::fs::write(&file, serde_json::to_string(&samples).expect("json")).expect("write");
+    let out = Command::new(python())
+        .arg(script("ros2_check.py"))
+        .arg(&file)
+        .output()
+        .expect(NEEDS_PYTHON);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        text.matches("hash ok, cdr ok").count(),
+        samples.len(),
+        "{text}"
+    );
+    // Ours decodes what we wrote, too.
+    let bytes = ros2::encode(&odom).expect("encodes");
+    assert_eq!(
+        ros2::decode::<msgs::Odometry>(&bytes).expect("decodes"),
+        odom
+    );
+}
+
+/// A one-robot ROS 2 scenario: `r1` is a ROS 2 base in namespace `/robot1`, in its odom
+/// frame, with a live detection source beside it.
+fn ros2_scenario(dir: &TempDir, stamped: bool) -> PathBuf {
+    let scenario = dir.0.join("ros2.toml");
+    let cmd = if stamped { "twist_stamped" } else { "twist" };
+    std::fs::write(
+        &scenario,
+        format!(
+            r#"
+[world]
+bounds = [0.0, 0.0, 200.0, 200.0]
+[ros2]
+domain = 0
+[[robots]]
+id = "r1"
+start = [20.0, 100.0]
+goal = [44.0, 100.0]
+speed = 6.0
+max_yaw_rate = 3.0
+base = "ros2"
+ros2_namespace = "/robot1"
+ros2_cmd = "{cmd}"
+[clock]
+mode = "realtime"
+step = 0.1
+[run]
+time_limit = 90.0
+"#
+        ),
+    )
+    .expect("scenario");
+    scenario
+}
+
+#[test]
+#[ignore = "needs FLEET_PYTHON with eclipse-zenoh and rosbags; .ci/run installs them"]
+fn a_ros2_robot_speaking_only_rmw_zenoh_is_driven_to_its_goal() {
+    for stamped in [false, true] {
+        let dir = TempDir::new("ros2-robot");
+        let ns = unique_namespace("ros2");
+        let scenario = ros2_scenario(&dir, stamped);
+        let rt = tokio::runtime::Runtime::new().expect("runtime");
+        let endpoint = dir.endpoint("site");
+        let _site = rt.block_on(tests::listening_bus(&ns, &endpoint, false));
+        let mut source = Command::new(tests::example("obstacle-tracker", "circle_obstacle"));
+        source
+            .args(tests::hub_args(&ns, &endpoint))
+            .args(["--center", "150,150", "--radius", "10", "--source", "lidar"]);
+        let _source = Child::spawn(source);
+        let summary = dir.0.join("robot.json");
+        let mut robot = Command::new(python());
+        robot
+            .arg(script("ros2_robot.py"))
+            .args(["--connect", &endpoint, "--ns", "/robot1", "--summary"])
+            .arg(&summary);
+        if stamped {
+            robot.arg("--stamped");
+        }
+        let mut robot = Child::spawn(robot);
+        let out = dir.0.join("run");
+        let mut fleet = start(
+            scenario.to_str().expect("utf-8"),
+            &out,
+            &ns,
+            &["--no-sim", "--connect", &endpoint],
+        );
+        let status = wait(&mut fleet, DEADLINE);
+        let r = report(&out);
+        assert!(status.success(), "fleet run failed ({status}): {r:#}");
+        let r1 = &r["robots"][0];
+        assert_eq!(r1["arrived"], true, "{r1}");
+        assert_eq!(r1["driven"]["limits_kept"], true, "{r1}");
+        // The robot stops once the commands stop; what it saw:
+        assert!(
+            wait(&mut robot, DEADLINE).success(),
+            "the stand-in robot failed"
+        );
+        let seen: Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary).expect("summary"))
+                .expect("json");
+        assert!(num(&seen["commands"]) > 20.0, "{seen}");
+        assert_eq!(
+            seen["bad"],
+            json!([]),
+            "every sample decodes with a valid attachment"
+        );
+        assert!(num(&seen["plans"]) >= 1.0, "{seen}");
+        assert!(num(&seen["robot_markers"]) >= 1.0, "{seen}");
+        assert!(num(&seen["track_markers"]) >= 1.0, "{seen}");
+        assert_eq!(seen["token_errors"], json!([]), "{seen}");
+        // Where the stand-in ended, in its odom frame: 24 units ahead of its start.
+        let x = num(&seen["last_pose"][0]);
+        assert!((x - 24.0).abs() < 0.5, "{seen}");
+        check_tokens(&seen["tokens"], stamped);
+        // The agent dropped and counted the four bad samples, and went on.
+        let log = std::fs::read_to_string(out.join("logs/agent-r1.log")).expect("agent log");
+        assert!(log.contains("4 samples dropped"), "{log}");
+        assert_nothing_left(&out);
+    }
+}
+
+/// The fleet's tokens as the stand-in parsed them: the agent's node in `/robot1` with its
+/// `cmd_vel` publisher, `plan` publisher and `odom` subscription; the launcher's node `/fleet`.
+fn check_tokens(tokens: &Value, stamped: bool) {
+    let tokens = tokens.as_array().expect("tokens");
+    let has = |kind: &str, ns: &str, node: &str, topic: Option<&str>| {
+        tokens.iter().any(|t| {
+            t["kind"] == kind
+                && t["namespace"] == ns
+                && t["node"] == node
+                && topic.is_none_or(|topic| t["topic"] == topic)
+        })
+    };
+    assert!(has("NN", "/robot1", "fleet_agent", None), "{tokens:?}");
+    assert!(
+        has("MP", "/robot1", "fleet_agent", Some("/robot1/cmd_vel")),
+        "{tokens:?}"
+    );
+    assert!(
+        has("MP", "/robot1", "fleet_agent", Some("/robot1/plan")),
+        "{tokens:?}"
+    );
+    assert!(
+        has("MS", "/robot1", "fleet_agent", Some("/robot1/odom")),
+        "{tokens:?}"
+    );
+    assert!(has("NN", "/", "fleet", None), "{tokens:?}");
+    assert!(has("MP", "/", "fleet", Some("/fleet/robots")), "{tokens:?}");
+    let cmd = if stamped {
+        msgs::TwistStamped::INFO
+    } else {
+        msgs::Twist::INFO
+    };
+    assert!(
+        tokens.iter().any(|t| t["topic"] == "/robot1/cmd_vel"
+            && t["type"] == cmd.dds
+            && t["hash"] == cmd.hash),
+        "{tokens:?}"
+    );
+}
