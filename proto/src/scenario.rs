@@ -525,6 +525,32 @@ algorithm = "isahs"
     }
 
     #[test]
+    fn a_ros2_robot_needs_ros2_real_time_and_a_namespace_of_its_own() {
+        let ros = BASE.replace("speed = 2.0", "speed = 2.0\nbase = \"ros2\"");
+        let e = err(&ros);
+        assert!(e.contains("robots[0].base") && e.contains("[ros2]"), "{e}");
+        let with_table = format!("{ros}\n[ros2]\ndomain = 3\n");
+        let e = err(&with_table);
+        assert!(e.contains("realtime"), "{e}");
+        let realtime = format!("{with_table}[clock]\nmode = \"realtime\"\n");
+        let s = Scenario::from_toml(&realtime, "test.toml").expect("valid");
+        assert_eq!(s.robots[0].ros2_namespace(), format!("/{}", s.robots[0].id));
+        assert_eq!(s.ros2.as_ref().map(|r| r.domain), Some(3));
+        for bad in ["robot1", "/", "/a//b", "/1robot", "/a-b", "/a/"] {
+            let text = realtime.replace(
+                "base = \"ros2\"",
+                &format!("base = \"ros2\"\nros2_namespace = \"{bad}\""),
+            );
+            let e = err(&text);
+            assert!(e.contains("ros2_namespace"), "{bad}: {e}");
+        }
+        let e = err(&realtime.replace("domain = 3", "domain = 300"));
+        assert!(e.contains("ros2.domain"), "{e}");
+        let e = err(&realtime.replace("base = \"ros2\"", "base = \"ros3\""));
+        assert!(e.contains("ros3"), "{e}");
+    }
+
+    #[test]
     fn every_shipped_scenario_loads() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
         let mut n = 0;

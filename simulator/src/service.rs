@@ -28,7 +28,7 @@ use std::time::Duration;
 use proto::Scenario;
 use proto::keys::Role;
 use proto::msg::{Clock, DetectionBatch, GroundTruth, Odometry, PROTOCOL_VERSION, VelocityCommand};
-use proto::settings::ClockMode;
+use proto::settings::{Base, ClockMode};
 use proto::snapshot::Snapshot;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -124,7 +124,12 @@ struct Outputs {
 impl Outputs {
     async fn open(bus: &Bus, source: &str, scenario: &Scenario) -> Result<Outputs, SimError> {
         let keys = bus.keys();
-        let mut ids: Vec<&str> = scenario.robots.iter().map(|r| r.id.as_str()).collect();
+        let mut ids: Vec<&str> = scenario
+            .robots
+            .iter()
+            .filter(|r| r.base == Base::Fleet)
+            .map(|r| r.id.as_str())
+            .collect();
         ids.sort_unstable();
         let mut odometry = Vec::new();
         for id in ids {
@@ -316,6 +321,9 @@ impl Inputs {
         if proto::keys::robot_of(&key) != Some(cmd.robot.as_str()) {
             stats.rejected.fetch_add(1, Ordering::Relaxed);
             warn!(%key, robot = %cmd.robot, "refused a velocity command for another robot than its key's");
+            return;
+        }
+        if world.is_external(&cmd.robot) {
             return;
         }
         match world.command(&cmd) {

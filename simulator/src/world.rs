@@ -14,6 +14,7 @@ use std::sync::mpsc;
 use map::motion::{self, Limits, Pose, Twist};
 use map::{Obstacle, ObstacleShape};
 use proto::Scenario;
+use proto::settings::Base;
 use proto::msg::{Contact, Odometry, RobotState, TruthObstacle, VelocityCommand};
 use rapier2d_f64::prelude::*;
 
@@ -126,7 +127,8 @@ impl SimWorld {
         let (force_tx, _) = mpsc::channel();
         let (tear_tx, _) = mpsc::channel();
         let mut robots = BTreeMap::new();
-        for r in &scenario.robots {
+        // A ROS 2 robot is real (or in its own simulator): its odometry comes from its base.
+        for r in scenario.robots.iter().filter(|r| r.base == Base::Fleet) {
             let pose = Pose {
                 x: r.start[0],
                 y: r.start[1],
@@ -229,6 +231,12 @@ impl SimWorld {
     /// The current tick.
     pub fn tick(&self) -> u64 {
         self.tick
+    }
+
+    /// Whether robot `id` is moved by its own base elsewhere (`base = "ros2"`): not in this
+    /// world, its commands are not for the simulator.
+    pub fn is_external(&self, id: &str) -> bool {
+        self.scenario.robot(id).is_some_and(|r| r.base != Base::Fleet)
     }
 
     /// Seconds a tick lasts.
