@@ -14,8 +14,8 @@ use std::sync::mpsc;
 use map::motion::{self, Limits, Pose, Twist};
 use map::{Obstacle, ObstacleShape};
 use proto::Scenario;
-use proto::settings::Base;
 use proto::msg::{Contact, Odometry, RobotState, TruthObstacle, VelocityCommand};
+use proto::settings::Base;
 use rapier2d_f64::prelude::*;
 
 /// Smallest collider radius given to a point robot, so that rapier can see it.
@@ -236,7 +236,9 @@ impl SimWorld {
     /// Whether robot `id` is moved by its own base elsewhere (`base = "ros2"`): not in this
     /// world, its commands are not for the simulator.
     pub fn is_external(&self, id: &str) -> bool {
-        self.scenario.robot(id).is_some_and(|r| r.base != Base::Fleet)
+        self.scenario
+            .robot(id)
+            .is_some_and(|r| r.base != Base::Fleet)
     }
 
     /// Seconds a tick lasts.

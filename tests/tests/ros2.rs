@@ -260,3 +260,96 @@ fn check_tokens(tokens: &Value, stamped: bool) {
         "{tokens:?}"
     );
 }
+
+#[test]
+fn on_a_simulated_clock_ros2_tools_get_clock_and_markers() {
+    let dir = TempDir::new("ros2-clock");
+    let ns = unique_namespace("ros2-clock");
+    let text = std::fs::read_to_string(workspace_root().join("scenarios/paper-dynamic.toml"))
+        .expect("scenario");
+    let scenario = dir.0.join("paper-ros2.toml");
+    std::fs::write(&scenario, format!("{text}\n[ros2]\ndomain = 7\n")).expect("write");
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    let endpoint = dir.endpoint("site");
+    let site = rt.block_on(tests::listening_bus(&ns, &endpoint, false));
+    let listener = |topic: &str, info| ros2::Entity {
+        node: ros2::Node {
+            domain: 7,
+            zid: site.zid(),
+            nid: 0,
+            namespace: "/".into(),
+            name: "test".into(),
+        },
+        id: 1,
+        kind: ros2::EntityKind::Subscription,
+        topic: topic.into(),
+        info,
+        qos: ros2::Qos::DEFAULT,
+    };
+    let (mut clock, _t1) = rt
+        .block_on(site.ros2_subscribe(
+            &listener("/clock", msgs::Clock::INFO),
+            "7/clock/**",
+            1 << 16,
+        ))
+        .expect("subscribe");
+    let (mut robots, _t2) = rt
+        .block_on(site.ros2_subscribe(
+            &listener("/fleet/robots", msgs::MarkerArray::INFO),
+            "7/fleet/robots/**",
+            1 << 16,
+        ))
+        .expect("subscribe");
+    let out = dir.0.join("run");
+    let r = tests::launcher::run_ok(
+        scenario.to_str().expect("utf-8"),
+        &out,
+        &ns,
+        &["--connect", &endpoint],
+    );
+    assert_eq!(r["robots"][0]["arrived"], true);
+    let drain = |inbox: &mut transport::Ros2Inbox, topic: &str, info: ros2::TypeInfo| {
+        let mut samples = Vec::new();
+        while let Some(s) = inbox.try_recv() {
+            assert_eq!(
+                s.key,
+                ros2::topic_key(7, topic, &info),
+                "the key of its type and hash"
+            );
+            let a = ros2::Attachment::from_bytes(s.attachment.as_deref().expect("attachment"))
+                .expect("a valid attachment");
+            samples.push((a.sequence, s.payload));
+        }
+        samples
+    };
+    let ticks = drain(&mut clock, "/clock", msgs::Clock::INFO);
+    // One /clock per tick of the lockstep clock (0.1 s), over the 64 s of the run.
+    assert!(ticks.len() > 500, "{} clock samples", ticks.len());
+    let times: Vec<f64> = ticks
+        .iter()
+        .map(|(_, p)| {
+            ros2::decode::<msgs::Clock>(p)
+                .expect("Clock")
+                .clock
+                .seconds()
+        })
+        .collect();
+    assert!(
+        times.windows(2).all(|w| w[1] > w[0]),
+        "the clock goes forward"
+    );
+    assert!(
+        ticks.windows(2).all(|w| w[1].0 == w[0].0 + 1),
+        "sequence numbers from 1, by 1"
+    );
+    let markers = drain(&mut robots, "/fleet/robots", msgs::MarkerArray::INFO);
+    assert!(!markers.is_empty());
+    let last = ros2::decode::<msgs::MarkerArray>(&markers[markers.len() - 1].1).expect("markers");
+    assert_eq!(last.markers[0].action, msgs::DELETEALL);
+    assert!(
+        last.markers
+            .iter()
+            .any(|m| m.text == "r1" && m.header.frame_id == "map")
+    );
+    assert_nothing_left(&out);
+}
