@@ -120,8 +120,8 @@ fn type_hashes_and_cdr_bytes_are_those_of_rosbags() {
     );
 }
 
-/// A one-robot ROS 2 scenario: `r1` is a ROS 2 base in namespace `/robot1`, in its odom
-/// frame, with a live detection source beside it.
+/// A ROS 2 robot beside another: `r1` is a ROS 2 base in namespace `/robot1`, in its odom
+/// frame; `r2` a base on the fleet's own keys (the example unicycle base).
 fn ros2_scenario(dir: &TempDir, stamped: bool) -> PathBuf {
     let scenario = dir.0.join("ros2.toml");
     let cmd = if stamped { "twist_stamped" } else { "twist" };
@@ -142,6 +142,12 @@ max_yaw_rate = 3.0
 base = "ros2"
 ros2_namespace = "/robot1"
 ros2_cmd = "{cmd}"
+[[robots]]
+id = "r2"
+start = [20.0, 60.0]
+goal = [44.0, 60.0]
+speed = 6.0
+max_yaw_rate = 3.0
 [clock]
 mode = "realtime"
 step = 0.1
@@ -179,6 +185,11 @@ fn a_ros2_robot_speaking_only_rmw_zenoh_is_driven_to_its_goal() {
             robot.arg("--stamped");
         }
         let mut robot = Child::spawn(robot);
+        let mut base = Command::new(tests::example("simulator", "unicycle_base"));
+        base.args(tests::hub_args(&ns, &endpoint))
+            .args(["--robot", "r2", "--scenario"])
+            .arg(&scenario);
+        let _base = Child::spawn(base);
         let out = dir.0.join("run");
         let mut fleet = start(
             scenario.to_str().expect("utf-8"),
@@ -189,9 +200,11 @@ fn a_ros2_robot_speaking_only_rmw_zenoh_is_driven_to_its_goal() {
         let status = wait(&mut fleet, DEADLINE);
         let r = report(&out);
         assert!(status.success(), "fleet run failed ({status}): {r:#}");
-        let r1 = &r["robots"][0];
-        assert_eq!(r1["arrived"], true, "{r1}");
-        assert_eq!(r1["driven"]["limits_kept"], true, "{r1}");
+        // Both arrive: the ROS 2 robot, and the other beside it as without ROS 2.
+        for robot in r["robots"].as_array().expect("robots") {
+            assert_eq!(robot["arrived"], true, "{robot}");
+            assert_eq!(robot["driven"]["limits_kept"], true, "{robot}");
+        }
         // The robot stops once the commands stop; what it saw:
         assert!(
             wait(&mut robot, DEADLINE).success(),
