@@ -19,10 +19,13 @@ use tests::{Child, TempDir, unique_namespace, workspace_root};
 const NEEDS_PYTHON: &str =
     "needs FLEET_PYTHON with eclipse-zenoh and rosbags; .ci/run installs them";
 
+/// `FLEET_PYTHON` (a path relative to the workspace root, or absolute), else `python3`.
 fn python() -> PathBuf {
-    std::env::var_os("FLEET_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| "python3".into())
+    match std::env::var_os("FLEET_PYTHON").map(PathBuf::from) {
+        Some(p) if p.components().count() > 1 => workspace_root().join(p),
+        Some(p) => p,
+        None => "python3".into(),
+    }
 }
 
 fn script(name: &str) -> PathBuf {
