@@ -176,6 +176,8 @@ def main():
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
     conf.insert_json5("scouting/multicast/enabled", "false")
+    # No shared-memory segment left in /dev/shm by this test process.
+    conf.insert_json5("transport/shared_memory/enabled", "false")
     with zenoh.open(conf) as session:
         zid = str(session.zid())
         node = f"@ros2_lv/{d}/{zid}/0/0/NN/%/{ns.replace('/', '%')}/turtlebot"
