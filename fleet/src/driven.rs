@@ -89,14 +89,7 @@ mod tests {
 
     #[test]
     fn figures_come_from_consecutive_samples_and_are_held_to_the_limits() {
-        let limits = Limits {
-            kinematics: Kinematics::Unicycle,
-            speed: 2.0,
-            max_accel: 4.0,
-            max_decel: 8.0,
-            max_yaw_rate: 2.5,
-            max_yaw_accel: 10.0,
-        };
+        let limits = Limits::typical(Kinematics::Unicycle, 2.0);
         let mut track = DrivenTrack::new(limits);
         assert!(track.driven().is_none());
         let odom = |stamp: f64, forward: f64, angular: f64| {

@@ -105,7 +105,25 @@ pub struct Pose {
     pub heading: f64,
 }
 
+/// The turn rate of a base not told otherwise, rad/s.
+pub const DEFAULT_YAW_RATE: f64 = 2.5;
+/// The turn acceleration of a base not told otherwise, rad/s².
+pub const DEFAULT_YAW_ACCEL: f64 = 10.0;
+
 impl Limits {
+    /// The limits of a base of top speed `speed` not told otherwise: full speed in 0.5 s,
+    /// a stop in 0.25 s, [`DEFAULT_YAW_RATE`], [`DEFAULT_YAW_ACCEL`].
+    pub fn typical(kinematics: Kinematics, speed: f64) -> Limits {
+        Limits {
+            kinematics,
+            speed,
+            max_accel: speed / 0.5,
+            max_decel: speed / 0.25,
+            max_yaw_rate: DEFAULT_YAW_RATE,
+            max_yaw_accel: DEFAULT_YAW_ACCEL,
+        }
+    }
+
     /// `cmd` within the base's top limits: no sideways motion for a unicycle, the top speed,
     /// the top turn rate. A non-finite value becomes 0.
     pub fn bound(&self, cmd: Twist) -> Twist {
@@ -270,14 +288,7 @@ mod tests {
     use super::*;
 
     fn unicycle() -> Limits {
-        Limits {
-            kinematics: Kinematics::Unicycle,
-            speed: 2.0,
-            max_accel: 4.0,
-            max_decel: 8.0,
-            max_yaw_rate: 2.5,
-            max_yaw_accel: 10.0,
-        }
+        Limits::typical(Kinematics::Unicycle, 2.0)
     }
 
     #[test]

@@ -162,10 +162,7 @@ pub struct Robot {
     pub ros2_cmd: Ros2Cmd,
 }
 
-/// Default turn rate limit, rad/s.
-pub const DEFAULT_YAW_RATE: f64 = 2.5;
-/// Default turn acceleration limit, rad/s².
-pub const DEFAULT_YAW_ACCEL: f64 = 10.0;
+pub use map::motion::{DEFAULT_YAW_ACCEL, DEFAULT_YAW_RATE};
 
 fn default_cmd_timeout() -> f64 {
     0.5
@@ -174,13 +171,13 @@ fn default_cmd_timeout() -> f64 {
 impl Robot {
     /// What its base can do: the limits of the scenario, else the defaults.
     pub fn limits(&self) -> Limits {
+        let typical = Limits::typical(self.kinematics, self.speed);
         Limits {
-            kinematics: self.kinematics,
-            speed: self.speed,
-            max_accel: self.max_accel.unwrap_or(self.speed / 0.5),
-            max_decel: self.max_decel.unwrap_or(self.speed / 0.25),
-            max_yaw_rate: self.max_yaw_rate.unwrap_or(DEFAULT_YAW_RATE),
-            max_yaw_accel: self.max_yaw_accel.unwrap_or(DEFAULT_YAW_ACCEL),
+            max_accel: self.max_accel.unwrap_or(typical.max_accel),
+            max_decel: self.max_decel.unwrap_or(typical.max_decel),
+            max_yaw_rate: self.max_yaw_rate.unwrap_or(typical.max_yaw_rate),
+            max_yaw_accel: self.max_yaw_accel.unwrap_or(typical.max_yaw_accel),
+            ..typical
         }
     }
 

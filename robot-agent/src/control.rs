@@ -75,14 +75,7 @@ mod tests {
     use map::motion::{Pose, step};
 
     fn unicycle() -> Limits {
-        Limits {
-            kinematics: Kinematics::Unicycle,
-            speed: 2.0,
-            max_accel: 4.0,
-            max_decel: 8.0,
-            max_yaw_rate: 2.5,
-            max_yaw_accel: 10.0,
-        }
+        Limits::typical(Kinematics::Unicycle, 2.0)
     }
 
     /// Drives towards `goal` with `limits` from rest at the origin heading along x; the pose

@@ -41,6 +41,18 @@ use proto::settings::MorphinSettings;
 /// The chords a turning or accelerating arc is checked in.
 pub const ARC_PIECES: usize = 6;
 
+/// Closest approach of two points moving apart by `d0 + w·t` over `[0, until]`: the time
+/// t* = clamp(-d0·w / |w|², 0, until) and the squared distance then. Exact, no sampling.
+fn approach(d0: Vector, w: Vector, until: f64) -> (f64, f64) {
+    let ww = w.length_squared();
+    let t = if ww > 0.0 {
+        (-d0.dot(w) / ww).clamp(0.0, until)
+    } else {
+        0.0
+    };
+    (t, (d0 + w * t).length_squared())
+}
+
 /// A moving obstacle as the robot knows it: a track, or another robot's state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Mover {
@@ -188,15 +200,12 @@ pub fn assess(
             continue;
         }
         // Closest approach at constant velocities: d(t) = |d0 + w t|.
-        let d0 = position - m.position;
-        let w = velocity - m.velocity;
-        let ww = w.length_squared();
-        let t = if ww > 0.0 {
-            (-d0.dot(w) / ww).clamp(0.0, settings.horizon)
-        } else {
-            0.0
-        };
-        let closest = (d0 + w * t).length() - m.radius;
+        let (t, d2) = approach(
+            position - m.position,
+            velocity - m.velocity,
+            settings.horizon,
+        );
+        let closest = d2.sqrt() - m.radius;
         if closest < settings.collision_distance {
             match threat {
                 Threat::Collision { time, .. } if time <= t => {}
@@ -350,14 +359,7 @@ impl Morphin {
                 // τ* = clamp(-d0·w / |w|², 0, piece). One square root per mover and arc.
                 let t0 = i as f64 * piece;
                 let d0 = w[0] - (m.position + m.velocity * t0);
-                let rel = (w[1] - w[0]) / piece - m.velocity;
-                let ww = rel.length_squared();
-                let tau = if ww > 0.0 {
-                    (-d0.dot(rel) / ww).clamp(0.0, piece)
-                } else {
-                    0.0
-                };
-                let d2 = (d0 + rel * tau).length_squared();
+                let (tau, d2) = approach(d0, (w[1] - w[0]) / piece - m.velocity, piece);
                 // Below d_c, and closer than now (later than now): a predicted collision.
                 if d2 < limit2 && t0 + tau > 0.0 && d2 < now2 {
                     return None;
@@ -446,15 +448,12 @@ impl Morphin {
         movers
             .iter()
             .map(|m| {
-                let d0 = position - m.position;
-                let w = velocity - m.velocity;
-                let ww = w.length_squared();
-                let t = if ww > 0.0 {
-                    (-d0.dot(w) / ww).clamp(0.0, self.settings.horizon)
-                } else {
-                    0.0
-                };
-                (d0 + w * t).length() - m.radius
+                let (_, d2) = approach(
+                    position - m.position,
+                    velocity - m.velocity,
+                    self.settings.horizon,
+                );
+                d2.sqrt() - m.radius
             })
             .fold(f64::INFINITY, f64::min)
     }

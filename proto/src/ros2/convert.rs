@@ -125,8 +125,8 @@ pub fn path_of(waypoints: &[[f64; 2]], stamp: f64) -> msgs::Path {
         .iter()
         .enumerate()
         .map(|(i, p)| {
-            let next = waypoints.get(i + 1).or(i.checked_sub(1).map(|_| p));
-            let heading = match (next, i.checked_sub(1).and_then(|j| waypoints.get(j))) {
+            let prev = i.checked_sub(1).and_then(|j| waypoints.get(j));
+            let heading = match (waypoints.get(i + 1), prev) {
                 (Some(n), _) if n != p => (n[1] - p[1]).atan2(n[0] - p[0]),
                 (_, Some(prev)) => (p[1] - prev[1]).atan2(p[0] - prev[0]),
                 _ => 0.0,
