@@ -64,18 +64,26 @@ impl From<&TransportArgs> for TransportConfig {
             encoding: a.encoding,
             mode: a.mode,
             tls: a.tls.as_deref().map(transport::TlsIdentity::at),
+            access: None,
         }
     }
 }
 
-/// Logs to stderr, filtered by `RUST_LOG` (default `warn`, or `default` when given).
+/// Logs to stderr, filtered by `RUST_LOG` (default `warn`, or `default` when given), and
+/// counts zenoh's access-control refusals whatever the filter ([`transport::access`]).
 pub fn init_tracing(default: &str) {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default)),
+    use tracing_subscriber::Layer as _;
+    use tracing_subscriber::layer::SubscriberExt as _;
+    use tracing_subscriber::util::SubscriberInitExt as _;
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
+    tracing_subscriber::registry()
+        .with(
+            tracing_subscriber::fmt::layer()
+                .with_writer(std::io::stderr)
+                .with_filter(filter),
         )
-        .with_writer(std::io::stderr)
+        .with(transport::access::Refusals::layer())
         .init();
 }
 

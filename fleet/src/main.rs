@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! fleet run SCENARIO [--namespace NS] [--out DIR] [--no-sim] [--robots-per-agent N]
-//! fleet router --listen EP [--connect EP] [--tls DIR/NAME]
+//! fleet router --listen EP [--connect EP] [--tls DIR/NAME] [--scenario FILE]
 //! fleet record --namespace NS [--connect EP] [--out FILE] [--keys EXPR]
 //! fleet replay FILE [--namespace NS] [--listen EP | --connect EP] [--rate X] [--keys EXPR] [--loop]
 //! fleet certs DIR --name NAME [--ip ADDR]
@@ -264,10 +264,25 @@ struct RouterArgs {
     /// Where it listens (at least one --listen) and what it links to.
     #[command(flatten)]
     links: Links,
+    /// The scenario whose `[security]` it enforces on every link but its unix socket: each
+    /// peer may do only what its certificate's role grants (docs/security.md).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
 }
 
 fn router(args: RouterArgs) -> Result<ExitCode> {
-    let config = args.links.config("router");
+    let access = match &args.scenario {
+        Some(path) => {
+            let scenario = proto::Scenario::load(path)?;
+            let security = scenario.security.ok_or_else(|| {
+                anyhow::anyhow!("{}: no [security] table to enforce", path.display())
+            })?;
+            Some(security)
+        }
+        None => None,
+    };
+    let mut config = args.links.config("router");
+    config.access = access;
     let runtime = cli::runtime_for(config.uses_tls())?;
     let stats = runtime.block_on(async {
         let shutdown = transport::harness::shutdown_token();
@@ -277,6 +292,12 @@ fn router(args: RouterArgs) -> Result<ExitCode> {
         "fleet router: {} links up, {} gone",
         stats.links_up, stats.links_down
     );
+    if let Some(r) = stats.refused {
+        eprintln!(
+            "fleet router: access control refused {} messages of named peers, shut out {} peers",
+            r.messages, r.peers_shut_out
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -636,6 +657,12 @@ fn run(args: RunArgs) -> Result<ExitCode> {
             rec.file.display(),
             rec.malformed,
             rec.overflowed
+        );
+    }
+    if let Some(a) = &r.access {
+        println!(
+            "  access control: {} messages of named peers refused, {} peers shut out",
+            a.refused_messages, a.peers_shut_out
         );
     }
     if let Some(d) = r.min_robot_distance {

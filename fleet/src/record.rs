@@ -112,6 +112,27 @@ pub struct Report {
     /// What `--record` wrote (`run.mcap`), when asked.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recording: Option<crate::mcap_record::RecordStats>,
+    /// What access control refused to remote peers (with `[security]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub access: Option<AccessReport>,
+}
+
+/// What the launcher's router refused to remote peers ([`transport::access`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct AccessReport {
+    /// Messages of named peers beyond their role (each logged by zenoh's text, once).
+    pub refused_messages: u64,
+    /// Links whose certificate no `[security]` entry names: they got nothing.
+    pub peers_shut_out: u64,
+}
+
+impl From<transport::access::RefusalCount> for AccessReport {
+    fn from(c: transport::access::RefusalCount) -> Self {
+        AccessReport {
+            refused_messages: c.messages,
+            peers_shut_out: c.peers_shut_out,
+        }
+    }
 }
 
 /// A robot's track record.
@@ -428,6 +449,7 @@ impl RunRecord {
             problems,
             restarts: Vec::new(),
             recording: None,
+            access: None,
         }
     }
 }

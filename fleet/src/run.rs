@@ -289,6 +289,7 @@ async fn open_bus(prepared: &Prepared, options: &LaunchConfig) -> Result<Bus, Fl
     config.shm = !options.no_shm;
     config.shm_peers = prepared.shm_peers;
     config.encoding = options.encoding;
+    config.access = prepared.scenario.security.clone();
     Ok(Bus::open(config, Role::Client).await?)
 }
 
@@ -656,6 +657,13 @@ pub async fn run(
     let started = Instant::now();
     let prepared = Prepared::new(&options)?;
     let bus = Arc::new(open_bus(&prepared, &options).await?);
+    let refusals = prepared.scenario.security.is_some().then(|| {
+        let stop = CancellationToken::new();
+        (
+            stop.clone(),
+            tokio::spawn(transport::access::log_refusals(stop)),
+        )
+    });
     // The children follow this token: if the launcher dies, even by SIGKILL, they stop.
     let parent = format!("launcher-{}", std::process::id());
     let _parent_token = bus.announce(Role::Client, &parent).await?;
@@ -789,6 +797,11 @@ pub async fn run(
     );
     report.restarts = restarts.done;
     report.recording = recorded;
+    if let Some((stop, task)) = refusals {
+        stop.cancel();
+        let _ = task.await;
+        report.access = Some(transport::access::refusals().into());
+    }
     sinks.finish(&report)?;
     drop(heard_on);
     if let Ok(bus) = Arc::try_unwrap(bus) {

@@ -14,7 +14,11 @@ pub struct InvalidName {
     pub value: String,
 }
 
-fn check(what: &'static str, value: &str) -> Result<(), InvalidName> {
+/// Whether `value` may be a chunk of a key expression (a namespace, a robot id, a source).
+///
+/// # Errors
+/// [`InvalidName`] naming `what` when it may not.
+pub fn check(what: &'static str, value: &str) -> Result<(), InvalidName> {
     let ok = !value.is_empty()
         && value.len() <= 64
         && value

@@ -12,6 +12,8 @@
 //! - [`moving`]: moving obstacles (`[[moving]]`) and where they are at any time.
 //! - [`settings`]: the settings tables (`[planner]` and its algorithms, `[sensors]`, `[clock]`,
 //!   `[morphin]`, `[run]`).
+//! - [`security`]: `[security]`, the remote peers by certificate name and what each role
+//!   may publish, declare, read and query.
 //! - [`validate`]: [`validate::Invalid`] and the helpers every check uses.
 //! - [`msg`]: the messages (plan requests and plans, detections, tracks, robot states, clock,
 //!   ground truth); each checks itself when decoded.
@@ -31,6 +33,7 @@ pub mod moving;
 pub mod msg;
 pub mod ros2;
 pub mod scenario;
+pub mod security;
 pub mod settings;
 pub mod snapshot;
 pub mod topic;

@@ -13,6 +13,7 @@ use map::{CollisionWorld, Obstacle, ObstacleShape, Point, Vector, to_vector};
 use serde::{Deserialize, Serialize};
 
 use crate::moving::MovingObstacle;
+use crate::security::Security;
 use crate::settings::{
     Base, ClockMode, ClockSettings, MorphinSettings, PlannerSettings, Ros2Cmd, Ros2Frame,
     Ros2Settings, RunSettings, Sensors,
@@ -87,6 +88,10 @@ pub struct Scenario {
     /// ROS 2 on zenoh; absent: the fleet speaks only its own keys.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ros2: Option<Ros2Settings>,
+    /// The remote peers and their roles; absent: every peer of the fleet's authority may say
+    /// anything.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub security: Option<Security>,
 }
 
 /// The world rectangle. Paths may not leave it.
@@ -312,6 +317,10 @@ impl Scenario {
         self.run.check().map_err(|e| e.within("run"))?;
         if let Some(r) = &self.ros2 {
             r.check().map_err(|e| e.within("ros2"))?;
+        }
+        if let Some(s) = &self.security {
+            let robots: Vec<&str> = self.robots.iter().map(|r| r.id.as_str()).collect();
+            s.check(&robots).map_err(|e| e.within("security"))?;
         }
         self.check_ros2_robots()
     }
@@ -545,6 +554,35 @@ algorithm = "isahs"
         assert!(e.contains("ros2.domain"), "{e}");
         let e = err(&realtime.replace("base = \"ros2\"", "base = \"ros3\""));
         assert!(e.contains("ros3"), "{e}");
+    }
+
+    #[test]
+    fn security_roles_are_known_names_unique_and_robots_real() {
+        let peers = |body: &str| format!("{BASE}\n[[security.peers]]\n{body}\n");
+        let e = err(&peers("name = \"host-b\"\nrole = \"admin\""));
+        assert!(e.contains("admin") && e.contains("agent"), "{e}");
+        let twice = format!(
+            "{}[[security.peers]]\nname = \"screen\"\nrole = \"source\"\n",
+            peers("name = \"screen\"\nrole = \"viewer\"")
+        );
+        let e = err(&twice);
+        assert!(e.contains("security.peers[1].name"), "{e}");
+        let e = err(&peers(
+            "name = \"host-b\"\nrole = \"agent\"\nrobots = [\"nobody\"]",
+        ));
+        assert!(
+            e.contains("security.peers[0].robots") && e.contains("nobody"),
+            "{e}"
+        );
+        let id = &Scenario::from_toml(BASE, "test.toml")
+            .expect("valid")
+            .robots[0]
+            .id;
+        let ok = peers(&format!(
+            "name = \"host-b\"\nrole = \"agent\"\nrobots = [\"{id}\"]"
+        ));
+        let s = Scenario::from_toml(&ok, "test.toml").expect("valid");
+        assert_eq!(s.security.map(|x| x.peers.len()), Some(1));
     }
 
     #[test]

@@ -93,6 +93,9 @@ pub struct TransportConfig {
     pub mode: Option<ZenohMode>,
     /// The certificate, key and authority of this process's `tls/` links.
     pub tls: Option<TlsIdentity>,
+    /// Access control by role (`[security]`), for a router: every link but the host's unix
+    /// socket may do only what its certificate's role grants ([`crate::access`]).
+    pub access: Option<proto::security::Security>,
 }
 
 /// The files of a TLS identity made by `fleet certs DIR --name NAME`: the authority every peer
@@ -167,6 +170,7 @@ impl TransportConfig {
             encoding: WireEncoding::Bincode,
             mode: None,
             tls: None,
+            access: None,
         }
     }
 
@@ -259,6 +263,13 @@ impl TransportConfig {
                     .insert_json5(&format!("transport/link/tls/{key}"), &value)
                     .map_err(cfg_err)?;
             }
+        }
+        if let Some(security) = &self.access {
+            let acl = crate::access::zenoh_access_control(security).to_string();
+            config
+                .insert_json5("access_control", &acl)
+                .map_err(cfg_err)?;
+            crate::access::watch();
         }
         Ok(config)
     }

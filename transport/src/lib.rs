@@ -15,12 +15,14 @@
 //!   after dead processes.
 //! - [`wire`]: the zenoh encodings of the two wire encodings, and decoding a marked payload.
 //! - [`fanin`]: many subscriptions into one channel, with the reader tasks owned.
+//! - [`access`]: access control by role (`[security]`) as zenoh's, and its refusals counted.
 //! - [`router`]: a host's zenoh router (`fleet router`), as zenohd is, logging its links.
 //! - [`harness`]: what a process of the fleet does around its work: signals, a shutdown token,
 //!   following its parent's liveliness token.
 //!
 //! Messages, keys and codecs are the `proto` crate's; this crate carries them.
 
+pub mod access;
 pub mod bus;
 pub mod config;
 pub mod fanin;

@@ -25,6 +25,8 @@ pub struct RouterStats {
     pub links_up: u64,
     /// Routers and peers that went away.
     pub links_down: u64,
+    /// What access control refused (with `[security]`).
+    pub refused: Option<crate::access::RefusalCount>,
 }
 
 /// A router or peer linked to a [`Router`], or no longer.
@@ -109,6 +111,13 @@ pub async fn run_router(
 ) -> Result<RouterStats, TransportError> {
     let mut router = Router::open(config).await?;
     let mut stats = RouterStats::default();
+    let refusals = config.access.is_some().then(|| {
+        let stop = shutdown.child_token();
+        (
+            stop.clone(),
+            tokio::spawn(crate::access::log_refusals(stop)),
+        )
+    });
     loop {
         for change in router.changes().await {
             match change {
@@ -126,6 +135,11 @@ pub async fn run_router(
             _ = shutdown.cancelled() => break,
             _ = tokio::time::sleep(LINK_POLL) => {}
         }
+    }
+    if let Some((stop, task)) = refusals {
+        stop.cancel();
+        let _ = task.await;
+        stats.refused = Some(crate::access::refusals());
     }
     info!(?stats, "router stopping");
     router.close().await;

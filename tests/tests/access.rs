@@ -1,0 +1,313 @@
+//! Access control by role, on loopback TLS: crossing-8 with r5–r8 on "host B" (its agent
+//! behind a `fleet router --scenario` holding B's certificate), while peers with certificates
+//! of the same authority try what their roles do not grant. None of their samples reaches the
+//! fleet (the run's recording has none), a source's own detections do, a viewer hears the
+//! robots, and a certificate no entry names hears nothing.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use proto::keys::{Keys, Role};
+use proto::msg::{DetectionBatch, RobotMode, RobotState};
+use tests::launcher::{DEADLINE, report, wait_until_driving};
+use tests::{Child, TempDir, binary, unique_namespace, workspace_root};
+use transport::{Bus, TlsIdentity, TransportConfig, ZenohMode};
+
+/// Where the intruders put their robots: far outside the world, so a sample that got through
+/// shows in the recording.
+const MARK: f64 = 12_345.0;
+
+const SECURITY: &str = r#"
+[[security.peers]]
+name = "host-a"
+role = "launcher"
+
+[[security.peers]]
+name = "host-b"
+role = "agent"
+robots = ["r5", "r6", "r7", "r8"]
+
+[[security.peers]]
+name = "camera-1"
+role = "source"
+
+[[security.peers]]
+name = "screen"
+role = "viewer"
+"#;
+
+fn certs(dir: &Path) {
+    let out = Command::new(binary("fleet", "fleet"))
+        .arg("certs")
+        .arg(dir)
+        .args(["--name", "host-a", "--name", "host-b", "--name", "camera-1"])
+        .args(["--name", "screen", "--name", "stranger"])
+        .output()
+        .expect("fleet certs runs");
+    assert!(out.status.success(), "fleet certs: {out:?}");
+}
+
+/// A loopback port free at this moment (the OS picks it; no fixed port).
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port()
+}
+
+/// A client session of namespace `ns` to `endpoint`, with certificate `tls` (none on a unix
+/// socket), no shared memory; tried until the endpoint answers.
+async fn client(ns: &str, endpoint: &str, tls: Option<TlsIdentity>) -> Bus {
+    let until = Instant::now() + Duration::from_secs(60);
+    loop {
+        let mut config = TransportConfig::new(ns);
+        config.connect = vec![endpoint.to_owned()];
+        config.mode = Some(ZenohMode::Client);
+        config.shm = false;
+        config.tls = tls.clone();
+        match Bus::open(config, Role::Client).await {
+            Ok(bus) => return bus,
+            Err(e) => assert!(Instant::now() < until, "{endpoint}: {e}"),
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
+fn state(robot: &str) -> RobotState {
+    RobotState {
+        version: proto::msg::PROTOCOL_VERSION,
+        robot: robot.into(),
+        stamp: 1.0,
+        position: [MARK, MARK],
+        velocity: [0.0, 0.0],
+        heading: 0.0,
+        mode: RobotMode::Following,
+        radius: 0.5,
+        arc: None,
+        intent: None,
+    }
+}
+
+/// Puts `robot`'s forged state on `bus` every 100 ms until `stop`.
+async fn forge(bus: &Bus, robot: &str, stop: &tokio_util::sync::CancellationToken) {
+    let key = bus.keys().robot_state(robot).expect("key");
+    let publisher = bus.publisher::<RobotState>(&key).await.expect("publisher");
+    while !stop.is_cancelled() {
+        let _ = publisher.put(&state(robot)).await;
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// The recording's bus messages: (key, JSON).
+fn recorded(file: &Path) -> Vec<(String, serde_json::Value)> {
+    let bytes = std::fs::read(file).expect("run.mcap");
+    mcap::MessageStream::new(&bytes)
+        .expect("a readable recording")
+        .filter_map(|m| {
+            let m = m.expect("a whole recording");
+            (m.channel.message_encoding == "json").then(|| {
+                let json = serde_json::from_slice(&m.data).expect("JSON");
+                (m.channel.topic.clone(), json)
+            })
+        })
+        .collect()
+}
+
+/// `fleet router` for host B: its socket, linked to host A with B's certificate, enforcing
+/// `scenario`'s `[security]`.
+fn host_b_router(dir: &TempDir, a: &str, certs: &Path, scenario: &Path) -> (Child, String) {
+    let socket = dir.endpoint("host-b");
+    let mut cmd = Command::new(binary("fleet", "fleet"));
+    cmd.args(["router", "--listen", &socket, "--connect", a, "--tls"])
+        .arg(certs.join("host-b"))
+        .arg("--scenario")
+        .arg(scenario);
+    (Child::spawn(cmd), socket)
+}
+
+fn host_b_agent(dir: &TempDir, scenario: &Path, ns: &str, socket: &str) -> Child {
+    let config = dir.0.join("agent.json5");
+    std::fs::write(
+        &config,
+        "{ mode: \"client\", connect: { timeout_ms: { client: 60000 }, \
+         exit_on_failure: { client: true } }, scouting: { multicast: { enabled: false } } }",
+    )
+    .expect("the agent's zenoh file");
+    let mut cmd = Command::new(binary("robot-agent", "robot-agent"));
+    cmd.arg("--scenario")
+        .arg(scenario)
+        .args(["--robots", "r5,r6,r7,r8", "--namespace", ns, "--no-shm"])
+        .args(["--connect", socket, "--config"])
+        .arg(&config)
+        .current_dir(workspace_root());
+    Child::spawn(cmd)
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn peers_say_only_what_their_roles_grant() {
+    let dir = TempDir::new("access");
+    let certs_dir = dir.0.join("certs");
+    certs(&certs_dir);
+    let scenario = dir.0.join("crossing-8-secured.toml");
+    let base = std::fs::read_to_string(workspace_root().join("scenarios/crossing-8.toml"))
+        .expect("crossing-8");
+    std::fs::write(&scenario, format!("{base}\n{SECURITY}")).expect("scenario");
+    let ns = unique_namespace("access");
+    let a = format!("tls/127.0.0.1:{}", free_port());
+    let out = dir.0.join("run");
+    let log = dir.0.join("launcher.log");
+    let mut launcher = Command::new(binary("fleet", "fleet"));
+    launcher
+        .current_dir(workspace_root())
+        .arg("run")
+        .arg(&scenario)
+        .args(["--quiet", "--namespace", &ns, "--record", "--out"])
+        .arg(&out)
+        .args(["--external-agents", "r5,r6,r7,r8", "--listen", &a, "--tls"])
+        .arg(certs_dir.join("host-a"))
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&log).expect("log"));
+    let mut fleet = Child(launcher.spawn().expect("the launcher"));
+    let (mut router, socket) = host_b_router(&dir, &a, &certs_dir, &scenario);
+    let mut agent = host_b_agent(&dir, &scenario, &ns, &socket);
+    tokio::task::block_in_place(|| wait_until_driving(&mut fleet, &out));
+
+    // The intruders: a process of host B (behind its router, so with B's certificate at A)
+    // forging r1, a viewer forging r2, a source forging r3 beside its own detections, and a
+    // certificate of the authority that no entry names forging r4 and listening to it all.
+    let id = |name: &str| Some(TlsIdentity::at(&certs_dir.join(name)));
+    let on_b = client(&ns, &socket, None).await;
+    // Each listens on a session of its own: a session hears its own puts without the router.
+    let viewer = client(&ns, &a, id("screen")).await;
+    let viewer_forging = client(&ns, &a, id("screen")).await;
+    let camera = client(&ns, &a, id("camera-1")).await;
+    let stranger = client(&ns, &a, id("stranger")).await;
+    let stranger_forging = client(&ns, &a, id("stranger")).await;
+    let keys = Keys::new(&ns).expect("keys");
+    let mut seen_by_viewer = viewer
+        .subscribe::<RobotState>(&keys.all_robot_states(), 65_536)
+        .await
+        .expect("the viewer subscribes");
+    let mut seen_by_stranger = stranger
+        .subscribe_raw(&keys.everything(), 65_536)
+        .await
+        .expect("the stranger subscribes");
+    let stop = tokio_util::sync::CancellationToken::new();
+    let detections = keys.detections("camera-1").expect("key");
+    let own = camera
+        .publisher::<DetectionBatch>(&detections)
+        .await
+        .expect("publisher");
+    let forging = async {
+        tokio::join!(
+            forge(&on_b, "r1", &stop),
+            forge(&viewer_forging, "r2", &stop),
+            forge(&camera, "r3", &stop),
+            forge(&stranger_forging, "r4", &stop),
+            async {
+                while !stop.is_cancelled() {
+                    let batch = DetectionBatch {
+                        version: proto::msg::PROTOCOL_VERSION,
+                        source: "camera-1".into(),
+                        stamp: 1.0,
+                        detections: Vec::new(),
+                    };
+                    let _ = own.put(&batch).await;
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            }
+        )
+    };
+    let waiting = async {
+        let until = Instant::now() + DEADLINE;
+        let status = loop {
+            if let Ok(Some(status)) = fleet.0.try_wait() {
+                break status;
+            }
+            assert!(Instant::now() < until, "the run did not end in time");
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        };
+        stop.cancel();
+        status
+    };
+    let (_, status) = tokio::join!(forging, waiting);
+
+    let r = report(&out);
+    assert!(status.success(), "the secured run failed ({status}): {r:#}");
+    let robots = r["robots"].as_array().expect("robots");
+    assert_eq!(robots.len(), 8);
+    for robot in robots {
+        assert_eq!(robot["arrived"], true, "{robot:#}");
+        assert_eq!(robot["collisions"], 0, "{robot:#}");
+    }
+    let access = &r["access"];
+    assert!(access["refused_messages"].as_u64() > Some(0), "{access}");
+    assert!(access["peers_shut_out"].as_u64() >= Some(1), "{access}");
+    let text = std::fs::read_to_string(&log).expect("the launcher's log");
+    if std::env::var_os("ACCESS_LOG").is_some() {
+        eprintln!("{text}\n{r:#}");
+    }
+    let r1 = format!("fleet/{ns}/robots/r1/state");
+    assert!(
+        text.lines()
+            .any(|l| l.contains("access refused") && l.contains("host-b") && l.contains(&r1)),
+        "the refusal of host B's forgery names the peer and the key:\n{text}"
+    );
+
+    let messages = recorded(&out.join("run.mcap"));
+    let forged = messages
+        .iter()
+        .filter(|(_, m)| m["position"][0].as_f64() == Some(MARK))
+        .count();
+    assert_eq!(forged, 0, "no forged state reached the fleet");
+    let states = messages
+        .iter()
+        .filter(|(k, _)| k.ends_with("/state"))
+        .count();
+    assert!(
+        states > 1000,
+        "the recording has the robots' states ({states})"
+    );
+    let from_camera = messages.iter().filter(|(k, _)| *k == detections).count();
+    assert!(
+        from_camera > 0,
+        "the source's own detections reached the fleet"
+    );
+
+    let mut heard = 0;
+    while let Some(s) = seen_by_viewer.try_recv() {
+        if let transport::Incoming::Message { message, .. } = s {
+            assert_ne!(message.position[0], MARK, "the viewer heard a forgery");
+            heard += 1;
+        }
+    }
+    assert!(heard > 100, "the viewer hears the robots ({heard})");
+    let mut strange = 0;
+    while seen_by_stranger.try_recv().is_some() {
+        strange += 1;
+    }
+    assert_eq!(strange, 0, "a certificate no entry names hears nothing");
+
+    for bus in [
+        on_b,
+        viewer,
+        viewer_forging,
+        camera,
+        stranger,
+        stranger_forging,
+    ] {
+        bus.close().await;
+    }
+    let stopped = agent.interrupt(Duration::from_secs(60));
+    assert!(
+        stopped.is_some_and(|s| s.success()),
+        "host B's agent: {stopped:?}"
+    );
+    let stopped = router.interrupt(Duration::from_secs(30));
+    assert!(
+        stopped.is_some_and(|s| s.success()),
+        "host B's router: {stopped:?}"
+    );
+}
