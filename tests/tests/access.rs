@@ -311,3 +311,220 @@ async fn peers_say_only_what_their_roles_grant() {
         "host B's router: {stopped:?}"
     );
 }
+
+/// The keys the table test puts and reads, under `fleet/<ns>/`.
+const KEYS: [&str; 10] = [
+    "robots/r5/state",
+    "robots/r1/state",
+    "robots/r5/odom",
+    "robots/r1/cmd",
+    "detections/camera-1",
+    "detections/sim",
+    "tracks",
+    "clock",
+    "truth",
+    "planner/exchanges",
+];
+
+/// What each role may publish and read of [`KEYS`], written out here, apart from the code
+/// that grants it.
+const TABLE: [(&str, proto::security::PeerRole, &[&str], &[&str]); 5] = {
+    use proto::security::PeerRole::*;
+    [
+        (
+            "host-b",
+            Agent,
+            &["robots/r5/state", "robots/r5/odom"],
+            &[
+                "robots/r5/state",
+                "robots/r1/state",
+                "robots/r5/odom",
+                "tracks",
+                "clock",
+            ],
+        ),
+        ("camera-1", Source, &["detections/camera-1"], &["clock"]),
+        (
+            "trk",
+            Tracker,
+            &["tracks"],
+            &["detections/camera-1", "detections/sim", "clock"],
+        ),
+        ("pln", Planner, &["planner/exchanges"], &["clock"]),
+        (
+            "sim",
+            Simulator,
+            &[
+                "robots/r5/odom",
+                "detections/camera-1",
+                "detections/sim",
+                "clock",
+                "truth",
+            ],
+            &["robots/r5/state", "robots/r1/state", "robots/r1/cmd"],
+        ),
+    ]
+};
+
+type Heard = std::sync::Arc<std::sync::Mutex<std::collections::BTreeSet<String>>>;
+
+/// Subscribes `bus` to each of `keys` of `ns` apart; what arrives is put in the set.
+async fn hear(bus: &Bus, ns: &str, keys: &[&str]) -> (Heard, Vec<zenoh::pubsub::Subscriber<()>>) {
+    let heard = Heard::default();
+    let mut subscribers = Vec::new();
+    for k in keys {
+        let h = heard.clone();
+        let s = bus
+            .session()
+            .declare_subscriber(format!("fleet/{ns}/{k}"))
+            .callback(move |sample| {
+                let key = sample.key_expr().as_str();
+                let rest = key.splitn(3, '/').nth(2).unwrap_or(key).to_owned();
+                h.lock().expect("lock").insert(rest);
+            })
+            .await
+            .expect("subscriber");
+        subscribers.push(s);
+    }
+    (heard, subscribers)
+}
+
+/// Puts every key of `ns` from `bus` until `heard` holds `expected`; then `heard` must be
+/// exactly `expected` (what is refused never comes, and the allowed came after it).
+async fn put_until(bus: &Bus, ns: &str, heard: &Heard, expected: &[&str], what: &str) {
+    let until = Instant::now() + Duration::from_secs(30);
+    let want: std::collections::BTreeSet<String> =
+        expected.iter().map(|k| (*k).to_owned()).collect();
+    loop {
+        for k in KEYS {
+            let _ = bus.session().put(format!("fleet/{ns}/{k}"), "x").await;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        let got = heard.lock().expect("lock").clone();
+        if want.is_subset(&got) {
+            assert_eq!(got, want, "{what}");
+            return;
+        }
+        assert!(Instant::now() < until, "{what}: only {got:?} of {want:?}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn each_role_publishes_and_reads_what_the_table_says() {
+    let dir = TempDir::new("access-table");
+    let certs_dir = dir.0.join("certs");
+    let mut cmd = Command::new(binary("fleet", "fleet"));
+    cmd.arg("certs").arg(&certs_dir);
+    for name in [
+        "host-a", "host-b", "camera-1", "trk", "pln", "sim", "screen",
+    ] {
+        cmd.args(["--name", name]);
+    }
+    assert!(cmd.output().expect("fleet certs").status.success());
+    let mut peers: Vec<proto::security::Peer> = TABLE
+        .iter()
+        .map(|(name, role, _, _)| proto::security::Peer {
+            name: (*name).to_owned(),
+            role: *role,
+            robots: if *name == "host-b" {
+                vec!["r5".into()]
+            } else {
+                Vec::new()
+            },
+        })
+        .collect();
+    peers.push(proto::security::Peer {
+        name: "screen".into(),
+        role: proto::security::PeerRole::Viewer,
+        robots: Vec::new(),
+    });
+    let a = format!("tls/127.0.0.1:{}", free_port());
+    let socket = dir.endpoint("host-a");
+    let mut config = TransportConfig::new("table");
+    config.mode = Some(ZenohMode::Router);
+    config.listen = vec![a.clone(), socket.clone()];
+    config.shm = false;
+    config.tls = Some(TlsIdentity::at(&certs_dir.join("host-a")));
+    config.access = Some(proto::security::Security { peers });
+    let router = transport::router::Router::open(&config)
+        .await
+        .expect("router");
+    let trusted = client("table", &socket, None).await;
+    let id = |name: &str| Some(TlsIdentity::at(&certs_dir.join(name)));
+
+    for (name, _, publishes, reads) in TABLE {
+        let ns = unique_namespace("table");
+        let peer = client(&ns, &a, id(name)).await;
+        let (heard, _s) = hear(&trusted, &ns, &KEYS).await;
+        put_until(&peer, &ns, &heard, publishes, &format!("{name} publishes")).await;
+        let ns = unique_namespace("table");
+        let (heard, _s) = hear(&peer, &ns, &KEYS).await;
+        put_until(&trusted, &ns, &heard, reads, &format!("{name} reads")).await;
+        peer.close().await;
+    }
+    let ns = unique_namespace("table");
+    let viewer = client(&ns, &a, id("screen")).await;
+    let (heard, _s) = hear(&viewer, &ns, &KEYS).await;
+    put_until(&trusted, &ns, &heard, &KEYS, "a viewer reads everything").await;
+
+    // The planner's queryable: a planner may serve it and an agent ask it; an agent may not
+    // serve it, and a viewer may not ask.
+    let ns = unique_namespace("table");
+    let key = format!("fleet/{ns}/planner/plan");
+    let serve = |bus: &Bus, answer: &'static str| {
+        let key = key.clone();
+        let session = bus.session().clone();
+        async move {
+            session
+                .declare_queryable(&key)
+                .callback(move |q| {
+                    let _ = zenoh::Wait::wait(q.reply(q.key_expr().clone(), answer));
+                })
+                .await
+                .expect("queryable")
+        }
+    };
+    let answers = |bus: &Bus| {
+        let (session, key) = (bus.session().clone(), key.clone());
+        async move {
+            let replies = session
+                .get(&key)
+                .target(zenoh::query::QueryTarget::All)
+                .await
+                .expect("get");
+            let mut got = Vec::new();
+            while let Ok(r) = replies.recv_async().await {
+                if let Ok(s) = r.result() {
+                    got.push(s.payload().try_to_string().expect("text").into_owned());
+                }
+            }
+            got.sort();
+            got
+        }
+    };
+    let planner = client(&ns, &a, id("pln")).await;
+    let agent = client(&ns, &a, id("host-b")).await;
+    let _served = serve(&planner, "planner").await;
+    let _forged = serve(&agent, "agent").await;
+    let until = Instant::now() + Duration::from_secs(30);
+    loop {
+        let got = answers(&trusted).await;
+        if got.contains(&"planner".to_owned()) {
+            assert_eq!(got, ["planner"], "only the planner serves plans");
+            break;
+        }
+        assert!(Instant::now() < until, "the planner's queryable never came");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let asked = answers(&agent).await;
+    assert!(
+        asked.contains(&"planner".to_owned()),
+        "an agent asks the planner: {asked:?}"
+    );
+    let asked = answers(&viewer).await;
+    assert!(asked.is_empty(), "a viewer may not ask: {asked:?}");
+    for bus in [trusted, viewer, planner, agent] {
+        bus.close().await;
+    }
+    router.close().await;
+}
