@@ -27,8 +27,8 @@ pub fn run_svg(
         message: e,
     };
     let root = SVGBackend::new(path, (760, 760)).into_drawing_area();
-    let mut chart =
-        map_chart(&root, title, scenario.world.bounds, &scenario.obstacles).map_err(err)?;
+    let obstacles: Vec<proto::Obstacle> = scenario.all_obstacles().cloned().collect();
+    let mut chart = map_chart(&root, title, scenario.world.bounds, &obstacles).map_err(err)?;
     let area = chart.plotting_area().clone();
     let blue = RGBColor(31, 119, 180);
     for m in &scenario.moving {

@@ -329,6 +329,14 @@ impl Scene {
             draw_obstacle(&mut e, o, colour(0.47, 0.63, 0.86, 1.0));
             scene.map.push(e);
         }
+        if !s.loaded.obstacles.is_empty() {
+            // The map's blocked cells: one entity of many rectangles.
+            let mut e = entity("map:blocked".to_owned(), 0, None);
+            for o in s.loaded.obstacles.iter() {
+                draw_obstacle(&mut e, o, colour(0.3, 0.3, 0.3, 1.0));
+            }
+            scene.map.push(e);
+        }
         for m in &s.moving {
             scene.movers.insert(m.id.clone(), m.shape.clone());
         }

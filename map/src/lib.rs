@@ -12,6 +12,8 @@
 //!   polygon predicates that validation needs.
 //! - [`world`]: [`CollisionWorld`], the inflated obstacles behind a BVH broad phase and the
 //!   world bounds, with segment, polyline and point queries.
+//! - [`grid`]: occupancy grids as ROS map_server writes them (YAML + PGM/PNG), the blocked
+//!   cells, the rectangles that cover them exactly, exact disc and segment tests.
 //! - [`motion`]: how a robot base moves: unicycle or holonomic, its limits, the dynamic
 //!   window and one step of motion, shared by the simulator, bases and agents.
 //! - `figure` (feature `figure`): an SVG chart of the map, one palette, one legend.
@@ -22,6 +24,7 @@
 
 #[cfg(feature = "figure")]
 pub mod figure;
+pub mod grid;
 pub mod motion;
 pub mod obstacle;
 pub mod shape;

@@ -10,6 +10,10 @@ use parry2d_f64::math::{Pose, Vector};
 use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy};
 use parry2d_f64::shape::Segment;
 
+use std::ops::Range;
+use std::sync::Arc;
+
+use crate::grid::BlockedGrid;
 use crate::shape::{ObstacleShape, segments_intersect};
 
 /// Distances below this count as touching.
@@ -40,6 +44,8 @@ pub struct CollisionWorld {
     /// The parts' geometry unpacked for the narrow phase, same order as `parts`.
     narrow: Vec<Narrow>,
     bvh: Bvh,
+    /// The occupancy grid whose blocked cells are `obstacles[range]`, for grid search.
+    grid: Option<(Arc<BlockedGrid>, Range<usize>)>,
 }
 
 /// A part's geometry as the narrow phase reads it, without dynamic dispatch.
@@ -99,7 +105,20 @@ impl CollisionWorld {
             boxes: leaves,
             narrow,
             bvh,
+            grid: None,
         }
+    }
+
+    /// This world, knowing that `obstacles[rects]` are the rectangles of `grid`'s blocked
+    /// cells ([`BlockedGrid::rectangles`]): a planner may then search the grid.
+    pub fn with_grid(mut self, grid: Arc<BlockedGrid>, rects: Range<usize>) -> CollisionWorld {
+        self.grid = Some((grid, rects));
+        self
+    }
+
+    /// The occupancy grid and where its rectangles are among the obstacles, if any.
+    pub fn grid(&self) -> Option<(&BlockedGrid, Range<usize>)> {
+        self.grid.as_ref().map(|(g, r)| (g.as_ref(), r.clone()))
     }
 
     /// Calls `visit` with every part whose loosened box the segment `ab` (grown by `margin`)

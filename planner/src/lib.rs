@@ -9,6 +9,8 @@
 //! - [`optim`]: one optimizer framework over the [`optim::Objective`] trait: HS, NGHS, ISAHS
 //!   (eqs. 9–13), PSO and DE/rand/1/bin.
 //! - [`functions`]: the ten benchmark functions of Table 1.
+//! - [`grid`]: shortest paths on a map's occupancy grid (8-connected A*, string pulling), for
+//!   worlds made from a map, where the visibility graph would be too large.
 //! - [`visibility`]: visibility-graph shortest paths and polyline tightening.
 //! - [`plan`]: the planner a user calls (graph, seeded restarts, tightening) and the raw mode;
 //!   it returns the wire's [`proto::msg::Plan`].
@@ -23,6 +25,7 @@
 
 pub mod experiments;
 pub mod functions;
+pub mod grid;
 pub mod optim;
 pub mod path;
 pub mod plan;

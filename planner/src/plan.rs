@@ -269,6 +269,13 @@ fn plan_on(
             },
         )
     });
+    if world.grid().is_some()
+        && let Some(g) = &graph
+    {
+        // A map's aisles are beyond the key-point model's reach (eq. 1 offsets the key points
+        // from the start–goal line): the grid search's path, tightened, is the plan.
+        return Ok(grid_plan(world, g, request, started));
+    }
     let seed_vector: Vec<Vec<f64>> = graph
         .as_deref()
         .and_then(|p| model.encode(p))
@@ -310,6 +317,33 @@ fn plan_on(
         Some((method, path)) => finish(best, method, path),
         None => finish(best, Method::Infeasible, model.waypoints(&best.best)),
     })
+}
+
+/// The plan on a map's grid: `found` (the grid search's path) tightened, no optimizer run.
+fn grid_plan(world: &CollisionWorld, found: &[Vector], request: &PlanOptions, started: Instant) -> Planned {
+    let path = visibility::tighten(world, found);
+    let feasible = path.windows(2).all(|w| world.segment_free(w[0], w[1]));
+    let length = PathModel::length(&path);
+    Planned {
+        plan: Plan {
+            version: PROTOCOL_VERSION,
+            robot: String::new(),
+            algorithm: request.settings.algorithm,
+            method: if feasible { Method::GridSearch } else { Method::Infeasible },
+            seed: request.seed,
+            length,
+            waypoints: path.iter().copied().map(to_point).collect(),
+            length_raw: PathModel::length(found),
+            // No optimizer ran: the path's length is what it would minimise (eq. 6 without
+            // the collision term).
+            cost: length,
+            feasible,
+            iterations: 0,
+            elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
+            min_clearance: None,
+        },
+        curve: Vec::new(),
+    }
 }
 
 /// The reference shortest path: the visibility graph with circles circumscribed by 256-gons,

@@ -37,11 +37,12 @@ pub fn environment_svg(path: &Path, scenario: &Scenario, rows: &[PathRow]) -> Re
         .first()
         .map(|r| r.environment.clone())
         .unwrap_or_default();
+    let obstacles: Vec<proto::Obstacle> = scenario.all_obstacles().cloned().collect();
     let mut chart = map_chart(
         &root,
         &format!("{title}: best path of each algorithm"),
         scenario.world.bounds,
-        &scenario.obstacles,
+        &obstacles,
     )
     .map_err(&err)?;
     let area = chart.plotting_area().clone();

@@ -99,6 +99,8 @@ pub enum ServiceError {
 struct Job {
     /// The static obstacles (the service's, or the request's own).
     shapes: Arc<Vec<ObstacleShape>>,
+    /// The service's map grid and where its rectangles are in `shapes`.
+    grid: Option<(Arc<map::grid::BlockedGrid>, std::ops::Range<usize>)>,
     bounds: (Vector, Vector),
     radius: f64,
     clearance: f64,
@@ -113,9 +115,8 @@ impl Job {
     fn run(mut self) -> Result<Plan, PlanError> {
         // A deadline too far to represent is none.
         self.options.deadline = Instant::now().checked_add(self.deadline);
-        let (min, max) = self.bounds;
         let world_for =
-            |margin: f64| CollisionWorld::new(min, max, self.shapes.to_vec(), self.radius + margin);
+            |margin: f64| world_of(self.bounds, &self.shapes, self.grid.as_ref(), self.radius + margin);
         let planned = plan::plan_with_clearance(
             world_for,
             self.clearance,
@@ -178,14 +179,19 @@ impl Shared {
             settings.iterations = t;
         }
         settings.check().map_err(|e| invalid(e.to_string()))?;
-        let shapes = match &r.obstacles {
-            None => self.shapes.clone(),
-            // Checked when the request was decoded.
-            Some(o) => Arc::new(o.iter().filter_map(proto::Obstacle::shape).collect()),
+        // Shapes are checked when the request was decoded.
+        let (mut shapes, grid) = match &r.obstacles {
+            None => (self.shapes.clone(), self.scenario.grid_part()),
+            Some(o) => (Arc::new(o.iter().filter_map(proto::Obstacle::shape).collect()), None),
         };
+        if let Some(extra) = r.extra_obstacles.as_deref().filter(|e| !e.is_empty()) {
+            let mut all = shapes.to_vec();
+            all.extend(extra.iter().filter_map(proto::Obstacle::shape));
+            shapes = Arc::new(all);
+        }
         let bounds = (self.scenario.world.min(), self.scenario.world.max());
         // Start and goal must be free for the radius; the clearance is kept where it can be.
-        let world = CollisionWorld::new(bounds.0, bounds.1, shapes.to_vec(), radius);
+        let world = world_of(bounds, &shapes, grid.as_ref(), radius);
         let (start, goal) = (to_vector(r.start), to_vector(r.goal));
         check_end(
             &world,
@@ -204,6 +210,7 @@ impl Shared {
         let raw = r.raw.unwrap_or(false);
         Ok(Job {
             shapes,
+            grid,
             bounds,
             radius,
             clearance,
@@ -223,6 +230,21 @@ impl Shared {
             robot: r.robot,
             deadline: self.deadline,
         })
+    }
+}
+
+/// The world of `shapes` in `bounds` for a robot of `radius`, with the map's grid when the
+/// shapes hold its rectangles.
+fn world_of(
+    bounds: (Vector, Vector),
+    shapes: &[ObstacleShape],
+    grid: Option<&(Arc<map::grid::BlockedGrid>, std::ops::Range<usize>)>,
+    radius: f64,
+) -> CollisionWorld {
+    let world = CollisionWorld::new(bounds.0, bounds.1, shapes.to_vec(), radius);
+    match grid {
+        Some((g, rects)) => world.with_grid(g.clone(), rects.clone()),
+        None => world,
     }
 }
 

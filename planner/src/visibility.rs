@@ -124,6 +124,10 @@ pub fn shortest_path(
     goal: Vector,
     options: GraphOptions,
 ) -> Option<Vec<Vector>> {
+    if world.grid().is_some() {
+        // A map's thousands of cell rectangles: search the grid instead.
+        return crate::grid::shortest_path(world, start, goal, options.deadline);
+    }
     if !world.point_free(start) || !world.point_free(goal) {
         return None;
     }

@@ -84,6 +84,10 @@ pub struct PlanRequest {
     /// Static obstacles, as in the scenario file; the service's loaded map when absent.
     #[serde(default)]
     pub obstacles: Option<Vec<Obstacle>>,
+    /// Obstacles added to the map planned on (the service's, or `obstacles`): a replan's
+    /// blocking movers on a map too large to send.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub extra_obstacles: Option<Vec<Obstacle>>,
     /// The robot's radius (obstacles are inflated by it); 0 when absent.
     #[serde(default)]
     pub radius: Option<f64>,
@@ -112,10 +116,10 @@ impl PlanRequest {
         if let Some(c) = self.clearance {
             validate::non_negative("clearance", c)?;
         }
-        if let Some(obstacles) = &self.obstacles {
-            validate::each("obstacles", obstacles, |o| {
-                o.solid().map(drop).map_err(Invalid::from)
-            })?;
+        for (field, list) in [("obstacles", &self.obstacles), ("extra_obstacles", &self.extra_obstacles)] {
+            if let Some(obstacles) = list {
+                validate::each(field, obstacles, |o| o.solid().map(drop).map_err(Invalid::from))?;
+            }
         }
         Ok(())
     }
@@ -145,7 +149,12 @@ impl PlanRequest {
     /// Why the request is larger than `limits` allow, if it is. Cheap (it counts), so a
     /// receiver calls it before [`Message::check`] builds the shapes.
     pub fn exceeds(&self, limits: &PlanLimits) -> Option<String> {
-        let obstacles = self.obstacles.as_deref().unwrap_or_default();
+        let obstacles: Vec<&Obstacle> = self
+            .obstacles
+            .iter()
+            .chain(&self.extra_obstacles)
+            .flatten()
+            .collect();
         if obstacles.len() > limits.max_obstacles {
             return Some(format!(
                 "{} inline obstacles exceed this service's limit of {}",
@@ -186,6 +195,7 @@ impl PlanRequest {
             algorithm: None,
             seed: None,
             obstacles: None,
+            extra_obstacles: None,
             radius: None,
             clearance: None,
             iterations: None,
@@ -204,6 +214,8 @@ pub enum Method {
     Optimizer,
     /// The visibility graph's shortest path after tightening.
     VisibilityGraph,
+    /// On a map's occupancy grid: the grid search's shortest path after tightening.
+    GridSearch,
     /// No collision-free path: the optimizer's best attempt, which collides.
     Infeasible,
 }

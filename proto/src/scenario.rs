@@ -6,8 +6,10 @@
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use map::motion::{Kinematics, Limits};
+use map::grid::{BlockedGrid, MapInfo, OccupancyGrid};
 use map::world::Placement;
 use map::{CollisionWorld, Obstacle, ObstacleShape, Point, Vector, to_vector};
 use serde::{Deserialize, Serialize};
@@ -59,8 +61,13 @@ pub struct Scenario {
     /// A free-form description.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
-    /// The world rectangle.
+    /// The world rectangle; absent with a `[map]`: the map's extent.
+    #[serde(default = "World::unset")]
     pub world: World,
+    /// The static world from an occupancy grid (a ROS map_server YAML and image), beside
+    /// `obstacles`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map: Option<MapSettings>,
     /// Static obstacles; they may extend past the bounds.
     #[serde(default)]
     pub obstacles: Vec<Obstacle>,
@@ -92,6 +99,82 @@ pub struct Scenario {
     /// anything.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub security: Option<Security>,
+    /// The `[map]` as read: its blocked cells and the rectangles that cover them.
+    #[serde(skip)]
+    pub loaded: LoadedMap,
+}
+
+/// `[map]`: a map as robots make them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapSettings {
+    /// The map_server YAML file, relative to the scenario file.
+    pub image: PathBuf,
+    /// What unknown cells are.
+    #[serde(default)]
+    pub unknown: UnknownCells,
+}
+
+/// What a map's unknown cells are for the robots.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UnknownCells {
+    /// Walls: nobody plans or drives through what was not seen.
+    #[default]
+    Blocked,
+    /// Open floor.
+    Free,
+}
+
+/// A `[map]` as read ([`Scenario::load`]): the blocked cells, and the rectangles covering them
+/// as obstacles, after the scenario's own (`obstacles`).
+#[derive(Clone, Debug, Default)]
+pub struct LoadedMap {
+    /// The YAML file.
+    pub file: PathBuf,
+    /// The cells robots may not touch.
+    pub grid: Option<Arc<BlockedGrid>>,
+    /// The rectangles covering the blocked cells exactly.
+    pub obstacles: Arc<Vec<Obstacle>>,
+}
+
+impl PartialEq for LoadedMap {
+    fn eq(&self, other: &Self) -> bool {
+        self.file == other.file && self.obstacles == other.obstacles
+    }
+}
+
+impl LoadedMap {
+    /// Reads `settings.image` (relative to `base`) and its image.
+    ///
+    /// # Errors
+    /// [`ScenarioError::Invalid`] naming the YAML file and its key (or the scenario's
+    /// `map.image` when the YAML cannot be read).
+    pub fn read(settings: &MapSettings, base: &Path, scenario: &Path) -> Result<LoadedMap, ScenarioError> {
+        let file = base.join(&settings.image);
+        let invalid = |file: &Path, field: &str, reason: String| ScenarioError::Invalid {
+            file: file.to_owned(),
+            field: field.to_owned(),
+            reason,
+        };
+        let yaml = std::fs::read_to_string(&file).map_err(|e| {
+            invalid(scenario, "map.image", format!("cannot read {}: {e}", file.display()))
+        })?;
+        let info = MapInfo::parse(&yaml).map_err(|e| invalid(&file, e.field, e.reason))?;
+        let image_file = file.parent().unwrap_or(Path::new(".")).join(&info.image);
+        let bytes = std::fs::read(&image_file).map_err(|e| {
+            invalid(&file, "image", format!("cannot read {}: {e}", image_file.display()))
+        })?;
+        let cells = OccupancyGrid::decode(&info, &bytes).map_err(|e| {
+            invalid(&file, e.field, format!("{}: {}", image_file.display(), e.reason))
+        })?;
+        let grid = cells.blocked(settings.unknown == UnknownCells::Blocked);
+        Ok(LoadedMap {
+            file,
+            obstacles: Arc::new(grid.obstacles()),
+            grid: Some(Arc::new(grid)),
+        })
+    }
 }
 
 /// The world rectangle. Paths may not leave it.
@@ -227,17 +310,38 @@ impl Scenario {
     /// [`ScenarioError`] naming `origin`, the field and the reason.
     pub fn from_toml(text: &str, origin: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
         let file = origin.as_ref().to_owned();
-        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        let mut scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             file: file.clone(),
             message: e.to_string().trim_end().to_owned(),
         })?;
+        if let Some(settings) = &scenario.map {
+            let base = file.parent().unwrap_or(Path::new(""));
+            scenario.loaded = LoadedMap::read(settings, base, &file)?;
+            if scenario.world.is_unset()
+                && let Some(grid) = &scenario.loaded.grid
+            {
+                scenario.world.bounds = grid.extent();
+            }
+        }
         scenario.validate(&file)?;
         Ok(scenario)
     }
 
-    /// The obstacles as parry2d shapes, in file order.
+    /// The obstacles as parry2d shapes, in file order, then the map's rectangles.
     pub fn obstacle_shapes(&self) -> Vec<ObstacleShape> {
-        self.obstacles.iter().filter_map(Obstacle::shape).collect()
+        self.all_obstacles().filter_map(Obstacle::shape).collect()
+    }
+
+    /// The scenario's obstacles, then the rectangles of its map's blocked cells.
+    pub fn all_obstacles(&self) -> impl Iterator<Item = &Obstacle> {
+        self.obstacles.iter().chain(self.loaded.obstacles.iter())
+    }
+
+    /// The map's blocked cells, and where their rectangles are in [`Scenario::obstacle_shapes`].
+    pub fn grid_part(&self) -> Option<(Arc<BlockedGrid>, std::ops::Range<usize>)> {
+        let grid = self.loaded.grid.clone()?;
+        let first = self.obstacles.len();
+        Some((grid, first..first + self.loaded.obstacles.len()))
     }
 
     /// The robot with this id.
@@ -248,12 +352,16 @@ impl Scenario {
     /// The static map for a robot of `radius`: the world bounds and the obstacles inflated by
     /// it.
     pub fn collision_world(&self, radius: f64) -> CollisionWorld {
-        CollisionWorld::new(
+        let world = CollisionWorld::new(
             self.world.min(),
             self.world.max(),
             self.obstacle_shapes(),
             radius,
-        )
+        );
+        match self.grid_part() {
+            Some((grid, rects)) => world.with_grid(grid, rects),
+            None => world,
+        }
     }
 
     /// Checks every rule of the schema that serde cannot express.
@@ -289,6 +397,16 @@ impl Scenario {
                         return Err(Invalid::new(
                             name,
                             format!("{p:?} is outside the world bounds {b:?} (robot radius {r})"),
+                        ));
+                    }
+                    Placement::InObstacle(j) if j >= self.obstacles.len() => {
+                        return Err(Invalid::new(
+                            name,
+                            format!(
+                                "{p:?} is on a blocked or unknown cell of the map {} (or within \
+                                 the robot radius {r} of one)",
+                                self.loaded.file.display()
+                            ),
                         ));
                     }
                     Placement::InObstacle(j) => {
@@ -351,7 +469,22 @@ impl Scenario {
 }
 
 impl World {
+    /// No `[world]` in the file (yet).
+    fn unset() -> World {
+        World {
+            bounds: [f64::NAN; 4],
+        }
+    }
+
+    /// Whether the file had no `[world]` and no map gave it one.
+    pub fn is_unset(&self) -> bool {
+        self.bounds.iter().all(|b| b.is_nan())
+    }
+
     fn check(&self) -> Result<(), Invalid> {
+        validate::ensure(!self.is_unset(), "", || {
+            "missing: a scenario needs [world] bounds or a [map] image".into()
+        })?;
         let b = self.bounds;
         validate::finite("bounds", &b)?;
         validate::ensure(b[0] < b[2] && b[1] < b[3], "bounds", || {

@@ -42,8 +42,8 @@ impl<'a> PlanClient<'a> {
         }
     }
 
-    /// A path for `driver` from where it is to its goal, around `obstacles` instead of the
-    /// service's map when given, retrying for at most `patience`; `None` on shutdown.
+    /// A path for `driver` from where it is to its goal, on the map `around` says, retrying
+    /// for at most `patience`; `None` on shutdown.
     ///
     /// # Errors
     /// [`AgentError::NoPath`] when no planner answered within `patience`,
@@ -51,7 +51,7 @@ impl<'a> PlanClient<'a> {
     pub async fn plan(
         &self,
         driver: &Driver,
-        obstacles: Option<Vec<Obstacle>>,
+        around: Around,
         patience: Duration,
     ) -> Result<Option<Plan>, AgentError> {
         let p = driver.position();
@@ -59,7 +59,11 @@ impl<'a> PlanClient<'a> {
         let mut request = PlanRequest::new(driver.id(), [p.x, p.y], [g.x, g.y]);
         request.radius = Some(driver.radius());
         request.clearance = Some(driver.clearance());
-        request.obstacles = obstacles;
+        match around {
+            Around::ServiceMap => {}
+            Around::Instead(obstacles) => request.obstacles = Some(obstacles),
+            Around::Besides(extra) => request.extra_obstacles = Some(extra),
+        }
         let until = Instant::now() + patience;
         let mut backoff = FIRST_BACKOFF;
         loop {
@@ -118,10 +122,27 @@ impl<'a> PlanClient<'a> {
     }
 }
 
+/// The map a path is planned on.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Around {
+    /// The service's map.
+    ServiceMap,
+    /// These obstacles instead.
+    Instead(Vec<Obstacle>),
+    /// The service's map and these obstacles.
+    Besides(Vec<Obstacle>),
+}
+
 /// The static map plus a disc around each mover near the robot, so that a new path goes round
-/// what blocks it. Discs that would swallow the robot's position or goal are left out.
-pub fn replan_obstacles(scenario: &Scenario, driver: &Driver, movers: &[Mover]) -> Vec<Obstacle> {
-    let mut obstacles = scenario.obstacles.clone();
+/// what blocks it. Discs that would swallow the robot's position or goal are left out. With a
+/// `[map]` (thousands of cell rectangles) only the discs travel, beside the service's map;
+/// otherwise the scenario's obstacles travel with them.
+pub fn replan_obstacles(scenario: &Scenario, driver: &Driver, movers: &[Mover]) -> Around {
+    let mut obstacles = if scenario.map.is_some() {
+        Vec::new()
+    } else {
+        scenario.obstacles.clone()
+    };
     let d_c = scenario.morphin.collision_distance;
     for m in movers {
         let radius = m.radius + d_c * 0.5;
@@ -137,7 +158,11 @@ pub fn replan_obstacles(scenario: &Scenario, driver: &Driver, movers: &[Mover]) 
             radius,
         });
     }
-    obstacles
+    if scenario.map.is_some() {
+        Around::Besides(obstacles)
+    } else {
+        Around::Instead(obstacles)
+    }
 }
 
 #[cfg(test)]
@@ -169,10 +194,10 @@ mod tests {
         let obstacles = replan_obstacles(&scenario, &driver, &movers);
         assert_eq!(
             obstacles,
-            vec![Obstacle::Circle {
+            Around::Instead(vec![Obstacle::Circle {
                 center: [20.0, 10.0],
                 radius: 3.5,
-            }]
+            }])
         );
     }
 }

@@ -51,7 +51,7 @@ use transport::{
 use crate::driver::{Driver, DriverSettings};
 use crate::inputs::{Barrier, Input, Inputs};
 use crate::movers::{FleetInfo, TickMovers};
-use crate::plan_client::{PlanClient, replan_obstacles};
+use crate::plan_client::{Around, PlanClient, replan_obstacles};
 use crate::ros2_base::{self, BridgeStats};
 
 /// Errors of the agent.
@@ -360,7 +360,7 @@ async fn host(
             (Some(last), None) => driver.resume(&[], None, last),
             (None, _) => {}
         }
-        let Some(plan) = client.plan(&driver, None, config.plan_patience).await? else {
+        let Some(plan) = client.plan(&driver, Around::ServiceMap, config.plan_patience).await? else {
             return Ok(None);
         };
         info!(
@@ -467,7 +467,7 @@ async fn drive(
         info!(robot = %id, stamp = t, "blocked; asking for a new path");
         let obstacles = replan_obstacles(&config.scenario, &h.driver, &around.tracks);
         match client
-            .plan(&h.driver, Some(obstacles), config.input_wait())
+            .plan(&h.driver, obstacles, config.input_wait())
             .await
         {
             Ok(Some(plan)) if plan.feasible => {
