@@ -93,7 +93,10 @@ impl MapInfo {
         let info: MapInfo = serde_saphyr::from_str(yaml).map_err(|e| {
             let text = e.to_string();
             let first = text.lines().next().unwrap_or_default();
-            bad(field_of(yaml, first), first.trim_start_matches("error: ").to_owned())
+            bad(
+                field_of(yaml, first),
+                first.trim_start_matches("error: ").to_owned(),
+            )
         })?;
         info.check()?;
         Ok(info)
@@ -101,18 +104,30 @@ impl MapInfo {
 
     fn check(&self) -> Result<(), GridError> {
         if !(self.resolution.is_finite() && self.resolution > 0.0) {
-            return Err(bad("resolution", format!("{} is not a positive number of metres", self.resolution)));
+            return Err(bad(
+                "resolution",
+                format!("{} is not a positive number of metres", self.resolution),
+            ));
         }
         if self.origin.len() != 3 || !self.origin.iter().all(|v| v.is_finite()) {
-            return Err(bad("origin", format!("expected [x, y, yaw], got {:?}", self.origin)));
+            return Err(bad(
+                "origin",
+                format!("expected [x, y, yaw], got {:?}", self.origin),
+            ));
         }
         if self.origin[2] != 0.0 {
             return Err(bad(
                 "origin",
-                format!("yaw {} is not supported: only maps with yaw 0 are", self.origin[2]),
+                format!(
+                    "yaw {} is not supported: only maps with yaw 0 are",
+                    self.origin[2]
+                ),
             ));
         }
-        for (field, v) in [("occupied_thresh", self.occupied_thresh), ("free_thresh", self.free_thresh)] {
+        for (field, v) in [
+            ("occupied_thresh", self.occupied_thresh),
+            ("free_thresh", self.free_thresh),
+        ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(bad(field, format!("{v} is not in 0..=1")));
             }
@@ -120,7 +135,10 @@ impl MapInfo {
         if self.free_thresh >= self.occupied_thresh {
             return Err(bad(
                 "free_thresh",
-                format!("{} is not below occupied_thresh {}", self.free_thresh, self.occupied_thresh),
+                format!(
+                    "{} is not below occupied_thresh {}",
+                    self.free_thresh, self.occupied_thresh
+                ),
             ));
         }
         if self.negate > 1 {
@@ -201,7 +219,10 @@ impl OccupancyGrid {
         let format = image::guess_format(image)
             .map_err(|e| bad("image", format!("not a PGM or PNG image: {e}")))?;
         if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Pnm) {
-            return Err(bad("image", format!("{format:?} images are not read: use PGM or PNG")));
+            return Err(bad(
+                "image",
+                format!("{format:?} images are not read: use PGM or PNG"),
+            ));
         }
         let decoded = image::load_from_memory_with_format(image, format)
             .map_err(|e| bad("image", e.to_string()))?;
@@ -210,7 +231,10 @@ impl OccupancyGrid {
             return Err(bad("image", "the image has no pixels"));
         }
         if width.saturating_mul(height) > MAX_CELLS {
-            return Err(bad("image", format!("{width} x {height} is more than {MAX_CELLS} cells")));
+            return Err(bad(
+                "image",
+                format!("{width} x {height} is more than {MAX_CELLS} cells"),
+            ));
         }
         let has_alpha = decoded.color().has_alpha();
         let pixels = decoded.to_rgba8();
@@ -251,7 +275,12 @@ impl OccupancyGrid {
 
 /// One pixel as map_server reads it (nav2_map_server's `loadMapFromFile`).
 fn classify(info: &MapInfo, p: [u8; 4], has_alpha: bool) -> Occupancy {
-    let (r, g, b, a) = (f64::from(p[0]), f64::from(p[1]), f64::from(p[2]), f64::from(p[3]));
+    let (r, g, b, a) = (
+        f64::from(p[0]),
+        f64::from(p[1]),
+        f64::from(p[2]),
+        f64::from(p[3]),
+    );
     let shade = if info.mode == Mode::Trinary && has_alpha {
         (r + g + b + a) / 4.0 / 255.0
     } else {
@@ -311,7 +340,13 @@ impl BlockedGrid {
     ///
     /// # Panics
     /// When `blocked` does not hold `width * height` cells.
-    pub fn new(width: usize, height: usize, resolution: f64, origin: Point, blocked: Vec<bool>) -> BlockedGrid {
+    pub fn new(
+        width: usize,
+        height: usize,
+        resolution: f64,
+        origin: Point,
+        blocked: Vec<bool>,
+    ) -> BlockedGrid {
         assert_eq!(blocked.len(), width * height, "one flag per cell");
         BlockedGrid {
             width,
@@ -565,7 +600,16 @@ pub fn shortest_8(
             open.push(Reverse((goal_g.to_bits(), n as u32)));
         }
         let (x, y) = (i % w, i / w);
-        for (dx, dy) in [(-1i64, -1i64), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+        for (dx, dy) in [
+            (-1i64, -1i64),
+            (0, -1),
+            (1, -1),
+            (-1, 0),
+            (1, 0),
+            (-1, 1),
+            (0, 1),
+            (1, 1),
+        ] {
             let (nx, ny) = (x as i64 + dx, y as i64 + dy);
             if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
                 continue;
@@ -620,7 +664,12 @@ impl BlockedGrid {
     /// path between the centres of cells `from` and `to` over the cells whose centres are
     /// farther than `inflation` (a robot's radius plus clearance) from every blocked cell's
     /// centre; `None` when they are not connected (or an end is not such a cell).
-    pub fn grid_path_length(&self, from: (usize, usize), to: (usize, usize), inflation: f64) -> Option<f64> {
+    pub fn grid_path_length(
+        &self,
+        from: (usize, usize),
+        to: (usize, usize),
+        inflation: f64,
+    ) -> Option<f64> {
         let mut cells = Inflated {
             grid: self,
             field: self.distance_field(),
@@ -630,8 +679,65 @@ impl BlockedGrid {
             return None;
         }
         let goal = [to.0 as f64, to.1 as f64];
-        shortest_8(&mut cells, goal, &[(from.0, from.1, 0.0)], &[(to.0, to.1, 0.0)], || false)
-            .map(|(_, length)| length)
+        shortest_8(
+            &mut cells,
+            goal,
+            &[(from.0, from.1, 0.0)],
+            &[(to.0, to.1, 0.0)],
+            || false,
+        )
+        .map(|(_, length)| length)
+    }
+}
+
+impl BlockedGrid {
+    /// `count` random start–goal pairs (seeded): cell centres farther than `inflation` from
+    /// every blocked cell, each pair at least `min_length` apart and connected by
+    /// [`BlockedGrid::grid_path_length`] at `inflation`, the starts of different pairs at
+    /// least `apart` from each other and so the goals. Fewer when the map has no room (after
+    /// `200 × count` tries).
+    pub fn random_pairs(
+        &self,
+        count: usize,
+        inflation: f64,
+        min_length: f64,
+        apart: f64,
+        seed: u64,
+    ) -> Vec<(Vector, Vector)> {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        let field = self.distance_field();
+        let room: Vec<usize> = (0..field.len())
+            .filter(|i| f64::from(field[*i]) > inflation)
+            .collect();
+        let mut pairs: Vec<(Vector, Vector)> = Vec::new();
+        if room.is_empty() {
+            return pairs;
+        }
+        let cell = |i: usize| (i % self.width, i / self.width);
+        for _ in 0..200 * count {
+            if pairs.len() == count {
+                break;
+            }
+            let (a, b) = (
+                cell(room[rng.random_range(0..room.len())]),
+                cell(room[rng.random_range(0..room.len())]),
+            );
+            let (pa, pb) = (self.center(a.0, a.1), self.center(b.0, b.1));
+            let clear = pairs.iter().all(|(s, g)| {
+                (*s - pa).length() >= apart
+                    && (*g - pb).length() >= apart
+                    && (*s - pb).length() >= apart
+                    && (*g - pa).length() >= apart
+            });
+            if (pb - pa).length() >= min_length
+                && clear
+                && self.grid_path_length(a, b, inflation).is_some()
+            {
+                pairs.push((pa, pb));
+            }
+        }
+        pairs
     }
 }
 
@@ -733,7 +839,8 @@ mod tests {
 
     /// A P5 image of `rows` (top row first).
     fn pgm(rows: &[&[u8]]) -> Vec<u8> {
-        let mut out = format!("P5\n# a comment\n{} {}\n255\n", rows[0].len(), rows.len()).into_bytes();
+        let mut out =
+            format!("P5\n# a comment\n{} {}\n255\n", rows[0].len(), rows.len()).into_bytes();
         for r in rows {
             out.extend_from_slice(r);
         }
@@ -748,7 +855,10 @@ mod tests {
         let field = |yaml: String| MapInfo::parse(&yaml).unwrap_err().field;
         assert_eq!(field(YAML.replace("0, 2.0, 0]", "0, 2.0, 0.5]")), "origin");
         assert_eq!(field(YAML.replace("0.05", "-1")), "resolution");
-        assert_eq!(field(YAML.replace("free_thresh: 0.1", "free_thresh: 0.9")), "free_thresh");
+        assert_eq!(
+            field(YAML.replace("free_thresh: 0.1", "free_thresh: 0.9")),
+            "free_thresh"
+        );
         assert_eq!(field(YAML.replace("image: site.pgm\n", "")), "image");
         assert_eq!(field(YAML.replace("trinary", "fancy")), "mode");
         assert_eq!(field("resolution: [\n".to_owned()), "resolution");
@@ -762,10 +872,16 @@ mod tests {
         assert_eq!((grid.width, grid.height), (2, 2));
         use Occupancy::*;
         assert_eq!(grid.cells, [Unknown, Free, Occupied, Free]);
-        let negated = MapInfo { negate: 1, ..info.clone() };
+        let negated = MapInfo {
+            negate: 1,
+            ..info.clone()
+        };
         let g = OccupancyGrid::decode(&negated, &pgm(&[&[0, 254]])).expect("a map");
         assert_eq!(g.cells, [Free, Occupied]);
-        let raw = MapInfo { mode: Mode::Raw, ..info.clone() };
+        let raw = MapInfo {
+            mode: Mode::Raw,
+            ..info.clone()
+        };
         let g = OccupancyGrid::decode(&raw, &pgm(&[&[0, 100, 50, 200]])).expect("a map");
         assert_eq!(g.cells, [Free, Occupied, Unknown, Unknown]);
         let e = OccupancyGrid::decode(&info, b"P5\n4 4\n255\n\x00\x00").unwrap_err();
@@ -813,7 +929,10 @@ mod tests {
                         ((bx - x as f64).powi(2) + (by - y as f64).powi(2)).sqrt() * 0.1
                     })
                     .fold(f64::INFINITY, f64::min);
-                assert!((f64::from(field[y * w + x]) - best).abs() < 1e-5, "({x}, {y})");
+                assert!(
+                    (f64::from(field[y * w + x]) - best).abs() < 1e-5,
+                    "({x}, {y})"
+                );
             }
         }
     }
@@ -823,18 +942,34 @@ mod tests {
         // A wall across x = 5 cells from y = 0 to 7 of a 10 × 10 grid.
         let blocked: Vec<bool> = (0..100).map(|i| i % 10 == 5 && i / 10 < 8).collect();
         let grid = BlockedGrid::new(10, 10, 1.0, [0.0, 0.0], blocked);
-        let length = grid.grid_path_length((2, 2), (8, 2), 0.5).expect("round the top");
+        let length = grid
+            .grid_path_length((2, 2), (8, 2), 0.5)
+            .expect("round the top");
         // Over (5, 8): 3 diagonal and 3 straight moves up, as many down.
         assert!((length - (6.0 + 6.0 * SQRT_2_F)).abs() < 1e-4, "{length}");
-        assert_eq!(grid.grid_path_length((2, 2), (8, 2), 2.5), None, "the gap is too narrow");
-        assert_eq!(grid.grid_path_length((5, 2), (8, 2), 0.5), None, "a blocked end");
+        assert_eq!(
+            grid.grid_path_length((2, 2), (8, 2), 2.5),
+            None,
+            "the gap is too narrow"
+        );
+        assert_eq!(
+            grid.grid_path_length((5, 2), (8, 2), 0.5),
+            None,
+            "a blocked end"
+        );
     }
 
     const SQRT_2_F: f64 = std::f64::consts::SQRT_2;
 
     #[test]
     fn a_disc_touches_a_blocked_cell_exactly_when_it_reaches_its_box() {
-        let grid = BlockedGrid::new(3, 3, 1.0, [0.0, 0.0], vec![false, false, false, false, true, false, false, false, false]);
+        let grid = BlockedGrid::new(
+            3,
+            3,
+            1.0,
+            [0.0, 0.0],
+            vec![false, false, false, false, true, false, false, false, false],
+        );
         // The blocked cell is [1, 2] x [1, 2].
         assert!(!grid.disc_touches(Vector::new(0.5, 0.5), 0.5));
         assert!(grid.disc_touches(Vector::new(0.5, 0.5), 0.71));
@@ -842,6 +977,9 @@ mod tests {
         assert!(!grid.disc_touches(Vector::new(0.5, 1.5), 0.49));
         assert!(grid.segment_touches(Vector::new(0.5, 0.5), Vector::new(2.5, 2.5), 0.0));
         assert!(!grid.segment_touches(Vector::new(0.5, 0.5), Vector::new(2.5, 0.5), 0.49));
-        assert!(grid.disc_touches(Vector::new(-0.5, 1.5), 0.1), "outside the grid is blocked");
+        assert!(
+            grid.disc_touches(Vector::new(-0.5, 1.5), 0.1),
+            "outside the grid is blocked"
+        );
     }
 }

@@ -342,3 +342,101 @@ pub fn bench_paths(
     }
     Ok(rows)
 }
+
+/// The planner on a map made by a robot (`planner bench map`): random connected pairs, each
+/// planned as the service plans, checked against the grid itself.
+#[derive(Clone, Debug)]
+pub struct MapBench {
+    /// Start–goal pairs.
+    pub pairs: usize,
+    /// The pairs' seed.
+    pub seed: u64,
+    /// The robot's radius.
+    pub radius: f64,
+    /// The clearance it keeps beyond it.
+    pub clearance: f64,
+    /// The shortest pair, in metres.
+    pub min_length: f64,
+}
+
+/// One pair of [`MapBench`].
+#[derive(Clone, Debug, Serialize)]
+pub struct MapPair {
+    /// Start.
+    pub start: [f64; 2],
+    /// Goal.
+    pub goal: [f64; 2],
+    /// Milliseconds to plan.
+    pub ms: f64,
+    /// A collision-free path came.
+    pub feasible: bool,
+    /// Its length.
+    pub length: f64,
+    /// The 8-connected grid path's length on the map inflated by radius + clearance.
+    pub grid_length: f64,
+    /// The path's robot disc touches a blocked cell somewhere (checked on the grid's cells).
+    pub touches: bool,
+    /// The clearance the plan kept.
+    pub min_clearance: Option<f64>,
+}
+
+/// The pairs of `cfg` on `scenario`'s map, planned in turn.
+///
+/// # Errors
+/// [`Error::InvalidSettings`] when the scenario has no map.
+pub fn bench_map(cfg: &MapBench, scenario: &Scenario) -> Result<Vec<MapPair>, Error> {
+    let (grid, _) = scenario.grid_part().ok_or_else(|| {
+        Error::InvalidSettings(proto::Invalid::new("map", "the scenario has no [map]"))
+    })?;
+    let inflation = cfg.radius + cfg.clearance;
+    let apart = 0.0;
+    let pairs = grid.random_pairs(cfg.pairs, inflation, cfg.min_length, apart, cfg.seed);
+    let mut out = Vec::new();
+    for (start, goal) in pairs {
+        let cell = |p| grid.cell_of(p).unwrap_or_default();
+        let grid_length = grid
+            .grid_path_length(cell(start), cell(goal), inflation)
+            .unwrap_or(f64::INFINITY);
+        let options = PlanOptions::new(scenario.planner.clone(), cfg.seed);
+        let began = Instant::now();
+        let planned = plan::plan_with_clearance(
+            |m| scenario.collision_world(cfg.radius + m),
+            cfg.clearance,
+            start,
+            goal,
+            &options,
+        );
+        let ms = began.elapsed().as_secs_f64() * 1e3;
+        let (feasible, length, touches, min_clearance) = match planned {
+            Ok(p) => {
+                let w: Vec<map::Vector> = p
+                    .plan
+                    .waypoints
+                    .iter()
+                    .map(|q| map::to_vector(*q))
+                    .collect();
+                let touches = w
+                    .windows(2)
+                    .any(|s| grid.segment_touches(s[0], s[1], cfg.radius));
+                (
+                    p.plan.feasible,
+                    p.plan.length,
+                    touches,
+                    p.plan.min_clearance,
+                )
+            }
+            Err(_) => (false, f64::INFINITY, false, None),
+        };
+        out.push(MapPair {
+            start: map::to_point(start),
+            goal: map::to_point(goal),
+            ms,
+            feasible,
+            length,
+            grid_length,
+            touches,
+            min_clearance,
+        });
+    }
+    Ok(out)
+}

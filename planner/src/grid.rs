@@ -3,14 +3,14 @@
 //! lattice of the cells finds the way, and string pulling against the exact world
 //! straightens it.
 //!
-//! The lattice's nodes are the centres of blocks of k × k cells, k = radius / (3 ×
-//! resolution) between 1 and 8: a robot many cells wide needs no search at every cell. A node
-//! may be crossed when it is farther than `radius + step·√2/2` from every blocked cell's box
-//! (the map's distance field, less the gap between the node and the cell centre it is read
-//! at, less half a cell's diagonal) and free of the world's other obstacles (a scenario's own
-//! shapes, a replan's movers). The `step·√2/2` is the half-diagonal of a move, so every segment
-//! between neighbouring crossable nodes is free in the exact world: the search's path is
-//! feasible before it is straightened.
+//! The lattice's nodes are the centres of blocks of k × k cells (k odd, about a sixth of the
+//! clearance in cells, at most 8): a robot many cells wide needs no search at every cell. A
+//! node may be crossed when its cell's centre is farther than the clearance asked (`need`)
+//! from every blocked cell's centre, as a costmap's inflation measures it (the map's distance
+//! field), and it is free of the world's other obstacles (a scenario's own shapes, a replan's
+//! movers). A segment between neighbouring nodes then keeps `need -` [`slack`] from every
+//! blocked cell's box (half a move's diagonal, half a cell's diagonal), so the path is free
+//! in a world inflated by that much, where it is pulled and tightened.
 //!
 //! Start and goal join the nodes around them by exact segments. The heuristic is the octile
 //! distance, so the path found is a shortest 8-connected path of the lattice up to the last
@@ -29,6 +29,21 @@ const HOP_NODES: i64 = 3;
 
 /// The largest block side of the lattice, in cells.
 const MAX_BLOCK: usize = 8;
+
+/// The block side, in cells, of the lattice for a clearance `need`: odd (so that a node is a
+/// cell's centre), about a sixth of `need`, at most [`MAX_BLOCK`].
+fn block(grid: &BlockedGrid, need: f64) -> usize {
+    let k = ((need / (6.0 * grid.resolution())).floor() as usize).clamp(1, MAX_BLOCK);
+    if k % 2 == 0 { k - 1 } else { k }
+}
+
+/// How much closer than a node's own clearance (read from cell centres) the segments of a
+/// lattice path for `need` may come to a blocked cell's box: half a move's diagonal and half
+/// a cell's diagonal. A path whose nodes keep `need` keeps `need - slack` everywhere.
+pub fn slack(grid: &BlockedGrid, need: f64) -> f64 {
+    let res = grid.resolution();
+    (block(grid, need) as f64 * res + res) * SQRT_2 / 2.0
+}
 
 /// The lattice over a grid, and which nodes may be crossed (decided on first look).
 struct Lattice<'a> {
@@ -62,22 +77,17 @@ impl map::grid::Lattice for Lattice<'_> {
 }
 
 impl<'a> Lattice<'a> {
-    fn new(grid: &'a BlockedGrid, radius: f64, others: CollisionWorld) -> Lattice<'a> {
-        let res = grid.resolution();
-        let k = ((radius / (3.0 * res)).floor() as usize).clamp(1, MAX_BLOCK);
+    fn new(grid: &'a BlockedGrid, need: f64, others: CollisionWorld) -> Lattice<'a> {
+        let k = block(grid, need);
         let (cw, ch) = grid.size();
         let (w, h) = (cw.div_ceil(k), ch.div_ceil(k));
-        let step = k as f64 * res;
-        // The node sits at its cell's centre for odd k, at a corner of it for even k.
-        let offset = if k % 2 == 0 { res * SQRT_2 / 2.0 } else { 0.0 };
-        let need = radius + step * SQRT_2 / 2.0 + offset + res * SQRT_2 / 2.0;
         Lattice {
             grid,
             field: grid.distance_field(),
             k,
             w,
             h,
-            step,
+            step: k as f64 * grid.resolution(),
             need: need as f32,
             others,
             known: vec![0; w * h],
@@ -146,11 +156,14 @@ fn hops(world: &CollisionWorld, nodes: &mut Lattice<'_>, p: Vector) -> Vec<(usiz
     out
 }
 
-/// A shortest path from `start` to `goal` over the grid of `world` ([`CollisionWorld::grid`]),
-/// string-pulled; `None` when the world has no grid, start or goal is not free, no path
-/// exists at this clearance, or `deadline` passed.
+/// A shortest path from `start` to `goal` over the grid of `world` ([`CollisionWorld::grid`])
+/// whose nodes are farther than `need` from every blocked cell's centre (a costmap's
+/// inflation), string-pulled in `world`, which must be inflated by at most `need -`
+/// [`slack`]; `None` when the world has no grid, start or goal is not free, no path exists at
+/// this clearance, or `deadline` passed.
 pub fn shortest_path(
     world: &CollisionWorld,
+    need: f64,
     start: Vector,
     goal: Vector,
     deadline: Option<Instant>,
@@ -172,7 +185,7 @@ pub fn shortest_path(
     let (lo, hi) = world.free_bounds();
     let pad = Vector::splat(world.radius());
     let others = CollisionWorld::new(lo - pad, hi + pad, others, world.radius());
-    let mut nodes = Lattice::new(grid, world.radius(), others);
+    let mut nodes = Lattice::new(grid, need, others);
     let firsts = hops(world, &mut nodes, start);
     let lasts = hops(world, &mut nodes, goal);
     if firsts.is_empty() || lasts.is_empty() {
@@ -243,19 +256,25 @@ mod tests {
             })
             .collect();
         let grid = BlockedGrid::new(w, h, 0.1, [0.0, 0.0], blocked);
-        let shapes: Vec<ObstacleShape> = grid.obstacles().iter().filter_map(map::Obstacle::shape).collect();
+        let shapes: Vec<ObstacleShape> = grid
+            .obstacles()
+            .iter()
+            .filter_map(map::Obstacle::shape)
+            .collect();
         let n = shapes.len();
-        CollisionWorld::new(Vector::ZERO, Vector::splat(10.0), shapes, 0.3).with_grid(Arc::new(grid), 0..n)
+        CollisionWorld::new(Vector::ZERO, Vector::splat(10.0), shapes, 0.3)
+            .with_grid(Arc::new(grid), 0..n)
     }
 
     #[test]
     fn the_path_goes_round_the_wall_and_touches_no_blocked_cell() {
         let world = walled();
         let (start, goal) = (Vector::new(2.0, 2.0), Vector::new(8.0, 2.0));
-        let found = shortest_path(&world, start, goal, None).expect("a way round");
+        let (grid, _) = world.grid().expect("grid");
+        let need = 0.3 + slack(grid, 0.3);
+        let found = shortest_path(&world, need, start, goal, None).expect("a way round");
         let pulled: f64 = found.windows(2).map(|w| (w[1] - w[0]).length()).sum();
         let path = crate::visibility::tighten(&world, &found);
-        let (grid, _) = world.grid().expect("grid");
         for w in path.windows(2) {
             assert!(world.segment_free(w[0], w[1]));
             assert!(!grid.segment_touches(w[0], w[1], 0.3), "{w:?}");
@@ -266,7 +285,10 @@ mod tests {
         let d = (2.9f64.powi(2) + 6.0f64.powi(2)).sqrt();
         let turn = 6.0f64.atan2(2.9);
         let ideal = 2.0 * (d * d - 0.09).sqrt() + 2.0 * 0.3 * turn + 0.2;
-        assert!(length < ideal * 1.005, "{length} (pulled {pulled}) vs {ideal}");
+        assert!(
+            length < ideal * 1.005,
+            "{length} (pulled {pulled}) vs {ideal}"
+        );
         assert!(pulled < ideal * 1.03, "{pulled} vs {ideal}");
         assert!(found.len() <= 5, "{found:?}");
     }
@@ -279,11 +301,30 @@ mod tests {
         let n = shapes.len();
         shapes.push(blocker);
         let (grid, _) = world.grid().expect("grid");
-        let grid = Arc::new(BlockedGrid::new(100, 100, 0.1, [0.0, 0.0], (0..100 * 100).map(|i| {
-            let (x, y) = (i % 100, i / 100);
-            grid.is_blocked(x as i64, y as i64)
-        }).collect()));
-        let closed = CollisionWorld::new(Vector::ZERO, Vector::splat(10.0), shapes, 0.3).with_grid(grid, 0..n);
-        assert!(shortest_path(&closed, Vector::new(2.0, 2.0), Vector::new(8.0, 2.0), None).is_none());
+        let grid = Arc::new(BlockedGrid::new(
+            100,
+            100,
+            0.1,
+            [0.0, 0.0],
+            (0..100 * 100)
+                .map(|i| {
+                    let (x, y) = (i % 100, i / 100);
+                    grid.is_blocked(x as i64, y as i64)
+                })
+                .collect(),
+        ));
+        let closed = CollisionWorld::new(Vector::ZERO, Vector::splat(10.0), shapes, 0.3)
+            .with_grid(grid, 0..n);
+        let need = 0.3 + 0.1;
+        assert!(
+            shortest_path(
+                &closed,
+                need,
+                Vector::new(2.0, 2.0),
+                Vector::new(8.0, 2.0),
+                None
+            )
+            .is_none()
+        );
     }
 }

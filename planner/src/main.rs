@@ -293,6 +293,111 @@ enum BenchCommand {
         #[arg(long)]
         svg: Option<PathBuf>,
     },
+    /// The complete planner on a map made by a robot (map_server YAML): load time, plan time,
+    /// and each path checked against the grid (touches a blocked cell? longer than 8-connected
+    /// grid A*?).
+    Map(MapArgs),
+}
+
+#[derive(Args)]
+struct MapArgs {
+    /// The map_server YAML file.
+    #[arg(long)]
+    map: PathBuf,
+    /// Random connected start–goal pairs.
+    #[arg(long, default_value_t = 50)]
+    pairs: usize,
+    /// The pairs' seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The robot's radius (metres).
+    #[arg(long, default_value_t = 0.3)]
+    radius: f64,
+    /// The clearance it keeps beyond its radius.
+    #[arg(long, default_value_t = 0.2)]
+    clearance: f64,
+    /// Unknown cells are free (default: blocked).
+    #[arg(long)]
+    unknown_free: bool,
+    /// Every pair as JSON Lines after the summary.
+    #[arg(long)]
+    json: bool,
+}
+
+fn bench_map(args: MapArgs) -> Result<ExitCode> {
+    let map = std::fs::canonicalize(&args.map)
+        .with_context(|| format!("reading {}", args.map.display()))?;
+    let text = format!(
+        "[map]\nimage = {:?}\nunknown = \"{}\"\n[planner]\nclearance = {}\n",
+        map.display().to_string(),
+        if args.unknown_free { "free" } else { "blocked" },
+        args.clearance
+    );
+    let began = std::time::Instant::now();
+    let scenario = Scenario::from_toml(&text, &map)?;
+    let world = scenario.collision_world(args.radius + args.clearance);
+    if let Some((grid, _)) = world.grid() {
+        let _ = grid.distance_field();
+    }
+    let load_ms = began.elapsed().as_secs_f64() * 1e3;
+    let cfg = experiments::MapBench {
+        pairs: args.pairs,
+        seed: args.seed,
+        radius: args.radius,
+        clearance: args.clearance,
+        min_length: 2.0,
+    };
+    let rows = experiments::bench_map(&cfg, &scenario)?;
+    let mut ms: Vec<f64> = rows.iter().map(|r| r.ms).collect();
+    ms.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        ms.get(((ms.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let ratios: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.feasible)
+        .map(|r| r.length / r.grid_length)
+        .collect();
+    let worst = ratios.iter().copied().fold(0.0, f64::max);
+    let mean = ratios.iter().sum::<f64>() / ratios.len().max(1) as f64;
+    println!(
+        "{}: {} obstacles (cell rectangles), load and build {load_ms:.0} ms",
+        args.map.display(),
+        world.obstacles().len()
+    );
+    println!(
+        "{} pairs (seed {}, radius {}, clearance {}): {} feasible, {} touching a blocked cell, {} longer than grid A*",
+        rows.len(),
+        args.seed,
+        args.radius,
+        args.clearance,
+        rows.iter().filter(|r| r.feasible).count(),
+        rows.iter().filter(|r| r.touches).count(),
+        rows.iter()
+            .filter(|r| r.feasible && r.length > r.grid_length + 1e-9)
+            .count(),
+    );
+    println!(
+        "plan ms: median {:.1}, p95 {:.1}, max {:.1}; length / grid A*: mean {mean:.3}, worst {worst:.3}",
+        at(0.5),
+        at(0.95),
+        at(1.0)
+    );
+    if args.json {
+        for r in &rows {
+            println!("{}", serde_json::to_string(r)?);
+        }
+    }
+    let clean = rows
+        .iter()
+        .all(|r| r.feasible && !r.touches && r.length <= r.grid_length + 1e-9);
+    Ok(if clean {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 /// Flags shared by both benchmarks.
@@ -335,6 +440,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Plan(args) => plan_command(args),
         Command::Serve(args) => serve_command(args),
         Command::Request(args) => request_command(args),
+        Command::Bench(BenchCommand::Map(args)) => bench_map(args),
         Command::Bench(BenchCommand::Functions { common }) => {
             let cfg = FunctionBench {
                 runs: common.runs,

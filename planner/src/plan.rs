@@ -27,6 +27,7 @@ use proto::{Invalid, PlannerSettings};
 use rayon::prelude::*;
 
 use crate::Error;
+use crate::grid;
 use crate::optim::{self, CurvePoint, Params, RunResult, RunSetup};
 use crate::path::PathModel;
 use crate::visibility::{self, GraphOptions};
@@ -146,6 +147,10 @@ pub fn plan_with_clearance(
     request: &PlanOptions,
 ) -> Result<Planned, Error> {
     let started = Instant::now();
+    let base = world_for(0.0);
+    if base.grid().is_some() {
+        return grid_ladder(&world_for, &base, clearance, start, goal, request);
+    }
     for margin in clearance_ladder(clearance) {
         if margin == 0.0 {
             break;
@@ -319,8 +324,61 @@ fn plan_on(
     })
 }
 
+/// [`plan_with_clearance`] on a map's grid. At each margin of the ladder, the lattice's nodes
+/// keep radius + margin from the cells' centres, as a costmap inflated by that much would
+/// (and at least the grid's [`grid::slack`]), and the path is pulled and tightened in the
+/// world inflated by that less the slack, never less than the radius: the plan's
+/// `min_clearance` is what it keeps from every blocked cell's box.
+fn grid_ladder(
+    world_for: &impl Fn(f64) -> CollisionWorld,
+    base: &CollisionWorld,
+    clearance: f64,
+    start: Vector,
+    goal: Vector,
+    request: &PlanOptions,
+) -> Result<Planned, Error> {
+    let started = Instant::now();
+    let radius = base.radius();
+    for (what, p) in [("start", start), ("goal", goal)] {
+        if base.place(p) != Placement::Free {
+            return Err(if what == "start" {
+                Error::StartBlocked { point: to_point(p) }
+            } else {
+                Error::GoalBlocked { point: to_point(p) }
+            });
+        }
+    }
+    let grid = base.grid().map(|(g, _)| g);
+    for margin in clearance_ladder(clearance) {
+        let Some(grid) = grid else { break };
+        let slack = grid::slack(grid, radius + margin);
+        let kept = (margin - slack).max(0.0);
+        let world = world_for(kept);
+        let need = radius + kept + slack;
+        let found = grid::shortest_path(&world, need, start, goal, request.deadline);
+        if optim::passed(request.deadline) {
+            return Err(Error::DeadlineExceeded {
+                elapsed: started.elapsed(),
+            });
+        }
+        if let Some(found) = found {
+            let mut planned = grid_plan(&world, &found, request, started);
+            planned.plan.min_clearance = Some(kept);
+            return Ok(planned);
+        }
+    }
+    let mut planned = grid_plan(base, &[start, goal], request, started);
+    planned.plan.min_clearance = Some(0.0);
+    Ok(planned)
+}
+
 /// The plan on a map's grid: `found` (the grid search's path) tightened, no optimizer run.
-fn grid_plan(world: &CollisionWorld, found: &[Vector], request: &PlanOptions, started: Instant) -> Planned {
+fn grid_plan(
+    world: &CollisionWorld,
+    found: &[Vector],
+    request: &PlanOptions,
+    started: Instant,
+) -> Planned {
     let path = visibility::tighten(world, found);
     let feasible = path.windows(2).all(|w| world.segment_free(w[0], w[1]));
     let length = PathModel::length(&path);
@@ -329,7 +387,11 @@ fn grid_plan(world: &CollisionWorld, found: &[Vector], request: &PlanOptions, st
             version: PROTOCOL_VERSION,
             robot: String::new(),
             algorithm: request.settings.algorithm,
-            method: if feasible { Method::GridSearch } else { Method::Infeasible },
+            method: if feasible {
+                Method::GridSearch
+            } else {
+                Method::Infeasible
+            },
             seed: request.seed,
             length,
             waypoints: path.iter().copied().map(to_point).collect(),

@@ -115,8 +115,14 @@ impl Job {
     fn run(mut self) -> Result<Plan, PlanError> {
         // A deadline too far to represent is none.
         self.options.deadline = Instant::now().checked_add(self.deadline);
-        let world_for =
-            |margin: f64| world_of(self.bounds, &self.shapes, self.grid.as_ref(), self.radius + margin);
+        let world_for = |margin: f64| {
+            world_of(
+                self.bounds,
+                &self.shapes,
+                self.grid.as_ref(),
+                self.radius + margin,
+            )
+        };
         let planned = plan::plan_with_clearance(
             world_for,
             self.clearance,
@@ -182,7 +188,10 @@ impl Shared {
         // Shapes are checked when the request was decoded.
         let (mut shapes, grid) = match &r.obstacles {
             None => (self.shapes.clone(), self.scenario.grid_part()),
-            Some(o) => (Arc::new(o.iter().filter_map(proto::Obstacle::shape).collect()), None),
+            Some(o) => (
+                Arc::new(o.iter().filter_map(proto::Obstacle::shape).collect()),
+                None,
+            ),
         };
         if let Some(extra) = r.extra_obstacles.as_deref().filter(|e| !e.is_empty()) {
             let mut all = shapes.to_vec();

@@ -124,9 +124,11 @@ pub fn shortest_path(
     goal: Vector,
     options: GraphOptions,
 ) -> Option<Vec<Vector>> {
-    if world.grid().is_some() {
-        // A map's thousands of cell rectangles: search the grid instead.
-        return crate::grid::shortest_path(world, start, goal, options.deadline);
+    if let Some((grid, _)) = world.grid() {
+        // A map's thousands of cell rectangles: search the grid instead, keeping the world's
+        // radius from every cell's box.
+        let need = world.radius() + crate::grid::slack(grid, world.radius());
+        return crate::grid::shortest_path(world, need, start, goal, options.deadline);
     }
     if !world.point_free(start) || !world.point_free(goal) {
         return None;

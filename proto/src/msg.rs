@@ -86,7 +86,7 @@ pub struct PlanRequest {
     pub obstacles: Option<Vec<Obstacle>>,
     /// Obstacles added to the map planned on (the service's, or `obstacles`): a replan's
     /// blocking movers on a map too large to send.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub extra_obstacles: Option<Vec<Obstacle>>,
     /// The robot's radius (obstacles are inflated by it); 0 when absent.
     #[serde(default)]
@@ -116,9 +116,14 @@ impl PlanRequest {
         if let Some(c) = self.clearance {
             validate::non_negative("clearance", c)?;
         }
-        for (field, list) in [("obstacles", &self.obstacles), ("extra_obstacles", &self.extra_obstacles)] {
+        for (field, list) in [
+            ("obstacles", &self.obstacles),
+            ("extra_obstacles", &self.extra_obstacles),
+        ] {
             if let Some(obstacles) = list {
-                validate::each(field, obstacles, |o| o.solid().map(drop).map_err(Invalid::from))?;
+                validate::each(field, obstacles, |o| {
+                    o.solid().map(drop).map_err(Invalid::from)
+                })?;
             }
         }
         Ok(())

@@ -8,8 +8,8 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use map::motion::{Kinematics, Limits};
 use map::grid::{BlockedGrid, MapInfo, OccupancyGrid};
+use map::motion::{Kinematics, Limits};
 use map::world::Placement;
 use map::{CollisionWorld, Obstacle, ObstacleShape, Point, Vector, to_vector};
 use serde::{Deserialize, Serialize};
@@ -150,7 +150,11 @@ impl LoadedMap {
     /// # Errors
     /// [`ScenarioError::Invalid`] naming the YAML file and its key (or the scenario's
     /// `map.image` when the YAML cannot be read).
-    pub fn read(settings: &MapSettings, base: &Path, scenario: &Path) -> Result<LoadedMap, ScenarioError> {
+    pub fn read(
+        settings: &MapSettings,
+        base: &Path,
+        scenario: &Path,
+    ) -> Result<LoadedMap, ScenarioError> {
         let file = base.join(&settings.image);
         let invalid = |file: &Path, field: &str, reason: String| ScenarioError::Invalid {
             file: file.to_owned(),
@@ -158,15 +162,27 @@ impl LoadedMap {
             reason,
         };
         let yaml = std::fs::read_to_string(&file).map_err(|e| {
-            invalid(scenario, "map.image", format!("cannot read {}: {e}", file.display()))
+            invalid(
+                scenario,
+                "map.image",
+                format!("cannot read {}: {e}", file.display()),
+            )
         })?;
         let info = MapInfo::parse(&yaml).map_err(|e| invalid(&file, e.field, e.reason))?;
         let image_file = file.parent().unwrap_or(Path::new(".")).join(&info.image);
         let bytes = std::fs::read(&image_file).map_err(|e| {
-            invalid(&file, "image", format!("cannot read {}: {e}", image_file.display()))
+            invalid(
+                &file,
+                "image",
+                format!("cannot read {}: {e}", image_file.display()),
+            )
         })?;
         let cells = OccupancyGrid::decode(&info, &bytes).map_err(|e| {
-            invalid(&file, e.field, format!("{}: {}", image_file.display(), e.reason))
+            invalid(
+                &file,
+                e.field,
+                format!("{}: {}", image_file.display(), e.reason),
+            )
         })?;
         let grid = cells.blocked(settings.unknown == UnknownCells::Blocked);
         Ok(LoadedMap {

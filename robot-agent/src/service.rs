@@ -360,7 +360,10 @@ async fn host(
             (Some(last), None) => driver.resume(&[], None, last),
             (None, _) => {}
         }
-        let Some(plan) = client.plan(&driver, Around::ServiceMap, config.plan_patience).await? else {
+        let Some(plan) = client
+            .plan(&driver, Around::ServiceMap, config.plan_patience)
+            .await?
+        else {
             return Ok(None);
         };
         info!(
@@ -466,10 +469,7 @@ async fn drive(
         stats.replans.fetch_add(1, Ordering::Relaxed);
         info!(robot = %id, stamp = t, "blocked; asking for a new path");
         let obstacles = replan_obstacles(&config.scenario, &h.driver, &around.tracks);
-        match client
-            .plan(&h.driver, obstacles, config.input_wait())
-            .await
-        {
+        match client.plan(&h.driver, obstacles, config.input_wait()).await {
             Ok(Some(plan)) if plan.feasible => {
                 stats.plans.fetch_add(1, Ordering::Relaxed);
                 h.driver.set_path(&plan.waypoints, plan.min_clearance);
