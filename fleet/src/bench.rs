@@ -354,6 +354,11 @@ pub struct NavOptions {
     pub scale: Vec<usize>,
     /// Robots per agent process.
     pub per_agent: usize,
+    /// Maps made by robots (map_server YAML): one episode each, seed `seed`
+    /// ([`crate::generate::on_map`]).
+    pub maps: Vec<PathBuf>,
+    /// The robots of the map episodes.
+    pub map_params: crate::generate::MapParams,
     /// Where the scenarios and runs go.
     pub out: PathBuf,
 }
@@ -395,6 +400,32 @@ pub struct NavRun {
     pub fleet_time: f64,
     /// Wall seconds.
     pub wall_time: f64,
+    /// On a map: the robots' states (`trajectory.csv`) whose disc touches a blocked cell of
+    /// the grid itself.
+    pub grid_touches: Option<usize>,
+}
+
+/// The states of `dir/trajectory.csv` whose robot's disc touches a blocked cell of the
+/// scenario's grid; `None` without a map.
+fn grid_touches(scenario: &proto::Scenario, dir: &std::path::Path) -> Option<usize> {
+    let grid = scenario.loaded.grid.as_ref()?;
+    let text = std::fs::read_to_string(dir.join("trajectory.csv")).ok()?;
+    let touching = text
+        .lines()
+        .skip(1)
+        .filter(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            let (Some(id), Some(x), Some(y)) = (f.get(1), f.get(2), f.get(3)) else {
+                return false;
+            };
+            let (Ok(x), Ok(y)) = (x.parse::<f64>(), y.parse::<f64>()) else {
+                return false;
+            };
+            let radius = scenario.robot(id).map_or(0.0, |r| r.radius);
+            grid.disc_touches(map::Vector::new(x, y), radius)
+        })
+        .count();
+    Some(touching)
 }
 
 /// Runs the navigation bench: the random episodes, the circles and the doorways, one run
@@ -440,6 +471,18 @@ pub async fn navigation(
             generate::random(options.seed, &generate::RandomParams::scale(n)),
         ));
     }
+    for m in &options.maps {
+        let stem = m
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let n = options.map_params.robots;
+        jobs.push((
+            format!("map-{stem}-{n}"),
+            format!("map-{stem}-{n}-{}", options.seed),
+            generate::on_map(m, options.seed, &options.map_params)?,
+        ));
+    }
     let mut runs = Vec::new();
     for (group, name, toml) in jobs {
         if shutdown.is_cancelled() {
@@ -451,11 +494,12 @@ pub async fn navigation(
         let dir = out.join(&name);
         let _ = std::fs::remove_dir_all(&dir);
         let mut launch = LaunchConfig::new(&file);
-        launch.out = Some(dir);
+        launch.out = Some(dir.clone());
         launch.robots_per_agent = options.per_agent.max(1);
         launch.progress = false;
         let r = run(launch, shutdown.child_token()).await?.report;
-        let run = nav_run(group, name, &scenario, &r);
+        let mut run = nav_run(group, name, &scenario, &r);
+        run.grid_touches = grid_touches(&scenario, &dir);
         each(&run);
         runs.push(run);
     }
@@ -522,6 +566,7 @@ fn nav_run(group: String, name: String, scenario: &proto::Scenario, r: &crate::R
             .fold(0.0, f64::max),
         fleet_time: r.fleet_time,
         wall_time: r.wall_time,
+        grid_touches: None,
     }
 }
 
@@ -550,6 +595,8 @@ pub struct NavSummary {
     pub peaks: [f64; 2],
     /// Wall time over fleet time, all runs.
     pub wall_per_fleet: f64,
+    /// On maps: states touching a blocked cell of the grid, all runs.
+    pub grid_touches: Option<usize>,
 }
 
 /// The runs grouped, in their order.
@@ -585,6 +632,10 @@ pub fn nav_summary(runs: &[NavRun]) -> Vec<NavSummary> {
                     rs.iter().map(|r| r.max_accel).fold(0.0, f64::max),
                 ],
                 wall_per_fleet: rs.iter().map(|r| r.wall_time).sum::<f64>() / fleet.max(1e-9),
+                grid_touches: rs
+                    .iter()
+                    .filter_map(|r| r.grid_touches)
+                    .reduce(|a, b| a + b),
             }
         })
         .collect()
@@ -616,6 +667,15 @@ pub fn nav_table(summary: &[NavSummary]) -> String {
             s.peaks[1],
             s.wall_per_fleet
         );
+    }
+    for s in summary {
+        if let Some(n) = s.grid_touches {
+            let _ = writeln!(
+                t,
+                "\n{}: {n} states touching a blocked cell of the map's grid",
+                s.group
+            );
+        }
     }
     t
 }

@@ -394,3 +394,90 @@ mod tests {
         );
     }
 }
+
+/// The robots of a map episode ([`on_map`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapParams {
+    /// Robots.
+    pub robots: usize,
+    /// Their radius, metres.
+    pub radius: f64,
+    /// The clearance they keep from the map's blocked cells beyond it.
+    pub clearance: f64,
+    /// Their speed, metres per second.
+    pub speed: f64,
+}
+
+impl Default for MapParams {
+    /// 8 robots of radius 0.3, clearance 0.2, 1 m/s.
+    fn default() -> Self {
+        MapParams {
+            robots: 8,
+            radius: 0.3,
+            clearance: 0.2,
+            speed: 1.0,
+        }
+    }
+}
+
+/// An episode on a map made by a robot (`map`, a map_server YAML): `params.robots` robots on
+/// random connected start–goal pairs of free space (seeded; [`map::grid::BlockedGrid::random_pairs`]
+/// at radius + clearance, each at least 5 m long, starts and goals 4 radii apart), unknown
+/// cells blocked, no movers. Avoidance is scaled to metres and 1 m/s: a rolling window of
+/// 6 m, d_c of 1.5 m, a 2 s horizon.
+///
+/// # Errors
+/// The map cannot be read ([`proto::ScenarioError`]).
+pub fn on_map(
+    map: &std::path::Path,
+    seed: u64,
+    params: &MapParams,
+) -> Result<String, proto::ScenarioError> {
+    let file = std::fs::canonicalize(map).map_err(|source| proto::ScenarioError::Io {
+        file: map.to_owned(),
+        source,
+    })?;
+    let settings = proto::scenario::MapSettings {
+        image: file.clone(),
+        unknown: proto::scenario::UnknownCells::Blocked,
+    };
+    let loaded = proto::scenario::LoadedMap::read(&settings, std::path::Path::new(""), map)?;
+    let Some(grid) = loaded.grid else {
+        return Ok(String::new());
+    };
+    let inflation = params.radius + params.clearance;
+    let pairs = grid.random_pairs(params.robots, inflation, 5.0, 4.0 * params.radius, seed);
+    let name = map
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut toml = format!(
+        "description = \"{} robots on {name}, seed {seed}\"\n\n[map]\nimage = {:?}\n\n[planner]\nclearance = {}\n",
+        pairs.len(),
+        file.display().to_string(),
+        params.clearance
+    );
+    let mut longest: f64 = 0.0;
+    for (i, (s, g)) in pairs.iter().enumerate() {
+        let cell = |p| grid.cell_of(p).unwrap_or_default();
+        longest = longest.max(
+            grid.grid_path_length(cell(*s), cell(*g), inflation)
+                .unwrap_or(0.0),
+        );
+        let _ = write!(
+            toml,
+            "\n[[robots]]\nid = \"r{}\"\nstart = {}\ngoal = {}\nspeed = {}\nradius = {}\n",
+            i + 1,
+            point(*s),
+            point(*g),
+            params.speed,
+            params.radius
+        );
+    }
+    let _ = write!(
+        toml,
+        "\n[morphin]\nwindow_radius = 6.0\ncollision_distance = 1.5\nhorizon = 2.0\n\n[clock]\nmode = \"lockstep\"\nstep = 0.1\n\n[run]\ntime_limit = {:.1}\n",
+        4.0 * longest / params.speed + 60.0
+    );
+    Ok(toml)
+}

@@ -8,7 +8,7 @@
 //! fleet certs DIR --name NAME [--ip ADDR]
 //! fleet bench restarts [--robots N]
 //! fleet bench nav [--episodes N] [--circles 8,16] [--doorways 4] [--json]
-//! fleet scenario random --seed S | circle --robots N | doorway --robots N
+//! fleet scenario random --seed S | circle --robots N | doorway --robots N | map --map M
 //! ```
 //!
 //! Exit status: 0 when every robot arrived without a collision within `[run] time_limit`, 1
@@ -83,6 +83,19 @@ enum ScenarioCommand {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+    /// N robots (radius 0.3, clearance 0.2, 1 m/s) on random connected start–goal pairs of
+    /// a map made by a robot (the generator of `fleet bench nav --map`).
+    Map {
+        /// The map_server YAML file.
+        #[arg(long)]
+        map: PathBuf,
+        /// Robots.
+        #[arg(long, default_value_t = 8)]
+        robots: usize,
+        /// The seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
 }
 
 fn scenario(command: ScenarioCommand) -> Result<ExitCode> {
@@ -94,6 +107,13 @@ fn scenario(command: ScenarioCommand) -> Result<ExitCode> {
         ScenarioCommand::Doorway { robots } => fleet::generate::doorway(robots.max(1)),
         ScenarioCommand::Scale { robots, seed } => {
             fleet::generate::random(seed, &fleet::generate::RandomParams::scale(robots))
+        }
+        ScenarioCommand::Map { map, robots, seed } => {
+            let params = fleet::generate::MapParams {
+                robots,
+                ..fleet::generate::MapParams::default()
+            };
+            fleet::generate::on_map(&map, seed, &params)?
         }
     };
     print!("{text}");
@@ -359,6 +379,13 @@ struct NavArgs {
     /// Robots per agent process.
     #[arg(long, default_value_t = 8)]
     robots_per_agent: usize,
+    /// Maps made by robots (map_server YAML, repeatable): one episode each of --robots robots
+    /// (radius 0.3, clearance 0.2, 1 m/s) on random connected pairs, seed --seed.
+    #[arg(long)]
+    map: Vec<PathBuf>,
+    /// Robots of each --map episode.
+    #[arg(long, default_value_t = 8)]
+    robots: usize,
     /// Let the random episodes' movers drive over starts and goals (by default their paths
     /// keep d_c from them): a robot that has arrived must step aside.
     #[arg(long)]
@@ -387,10 +414,18 @@ fn bench_nav(args: NavArgs) -> Result<ExitCode> {
         doorways: args.doorways.into_iter().filter(|n| *n > 0).collect(),
         scale: args.scale.into_iter().filter(|n| *n > 0).collect(),
         per_agent: args.robots_per_agent.max(1),
+        maps: args.map.clone(),
+        map_params: fleet::generate::MapParams {
+            robots: args.robots,
+            ..fleet::generate::MapParams::default()
+        },
         out: args.out.clone(),
     };
-    let total =
-        options.episodes + options.circles.len() + options.doorways.len() + options.scale.len();
+    let total = options.episodes
+        + options.circles.len()
+        + options.doorways.len()
+        + options.scale.len()
+        + options.maps.len();
     let runtime = cli::runtime()?;
     let mut done = 0;
     let runs = runtime.block_on(async {
@@ -426,6 +461,7 @@ fn bench_nav(args: NavArgs) -> Result<ExitCode> {
         r.arrived == r.robots
             && r.limits_kept == r.robots
             && r.static_contacts + r.mover_contacts + r.robot_contacts == 0
+            && r.grid_touches.unwrap_or(0) == 0
     });
     Ok(if clean {
         ExitCode::SUCCESS

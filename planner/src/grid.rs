@@ -34,7 +34,7 @@ const MAX_BLOCK: usize = 8;
 /// cell's centre), about a sixth of `need`, at most [`MAX_BLOCK`].
 fn block(grid: &BlockedGrid, need: f64) -> usize {
     let k = ((need / (6.0 * grid.resolution())).floor() as usize).clamp(1, MAX_BLOCK);
-    if k % 2 == 0 { k - 1 } else { k }
+    if k.is_multiple_of(2) { k - 1 } else { k }
 }
 
 /// How much closer than a node's own clearance (read from cell centres) the segments of a
@@ -196,7 +196,7 @@ pub fn shortest_path(
     let mut pops = 0u32;
     let (found, _) = map::grid::shortest_8(&mut nodes, target, &firsts, &lasts, || {
         pops = pops.wrapping_add(1);
-        pops % 4096 == 0 && crate::optim::passed(deadline)
+        pops.is_multiple_of(4096) && crate::optim::passed(deadline)
     })?;
     let mut path = vec![start];
     path.extend(found.iter().map(|&(x, y)| nodes.center(x, y)));

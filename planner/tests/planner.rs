@@ -354,3 +354,28 @@ fn a_start_close_to_a_wall_falls_back_instead_of_failing() {
     assert!(p.feasible);
     assert_eq!(p.min_clearance, Some(0.25));
 }
+
+/// On Nav2's depot map (a SLAM map): random connected pairs are planned feasibly, never touch
+/// a blocked cell (checked on the grid, with the robot's radius) and are no longer than an
+/// 8-connected grid A* path on the map inflated by radius + clearance. The full run is
+/// `planner bench map`.
+#[test]
+fn paths_on_a_slam_map_touch_no_blocked_cell_and_beat_grid_a_star() {
+    let map = concat!(env!("CARGO_MANIFEST_DIR"), "/../maps/depot.yaml");
+    let text = format!("[map]\nimage = {map:?}\n[planner]\nclearance = 0.2\n");
+    let scenario = proto::Scenario::from_toml(&text, "depot-bench.toml").expect("the depot map");
+    let cfg = planner::experiments::MapBench {
+        pairs: 12,
+        seed: 5,
+        radius: 0.3,
+        clearance: 0.2,
+        min_length: 2.0,
+    };
+    let rows = planner::experiments::bench_map(&cfg, &scenario).expect("a map");
+    assert_eq!(rows.len(), 12);
+    for r in &rows {
+        assert!(r.feasible, "{r:?}");
+        assert!(!r.touches, "{r:?}");
+        assert!(r.length <= r.grid_length + 1e-9, "{r:?}");
+    }
+}

@@ -734,6 +734,144 @@ algorithm = "isahs"
         assert_eq!(s.security.map(|x| x.peers.len()), Some(1));
     }
 
+    /// A folder of its own under the temp directory, with `files` written in it.
+    fn folder(name: &str, files: &[(&str, &[u8])]) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("map-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("dir");
+        for (f, bytes) in files {
+            std::fs::write(dir.join(f), bytes).expect("file");
+        }
+        dir
+    }
+
+    const MAP_YAML: &str = "image: site.pgm\nresolution: 0.5\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n";
+
+    /// A 20 × 10 map at 0.5 m: free but for a wall at x = 5–5.5 from the bottom up to
+    /// y = 3.5 (the image's column 10, all but its top three rows) and an unknown cell at the
+    /// top left.
+    fn site_pgm() -> Vec<u8> {
+        let (w, h) = (20usize, 10usize);
+        let mut out = format!("P5\n{w} {h}\n255\n").into_bytes();
+        for y in 0..h {
+            for x in 0..w {
+                out.push(if x == 10 && y > 2 {
+                    0
+                } else if x == 0 && y == 0 {
+                    205
+                } else {
+                    254
+                });
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_map_gives_the_world_its_bounds_and_its_blocked_cells() {
+        let pgm = site_pgm();
+        let dir = folder(
+            "ok",
+            &[("site.yaml", MAP_YAML.as_bytes()), ("site.pgm", &pgm)],
+        );
+        let text = "[map]\nimage = \"site.yaml\"\n[[robots]]\nid = \"r1\"\nstart = [1.0, 1.0]\ngoal = [9.0, 1.0]\nradius = 0.2\n";
+        std::fs::write(dir.join("s.toml"), text).expect("scenario");
+        let s = Scenario::load(dir.join("s.toml")).expect("valid");
+        assert_eq!(s.world.bounds, [0.0, 0.0, 10.0, 5.0]);
+        // The wall (7 cells) and the unknown cell: two rectangles.
+        assert_eq!(s.loaded.obstacles.len(), 2);
+        let world = s.collision_world(0.2);
+        assert!(world.grid().is_some());
+        assert!(!world.point_free(Vector::new(5.2, 0.5)));
+        assert!(world.point_free(Vector::new(5.2, 4.2)), "above the wall");
+        // A goal on the column is refused, naming the map.
+        std::fs::write(dir.join("s.toml"), text.replace("[9.0, 1.0]", "[5.2, 3.0]"))
+            .expect("scenario");
+        let e = Scenario::load(dir.join("s.toml")).unwrap_err().to_string();
+        assert!(
+            e.contains("robots[0].goal") && e.contains("site.yaml"),
+            "{e}"
+        );
+        // Unknown cells may be free.
+        let free = text.replace(
+            "image = \"site.yaml\"",
+            "image = \"site.yaml\"\nunknown = \"free\"",
+        );
+        std::fs::write(dir.join("s.toml"), free).expect("scenario");
+        assert_eq!(
+            Scenario::load(dir.join("s.toml"))
+                .expect("valid")
+                .loaded
+                .obstacles
+                .len(),
+            1
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn bad_maps_are_refused_naming_the_file_and_the_field() {
+        let pgm = site_pgm();
+        let scenario = "[map]\nimage = \"site.yaml\"\n";
+        let cases: [(&str, String, Vec<u8>, &str, &str); 5] = [
+            (
+                "missing-yaml",
+                String::new(),
+                pgm.clone(),
+                "s.toml",
+                "map.image",
+            ),
+            (
+                "missing-image",
+                MAP_YAML.replace("site.pgm", "gone.pgm"),
+                pgm.clone(),
+                "site.yaml",
+                "image",
+            ),
+            (
+                "truncated",
+                MAP_YAML.to_owned(),
+                pgm[..60].to_vec(),
+                "site.yaml",
+                "image",
+            ),
+            (
+                "header",
+                MAP_YAML.to_owned(),
+                b"P5\nten ten\n255\n".to_vec(),
+                "site.yaml",
+                "image",
+            ),
+            (
+                "yaw",
+                MAP_YAML.replace("0.0, 0.0, 0.0]", "0.0, 0.0, 1.57]"),
+                pgm.clone(),
+                "site.yaml",
+                "origin",
+            ),
+        ];
+        for (name, yaml, image, file, field) in cases {
+            let mut files: Vec<(&str, &[u8])> =
+                vec![("site.pgm", &image), ("s.toml", scenario.as_bytes())];
+            if !yaml.is_empty() {
+                files.push(("site.yaml", yaml.as_bytes()));
+            }
+            let dir = folder(name, &files);
+            match Scenario::load(dir.join("s.toml")) {
+                Err(ScenarioError::Invalid {
+                    file: f,
+                    field: g,
+                    reason,
+                }) => {
+                    assert!(f.ends_with(file), "{name}: {f:?}");
+                    assert_eq!(g, field, "{name}: {reason}");
+                }
+                other => panic!("{name}: {other:?}"),
+            }
+            let _ = std::fs::remove_dir_all(&dir);
+        }
+    }
+
     #[test]
     fn every_shipped_scenario_loads() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");

@@ -77,3 +77,36 @@ fn two_groups_swap_sides_through_one_doorway() {
     let report = run_ok("scenarios/doorway.toml", &dir.0.join("run"), &ns, &[]);
     clean(&report, "doorway");
 }
+
+/// On Nav2's warehouse map (a SLAM map, map_server YAML + PGM): 8 robots on random connected
+/// pairs arrive, and no state of any touches a blocked cell of the grid itself (checked cell
+/// by cell here, not against the rectangles the fleet plans on).
+#[test]
+fn a_fleet_on_a_warehouse_map_arrives_without_touching_a_blocked_cell() {
+    let dir = TempDir::new("warehouse");
+    let out = dir.0.join("run");
+    let r = run_ok(
+        "scenarios/warehouse-8.toml",
+        &out,
+        &unique_namespace("wh"),
+        &[],
+    );
+    clean(&r, "warehouse-8");
+    let scenario =
+        proto::Scenario::load(tests::workspace_root().join("scenarios/warehouse-8.toml"))
+            .expect("the scenario");
+    let grid = scenario.loaded.grid.clone().expect("a map");
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).expect("trajectory");
+    let mut states = 0;
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let radius = scenario.robot(f[1]).expect("a robot").radius;
+        let p = map::Vector::new(f[2].parse().expect("x"), f[3].parse().expect("y"));
+        assert!(
+            !grid.disc_touches(p, radius),
+            "{line} touches a blocked cell"
+        );
+        states += 1;
+    }
+    assert!(states > 1000, "{states} states");
+}
