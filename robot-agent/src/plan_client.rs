@@ -200,4 +200,24 @@ mod tests {
             }])
         );
     }
+
+    #[test]
+    fn on_a_map_a_replan_sends_only_the_movers_beside_the_services_map() {
+        let map = concat!(env!("CARGO_MANIFEST_DIR"), "/../maps/depot.yaml");
+        let text = format!(
+            "[map]\nimage = {map:?}\n[[robots]]\nid = \"r1\"\nstart = [2.0, 2.0]\n\
+             goal = [10.0, 2.2]\nradius = 0.3\nspeed = 1.0\n"
+        );
+        let scenario = Scenario::from_toml(&text, "depot.toml").expect("valid");
+        let driver = Driver::new(&scenario.robots[0], &scenario, DriverSettings::default());
+        let mover = Mover {
+            position: Vector::new(6.0, 2.1),
+            velocity: Vector::ZERO,
+            radius: 0.3,
+        };
+        match replan_obstacles(&scenario, &driver, &[mover]) {
+            Around::Besides(extra) => assert_eq!(extra.len(), 1, "{extra:?}"),
+            other => panic!("{other:?}"),
+        }
+    }
 }

@@ -531,3 +531,57 @@ async fn namespaces_do_not_see_each_other() {
             .feasible
     );
 }
+
+/// A service serving a map made by a robot (`[map]`: Nav2's warehouse) plans on its grid, and
+/// goes round what a request adds beside its map (`extra_obstacles`, as a replan sends).
+#[tokio::test(flavor = "multi_thread")]
+async fn a_service_on_a_map_plans_on_the_grid_and_round_extra_obstacles() {
+    let dir = TempDir::new("svc-map");
+    let (ns, ep) = (unique_namespace("svcmap"), dir.endpoint("z"));
+    let mut cmd = Command::new(binary("planner", "planner"));
+    cmd.current_dir(workspace_root()).args([
+        "serve",
+        "--scenario",
+        "scenarios/warehouse-8.toml",
+        "--namespace",
+        &ns,
+        "--listen",
+        &ep,
+    ]);
+    let _planner = Child::spawn(cmd);
+    let bus = client(&ns, &ep, WireEncoding::Bincode).await;
+    bus.wait_for(Role::Planner, DEADLINE)
+        .await
+        .expect("planner alive");
+    let scenario = proto::Scenario::load(workspace_root().join("scenarios/warehouse-8.toml"))
+        .expect("the scenario");
+    let r1 = &scenario.robots[0];
+    let mut request = PlanRequest::new("r1", r1.start, r1.goal);
+    request.radius = Some(r1.radius);
+    let plain = bus.request_plan(&request, DEADLINE).await.expect("a plan");
+    assert!(plain.feasible);
+    assert_eq!(plain.method, proto::msg::Method::GridSearch);
+    // A mover on the middle of the path's longest segment.
+    let w = &plain.waypoints;
+    let k = (0..w.len() - 1)
+        .max_by(|&a, &b| {
+            let l = |i: usize| (w[i + 1][0] - w[i][0]).hypot(w[i + 1][1] - w[i][1]);
+            l(a).total_cmp(&l(b))
+        })
+        .expect("a segment");
+    let centre = map::Vector::new((w[k][0] + w[k + 1][0]) / 2.0, (w[k][1] + w[k + 1][1]) / 2.0);
+    request.extra_obstacles = Some(vec![map::Obstacle::Circle {
+        center: [centre.x, centre.y],
+        radius: 0.5,
+    }]);
+    let round = bus
+        .request_plan(&request, DEADLINE)
+        .await
+        .expect("a plan round it");
+    assert!(round.feasible);
+    for s in round.waypoints.windows(2) {
+        let (a, b) = (map::to_vector(s[0]), map::to_vector(s[1]));
+        let d = map::world::point_segment_distance(centre, a, b);
+        assert!(d > 0.5 + r1.radius, "{s:?} passes {d} from the mover");
+    }
+}
