@@ -206,8 +206,8 @@ pub struct OccupancyGrid {
     pub cells: Vec<Occupancy>,
 }
 
-/// The largest map read: 2^28 cells (e.g. 16 384 × 16 384).
-pub const MAX_CELLS: usize = 1 << 28;
+/// The largest map read: 2^26 cells (e.g. 8192 × 8192, 410 m square at 0.05 m).
+pub const MAX_CELLS: usize = 1 << 26;
 
 impl OccupancyGrid {
     /// Decodes `image` (PGM or PNG, told apart by content) under `info`.
@@ -224,9 +224,12 @@ impl OccupancyGrid {
                 format!("{format:?} images are not read: use PGM or PNG"),
             ));
         }
-        let decoded = image::load_from_memory_with_format(image, format)
+        // The header's size first, so that a huge image is refused before it is decoded.
+        let reader = || image::ImageReader::with_format(std::io::Cursor::new(image), format);
+        let (w, h) = reader()
+            .into_dimensions()
             .map_err(|e| bad("image", e.to_string()))?;
-        let (width, height) = (decoded.width() as usize, decoded.height() as usize);
+        let (width, height) = (w as usize, h as usize);
         if width == 0 || height == 0 {
             return Err(bad("image", "the image has no pixels"));
         }
@@ -236,6 +239,7 @@ impl OccupancyGrid {
                 format!("{width} x {height} is more than {MAX_CELLS} cells"),
             ));
         }
+        let decoded = reader().decode().map_err(|e| bad("image", e.to_string()))?;
         let has_alpha = decoded.color().has_alpha();
         let pixels = decoded.to_rgba8();
         let mut cells = Vec::with_capacity(width * height);
@@ -888,6 +892,9 @@ mod tests {
         assert_eq!(e.field, "image");
         let e = OccupancyGrid::decode(&info, b"hello").unwrap_err();
         assert_eq!(e.field, "image");
+        // A header that claims a huge image is refused before anything is decoded.
+        let e = OccupancyGrid::decode(&info, b"P5\n100000 100000\n255\n\x00").unwrap_err();
+        assert!(e.reason.contains("more than"), "{e}");
     }
 
     #[test]
