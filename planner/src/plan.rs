@@ -180,7 +180,7 @@ pub fn plan_with_clearance(
             return Ok(planned);
         }
     }
-    let mut planned = plan(&world_for(0.0), start, goal, request)?;
+    let mut planned = plan(&base, start, goal, request)?;
     planned.plan.min_clearance = Some(0.0);
     Ok(planned)
 }

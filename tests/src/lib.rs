@@ -82,6 +82,14 @@ pub fn hub_args<'a>(ns: &'a str, endpoint: &'a str) -> [&'a str; 6] {
     ["--namespace", ns, "--connect", endpoint, "--mode", "client"]
 }
 
+/// A loopback port free at this moment (the OS picks it; no fixed port).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port()
+}
+
 /// A namespace no other test uses: `<name>-<pid>-<n>`.
 pub fn unique_namespace(name: &str) -> String {
     use std::sync::atomic::{AtomicUsize, Ordering};

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use proto::keys::{Keys, Role};
 use proto::msg::{DetectionBatch, RobotMode, RobotState};
 use tests::launcher::{DEADLINE, report, wait_until_driving};
-use tests::{Child, TempDir, binary, unique_namespace, workspace_root};
+use tests::{Child, TempDir, binary, free_port, unique_namespace, workspace_root};
 use transport::{Bus, TlsIdentity, TransportConfig, ZenohMode};
 
 /// Where the intruders put their robots: far outside the world, so a sample that got through
@@ -46,14 +46,6 @@ fn certs(dir: &Path) {
         .output()
         .expect("fleet certs runs");
     assert!(out.status.success(), "fleet certs: {out:?}");
-}
-
-/// A loopback port free at this moment (the OS picks it; no fixed port).
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .expect("a free port")
-        .port()
 }
 
 /// A client session of namespace `ns` to `endpoint`, with certificate `tls` (none on a unix

@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use proto::keys::Role;
 use proto::msg::TrackBatch;
-use tests::{Child, TempDir, binary, unique_namespace};
+use tests::{Child, TempDir, binary, free_port, unique_namespace};
 use transport::{Bus, TlsIdentity, TransportConfig, ZenohMode};
 
 const DEADLINE: Duration = Duration::from_secs(30);
@@ -22,14 +22,6 @@ fn certs(dir: &Path, names: &[&str]) {
     }
     let out = cmd.output().expect("fleet certs runs");
     assert!(out.status.success(), "fleet certs: {out:?}");
-}
-
-/// A loopback port free at this moment (the OS picks it; no fixed port).
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .expect("a free port")
-        .port()
 }
 
 fn client_config(ns: &str, endpoint: &str, tls: Option<TlsIdentity>) -> TransportConfig {

@@ -319,6 +319,10 @@ thread_local! {
 
 fn take(line: &Line<'_>) {
     let refused = AHEAD.with(|a| is_refusal(&mut a.borrow_mut(), line));
+    // Most lines are allowed decisions made from the cache: nothing to note, no lock taken.
+    if !refused && matches!(line, Line::Decision { subject: None, .. }) {
+        return;
+    }
     match *line {
         Line::Decision {
             zid,
