@@ -696,7 +696,7 @@ impl BlockedGrid {
 
 impl BlockedGrid {
     /// `count` random start–goal pairs (seeded): cell centres farther than `inflation` from
-    /// every blocked cell, each pair at least `min_length` apart and connected by
+    /// every blocked cell and from the map's edges, each pair at least `min_length` apart and connected by
     /// [`BlockedGrid::grid_path_length`] at `inflation`, the starts of different pairs at
     /// least `apart` from each other and so the goals. Fewer when the map has no room (after
     /// `200 × count` tries).
@@ -728,12 +728,19 @@ impl BlockedGrid {
                 cell(room[rng.random_range(0..room.len())]),
             );
             let (pa, pb) = (self.center(a.0, a.1), self.center(b.0, b.1));
-            let clear = pairs.iter().all(|(s, g)| {
-                (*s - pa).length() >= apart
-                    && (*g - pb).length() >= apart
-                    && (*s - pb).length() >= apart
-                    && (*g - pa).length() >= apart
-            });
+            let inside = |(c, r): (usize, usize)| {
+                let edge = (c.min(self.width - 1 - c).min(r).min(self.height - 1 - r) as f64 + 0.5)
+                    * self.resolution;
+                edge > inflation
+            };
+            let clear = inside(a)
+                && inside(b)
+                && pairs.iter().all(|(s, g)| {
+                    (*s - pa).length() >= apart
+                        && (*g - pb).length() >= apart
+                        && (*s - pb).length() >= apart
+                        && (*g - pa).length() >= apart
+                });
             if (pb - pa).length() >= min_length
                 && clear
                 && self.grid_path_length(a, b, inflation).is_some()
@@ -988,5 +995,27 @@ mod tests {
             grid.disc_touches(Vector::new(-0.5, 1.5), 0.1),
             "outside the grid is blocked"
         );
+    }
+
+    #[test]
+    fn random_pairs_keep_their_inflation_from_the_cells_and_the_edges_and_are_connected() {
+        // A 6 x 4 m room at 0.1 m with a wall across its middle, open at the top.
+        let (w, h) = (60, 40);
+        let mut blocked = vec![false; w * h];
+        for r in 0..30 {
+            blocked[r * w + 30] = true;
+        }
+        let grid = BlockedGrid::new(w, h, 0.1, [1.0, 2.0], blocked);
+        let pairs = grid.random_pairs(4, 0.5, 2.0, 1.0, 7);
+        assert_eq!(pairs.len(), 4);
+        assert_eq!(pairs, grid.random_pairs(4, 0.5, 2.0, 1.0, 7), "seeded");
+        for (a, b) in &pairs {
+            for p in [a, b] {
+                let edge = (p.x - 1.0).min(7.0 - p.x).min(p.y - 2.0).min(6.0 - p.y);
+                assert!(edge > 0.5, "{p:?} is {edge} from the map's edge");
+                assert!(!grid.disc_touches(*p, 0.5 - 0.05 - 1e-9), "{p:?}");
+            }
+            assert!((*b - *a).length() >= 2.0);
+        }
     }
 }

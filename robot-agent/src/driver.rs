@@ -38,9 +38,15 @@
 //! apart without the mirrored hesitation of two robots predicting each other at constant
 //! velocity.
 //!
+//! A robot that has arrived stays where it is and makes no way: it is avoided like a pillar,
+//! with the static clearance instead of the separation and over a short horizon, and a replan
+//! goes round it.
+//!
 //! When every forward arc collides the robot considers escaping (arcs all round, reversing
-//! included) before it stops, and it does not stand still inside a mover's predicted sweep
-//! when some motion keeps farther from it.
+//! included, down to a quarter of its speed) before it stops, and it does not stand still
+//! inside a mover's predicted sweep when some motion keeps farther from it. A differential-
+//! drive base that must brake by a wall still turns where it stands, towards where it wants
+//! to go.
 //!
 //! # The deadlock breaker
 //! When a robot has made no progress for `yield_after` seconds and robots of higher priority
@@ -62,6 +68,9 @@ use crate::orca::{self, HalfPlane, Neighbour};
 
 /// Headings of the escape fan, all round.
 const ESCAPE_ARCS: usize = 24;
+
+/// τ of ORCA against a robot that has arrived, at most (seconds).
+const STANDING_HORIZON: f64 = 1.0;
 
 /// How much closer to its target key point a robot must get to count as making progress.
 pub const PROGRESS: f64 = 1.0;
@@ -140,6 +149,9 @@ pub struct Driver {
     twist: Twist,
     /// The map-frame velocity it wants this tick.
     wanted: Vector,
+    /// Whether a differential-drive base may back up to follow `wanted` (escaping, dodging,
+    /// yielding), rather than turn towards it first (following, ORCA's adjustments included).
+    may_reverse: bool,
     /// The command itself, when this tick's choice is one (a Morphin arc of a
     /// differential-drive base: its (v, ω) inside the dynamic window).
     command: Option<Twist>,
@@ -184,6 +196,7 @@ impl Driver {
             limits: robot.limits(),
             twist: Twist::ZERO,
             wanted: Vector::ZERO,
+            may_reverse: false,
             command: None,
             odometry_stamp: None,
         }
@@ -237,6 +250,12 @@ impl Driver {
         &self.id
     }
 
+    /// The gap it keeps from a robot that has arrived (and stays where it is): its static
+    /// clearance, no more than the separation it keeps from robots under way.
+    pub fn standing_gap(&self) -> f64 {
+        self.settings.separation.min(self.clearance)
+    }
+
     /// Its radius.
     pub fn radius(&self) -> f64 {
         self.radius
@@ -284,8 +303,9 @@ impl Driver {
     /// Whether it has been blocked long enough at fleet time `t` to want a new global path.
     /// Blocked means no progress along the path (no new key point, not [`PROGRESS`] closer to
     /// the target one): stopped because every arc collides, or dodging back and forth in front
-    /// of an obstacle that the arcs can avoid but not pass. Not among other robots: they are
-    /// no static obstacles to plan around, and they make way (ORCA and the deadlock breaker).
+    /// of an obstacle that the arcs can avoid but not pass. Not among other robots under way:
+    /// they are no static obstacles to plan around, and they make way (ORCA and the deadlock
+    /// breaker). Robots that have arrived do not: a replan goes round them.
     pub fn wants_replan(&self, t: f64) -> bool {
         !self.crowded
             && self
@@ -420,7 +440,8 @@ impl Driver {
     /// follow, and its state at `t` (the pose of its odometry, what it wants, its mode).
     pub fn step(&mut self, t: f64, dt: f64, around: &Around, fresh: bool) -> (Twist, RobotState) {
         self.decide(t, dt, around, fresh);
-        let reverse = matches!(self.mode, RobotMode::Avoiding | RobotMode::Yielding);
+        let reverse =
+            self.may_reverse && matches!(self.mode, RobotMode::Avoiding | RobotMode::Yielding);
         let mut cmd = match self.command {
             Some(arc) => self.limits.reach(self.twist, arc, dt),
             None => crate::control::track(
@@ -433,9 +454,18 @@ impl Driver {
             ),
         };
         // Never into a static obstacle: the command is driven only when, after its tick, the
-        // base can still brake to a stop without touching one; else it brakes now.
+        // base can still brake to a stop without touching one; else it brakes now, still
+        // turning as it was told (a disc turning where it stands sweeps nothing new), so that
+        // a base whose way out lies off its heading turns towards it instead of waiting.
         if !self.can_stop_after(cmd, dt) {
-            cmd = self.limits.reach(self.twist, Twist::ZERO, dt);
+            let turn = Twist {
+                angular: cmd.angular,
+                ..Twist::ZERO
+            };
+            cmd = self.limits.reach(self.twist, turn, dt);
+            if !self.can_stop_after(cmd, dt) {
+                cmd = self.limits.reach(self.twist, Twist::ZERO, dt);
+            }
         }
         (cmd, self.state(t))
     }
@@ -461,6 +491,7 @@ impl Driver {
         self.arc = None;
         self.intent = None;
         self.wanted = Vector::ZERO;
+        self.may_reverse = true;
         self.command = None;
         if self.path.is_empty() {
             return;
@@ -489,8 +520,11 @@ impl Driver {
         self.rejoin();
         let d_c = self.morphin.settings().collision_distance;
         let window = self.morphin.settings().window_radius;
+        // A robot at its goal makes no way: it counts as an obstacle to plan round.
         self.crowded = around.robots.iter().any(|p| {
-            (p.mover.position - self.position).length() - p.mover.radius <= window + self.radius
+            p.mode != RobotMode::Arrived
+                && (p.mover.position - self.position).length() - p.mover.radius
+                    <= window + self.radius
         });
         let to_goal = self.goal - self.position;
         if to_goal.length() <= (self.speed * dt).max(self.settings.arrive_tolerance) {
@@ -558,6 +592,9 @@ impl Driver {
             Threat::Clear | Threat::EarlyWarning if step_free => {
                 self.drive_velocity(velocity, dt);
                 self.note_progress(t);
+                // Under way, a base turns towards the velocity ORCA leaves it; yielding, it
+                // backs away.
+                self.may_reverse = yielding.is_some();
                 let deviated = (velocity - preferred).length() > 0.05 * self.speed;
                 self.mode = if yielding.is_some() {
                     RobotMode::Yielding
@@ -581,7 +618,7 @@ impl Driver {
     /// How far its base may stray from the velocity it wants, for ORCA: a unicycle cannot
     /// follow a sideways velocity at once (Alonso-Mora et al. 2010 add the tracking error to
     /// the radius); a tick's travel at top speed bounds it.
-    fn tracking_error(&self, dt: f64) -> f64 {
+    pub(crate) fn tracking_error(&self, dt: f64) -> f64 {
         match self.limits.kinematics {
             Kinematics::Unicycle => self.limits.speed * dt,
             Kinematics::Holonomic => 0.0,
@@ -619,26 +656,45 @@ impl Driver {
             .collect()
     }
 
-    /// ORCA's half-planes for the robots around.
+    /// ORCA's half-planes for the robots around. A robot that has arrived stays where it is:
+    /// it is avoided like a static obstacle, with the static clearance
+    /// ([`Driver::standing_gap`]) and over a horizon of [`STANDING_HORIZON`] at most (avoided
+    /// over the full horizon it would slow this robot to a crawl metres away from it in a
+    /// narrow aisle; in RVO2 too obstacles have their own shorter horizon).
     fn robot_planes(&self, dt: f64, around: &Around) -> Vec<HalfPlane> {
-        let neighbours: Vec<Neighbour> = around
+        let neighbour = |p: &Peer| Neighbour {
+            position: p.mover.position,
+            velocity: p.mover.velocity,
+            radius: p.mover.radius
+                + if p.mode == RobotMode::Arrived {
+                    self.standing_gap()
+                } else {
+                    self.settings.separation
+                },
+            share: if p.cooperates() { 0.5 } else { 1.0 },
+        };
+        let (standing, moving): (Vec<&Peer>, Vec<&Peer>) = around
             .robots
             .iter()
-            .map(|p| Neighbour {
-                position: p.mover.position,
-                velocity: p.mover.velocity,
-                radius: p.mover.radius + self.settings.separation,
-                share: if p.cooperates() { 0.5 } else { 1.0 },
-            })
-            .collect();
-        orca::half_planes(
-            self.position,
-            self.velocity,
-            self.radius + self.tracking_error(dt),
-            &neighbours,
-            self.settings.robot_horizon,
-            dt,
-        )
+            .partition(|p| p.mode == RobotMode::Arrived);
+        let radius = self.radius + self.tracking_error(dt);
+        let planes = |peers: Vec<&Peer>, horizon: f64| {
+            let neighbours: Vec<Neighbour> = peers.into_iter().map(neighbour).collect();
+            orca::half_planes(
+                self.position,
+                self.velocity,
+                radius,
+                &neighbours,
+                horizon,
+                dt,
+            )
+        };
+        let mut all = planes(moving, self.settings.robot_horizon);
+        all.extend(planes(
+            standing,
+            self.settings.robot_horizon.min(STANDING_HORIZON),
+        ));
+        all
     }
 
     /// The deadlock breaker: after `yield_after` seconds at under a quarter of its speed,
@@ -851,7 +907,9 @@ impl Driver {
         let all_round: Vec<f64> = (0..ESCAPE_ARCS)
             .map(|i| wrap(std::f64::consts::TAU * i as f64 / ESCAPE_ARCS as f64))
             .collect();
-        for speed in [self.speed, self.speed * 0.5] {
+        // In a cluttered map nothing may be free for a whole horizon at cruise speed; a
+        // quarter of it is a short step out of a corner.
+        for speed in [self.speed, self.speed * 0.5, self.speed * 0.25] {
             let motion = self.motion(speed);
             if let Some(arc) = self.morphin.decide_among(
                 &motion,
@@ -1538,5 +1596,84 @@ speed = 2.0
         }
         assert!(d.arrived());
         assert!(closest >= 1.0 - 1e-6, "came within {closest} of the wall");
+    }
+
+    #[test]
+    fn a_differential_drive_base_by_a_pillar_turns_on_the_spot_towards_its_way_out() {
+        // A pillar of 6 cm just off its front right, 2 cm from its boundary; its way out lies
+        // 1.1 rad to its left. Going on along its heading would touch the pillar, so its base
+        // brakes; it still turns where it stands (a disc turning sweeps nothing new) until the
+        // way out is ahead, then drives to its goal.
+        let (dir, gap) = (-1.0f64, 0.3 + 0.02 + 0.03);
+        let (px, py) = (50.0 + gap * dir.cos(), 50.0 + gap * dir.sin());
+        let text = format!(
+            "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[{}, {}], [{}, {}], [{}, {}], [{}, {}]]\n\
+             [[robots]]\nid = \"r\"\nstart = [50.0, 50.0]\ngoal = [52.5, 51.7]\nspeed = 1.0\nradius = 0.3\n",
+            px - 0.03,
+            py - 0.03,
+            px + 0.03,
+            py - 0.03,
+            px + 0.03,
+            py + 0.03,
+            px - 0.03,
+            py + 0.03
+        );
+        let s = Scenario::from_toml(&text, "pillar.toml").expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        d.set_path(&[[50.0, 50.0], [52.5, 51.7]], Some(0.0));
+        let pose = Pose {
+            x: 50.0,
+            y: 50.0,
+            heading: -0.5,
+        };
+        d.observe_pose(0.0, pose, Twist::ZERO);
+        let world = s.collision_world(0.3);
+        let mut t = 0.0;
+        while !d.arrived() && t < 20.0 {
+            simulate_tick(&mut d, t, 0.1, &Around::default(), true);
+            assert!(
+                world.segment_free(d.position(), d.position()),
+                "touched at {t}"
+            );
+            t += 0.1;
+        }
+        assert!(d.arrived(), "still at {:?} after {t:.1} s", d.position());
+    }
+
+    #[test]
+    fn a_robot_passes_one_that_arrived_in_an_aisle_keeping_the_static_clearance() {
+        // An aisle between walls at y = 49 and y = 51.2; a robot that has arrived stands in it
+        // at (50, 50.6). The way past it below is 0.4 wide for the centre of a robot that keeps
+        // its clearance (0.2) from it, none for one that keeps the separation robots under way
+        // keep (0.5): it passes, as it would pass a pillar.
+        let text = "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[30.0, 48.0], [70.0, 48.0], [70.0, 49.0], [30.0, 49.0]]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[30.0, 51.2], [70.0, 51.2], [70.0, 52.0], [30.0, 52.0]]\n\
+             [[robots]]\nid = \"r\"\nstart = [40.0, 49.5]\ngoal = [60.0, 49.5]\nspeed = 1.0\nradius = 0.3\nclearance = 0.2\n";
+        let s = Scenario::from_toml(text, "aisle.toml").expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        assert!((d.standing_gap() - 0.2).abs() < 1e-12);
+        d.set_path(&[[40.0, 49.5], [60.0, 49.5]], None);
+        let standing = Peer {
+            id: "q".into(),
+            mover: Mover {
+                position: Vector::new(50.0, 50.6),
+                velocity: Vector::ZERO,
+                radius: 0.3,
+            },
+            mode: RobotMode::Arrived,
+            to_goal: 0.0,
+        };
+        let around = peers(vec![standing]);
+        let mut t = 0.0;
+        let mut closest = f64::INFINITY;
+        while !d.arrived() && t < 60.0 {
+            simulate_tick(&mut d, t, 0.1, &around, true);
+            closest = closest.min((d.position() - Vector::new(50.0, 50.6)).length() - 0.6);
+            t += 0.1;
+        }
+        assert!(d.arrived(), "still at {:?} after {t:.1} s", d.position());
+        assert!(closest > 0.0, "touched the standing robot: {closest}");
     }
 }

@@ -133,20 +133,34 @@ pub enum Around {
     Besides(Vec<Obstacle>),
 }
 
-/// The static map plus a disc around each mover near the robot, so that a new path goes round
-/// what blocks it. Discs that would swallow the robot's position or goal are left out. With a
-/// `[map]` (thousands of cell rectangles) only the discs travel, beside the service's map;
-/// otherwise the scenario's obstacles travel with them.
-pub fn replan_obstacles(scenario: &Scenario, driver: &Driver, movers: &[Mover]) -> Around {
+/// The static map plus a disc around each mover near the robot and around each robot that has
+/// arrived near it (`arrived`: it stays, and makes no way), so that a new path goes round what
+/// blocks it. A mover's disc is its radius and half of d_c, an arrived robot's its radius and
+/// the gap ORCA keeps from it ([`Driver::standing_gap`] and the robot's tracking error). Discs that would swallow the robot's position or goal are left out.
+/// With a `[map]` (thousands of cell rectangles) only the discs travel, beside the service's
+/// map; otherwise the scenario's obstacles travel with them.
+pub fn replan_obstacles(
+    scenario: &Scenario,
+    driver: &Driver,
+    movers: &[Mover],
+    arrived: &[Mover],
+) -> Around {
     let mut obstacles = if scenario.map.is_some() {
         Vec::new()
     } else {
         scenario.obstacles.clone()
     };
     let d_c = scenario.morphin.collision_distance;
-    for m in movers {
-        let radius = m.radius + d_c * 0.5;
-        let keep_clear = radius + driver.radius() + 0.5;
+    // The gap ORCA keeps from an arrived robot's boundary.
+    let gap = driver.standing_gap() + driver.tracking_error(scenario.clock.step);
+    // A mover's disc is left out with half a metre to spare (it moves); an arrived robot's
+    // only when the robot or its goal is inside it.
+    let discs = movers
+        .iter()
+        .map(|m| (m, m.radius + d_c * 0.5, 0.5))
+        .chain(arrived.iter().map(|m| (m, m.radius + gap, 0.0)));
+    for (m, radius, spare) in discs {
+        let keep_clear = radius + driver.radius() + spare;
         if (m.position - driver.position()).length() <= keep_clear
             || (m.position - driver.goal()).length() <= keep_clear
             || (m.position - driver.position()).length() > scenario.morphin.window_radius * 2.0
@@ -172,7 +186,7 @@ mod tests {
     use map::Vector;
 
     #[test]
-    fn a_replan_adds_the_movers_near_the_robot_but_none_on_it_or_its_goal() {
+    fn a_replan_adds_the_movers_and_arrived_robots_near_the_robot_but_none_on_it_or_its_goal() {
         let scenario = Scenario::from_toml(
             "[world]\nbounds = [0.0, 0.0, 200.0, 200.0]\n\
              [[robots]]\nid = \"r1\"\nstart = [10.0, 10.0]\ngoal = [100.0, 10.0]\n",
@@ -191,13 +205,24 @@ mod tests {
             mover(99.0, 10.0),  // on the goal
             mover(10.0, 100.0), // far away
         ];
-        let obstacles = replan_obstacles(&scenario, &driver, &movers);
+        // A robot that arrived ahead: a disc of its radius and the separation.
+        let arrived = [Mover {
+            radius: 0.5,
+            ..mover(25.0, 14.0)
+        }];
+        let obstacles = replan_obstacles(&scenario, &driver, &movers, &arrived);
         assert_eq!(
             obstacles,
-            Around::Instead(vec![Obstacle::Circle {
-                center: [20.0, 10.0],
-                radius: 3.5,
-            }])
+            Around::Instead(vec![
+                Obstacle::Circle {
+                    center: [20.0, 10.0],
+                    radius: 3.5,
+                },
+                Obstacle::Circle {
+                    center: [25.0, 14.0],
+                    radius: 0.5 + driver.standing_gap() + driver.tracking_error(0.1),
+                }
+            ])
         );
     }
 
@@ -215,7 +240,7 @@ mod tests {
             velocity: Vector::ZERO,
             radius: 0.3,
         };
-        match replan_obstacles(&scenario, &driver, &[mover]) {
+        match replan_obstacles(&scenario, &driver, &[mover], &[]) {
             Around::Besides(extra) => assert_eq!(extra.len(), 1, "{extra:?}"),
             other => panic!("{other:?}"),
         }

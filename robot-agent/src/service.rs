@@ -463,12 +463,18 @@ async fn drive(
 ) -> Result<RobotState, AgentError> {
     let id = h.driver.id().to_owned();
     let around = movers.around(&id, h.driver.position(), h.driver.reach());
-    // `wants_replan` is false among robots: they make way, they are no obstacles to plan
-    // around. The tracked movers near it are.
+    // `wants_replan` is false among robots under way: they make way, they are no obstacles
+    // to plan around. The tracked movers near it are, and so are the robots that arrived.
     if movers.fresh && h.driver.wants_replan(t) {
         stats.replans.fetch_add(1, Ordering::Relaxed);
         info!(robot = %id, stamp = t, "blocked; asking for a new path");
-        let obstacles = replan_obstacles(&config.scenario, &h.driver, &around.tracks);
+        let arrived: Vec<_> = around
+            .robots
+            .iter()
+            .filter(|p| p.mode == proto::msg::RobotMode::Arrived)
+            .map(|p| p.mover)
+            .collect();
+        let obstacles = replan_obstacles(&config.scenario, &h.driver, &around.tracks, &arrived);
         match client.plan(&h.driver, obstacles, config.input_wait()).await {
             Ok(Some(plan)) if plan.feasible => {
                 stats.plans.fetch_add(1, Ordering::Relaxed);
