@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Compares what two builds of the fleet do: `fleet run` on paper-dynamic, crossing-8 and
-# blocked-corridor (trajectory.csv) and `planner plan` on env1-env3.
+# Compares what two builds of the fleet do: `fleet run` on paper-dynamic, crossing-8,
+# blocked-corridor and warehouse-8 (trajectory.csv), `planner plan` on env1-env3, the
+# scenarios `fleet scenario` generates, and every command's --help.
 #
 #   scripts/compare-behaviour.sh OLD_BIN_DIR NEW_BIN_DIR [OUT_DIR]
 #
@@ -14,7 +15,7 @@ cd "$(dirname "$0")/.."
 run() {
   local bin=$1 dir=$2
   mkdir -p "$dir"
-  for s in paper-dynamic crossing-8 blocked-corridor; do
+  for s in paper-dynamic crossing-8 blocked-corridor warehouse-8; do
     rm -rf "$dir/$s"
     "$bin/fleet" run "scenarios/$s.toml" --out "$dir/$s" --quiet > "$dir/$s.stdout" 2>&1
   done
@@ -26,6 +27,29 @@ for line in sys.stdin:
     d = json.loads(line); d.pop("elapsed_ms", None); print(json.dumps(d, sort_keys=True))' \
       > "$dir/plan-$e.jsonl"
   done
+  {
+    "$bin/fleet" scenario random --seed 7001
+    "$bin/fleet" scenario circle --robots 8
+    "$bin/fleet" scenario doorway --robots 4
+    "$bin/fleet" scenario scale --robots 100 --seed 7001
+    "$bin/fleet" scenario map --map maps/depot.yaml --robots 6 --seed 7004
+  } > "$dir/scenarios.toml" 2>&1
+  local help="$dir/help.txt"
+  : > "$help"
+  for b in fleet planner robot-agent simulator obstacle-tracker fleet-bus; do
+    helps "$bin/$b" >> "$help"
+  done
+}
+# The --help of a binary and, depth first, of each of its subcommands.
+helps() {
+  local cmd=("$@")
+  echo "== ${cmd[*]##*/}"
+  "${cmd[@]}" --help 2>&1 || true
+  local subs
+  subs=$("${cmd[@]}" --help 2>/dev/null | awk '/^Commands:/{on=1; next} /^$/{on=0} on && $1 != "help" {print $1}')
+  for sub in $subs; do
+    helps "${cmd[@]}" "$sub"
+  done
 }
 run "$old" "$out/old"
 run "$new" "$out/new"
@@ -33,7 +57,7 @@ python3 - "$out/old" "$out/new" <<'PY'
 import json, sys
 a, b = sys.argv[1], sys.argv[2]
 ok = True
-for s in ["paper-dynamic", "crossing-8", "blocked-corridor"]:
+for s in ["paper-dynamic", "crossing-8", "blocked-corridor", "warehouse-8"]:
     def load(d):
         rep = json.load(open(f"{d}/{s}/report.json"))
         end = max(r["time"] for r in rep["robots"])
@@ -51,5 +75,9 @@ for e in ["env1", "env2", "env3"]:
     same = open(f"{a}/plan-{e}.jsonl").read() == open(f"{b}/plan-{e}.jsonl").read()
     ok &= same
     print(f"planner plan {e}: {'identical' if same else 'DIFFERENT'}")
+for f, what in [("scenarios.toml", "fleet scenario random/circle/doorway/scale/map"), ("help.txt", "--help of every command")]:
+    same = open(f"{a}/{f}").read() == open(f"{b}/{f}").read()
+    ok &= same
+    print(f"{what}: {'identical' if same else 'DIFFERENT'}")
 sys.exit(0 if ok else 1)
 PY

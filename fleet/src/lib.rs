@@ -3,49 +3,30 @@
 //! writes what happened.
 //!
 //! # Layout
-//! - [`mod@run`]: one run from start to finish (start-up order, endpoints, the end of a run).
-//! - [`spec`]: each child's command line.
-//! - [`supervisor`]: the child processes: logs, exits and what they mean (restart policies),
-//!   graceful stop.
-//! - [`restart`]: what a restarted child resumes from; the restarts in the report.
-//! - [`clock`]: the fleet clock of a live run.
-//! - [`sink`]: the events of a run and the [`sink::EventSink`]s they go to; `trajectory.csv`.
-//! - [`driven`]: what the bases did, from their odometry, against their limits.
-//! - [`record`]: the run's record: distances to moving obstacles (Table 5's measure),
-//!   contacts, arrivals; `report.json` and `run.svg`.
-//! - [`mcap_record`]: the bus recorded to MCAP (`--record`, `fleet record`).
-//! - [`replay`]: a recording back on the bus at its recorded pace (`fleet replay`).
-//! - [`initial`]: the initial global paths driven without avoiding (Table 5's first row).
-//! - [`figure`]: `run.svg` in the style of the paper's Fig. 10.
-//! - [`ros2_view`]: the fleet as ROS 2 tools see it (`[ros2]`): robots and tracks as RViz
-//!   markers, `/clock`.
-//! - [`bench`]: `fleet bench restarts`, every kind of child killed in an N-robot run.
+//! The crate has one room per job; each module's own page says what it holds.
+//! - [`launch`]: launching and supervising a run: the run from start to finish, each child's
+//!   command line, the supervisor and its restart policies, what a restarted child resumes
+//!   from, the fleet clock.
+//! - [`record`]: the run record and its figures: the events and where they go
+//!   (`trajectory.csv`), distances to moving obstacles (Table 5's measure), contacts,
+//!   arrivals, what the bases did against their limits, the initial paths (Table 5's first
+//!   row), `report.json` and `run.svg`.
+//! - [`recording`]: the bus recorded to MCAP, the Foxglove scene, the live view, replay, and
+//!   the fleet as ROS 2 tools see it.
+//! - [`bench`]: `fleet bench` (navigation, restarts, recording) and the scenario generators.
+//! - [`certs`]: certificates for a multi-host fleet with mutual TLS.
 
 use std::path::{Path, PathBuf};
 
 pub mod bench;
 pub mod certs;
-pub mod clock;
-pub mod driven;
-pub mod figure;
-pub mod generate;
-pub mod initial;
-pub mod live;
-pub mod mcap_record;
+pub mod launch;
 pub mod record;
-pub mod replay;
-pub mod restart;
-pub mod ros2_view;
-pub mod run;
-pub mod scene;
-pub mod sink;
-pub mod spec;
-pub mod supervisor;
-pub mod tap;
+pub mod recording;
 
-pub use record::{Ending, Report, RobotReport};
-pub use run::{LaunchConfig, Outcome, run};
-pub use sink::{Event, EventSink};
+pub use launch::run::{LaunchConfig, Outcome, run};
+pub use record::report::{Ending, Report, RobotReport};
+pub use record::sink::{Event, EventSink};
 
 /// Errors of the launcher.
 #[derive(Debug, thiserror::Error)]

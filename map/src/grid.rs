@@ -828,18 +828,9 @@ pub fn segment_box_distance(a: Vector, b: Vector, lo: Vector, hi: Vector) -> f64
         return 0.0;
     }
     let corners = [lo, Vector::new(hi.x, lo.y), hi, Vector::new(lo.x, hi.y)];
-    let mut best = f64::INFINITY;
-    for i in 0..4 {
-        let (c, d) = (corners[i], corners[(i + 1) % 4]);
-        if crate::shape::segments_intersect(a, b, c, d) {
-            return 0.0;
-        }
-        best = best
-            .min(crate::world::point_segment_distance(c, a, b))
-            .min(crate::world::point_segment_distance(a, c, d))
-            .min(crate::world::point_segment_distance(b, c, d));
-    }
-    best
+    (0..4)
+        .map(|i| crate::shape::segment_distance(a, b, corners[i], corners[(i + 1) % 4]))
+        .fold(f64::INFINITY, f64::min)
 }
 
 #[cfg(test)]

@@ -221,6 +221,29 @@ pub fn polygon_defect(points: &[Vector]) -> Option<String> {
     None
 }
 
+/// Distance between segments `ab` and `cd`.
+pub fn segment_distance(a: Vector, b: Vector, c: Vector, d: Vector) -> f64 {
+    if segments_intersect(a, b, c, d) {
+        return 0.0;
+    }
+    point_segment_distance(a, c, d)
+        .min(point_segment_distance(b, c, d))
+        .min(point_segment_distance(c, a, b))
+        .min(point_segment_distance(d, a, b))
+}
+
+/// The distance from `p` to the segment `ab`.
+pub fn point_segment_distance(p: Vector, a: Vector, b: Vector) -> f64 {
+    let d = b - a;
+    let l2 = d.length_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(d) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + d * t - p).length()
+}
+
 /// Whether the closed segments `ab` and `cd` share a point.
 pub fn segments_intersect(a: Vector, b: Vector, c: Vector, d: Vector) -> bool {
     fn orient(p: Vector, q: Vector, r: Vector) -> f64 {

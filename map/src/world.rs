@@ -14,7 +14,7 @@ use std::ops::Range;
 use std::sync::Arc;
 
 use crate::grid::BlockedGrid;
-use crate::shape::{ObstacleShape, segments_intersect};
+use crate::shape::{ObstacleShape, point_segment_distance, segment_distance};
 
 /// Distances below this count as touching.
 pub const TOUCH_TOLERANCE: f64 = 1e-9;
@@ -386,29 +386,6 @@ fn segment_near_convex(
     }
     let n = points.len();
     (0..n).any(|i| segment_distance(a, b, points[i], points[(i + 1) % n]) <= limit)
-}
-
-/// Distance between segments `ab` and `cd`.
-fn segment_distance(a: Vector, b: Vector, c: Vector, d: Vector) -> f64 {
-    if segments_intersect(a, b, c, d) {
-        return 0.0;
-    }
-    point_segment_distance(a, c, d)
-        .min(point_segment_distance(b, c, d))
-        .min(point_segment_distance(c, a, b))
-        .min(point_segment_distance(d, a, b))
-}
-
-/// The distance from `p` to the segment `ab`.
-pub fn point_segment_distance(p: Vector, a: Vector, b: Vector) -> f64 {
-    let d = b - a;
-    let l2 = d.length_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(d) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + d * t - p).length()
 }
 
 /// Slab test: whether the segment from `a` along `d` meets the box `[lo, hi]`; `inv` is 1/d

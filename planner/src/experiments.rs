@@ -6,6 +6,7 @@
 
 use std::time::Instant;
 
+use map::{CollisionWorld, Vector};
 use proto::{Algorithm, PlannerSettings, Scenario};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -230,6 +231,30 @@ struct RawRun {
     curve: Vec<CurvePoint>,
 }
 
+/// The complete planner's runs of Table 3's right half: feasible runs, mean and worst length
+/// over `shortest`, mean time (ms).
+fn complete_runs(
+    cfg: &PathBench,
+    settings: &PlannerSettings,
+    world: &CollisionWorld,
+    (start, goal): (Vector, Vector),
+    shortest: f64,
+) -> Result<(usize, f64, f64, f64), Error> {
+    let plans: Vec<proto::msg::Plan> = (0..cfg.runs)
+        .map(|r| {
+            let options = PlanOptions::new(settings.clone(), cfg.seed + r as u64);
+            plan::plan(world, start, goal, &options).map(|p| p.plan)
+        })
+        .collect::<Result<_, _>>()?;
+    let ratios: Vec<f64> = plans.iter().map(|p| p.length / shortest).collect();
+    Ok((
+        plans.iter().filter(|p| p.feasible).count(),
+        ratios.iter().sum::<f64>() / ratios.len() as f64,
+        ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        plans.iter().map(|p| p.elapsed_ms).sum::<f64>() / plans.len() as f64,
+    ))
+}
+
 /// Runs Tables 2–3 on the first robot of `scenario` for each of `algorithms`.
 ///
 /// # Errors
@@ -302,25 +327,12 @@ pub fn bench_paths(
             .filter(|r| r.feasible)
             .map(|r| PathModel::length(&model.waypoints(&r.best)))
             .fold(f64::INFINITY, f64::min);
-        let (
-            mut complete_success,
-            mut complete_ratio,
-            mut complete_worst_ratio,
-            mut complete_time_ms,
-        ) = (0, f64::NAN, f64::NAN, f64::NAN);
-        if cfg.complete {
-            let plans: Vec<proto::msg::Plan> = (0..cfg.runs)
-                .map(|r| {
-                    let options = PlanOptions::new(settings.clone(), cfg.seed + r as u64);
-                    plan::plan(&world, start, goal, &options).map(|p| p.plan)
-                })
-                .collect::<Result<_, _>>()?;
-            complete_success = plans.iter().filter(|p| p.feasible).count();
-            let ratios: Vec<f64> = plans.iter().map(|p| p.length / shortest).collect();
-            complete_ratio = ratios.iter().sum::<f64>() / ratios.len() as f64;
-            complete_worst_ratio = ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            complete_time_ms = plans.iter().map(|p| p.elapsed_ms).sum::<f64>() / plans.len() as f64;
-        }
+        let (complete_success, complete_ratio, complete_worst_ratio, complete_time_ms) =
+            if cfg.complete {
+                complete_runs(cfg, &settings, &world, (start, goal), shortest)?
+            } else {
+                (0, f64::NAN, f64::NAN, f64::NAN)
+            };
         rows.push(PathRow {
             environment: environment.to_owned(),
             algorithm,

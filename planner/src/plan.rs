@@ -196,16 +196,7 @@ fn plan_on(
     let started = Instant::now();
     let s = &request.settings;
     s.check().map_err(Error::InvalidSettings)?;
-    if world.place(start) != Placement::Free {
-        return Err(Error::StartBlocked {
-            point: to_point(start),
-        });
-    }
-    if world.place(goal) != Placement::Free {
-        return Err(Error::GoalBlocked {
-            point: to_point(goal),
-        });
-    }
+    check_ends(world, start, goal)?;
     let model = PathModel::new(
         world,
         start,
@@ -227,26 +218,7 @@ fn plan_on(
         optim::run(&params, &model, &opts)
     };
     let finish = |best: &RunResult, method: Method, path: Vec<Vector>| {
-        let raw = model.waypoints(&best.best);
-        let feasible = path.windows(2).all(|w| world.segment_free(w[0], w[1]));
-        Planned {
-            plan: Plan {
-                version: PROTOCOL_VERSION,
-                robot: String::new(),
-                algorithm: s.algorithm,
-                method: if feasible { method } else { Method::Infeasible },
-                seed: request.seed,
-                length: PathModel::length(&path),
-                waypoints: path.iter().copied().map(to_point).collect(),
-                length_raw: PathModel::length(&raw),
-                cost: best.best_f,
-                feasible,
-                iterations: best.iterations,
-                elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
-                min_clearance: None,
-            },
-            curve: best.curve.clone(),
-        }
+        finished(world, &model, request, started, best, method, &path)
     };
 
     let expired = || {
@@ -301,8 +273,70 @@ fn plan_on(
         .iter()
         .reduce(|a, b| if b.best_f < a.best_f { b } else { a })
         .ok_or_else(|| Error::InvalidSettings(Invalid::new("restarts", "must be at least 1")))?;
+    Ok(match shortest_candidate(world, &model, &runs, graph) {
+        Some((method, path)) => finish(best, method, path),
+        None => finish(best, Method::Infeasible, model.waypoints(&best.best)),
+    })
+}
+
+/// Whether start and goal are free in `world`.
+fn check_ends(world: &CollisionWorld, start: Vector, goal: Vector) -> Result<(), Error> {
+    if world.place(start) != Placement::Free {
+        return Err(Error::StartBlocked {
+            point: to_point(start),
+        });
+    }
+    if world.place(goal) != Placement::Free {
+        return Err(Error::GoalBlocked {
+            point: to_point(goal),
+        });
+    }
+    Ok(())
+}
+
+/// The plan of `path`, found by `method` with `best` the optimizer's best run: infeasible
+/// when a segment of it collides.
+fn finished(
+    world: &CollisionWorld,
+    model: &PathModel<'_>,
+    request: &PlanOptions,
+    started: Instant,
+    best: &RunResult,
+    method: Method,
+    path: &[Vector],
+) -> Planned {
+    let raw = model.waypoints(&best.best);
+    let feasible = path.windows(2).all(|w| world.segment_free(w[0], w[1]));
+    Planned {
+        plan: Plan {
+            version: PROTOCOL_VERSION,
+            robot: String::new(),
+            algorithm: request.settings.algorithm,
+            method: if feasible { method } else { Method::Infeasible },
+            seed: request.seed,
+            length: PathModel::length(path),
+            waypoints: path.iter().copied().map(to_point).collect(),
+            length_raw: PathModel::length(&raw),
+            cost: best.best_f,
+            feasible,
+            iterations: best.iterations,
+            elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
+            min_clearance: None,
+        },
+        curve: best.curve.clone(),
+    }
+}
+
+/// The shortest of the tightened collision-free runs and the tightened graph path; on a tie
+/// the first (runs in order, then the graph), so the result does not depend on threads.
+fn shortest_candidate(
+    world: &CollisionWorld,
+    model: &PathModel<'_>,
+    runs: &[RunResult],
+    graph: Option<Vec<Vector>>,
+) -> Option<(Method, Vec<Vector>)> {
     let mut candidates: Vec<(Method, Vec<Vector>)> = Vec::new();
-    for run in &runs {
+    for run in runs {
         let path = model.waypoints(&run.best);
         if path.windows(2).all(|w| world.segment_free(w[0], w[1])) {
             candidates.push((Method::Optimizer, visibility::tighten(world, &path)));
@@ -311,16 +345,12 @@ fn plan_on(
     if let Some(g) = graph {
         candidates.push((Method::VisibilityGraph, visibility::tighten(world, &g)));
     }
-    let chosen = candidates.into_iter().reduce(|a, b| {
+    candidates.into_iter().reduce(|a, b| {
         if PathModel::length(&b.1) < PathModel::length(&a.1) {
             b
         } else {
             a
         }
-    });
-    Ok(match chosen {
-        Some((method, path)) => finish(best, method, path),
-        None => finish(best, Method::Infeasible, model.waypoints(&best.best)),
     })
 }
 

@@ -486,6 +486,67 @@ impl Driver {
         self.map.segment_free(self.position, at) && self.map.segment_free(at, stop)
     }
 
+    /// At its goal, a robot still steps out of a mover's way; it comes back after.
+    fn step_aside(&mut self, dt: f64, around: &Around, fresh: bool) {
+        if fresh && !around.tracks.is_empty() {
+            let tracks = self.inflate(&around.tracks);
+            let planes = self.robot_planes(dt, around);
+            let admit = |v: Vector| planes.iter().all(|p| p.violation(v) <= 1e-6);
+            if let Some(v) = self.out_of_sweep(&tracks, &admit) {
+                self.drive_velocity(v, dt);
+                self.mode = RobotMode::Avoiding;
+                self.target = self.path.len() - 1;
+                self.stall = None;
+            }
+        }
+    }
+
+    /// The last step, straight onto the goal, unless something is in the way: whether it
+    /// took it (arrived, or braking onto the goal).
+    fn last_step(&mut self, t: f64, dt: f64, around: &Around) -> bool {
+        let d_c = self.morphin.settings().collision_distance;
+        let to_goal = self.goal - self.position;
+        if to_goal.length() > (self.speed * dt).max(self.settings.arrive_tolerance) {
+            return false;
+        }
+        let clear = around
+            .tracks
+            .iter()
+            .all(|m| (m.position - self.goal).length() - m.radius - self.radius >= d_c)
+            && around.robots.iter().all(|p| {
+                (p.mover.position - self.goal).length() - p.mover.radius - self.radius
+                    >= self.settings.separation
+            });
+        // Within the tolerance it takes its goal beside a mover that stays where it is,
+        // not in front of one that comes at it.
+        let nothing_coming = || {
+            let tracks = self.inflate(&around.tracks);
+            let still = self
+                .morphin
+                .sweep_clearance(self.goal, Vector::ZERO, &tracks);
+            let now = tracks
+                .iter()
+                .map(|m| (m.position - self.goal).length() - m.radius)
+                .fold(f64::INFINITY, f64::min);
+            still >= d_c || still >= now - 1e-6
+        };
+        if clear || (to_goal.length() <= self.settings.arrive_tolerance && nothing_coming()) {
+            // Arrived once it is there and can stop within the tick; until then it
+            // brakes onto the goal.
+            if to_goal.length() <= self.settings.arrive_tolerance
+                && self.velocity.length() <= self.limits.max_decel * dt + 1e-9
+            {
+                self.halt(RobotMode::Arrived);
+            } else {
+                self.drive_to(self.goal, dt);
+                self.mode = RobotMode::Following;
+                self.note_progress(t);
+            }
+            return true;
+        }
+        false
+    }
+
     /// Steps 1–6: the velocity it wants this tick (`self.wanted`) and its mode.
     fn decide(&mut self, t: f64, dt: f64, around: &Around, fresh: bool) {
         self.arc = None;
@@ -497,18 +558,7 @@ impl Driver {
             return;
         }
         if self.mode == RobotMode::Arrived {
-            // At its goal, a robot still steps out of a mover's way; it comes back after.
-            if fresh && !around.tracks.is_empty() {
-                let tracks = self.inflate(&around.tracks);
-                let planes = self.robot_planes(dt, around);
-                let admit = |v: Vector| planes.iter().all(|p| p.violation(v) <= 1e-6);
-                if let Some(v) = self.out_of_sweep(&tracks, &admit) {
-                    self.drive_velocity(v, dt);
-                    self.mode = RobotMode::Avoiding;
-                    self.target = self.path.len() - 1;
-                    self.stall = None;
-                }
-            }
+            self.step_aside(dt, around, fresh);
             return;
         }
         if !fresh {
@@ -518,7 +568,6 @@ impl Driver {
             return;
         }
         self.rejoin();
-        let d_c = self.morphin.settings().collision_distance;
         let window = self.morphin.settings().window_radius;
         // A robot at its goal makes no way: it counts as an obstacle to plan round.
         self.crowded = around.robots.iter().any(|p| {
@@ -526,44 +575,8 @@ impl Driver {
                 && (p.mover.position - self.position).length() - p.mover.radius
                     <= window + self.radius
         });
-        let to_goal = self.goal - self.position;
-        if to_goal.length() <= (self.speed * dt).max(self.settings.arrive_tolerance) {
-            // The last step, straight onto the goal, unless something is in the way.
-            let clear = around
-                .tracks
-                .iter()
-                .all(|m| (m.position - self.goal).length() - m.radius - self.radius >= d_c)
-                && around.robots.iter().all(|p| {
-                    (p.mover.position - self.goal).length() - p.mover.radius - self.radius
-                        >= self.settings.separation
-                });
-            // Within the tolerance it takes its goal beside a mover that stays where it is,
-            // not in front of one that comes at it.
-            let nothing_coming = || {
-                let tracks = self.inflate(&around.tracks);
-                let still = self
-                    .morphin
-                    .sweep_clearance(self.goal, Vector::ZERO, &tracks);
-                let now = tracks
-                    .iter()
-                    .map(|m| (m.position - self.goal).length() - m.radius)
-                    .fold(f64::INFINITY, f64::min);
-                still >= d_c || still >= now - 1e-6
-            };
-            if clear || (to_goal.length() <= self.settings.arrive_tolerance && nothing_coming()) {
-                // Arrived once it is there and can stop within the tick; until then it
-                // brakes onto the goal.
-                if to_goal.length() <= self.settings.arrive_tolerance
-                    && self.velocity.length() <= self.limits.max_decel * dt + 1e-9
-                {
-                    self.halt(RobotMode::Arrived);
-                } else {
-                    self.drive_to(self.goal, dt);
-                    self.mode = RobotMode::Following;
-                    self.note_progress(t);
-                }
-                return;
-            }
+        if self.last_step(t, dt, around) {
+            return;
         }
         let tracks = self.inflate(&around.tracks);
         let target = self.path[self.target];

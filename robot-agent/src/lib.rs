@@ -29,4 +29,40 @@ pub mod ros2_base;
 pub mod service;
 
 pub use driver::{Driver, DriverSettings, drive_without_avoiding};
-pub use service::{AgentConfig, AgentError, AgentStats, run};
+pub use service::{AgentConfig, AgentStats, run};
+
+use std::time::Duration;
+
+use proto::msg::ErrorCode;
+use transport::TransportError;
+
+/// Errors of the agent.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    /// The bus failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// A robot named on the command line is not in the scenario.
+    #[error("robot `{0}` is not in the scenario")]
+    UnknownRobot(String),
+    /// No planner answered in time.
+    #[error(
+        "no path for robot `{robot}` from the planner within {patience:?} (is `planner serve` running in this namespace?)"
+    )]
+    NoPath {
+        /// The robot.
+        robot: String,
+        /// How long the agent tried.
+        patience: Duration,
+    },
+    /// The planner refused a robot's mission for good.
+    #[error("the planner refused robot `{robot}`: {code}: {message}")]
+    Refused {
+        /// The robot.
+        robot: String,
+        /// The planner's code.
+        code: ErrorCode,
+        /// Its explanation.
+        message: String,
+    },
+}

@@ -12,9 +12,9 @@ use tokio_util::sync::CancellationToken;
 use tracing::debug;
 use transport::{Bus, PlanCallError};
 
+use crate::AgentError;
 use crate::driver::Driver;
 use crate::morphin::Mover;
-use crate::service::AgentError;
 
 /// The first wait before a retry; it doubles up to [`MAX_BACKOFF`].
 const FIRST_BACKOFF: Duration = Duration::from_millis(100);

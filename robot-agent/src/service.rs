@@ -38,7 +38,7 @@ use std::time::Duration;
 use map::motion::Twist;
 use proto::Scenario;
 use proto::keys::Role;
-use proto::msg::{Clock, ErrorCode, Odometry, Plan, RobotState, TrackBatch, VelocityCommand};
+use proto::msg::{Clock, Odometry, Plan, RobotState, TrackBatch, VelocityCommand};
 use proto::settings::ClockMode;
 use proto::snapshot::Snapshot;
 use tokio::time::Instant;
@@ -48,42 +48,12 @@ use transport::{
     AliveWatch, Bus, FanIn, HotPublisher, Inbox, Incoming, MessagePublisher, TransportError,
 };
 
+use crate::AgentError;
 use crate::driver::{Driver, DriverSettings};
 use crate::inputs::{Barrier, Input, Inputs};
 use crate::movers::{FleetInfo, TickMovers};
 use crate::plan_client::{Around, PlanClient, replan_obstacles};
 use crate::ros2_base::{self, BridgeStats};
-
-/// Errors of the agent.
-#[derive(Debug, thiserror::Error)]
-pub enum AgentError {
-    /// The bus failed.
-    #[error(transparent)]
-    Transport(#[from] TransportError),
-    /// A robot named on the command line is not in the scenario.
-    #[error("robot `{0}` is not in the scenario")]
-    UnknownRobot(String),
-    /// No planner answered in time.
-    #[error(
-        "no path for robot `{robot}` from the planner within {patience:?} (is `planner serve` running in this namespace?)"
-    )]
-    NoPath {
-        /// The robot.
-        robot: String,
-        /// How long the agent tried.
-        patience: Duration,
-    },
-    /// The planner refused a robot's mission for good.
-    #[error("the planner refused robot `{robot}`: {code}: {message}")]
-    Refused {
-        /// The robot.
-        robot: String,
-        /// The planner's code.
-        code: ErrorCode,
-        /// Its explanation.
-        message: String,
-    },
-}
 
 /// What an agent runs.
 #[derive(Clone, Debug)]
@@ -497,6 +467,20 @@ async fn drive(
     Ok(state)
 }
 
+/// A zero command to every hosted robot at `t`: a base left with a moving command would go
+/// on until its watchdog.
+async fn stop_robots(hosted: &[Hosted], t: f64) {
+    for h in hosted {
+        if let Err(e) = h
+            .cmd
+            .put(&VelocityCommand::new(h.driver.id(), t, Twist::ZERO))
+            .await
+        {
+            warn!(robot = %h.driver.id(), error = %e, "could not send the zero command");
+        }
+    }
+}
+
 /// Runs the agent until shutdown or the bus closes.
 ///
 /// # Errors
@@ -595,17 +579,7 @@ pub async fn run(
         }
         stats.ticks.fetch_add(1, Ordering::Relaxed);
     }
-    // A base left with a moving command would go on until its watchdog: stop every robot.
-    let t = ticks.last_tick.unwrap_or(0.0);
-    for h in &hosted {
-        if let Err(e) = h
-            .cmd
-            .put(&VelocityCommand::new(h.driver.id(), t, Twist::ZERO))
-            .await
-        {
-            warn!(robot = %h.driver.id(), error = %e, "could not send the zero command");
-        }
-    }
+    stop_robots(&hosted, ticks.last_tick.unwrap_or(0.0)).await;
     bridges_stop.cancel();
     for b in bridges {
         let _ = b.await;

@@ -4,6 +4,9 @@
 //! fleet (the run's recording has none), a source's own detections do, a viewer hears the
 //! robots, and a certificate no entry names hears nothing.
 
+// A system test may be a long story; the 100-line rule is for the code it tests.
+#![allow(clippy::too_many_lines)]
+
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

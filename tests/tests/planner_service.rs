@@ -1,5 +1,8 @@
 //! The planner service as deployed: the real `planner serve` process, clients over zenoh.
 
+// A system test may be a long story; the 100-line rule is for the code it tests.
+#![allow(clippy::too_many_lines)]
+
 use std::process::Command;
 use std::time::Duration;
 
@@ -581,7 +584,7 @@ async fn a_service_on_a_map_plans_on_the_grid_and_round_extra_obstacles() {
     assert!(round.feasible);
     for s in round.waypoints.windows(2) {
         let (a, b) = (map::to_vector(s[0]), map::to_vector(s[1]));
-        let d = map::world::point_segment_distance(centre, a, b);
+        let d = map::shape::point_segment_distance(centre, a, b);
         assert!(d > 0.5 + r1.radius, "{s:?} passes {d} from the mover");
     }
 }

@@ -5,6 +5,9 @@
 //! schemas) decode, and show the map, the movers, the tracks, the robot, its arc, its path and
 //! its frame.
 
+// A system test may be a long story; the 100-line rule is for the code it tests.
+#![allow(clippy::too_many_lines)]
+
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;

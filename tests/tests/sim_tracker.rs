@@ -1,6 +1,9 @@
 //! The simulator and the obstacle tracker as real processes: tracks checked against ground
 //! truth; the simulator swapped for a live JSON source; bad input beside a valid stream.
 
+// A system test may be a long story; the 100-line rule is for the code it tests.
+#![allow(clippy::too_many_lines)]
+
 use std::collections::HashMap;
 use std::process::{Command, Stdio};
 use std::time::Duration;

@@ -27,6 +27,7 @@ pub mod bus;
 pub mod config;
 pub mod fanin;
 pub mod harness;
+mod ipc;
 pub mod router;
 pub mod shm;
 pub mod wire;

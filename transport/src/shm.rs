@@ -18,19 +18,13 @@ use zenoh::bytes::ZBytes;
 
 use crate::TransportError;
 use crate::bus::wake::{self, Reader, Stream, Waker};
-
-/// The iceoryx2 service flavour of the fleet.
-pub(crate) type S = ipc_threadsafe::Service;
+use crate::ipc::{S, shm_err};
 
 /// The most tracks one shared-memory sample holds; larger batches go through zenoh only.
 pub const MAX_TRACKS: usize = 256;
 
 /// The longest robot id a shared-memory robot state holds.
 pub const MAX_ROBOT_ID: usize = 64;
-
-pub(crate) fn shm_err(what: &'static str) -> impl Fn(String) -> TransportError {
-    move |reason| TransportError::Shm { what, reason }
-}
 
 /// An id of this host's shared-memory domain: FNV-1a of `/etc/machine-id` (or the hostname)
 /// and of the directories iceoryx2 works in, `/dev/shm` (the segments) and `/tmp/iceoryx2`

@@ -21,7 +21,8 @@ use tokio::sync::mpsc;
 use tracing::{debug, warn};
 
 use crate::bus::wake::{Drain, Stream, Waker, event_of};
-use crate::shm::{HotMessage, S, attachment, host_id, parse_attachment, receive, shm_err};
+use crate::ipc::{S, shm_err};
+use crate::shm::{HotMessage, attachment, host_id, parse_attachment, receive};
 use crate::wire;
 use crate::{Bus, TransportError, zenoh_err};
 

@@ -27,7 +27,7 @@ use iceoryx2::prelude::EventId;
 use tracing::{debug, warn};
 
 use crate::TransportError;
-use crate::shm::{S, shm_err};
+use crate::ipc::{S, shm_err};
 
 /// Event ids of the wake service: a stream's id is its key's hash modulo this.
 pub(crate) const EVENT_IDS: usize = 1024;

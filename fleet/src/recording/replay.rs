@@ -1,6 +1,6 @@
 //! `fleet replay`: a recording's messages back on the bus, at their recorded pace.
 //!
-//! Each message of an MCAP file written by [`crate::mcap_record`] is published again on its
+//! Each message of an MCAP file written by [`crate::recording::mcap`] is published again on its
 //! key, in its recorded encoding (JSON), `rate` times as fast as it was received (its log
 //! times), optionally in another namespace (`fleet/<recorded>/…` becomes `fleet/<ns>/…`) and
 //! only for the keys a key expression selects. A cut file (a recorder killed) replays up to its

@@ -9,12 +9,12 @@
 //!    starts the agents (one per robot, or `robots_per_agent` per process), which get their
 //!    paths and announce themselves, then the simulator, which waits for every agent before
 //!    its first tick. With `no_sim` there is no simulator: the launcher ticks a real-time
-//!    clock ([`crate::clock::LiveClock`]) and live sources feed the tracker.
+//!    clock ([`crate::launch::clock::LiveClock`]) and live sources feed the tracker.
 //! 3. It hands every robot state, path, contact and tick to its event sinks
-//!    ([`crate::sink`]) and shows progress.
-//! 4. A child that dies is started again by the run's restart policy ([`crate::supervisor`]):
+//!    ([`crate::record::sink`]) and shows progress.
+//! 4. A child that dies is started again by the run's restart policy ([`crate::launch::supervisor`]):
 //!    the simulator and the agents resume from a snapshot of where the fleet is
-//!    ([`crate::restart`]); while an agent is away the lockstep clock waits for its robots
+//!    ([`crate::launch::restart`]); while an agent is away the lockstep clock waits for its robots
 //!    (the launcher's `supervised` tokens). Each restart is logged, shown and reported.
 //! 5. It stops every child when all robots have arrived, at the time limit, on Ctrl-C or when
 //!    a child dies for good, and finishes every sink (`report.json`, `trajectory.csv`,
@@ -35,14 +35,16 @@ use tracing::{info, warn};
 use transport::{Bus, FanIn, Incoming, TransportConfig, ZenohMode};
 
 use crate::FleetError;
-use crate::clock::LiveClock;
-use crate::record::{Ending, Report, RunRecord};
-use crate::restart::{Latest, Restart};
-use crate::ros2_view::Ros2View;
-use crate::sink::{Event, EventSink, TrajectoryCsv};
-use crate::spec::{BINARIES, ChildSpec, common_args};
-use crate::supervisor::{Supervisor, Verdict};
-use crate::tap::{Tap, TapOptions};
+use crate::launch::clock::LiveClock;
+use crate::launch::restart::Latest;
+use crate::launch::spec::{BINARIES, ChildSpec, common_args};
+use crate::launch::supervisor::{Supervisor, Verdict};
+use crate::record::report::{Ending, Report, Restart};
+use crate::record::run_record::RunRecord;
+use crate::record::sink::{Event, EventSink, TrajectoryCsv};
+use crate::recording::mcap::RecordStats;
+use crate::recording::ros2_view::Ros2View;
+use crate::recording::tap::{Tap, TapOptions};
 
 /// What to run.
 #[derive(Clone, Debug)]
@@ -81,9 +83,9 @@ pub struct LaunchConfig {
     pub startup: Duration,
     /// The restart policy, instead of the scenario's.
     pub restart: Option<RestartPolicy>,
-    /// Record the bus to `<out>/run.mcap` ([`crate::mcap_record`]).
+    /// Record the bus to `<out>/run.mcap` ([`crate::recording::mcap`]).
     pub record: bool,
-    /// Serve the live view ([`crate::live`]) on this address.
+    /// Serve the live view ([`crate::recording::live`]) on this address.
     pub foxglove: Option<std::net::SocketAddr>,
     /// Start the fleet only once a live viewer has subscribed (with `foxglove`).
     pub wait_for_viewer: bool,
@@ -209,7 +211,7 @@ struct Prepared {
     socket: PathBuf,
     /// The robots whose agents the launcher starts (the others' run elsewhere).
     local: Vec<String>,
-    /// The size of the hot streams' iceoryx2 services ([`crate::spec::shm_peers`]).
+    /// The size of the hot streams' iceoryx2 services ([`crate::launch::spec::shm_peers`]).
     shm_peers: usize,
 }
 
@@ -261,7 +263,7 @@ impl Prepared {
         let socket = std::env::temp_dir().join(format!("fleet-{namespace}.sock"));
         let agents = local.len().div_ceil(options.robots_per_agent.max(1));
         Ok(Prepared {
-            shm_peers: crate::spec::shm_peers(agents),
+            shm_peers: crate::launch::spec::shm_peers(agents),
             scenario,
             namespace,
             dir,
@@ -644,6 +646,107 @@ async fn wind_down(
     Ok(())
 }
 
+/// The tap of `--record` and `--foxglove`, running until its token is cancelled (none
+/// without either); with `--wait-for-viewer`, once a viewer has subscribed.
+async fn start_tap(
+    bus: &Bus,
+    prepared: &Prepared,
+    options: &LaunchConfig,
+    shutdown: &CancellationToken,
+) -> Result<Option<TapTask>, FleetError> {
+    let tap_options = TapOptions {
+        record: options.record.then(|| prepared.dir.join("run.mcap")),
+        foxglove: options.foxglove,
+        keys: None,
+        scenario: Some(prepared.scenario.clone()),
+    };
+    if !tap_options.any() {
+        return Ok(None);
+    }
+    let tap = Tap::start(bus, &tap_options).await?;
+    if let Some(live) = tap.live()
+        && options.wait_for_viewer
+    {
+        tokio::select! {
+            () = live.viewer() => {}
+            () = shutdown.cancelled() => {}
+        }
+    }
+    let stop = CancellationToken::new();
+    let until = stop.clone();
+    Ok(Some((stop, tokio::spawn(tap.run(until)))))
+}
+
+/// A running tap: its stop token and its task.
+type TapTask = (
+    CancellationToken,
+    tokio::task::JoinHandle<Result<Option<RecordStats>, FleetError>>,
+);
+
+/// Stops the tap and returns what it recorded; a failure becomes a problem of the run.
+async fn stop_tap(tap: Option<TapTask>, problems: &mut Vec<String>) -> Option<RecordStats> {
+    let (stop, task) = tap?;
+    stop.cancel();
+    match task.await {
+        Ok(Ok(stats)) => stats,
+        Ok(Err(e)) => {
+            problems.push(format!("recording: {e}"));
+            None
+        }
+        Err(e) => {
+            problems.push(format!("recording: {e}"));
+            None
+        }
+    }
+}
+
+/// With restarts on: the tokens that keep the lockstep clock waiting for a robot whose agent
+/// died (and for the tracker) while it is restarted. Only the robots whose agents this
+/// launcher restarts: the clock does not wait for an external agent that went away.
+async fn announce_supervised(
+    bus: &Bus,
+    prepared: &Prepared,
+) -> Result<Vec<transport::LivelinessToken>, FleetError> {
+    let mut supervised = Vec::new();
+    if prepared.scenario.run.restart == RestartPolicy::OnFailure {
+        for id in &prepared.local {
+            supervised.push(bus.announce(Role::Supervised, id).await?);
+        }
+        supervised.push(bus.announce(Role::SupervisedTracker, "tracker").await?);
+    }
+    Ok(supervised)
+}
+
+/// Access control's refusals logged while the run goes: the stop token and the task.
+fn watch_refusals() -> (CancellationToken, tokio::task::JoinHandle<()>) {
+    let stop = CancellationToken::new();
+    (
+        stop.clone(),
+        tokio::spawn(transport::access::log_refusals(stop)),
+    )
+}
+
+/// The run's supervisor: its children get the run's common arguments and follow `parent`.
+fn supervisor(
+    prepared: &Prepared,
+    options: &LaunchConfig,
+    parent: String,
+) -> Result<Supervisor, FleetError> {
+    let common = common_args(
+        &prepared.namespace,
+        &prepared.endpoint(),
+        &options.encoding.to_string(),
+        (!options.no_shm).then_some(prepared.shm_peers),
+    );
+    Supervisor::new(
+        &prepared.bin_dir,
+        &prepared.dir.join("logs"),
+        common,
+        parent,
+        prepared.scenario.run.clone(),
+    )
+}
+
 /// Runs `options`' scenario until it ends; `shutdown` is Ctrl-C.
 ///
 /// # Errors
@@ -657,65 +760,18 @@ pub async fn run(
     let started = Instant::now();
     let prepared = Prepared::new(&options)?;
     let bus = Arc::new(open_bus(&prepared, &options).await?);
-    let refusals = prepared.scenario.security.is_some().then(|| {
-        let stop = CancellationToken::new();
-        (
-            stop.clone(),
-            tokio::spawn(transport::access::log_refusals(stop)),
-        )
-    });
+    let refusals = prepared.scenario.security.is_some().then(watch_refusals);
     // The children follow this token: if the launcher dies, even by SIGKILL, they stop.
     let parent = format!("launcher-{}", std::process::id());
     let _parent_token = bus.announce(Role::Client, &parent).await?;
     let mut heard_on = listen(&bus, &prepared.scenario).await?;
     // The tap subscribes before any child starts: it has every message of the run.
-    let tap_options = TapOptions {
-        record: options.record.then(|| prepared.dir.join("run.mcap")),
-        foxglove: options.foxglove,
-        keys: None,
-        scenario: Some(prepared.scenario.clone()),
-    };
-    let recording = if tap_options.any() {
-        let tap = Tap::start(&bus, &tap_options).await?;
-        if let Some(live) = tap.live()
-            && options.wait_for_viewer
-        {
-            tokio::select! {
-                () = live.viewer() => {}
-                () = shutdown.cancelled() => {}
-            }
-        }
-        let stop = CancellationToken::new();
-        let until = stop.clone();
-        Some((stop, tokio::spawn(tap.run(until))))
-    } else {
-        None
-    };
+    let recording = start_tap(&bus, &prepared, &options, &shutdown).await?;
     let ros2 = Ros2View::start(&bus, &prepared.scenario).await?;
-    let common = common_args(
-        &prepared.namespace,
-        &prepared.endpoint(),
-        &options.encoding.to_string(),
-        (!options.no_shm).then_some(prepared.shm_peers),
-    );
-    let mut children = Supervisor::new(
-        &prepared.bin_dir,
-        &prepared.dir.join("logs"),
-        common,
-        parent,
-        prepared.scenario.run.clone(),
-    )?;
+    let mut children = supervisor(&prepared, &options, parent)?;
     // While these are up, the lockstep clock waits for a robot whose agent died: the agent is
     // restarted and goes on from its last state.
-    let mut supervised = Vec::new();
-    if prepared.scenario.run.restart == RestartPolicy::OnFailure {
-        // Only the robots whose agents this launcher restarts: the clock does not wait for
-        // an external agent that went away.
-        for id in &prepared.local {
-            supervised.push(bus.announce(Role::Supervised, id).await?);
-        }
-        supervised.push(bus.announce(Role::SupervisedTracker, "tracker").await?);
-    }
+    let supervised = announce_supervised(&bus, &prepared).await?;
     let mut restarts = Restarts::new(prepared.dir.join("snapshots"), started);
     // Check them all before starting any.
     for b in BINARIES {
@@ -771,23 +827,7 @@ pub async fn run(
     if let Some(view) = ros2 {
         view.stop().await;
     }
-    let recorded = match recording {
-        Some((stop, task)) => {
-            stop.cancel();
-            match task.await {
-                Ok(Ok(stats)) => stats,
-                Ok(Err(e)) => {
-                    problems.push(format!("recording: {e}"));
-                    None
-                }
-                Err(e) => {
-                    problems.push(format!("recording: {e}"));
-                    None
-                }
-            }
-        }
-        None => None,
-    };
+    let recorded = stop_tap(recording, &mut problems).await;
     let mut report = sinks.record.report(
         &options.scenario.display().to_string(),
         &prepared.namespace,

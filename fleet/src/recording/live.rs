@@ -1,11 +1,11 @@
-//! The live view: the scene ([`crate::scene`]) served over the Foxglove WebSocket protocol
+//! The live view: the scene ([`crate::recording::scene`]) served over the Foxglove WebSocket protocol
 //! (`fleet run --foxglove [ADDR]`, `fleet record --foxglove [ADDR]`), by the `foxglove`
 //! crate's server.
 //!
 //! It binds [`DEFAULT_ADDR`] (loopback) unless told another address: open Foxglove, "Open
 //! connection", `ws://127.0.0.1:8765`. The fixed scene topics are advertised as soon as the
 //! server is up; each robot's path topic when its first path comes. A client that connects
-//! late gets the map within [`crate::scene::MAP_EVERY`] fleet seconds and every robot at its
+//! late gets the map within [`crate::recording::scene::MAP_EVERY`] fleet seconds and every robot at its
 //! next state.
 
 use std::collections::HashMap;
@@ -18,7 +18,7 @@ use tokio::sync::Notify;
 use tracing::{info, warn};
 
 use crate::FleetError;
-use crate::scene::{
+use crate::recording::scene::{
     MAP_TOPIC, MOVERS_TOPIC, ROBOTS_TOPIC, SceneMessage, SceneSchema, TF_TOPIC, TRACKS_TOPIC,
 };
 

@@ -1,6 +1,6 @@
 //! The bus tapped: one subscription to every key of a namespace (or the keys asked for) that
-//! feeds a recording ([`crate::mcap_record`]) and the live view ([`crate::live`]), through the
-//! scene ([`crate::scene`]).
+//! feeds a recording ([`crate::recording::mcap`]) and the live view ([`crate::recording::live`]), through the
+//! scene ([`crate::recording::scene`]).
 //!
 //! `fleet run --record/--foxglove` starts a tap before any child, so it hears every message of
 //! the run; `fleet record` starts one on a live fleet.
@@ -15,9 +15,9 @@ use tracing::info;
 use transport::{Bus, RawInbox, RawSample};
 
 use crate::FleetError;
-use crate::live::LiveView;
-use crate::mcap_record::{CHUNK_WALL, RecordStats, Recorder, nanos};
-use crate::scene::{Scene, SceneMessage};
+use crate::recording::live::LiveView;
+use crate::recording::mcap::{CHUNK_WALL, RecordStats, Recorder, nanos};
+use crate::recording::scene::{Scene, SceneMessage};
 
 /// Samples waiting for the tap before it drops and counts them.
 const BACKLOG: usize = 1 << 16;

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use proto::Scenario;
 use proto::msg::Plan;
 
-use crate::record::{Initial, InitialPath};
+use crate::record::report::{Initial, InitialPath};
 
 /// Lowers `map[id]` to `d`.
 pub(crate) fn min_into(map: &mut BTreeMap<String, f64>, id: &str, d: f64) {

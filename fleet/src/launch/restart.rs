@@ -1,5 +1,6 @@
 //! Restarts in the middle of a run: what the launcher keeps so that a restarted child goes on
-//! where the fleet is, and what each restart leaves in the report.
+//! where the fleet is. What each restart leaves in the report is
+//! [`crate::record::report::Restart`].
 //!
 //! [`Latest`] follows the events of the run (the latest tick, every robot's latest state and
 //! path) and the tracks; at a restart it becomes a [`Snapshot`] file that the simulator or an
@@ -13,25 +14,9 @@ use proto::msg::{
     Clock, Odometry, PROTOCOL_VERSION, Plan, RobotState, TrackBatch, VelocityCommand,
 };
 use proto::snapshot::Snapshot;
-use serde::Serialize;
 
 use crate::FleetError;
-use crate::sink::Event;
-
-/// A restart, as `report.json` lists it.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Restart {
-    /// The child.
-    pub child: String,
-    /// Which restart of it (1 for the first).
-    pub attempt: u32,
-    /// Fleet time of the run when it died (seconds since the first tick).
-    pub stamp: f64,
-    /// Wall seconds since the run began.
-    pub wall_time: f64,
-    /// How it exited.
-    pub reason: String,
-}
+use crate::record::sink::Event;
 
 /// What the fleet looks like now, as far as the launcher heard.
 #[derive(Debug, Default)]

@@ -15,7 +15,7 @@
 //! writes the summary and the indexes. Samples that are not messages of a known topic are
 //! counted and left out: the recording decodes completely.
 //!
-//! Beside the bus channels, a recording has the scene channels of [`crate::scene`]
+//! Beside the bus channels, a recording has the scene channels of [`crate::recording::scene`]
 //! (`/scene/*`, `/robots/<id>/path`, `/tf`) in Foxglove's well-known protobuf schemas, so that
 //! the run shows in Foxglove's 3D panel as it is.
 
@@ -31,7 +31,7 @@ use tracing::warn;
 use transport::RawSample;
 
 use crate::FleetError;
-use crate::scene::{SceneMessage, SceneSchema};
+use crate::recording::scene::{SceneMessage, SceneSchema};
 
 /// The longest a chunk stays open (wall time).
 pub const CHUNK_WALL: Duration = Duration::from_secs(1);

@@ -18,8 +18,8 @@ use tracing::{debug, warn};
 use proto::settings::{RestartPolicy, RunSettings};
 
 use crate::FleetError;
-use crate::record::Ending;
-use crate::spec::ChildSpec;
+use crate::launch::spec::ChildSpec;
+use crate::record::report::Ending;
 
 /// A child that exited, and how.
 #[derive(Debug)]

@@ -26,7 +26,8 @@
 
 use std::fmt::Write as _;
 
-use map::world::{Placement, point_segment_distance};
+use map::shape::point_segment_distance;
+use map::world::Placement;
 use map::{CollisionWorld, ObstacleShape, Vector};
 use rand::{Rng, RngExt, SeedableRng};
 
@@ -129,16 +130,34 @@ fn point(p: Vector) -> String {
 pub fn random(seed: u64, params: &RandomParams) -> String {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let size = params.size;
-    let (min, max) = (Vector::ZERO, Vector::splat(size));
     let mut toml = format!(
         "description = \"random episode, seed {seed}\"\n\n[world]\nbounds = [0.0, 0.0, {size:.1}, {size:.1}]\n"
     );
-    // Static obstacles, apart from each other.
+    let shapes = random_statics(&mut rng, params, &mut toml);
+    let robots = random_robots(&mut rng, params, &shapes);
+    toml.push_str(&robots.toml);
+    random_movers(&mut rng, params, &shapes, &robots, &mut toml);
+    // Three times the longest trip at the slowest speed, and at least 8 minutes.
+    let limit = (3.0 * size * std::f64::consts::SQRT_2 / params.robot_speed.0).max(480.0);
+    let _ = write!(
+        toml,
+        "\n[sensors]\nrate_hz = 10.0\nnoise_std = 0.1\nseed = {seed}\n\n[clock]\nmode = \"lockstep\"\nstep = 0.1\n\n[run]\ntime_limit = {limit:.1}\n"
+    );
+    toml
+}
+
+/// The static obstacles of a random episode, apart from each other, written to `toml`.
+fn random_statics(
+    rng: &mut rand_pcg::Pcg64,
+    params: &RandomParams,
+    toml: &mut String,
+) -> Vec<ObstacleShape> {
+    let size = params.size;
     let mut shapes: Vec<ObstacleShape> = Vec::new();
     let mut discs: Vec<(Vector, f64)> = Vec::new();
-    for _ in 0..count(&mut rng, params.obstacles) {
+    for _ in 0..count(rng, params.obstacles) {
         for _ in 0..TRIES {
-            let r = uniform(&mut rng, params.obstacle_radius);
+            let r = uniform(rng, params.obstacle_radius);
             let c = Vector::new(
                 rng.random_range(r + 10.0..size - r - 10.0),
                 rng.random_range(r + 10.0..size - r - 10.0),
@@ -182,16 +201,35 @@ pub fn random(seed: u64, params: &RandomParams) -> String {
             break;
         }
     }
-    // Robots.
-    let n_robots = count(&mut rng, params.robots).max(1);
+    shapes
+}
+
+/// The robots of a random episode: their TOML, their starts and goals with their radii, the
+/// slowest speed.
+struct RandomRobots {
+    toml: String,
+    ends: Vec<(Vector, f64)>,
+    slowest: f64,
+    placed: usize,
+}
+
+/// Robots on free start–goal pairs of a random episode, apart from each other's ends.
+fn random_robots(
+    rng: &mut rand_pcg::Pcg64,
+    params: &RandomParams,
+    shapes: &[ObstacleShape],
+) -> RandomRobots {
+    let size = params.size;
+    let (min, max) = (Vector::ZERO, Vector::splat(size));
+    let n_robots = count(rng, params.robots).max(1);
     let mut ends: Vec<(Vector, f64)> = Vec::new();
     let mut robots = String::new();
     let mut slowest = f64::INFINITY;
     let mut placed = 0;
     for i in 0..n_robots {
-        let radius = uniform(&mut rng, params.robot_radius);
-        let speed = uniform(&mut rng, params.robot_speed);
-        let world = CollisionWorld::new(min, max, shapes.clone(), radius + CLEARANCE + 1.0);
+        let radius = uniform(rng, params.robot_radius);
+        let speed = uniform(rng, params.robot_speed);
+        let world = CollisionWorld::new(min, max, shapes.to_vec(), radius + CLEARANCE + 1.0);
         let free = |rng: &mut rand_pcg::Pcg64, ends: &[(Vector, f64)]| {
             (0..TRIES).find_map(|_| {
                 let p = Vector::new(rng.random_range(0.0..size), rng.random_range(0.0..size));
@@ -202,8 +240,8 @@ pub fn random(seed: u64, params: &RandomParams) -> String {
             })
         };
         let Some((start, goal)) = (0..TRIES).find_map(|_| {
-            let s = free(&mut rng, &ends)?;
-            let g = free(&mut rng, &ends)?;
+            let s = free(rng, &ends)?;
+            let g = free(rng, &ends)?;
             ((g - s).length() >= params.min_trip).then_some((s, g))
         }) else {
             continue;
@@ -220,13 +258,36 @@ pub fn random(seed: u64, params: &RandomParams) -> String {
             point(goal)
         );
     }
-    toml.push_str(&robots);
-    // Movers, off the statics and away from every start and goal.
-    if placed > 0 {
-        for k in 0..count(&mut rng, params.movers) {
+    RandomRobots {
+        toml: robots,
+        ends,
+        slowest,
+        placed,
+    }
+}
+
+/// The movers of a random episode, off the statics and away from every start and goal,
+/// written to `toml`.
+fn random_movers(
+    rng: &mut rand_pcg::Pcg64,
+    params: &RandomParams,
+    shapes: &[ObstacleShape],
+    robots: &RandomRobots,
+    toml: &mut String,
+) {
+    let size = params.size;
+    let (min, max) = (Vector::ZERO, Vector::splat(size));
+    let RandomRobots {
+        ends,
+        slowest,
+        placed,
+        ..
+    } = robots;
+    if *placed > 0 {
+        for k in 0..count(rng, params.movers) {
             for _ in 0..TRIES {
-                let radius = uniform(&mut rng, params.mover_radius);
-                let world = CollisionWorld::new(min, max, shapes.clone(), radius + 1.0);
+                let radius = uniform(rng, params.mover_radius);
+                let world = CollisionWorld::new(min, max, shapes.to_vec(), radius + 1.0);
                 let a = Vector::new(rng.random_range(0.0..size), rng.random_range(0.0..size));
                 let b = Vector::new(rng.random_range(0.0..size), rng.random_range(0.0..size));
                 if (b - a).length() < 30.0 || !world.segment_free(a, b) {
@@ -238,7 +299,7 @@ pub fn random(seed: u64, params: &RandomParams) -> String {
                 if near_end {
                     continue;
                 }
-                let speed = slowest * uniform(&mut rng, params.mover_speed);
+                let speed = *slowest * uniform(rng, params.mover_speed);
                 let _ = write!(
                     toml,
                     "\n[[moving]]\nid = \"M{}\"\nradius = {radius:.3}\npath = [{}, {}]\nspeed = {speed:.3}\n",
@@ -250,13 +311,6 @@ pub fn random(seed: u64, params: &RandomParams) -> String {
             }
         }
     }
-    // Three times the longest trip at the slowest speed, and at least 8 minutes.
-    let limit = (3.0 * size * std::f64::consts::SQRT_2 / params.robot_speed.0).max(480.0);
-    let _ = write!(
-        toml,
-        "\n[sensors]\nrate_hz = 10.0\nnoise_std = 0.1\nseed = {seed}\n\n[clock]\nmode = \"lockstep\"\nstep = 0.1\n\n[run]\ntime_limit = {limit:.1}\n"
-    );
-    toml
 }
 
 /// `n` robots on a circle of radius max(80, 1.8·n), each going to the opposite point.

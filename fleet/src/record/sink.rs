@@ -1,7 +1,7 @@
 //! What a run hears, and where it goes: [`Event`]s from the bus, handed to every
 //! [`EventSink`] of the run.
 //!
-//! The run's own record ([`crate::record::RunRecord`], which becomes `report.json` and
+//! The run's own record ([`crate::record::run_record::RunRecord`], which becomes `report.json` and
 //! `run.svg`) is one sink; `trajectory.csv` ([`TrajectoryCsv`]) is another; a recording sink
 //! is one more implementation. A sink gets the events the run accepted (a robot state of a
 //! robot of the scenario, newer than that robot's last), in the order they came, and is
@@ -16,7 +16,7 @@ use map::motion::Twist;
 use proto::msg::{Clock, GroundTruth, Odometry, Plan, RobotMode, RobotState};
 
 use crate::FleetError;
-use crate::record::Report;
+use crate::record::report::Report;
 
 /// One thing the run heard on the bus.
 #[derive(Clone, Debug)]

@@ -1,0 +1,219 @@
+//! `fleet bench`: restarts, record and nav.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::Subcommand;
+use fleet::Ending;
+
+#[derive(Subcommand)]
+pub(crate) enum BenchCommand {
+    /// Kill each kind of child (planner, tracker, simulator, an agent) with SIGKILL at a
+    /// seeded moment of an N-robot run, one run per victim, and tabulate how the runs end.
+    Restarts(RestartsArgs),
+    /// What --record costs: an N-robot lanes run without and with recording, in turns.
+    Record(BenchRecordArgs),
+    /// The navigation benchmark: seeded random episodes, circles and doorway swaps; success
+    /// rate, contacts by kind, arrival time over straight-line time, driven over planned
+    /// length, smallest clearance, wall over fleet time.
+    Nav(NavArgs),
+}
+
+#[derive(clap::Args)]
+pub(crate) struct NavArgs {
+    /// Random episodes (seeds --seed, --seed + 1, ...).
+    #[arg(long, default_value_t = 20)]
+    episodes: usize,
+    /// The first episode's seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Circles of these many robots (comma-separated; 0 for none).
+    #[arg(long, value_delimiter = ',', default_value = "8,16")]
+    circles: Vec<usize>,
+    /// Doorway swaps of these many robots a side (comma-separated; 0 for none).
+    #[arg(long, value_delimiter = ',', default_value = "4")]
+    doorways: Vec<usize>,
+    /// Scale episodes of these many robots: a square of side 64 sqrt(N), 0.6 N static
+    /// obstacles, N/10 movers (comma-separated; 0 for none).
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    scale: Vec<usize>,
+    /// Robots per agent process.
+    #[arg(long, default_value_t = 8)]
+    robots_per_agent: usize,
+    /// Maps made by robots (map_server YAML, repeatable): one episode each of --robots robots
+    /// (radius 0.3, clearance 0.2, 1 m/s) on random connected pairs, seed --seed.
+    #[arg(long)]
+    map: Vec<PathBuf>,
+    /// Robots of each --map episode.
+    #[arg(long, default_value_t = 8)]
+    robots: usize,
+    /// Let the random episodes' movers drive over starts and goals (by default their paths
+    /// keep d_c from them): a robot that has arrived must step aside.
+    #[arg(long)]
+    movers_over_goals: bool,
+    /// Print the summary and every run as JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Where the scenarios and runs go.
+    #[arg(long, default_value = "runs/bench-nav")]
+    out: PathBuf,
+}
+
+pub(crate) fn nav(args: NavArgs) -> Result<ExitCode> {
+    let options = fleet::bench::NavOptions {
+        episodes: args.episodes,
+        seed: args.seed,
+        random: fleet::bench::generate::RandomParams {
+            mover_gap: if args.movers_over_goals {
+                0.0
+            } else {
+                fleet::bench::generate::RandomParams::default().mover_gap
+            },
+            ..fleet::bench::generate::RandomParams::default()
+        },
+        circles: args.circles.into_iter().filter(|n| *n > 0).collect(),
+        doorways: args.doorways.into_iter().filter(|n| *n > 0).collect(),
+        scale: args.scale.into_iter().filter(|n| *n > 0).collect(),
+        per_agent: args.robots_per_agent.max(1),
+        maps: args.map.clone(),
+        map_params: fleet::bench::generate::MapParams {
+            robots: args.robots,
+            ..fleet::bench::generate::MapParams::default()
+        },
+        out: args.out.clone(),
+    };
+    let total = options.episodes
+        + options.circles.len()
+        + options.doorways.len()
+        + options.scale.len()
+        + options.maps.len();
+    let runtime = cli::runtime()?;
+    let mut done = 0;
+    let runs = runtime.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        fleet::bench::navigation(&options, &shutdown, |r| {
+            done += 1;
+            eprintln!(
+                "[{done}/{total}] {}: {:?}, {}/{} arrived, contacts {}/{}/{}, {:.1} s fleet, {:.1} s wall",
+                r.scenario,
+                r.ending,
+                r.arrived,
+                r.robots,
+                r.static_contacts,
+                r.mover_contacts,
+                r.robot_contacts,
+                r.fleet_time,
+                r.wall_time
+            );
+        })
+        .await
+    })?;
+    let summary = fleet::bench::nav_summary(&runs);
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({ "summary": summary, "runs": runs }))?
+        );
+    } else {
+        println!("runs in {}", args.out.display());
+        print!("{}", fleet::bench::nav_table(&summary));
+    }
+    let clean = runs.iter().all(|r| {
+        r.arrived == r.robots
+            && r.limits_kept == r.robots
+            && r.static_contacts + r.mover_contacts + r.robot_contacts == 0
+            && r.grid_touches.unwrap_or(0) == 0
+    });
+    Ok(if clean {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+#[derive(clap::Args)]
+pub(crate) struct BenchRecordArgs {
+    /// Robots in the generated lanes scenario.
+    #[arg(long, default_value_t = 100)]
+    robots: usize,
+    /// Robots per agent process.
+    #[arg(long, default_value_t = 10)]
+    robots_per_agent: usize,
+    /// Runs of each kind.
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Where the runs go.
+    #[arg(long, default_value = "runs/bench-record")]
+    out: PathBuf,
+}
+
+pub(crate) fn record(args: BenchRecordArgs) -> Result<ExitCode> {
+    let runtime = cli::runtime()?;
+    let rows = runtime.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        fleet::bench::recording(
+            args.robots.max(1),
+            args.robots_per_agent.max(1),
+            args.runs.max(1),
+            &args.out,
+            &shutdown,
+        )
+        .await
+    })?;
+    println!(
+        "{} robots, {} per agent; runs in {}",
+        args.robots,
+        args.robots_per_agent,
+        args.out.display()
+    );
+    print!("{}", fleet::bench::record_table(&rows));
+    Ok(ExitCode::SUCCESS)
+}
+
+#[derive(clap::Args)]
+pub(crate) struct RestartsArgs {
+    /// Robots in the generated lanes scenario.
+    #[arg(long, default_value_t = 24)]
+    robots: usize,
+    /// Robots per agent process.
+    #[arg(long, default_value_t = 4)]
+    robots_per_agent: usize,
+    /// Seed of the kill moments and of the agent killed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Where the runs go.
+    #[arg(long, default_value = "runs/bench-restarts")]
+    out: PathBuf,
+}
+
+pub(crate) fn restarts(args: RestartsArgs) -> Result<ExitCode> {
+    let runtime = cli::runtime()?;
+    let rows = runtime.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        fleet::bench::restarts(
+            args.robots.max(1),
+            args.robots_per_agent.max(1),
+            args.seed,
+            &args.out,
+            &shutdown,
+        )
+        .await
+    })?;
+    println!(
+        "{} robots, {} per agent, seed {}; runs in {}",
+        args.robots,
+        args.robots_per_agent,
+        args.seed,
+        args.out.display()
+    );
+    print!("{}", fleet::bench::table(&rows));
+    let all_good = rows
+        .iter()
+        .all(|r| r.ending == Ending::Completed && r.arrived.0 == r.arrived.1 && r.contacts == 0);
+    Ok(if all_good {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
