@@ -6,9 +6,12 @@
 #   scripts/compare-behaviour.sh OLD_BIN_DIR NEW_BIN_DIR [OUT_DIR]
 #
 # Each BIN_DIR holds the release binaries of one build (fleet, planner, robot-agent, ...).
-# paper-dynamic and blocked-corridor must give byte-identical trajectories. crossing-8's lines
-# come from 8 agent processes in arrival order and the run stops at the last arrival, so its
-# file is compared sorted by (stamp, robot) and cut before the last arrival.
+# A trajectory line's pose and velocity come from the simulator's odometry, and must be the
+# same; its last column is the mode the robot's agent last reported when the odometry came,
+# which races with it, so modes are left out. Lines come from the agent processes in arrival
+# order and the run stops at the last arrival, so each file is compared sorted by
+# (stamp, robot) and cut before the last arrival. report.json must be the same but for its
+# wall time and namespace.
 set -euo pipefail
 old=$1; new=$2; out=${3:-$(mktemp -d)}
 cd "$(dirname "$0")/.."
@@ -61,16 +64,19 @@ for s in ["paper-dynamic", "crossing-8", "blocked-corridor", "warehouse-8"]:
     def load(d):
         rep = json.load(open(f"{d}/{s}/report.json"))
         end = max(r["time"] for r in rep["robots"])
+        for k in ("wall_time", "namespace"):
+            rep.pop(k, None)
         lines = open(f"{d}/{s}/trajectory.csv").read().splitlines()
-        keep = [l for l in lines[1:] if float(l.split(",")[0]) < end - 1e-9]
+        keep = [l.rsplit(",", 1)[0] for l in lines[1:] if float(l.split(",")[0]) < end - 1e-9]
         keep.sort(key=lambda l: (float(l.split(",")[0]), l.split(",")[1]))
-        return lines, keep, end
-    la, ka, ea = load(a)
-    lb, kb, eb = load(b)
+        return lines, keep, end, rep
+    la, ka, ea, ra = load(a)
+    lb, kb, eb, rb = load(b)
     same = ka == kb and ea == eb and la[0] == lb[0]
-    ok &= same
+    ok &= same and ra == rb
     verdict = "identical" if la == lb else ("same states before the last arrival" if same else "DIFFERENT")
-    print(f"{s}: {verdict} ({len(ka)} states, last arrival {ea})")
+    report = "report.json the same" if ra == rb else "report.json DIFFERENT"
+    print(f"{s}: {verdict} ({len(ka)} states, last arrival {ea}), {report}")
 for e in ["env1", "env2", "env3"]:
     same = open(f"{a}/plan-{e}.jsonl").read() == open(f"{b}/plan-{e}.jsonl").read()
     ok &= same
