@@ -7,7 +7,7 @@
 #
 # Each BIN_DIR holds the release binaries of one build (fleet, planner, robot-agent, ...).
 # A trajectory line's pose and velocity come from the simulator's odometry, and must be the
-# same; its last column is the robot's mode, which builds before 833e8fe took from whichever
+# same; its last column is the robot's mode, which builds before 966a159 took from whichever
 # state had reached the launcher first (a race), so modes are left out. Lines come from the agent processes in arrival
 # order and the run stops at the last arrival, so each file is compared sorted by
 # (stamp, robot) and cut before the last arrival. report.json must be the same but for its
