@@ -6,7 +6,7 @@ use std::path::Path;
 
 use tokio_util::sync::CancellationToken;
 
-use crate::bench::restarts::lanes;
+use crate::bench::restarts::write_lanes;
 use crate::launch::run::{LaunchConfig, run};
 use crate::{Ending, FleetError};
 
@@ -39,9 +39,7 @@ pub async fn recording(
     out: &Path,
     shutdown: &CancellationToken,
 ) -> Result<Vec<RecordRow>, FleetError> {
-    std::fs::create_dir_all(out).map_err(|e| FleetError::io(out, e))?;
-    let scenario = out.join(format!("lanes-{n}.toml"));
-    std::fs::write(&scenario, lanes(n)).map_err(|e| FleetError::io(&scenario, e))?;
+    let scenario = write_lanes(out, n)?;
     let mut rows = Vec::new();
     for k in 0..runs * 2 {
         if shutdown.is_cancelled() {

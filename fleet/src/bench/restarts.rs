@@ -130,6 +130,14 @@ async fn kill_when(dir: PathBuf, victim: String, lines: usize, done: Cancellatio
     }
 }
 
+/// Writes the lanes scenario of `n` robots to `out/lanes-N.toml` (making `out`).
+pub(crate) fn write_lanes(out: &Path, n: usize) -> Result<PathBuf, FleetError> {
+    std::fs::create_dir_all(out).map_err(|e| FleetError::io(out, e))?;
+    let scenario = out.join(format!("lanes-{n}.toml"));
+    std::fs::write(&scenario, lanes(n)).map_err(|e| FleetError::io(&scenario, e))?;
+    Ok(scenario)
+}
+
 /// Runs the bench: a run nobody kills, then one per kind of child (the planner, the tracker,
 /// the simulator, and one agent drawn by `seed`), each killed after a seeded number of
 /// trajectory lines; the runs go into `out`.
@@ -143,9 +151,7 @@ pub async fn restarts(
     out: &Path,
     shutdown: &CancellationToken,
 ) -> Result<Vec<Row>, FleetError> {
-    std::fs::create_dir_all(out).map_err(|e| FleetError::io(out, e))?;
-    let scenario = out.join(format!("lanes-{n}.toml"));
-    std::fs::write(&scenario, lanes(n)).map_err(|e| FleetError::io(&scenario, e))?;
+    let scenario = write_lanes(out, n)?;
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let all = victims(n, per_agent);
     let agents = &all[3..];
