@@ -426,11 +426,29 @@ impl Driver {
         }
         self.target = best.1;
         let reach = (self.speed * 0.5).max(self.settings.arrive_tolerance);
+        // The first key point not yet passed: the end of the nearest segment, or the next
+        // one when the robot is at that end already.
+        let ahead = if best.2 >= 1.0 {
+            (best.1 + 1).min(last)
+        } else {
+            best.1
+        };
         while self.target < last
             && (best.2 >= 1.0 || (self.path[self.target] - self.position).length() <= reach)
         {
             self.target += 1;
             best.2 = 0.0;
+        }
+        // Looking ahead cuts the path's corners; where a cut comes closer to a wall than the
+        // robot is (a narrow passage), it aims at the farthest key point it sees without
+        // coming closer, as the path itself keeps.
+        let level = self.level();
+        while self.target > ahead
+            && !self
+                .map
+                .segment_clear(self.position, self.path[self.target], level)
+        {
+            self.target -= 1;
         }
     }
 
@@ -1688,5 +1706,40 @@ speed = 2.0
         }
         assert!(d.arrived(), "still at {:?} after {t:.1} s", d.position());
         assert!(closest > 0.0, "touched the standing robot: {closest}");
+    }
+
+    #[test]
+    fn by_a_wall_it_aims_at_the_key_point_it_sees_not_across_the_walls_end() {
+        // A wall above (its lower edge at y = 10.33, its end at x = 10.3) and a robot of
+        // radius 0.3 beneath it at (10.25, 10), 0.03 from it. The path runs on under the wall
+        // and rises after its end: the key point at (10.72, 10.1) is within the look-ahead,
+        // but the straight line to it passes under the wall's end closer than 0.03.
+        let text = "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[8.0, 10.33], [10.3, 10.33], [10.3, 12.0], [8.0, 12.0]]\n\
+             [[robots]]\nid = \"r\"\nstart = [10.25, 10.0]\ngoal = [12.0, 10.6]\nspeed = 1.0\nradius = 0.3\nclearance = 0.2\n";
+        let s = Scenario::from_toml(text, "wall.toml").expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        let path = [[10.25, 10.0], [10.5, 10.0], [10.72, 10.1], [12.0, 10.6]];
+        d.set_path(&path, Some(0.03));
+        assert!(d.map.segment_free(d.position, to_vector(path[2])));
+        assert!(
+            !d.map
+                .segment_clear(d.position, to_vector(path[2]), d.level())
+        );
+        assert_eq!(d.target, 1, "aims at the key point it sees");
+        // In the open the same path is looked along as before, past both (this robot's
+        // look-ahead is 1.0).
+        let (_, mut open) = open();
+        open.set_path(
+            &[[10.0, 50.0], [10.25, 50.0], [10.47, 50.1], [12.0, 50.6]],
+            None,
+        );
+        assert_eq!(open.target, 3);
+        let mut t = 0.0;
+        while !d.arrived() && t < 30.0 {
+            simulate_tick(&mut d, t, 0.1, &peers(Vec::new()), true);
+            t += 0.1;
+        }
+        assert!(d.arrived(), "still at {:?} after {t:.1} s", d.position());
     }
 }

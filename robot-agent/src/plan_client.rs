@@ -133,10 +133,15 @@ pub enum Around {
     Besides(Vec<Obstacle>),
 }
 
+/// How far outside an arrived robot's disc in a replan the robot's own disc stays.
+const START_ROOM: f64 = 0.05;
+
 /// The static map plus a disc around each mover near the robot and around each robot that has
 /// arrived near it (`arrived`: it stays, and makes no way), so that a new path goes round what
 /// blocks it. A mover's disc is its radius and half of d_c, an arrived robot's its radius and
-/// the gap ORCA keeps from it ([`Driver::standing_gap`] and the robot's tracking error). Discs that would swallow the robot's position or goal are left out.
+/// the gap ORCA keeps from it ([`Driver::standing_gap`] and the robot's tracking error),
+/// shrunk when the robot is closer (never below its body). Discs that would swallow the
+/// robot's position or goal are left out.
 /// With a `[map]` (thousands of cell rectangles) only the discs travel, beside the service's
 /// map; otherwise the scenario's obstacles travel with them.
 pub fn replan_obstacles(
@@ -157,13 +162,22 @@ pub fn replan_obstacles(
     // only when the robot or its goal is inside it.
     let discs = movers
         .iter()
-        .map(|m| (m, m.radius + d_c * 0.5, 0.5))
-        .chain(arrived.iter().map(|m| (m, m.radius + gap, 0.0)));
-    for (m, radius, spare) in discs {
+        .map(|m| (m, m.radius + d_c * 0.5, 0.5, false))
+        .chain(arrived.iter().map(|m| (m, m.radius + gap, 0.0, true)));
+    for (m, radius, spare, standing) in discs {
+        let from_robot = (m.position - driver.position()).length();
+        // The robot stands at the edge of the gap ORCA keeps (a hair inside or outside it):
+        // an arrived robot's disc shrinks to leave the robot outside it, down to its body.
+        let radius = if standing {
+            radius.min(from_robot - driver.radius() - START_ROOM)
+        } else {
+            radius
+        };
         let keep_clear = radius + driver.radius() + spare;
-        if (m.position - driver.position()).length() <= keep_clear
+        if (standing && radius < m.radius)
+            || from_robot <= keep_clear
             || (m.position - driver.goal()).length() <= keep_clear
-            || (m.position - driver.position()).length() > scenario.morphin.window_radius * 2.0
+            || from_robot > scenario.morphin.window_radius * 2.0
         {
             continue;
         }
@@ -223,6 +237,37 @@ mod tests {
                     radius: 0.5 + driver.standing_gap() + driver.tracking_error(0.1),
                 }
             ])
+        );
+    }
+
+    #[test]
+    fn an_arrived_robot_at_the_edge_of_the_gap_shrinks_to_leave_the_robot_outside() {
+        let scenario = Scenario::from_toml(
+            "[world]\nbounds = [0.0, 0.0, 200.0, 200.0]\n\
+             [[robots]]\nid = \"r1\"\nstart = [10.0, 10.0]\ngoal = [100.0, 10.0]\nradius = 0.3\n",
+            "t.toml",
+        )
+        .expect("valid");
+        let driver = Driver::new(&scenario.robots[0], &scenario, DriverSettings::default());
+        let full = 0.3 + driver.standing_gap() + driver.tracking_error(0.1);
+        let standing = |x: f64| Mover {
+            position: Vector::new(x, 10.0),
+            velocity: Vector::ZERO,
+            radius: 0.3,
+        };
+        // Where ORCA leaves it, a hair inside the gap; and one closer than two bodies and the
+        // room, which the replan cannot leave the robot outside of.
+        let edge = 10.0 + full + 0.3 - 1e-3;
+        let arrived = [standing(edge), standing(10.0 + 0.6 + START_ROOM * 0.5)];
+        let Around::Instead(obstacles) = replan_obstacles(&scenario, &driver, &[], &arrived) else {
+            panic!("no map");
+        };
+        assert_eq!(
+            obstacles,
+            vec![Obstacle::Circle {
+                center: [edge, 10.0],
+                radius: edge - 10.0 - 0.3 - START_ROOM,
+            }]
         );
     }
 
