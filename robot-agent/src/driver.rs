@@ -4,7 +4,9 @@
 //! robots, at the tick's time) and whether its input is fresh, and drives one step:
 //!
 //! 1. Rejoin: the target is the next key point of the global path *ahead* of the robot (the
-//!    end of the nearest path segment not yet passed), never one behind it.
+//!    end of the nearest path segment not yet passed), never one behind it; key points
+//!    within half a second's travel are looked past, but not across a wall's end: the target
+//!    is one the robot sees without coming closer to a static obstacle than it is.
 //! 2. Stale input (no fresh tracks): the robot stops, and resumes when the input is fresh.
 //! 3. Early warning ([`assess`]): movers in the rolling window; the robot keeps to its path.
 //! 4. Obstacle avoidance: a collision is predicted within d_c, so
