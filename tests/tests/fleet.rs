@@ -201,7 +201,8 @@ time_limit = {time_limit}
 fn without_the_simulator_the_fleet_drives_a_live_base_on_live_tracks_in_real_time() {
     let dir = TempDir::new("fleet-live");
     let ns = unique_namespace("live");
-    let scenario = live_scenario(&dir, 120.0);
+    // The shipped scenario of docs/live-robots.md.
+    let scenario = tests::workspace_root().join("scenarios/live-robot.toml");
     // A live source (the circle example, JSON, UNIX-time stamps) and a live base (the unicycle
     // example: JSON odometry, the robot's limits and a watchdog) on a listener of their own
     // network, which the launcher joins with --connect.

@@ -483,3 +483,68 @@ fn a_tracker_fed_a_replay_of_recorded_detections_gives_the_recorded_tracks() {
     );
     assert!(b.iter().any(|(_, t)| !t.is_empty()), "tracks to compare");
 }
+
+#[test]
+fn a_looped_replay_plays_the_recording_again_until_interrupted() {
+    let dir = TempDir::new("rec-loop");
+    let out = dir.0.join("run");
+    let ns = unique_namespace("recloop");
+    run_ok("scenarios/paper-dynamic.toml", &out, &ns, &["--record"]);
+    let ns2 = unique_namespace("recloop2");
+    let socket = dir.endpoint("replay");
+    let mut replay = Command::new(binary("fleet", "fleet"));
+    replay
+        .arg("replay")
+        .arg(out.join("run.mcap"))
+        .args([
+            "--namespace",
+            &ns2,
+            "--listen",
+            &socket,
+            "--rate",
+            "4",
+            "--loop",
+        ])
+        .args(["--keys", &format!("fleet/{ns}/clock"), "--wait", "60"]);
+    let mut replay = Child::spawn(replay);
+    let until = Instant::now() + DEADLINE;
+    while !dir.0.join("replay.sock").exists() {
+        assert!(Instant::now() < until, "the replay does not listen");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    rt.block_on(async {
+        let mut config = transport::TransportConfig::new(&ns2);
+        config.connect = vec![socket.clone()];
+        config.mode = Some(transport::ZenohMode::Client);
+        config.shm = false;
+        let bus = transport::Bus::open(config, proto::keys::Role::Client)
+            .await
+            .expect("bus");
+        let mut clock = bus
+            .subscribe::<proto::msg::Clock>(&bus.keys().clock(), 4096)
+            .await
+            .expect("clock");
+        // The replay waits for this subscriber; looped, the first tick comes again after the
+        // last one.
+        let until = tokio::time::Instant::now() + DEADLINE;
+        let mut last: Option<u64> = None;
+        loop {
+            match tokio::time::timeout_at(until, clock.recv()).await {
+                Ok(Some(transport::Incoming::Message { message, .. })) => {
+                    if last.is_some_and(|l| message.tick < l) {
+                        break;
+                    }
+                    last = Some(message.tick);
+                }
+                Ok(Some(_)) => {}
+                _ => panic!("no second round in time (last tick {last:?})"),
+            }
+        }
+        bus.close().await;
+    });
+    assert!(
+        replay.interrupt(DEADLINE).is_some(),
+        "the looped replay stops on Ctrl-C"
+    );
+}

@@ -237,6 +237,62 @@ fn a_ros2_robot_speaking_only_rmw_zenoh_is_driven_to_its_goal() {
     }
 }
 
+/// The page's "Try it" as written but for the endpoint (a unix socket for the port): the
+/// shipped `scenarios/ros2-robot.toml`, the launcher as the router listening for the robot
+/// and the live source, which connect to it.
+#[test]
+#[ignore = "needs FLEET_PYTHON with eclipse-zenoh and rosbags; .ci/run installs them"]
+fn the_pages_try_it_drives_the_shipped_ros2_scenario() {
+    let dir = TempDir::new("ros2-try");
+    let ns = unique_namespace("ros2try");
+    let scenario = workspace_root().join("scenarios/ros2-robot.toml");
+    let socket = dir.0.join("fleet.sock");
+    let endpoint = format!("unixsock-stream/{}", socket.display());
+    let out = dir.0.join("run");
+    let mut fleet = start(
+        scenario.to_str().expect("utf-8"),
+        &out,
+        &ns,
+        &["--no-sim", "--listen", &endpoint],
+    );
+    // The others connect once the launcher listens.
+    let until = std::time::Instant::now() + DEADLINE;
+    while !socket.exists() {
+        assert!(
+            std::time::Instant::now() < until,
+            "the launcher never listened"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let mut source = Command::new(tests::example("obstacle-tracker", "circle_obstacle"));
+    source
+        .args(["--namespace", &ns, "--connect", &endpoint])
+        .args(["--center", "150,150", "--radius", "10", "--source", "lidar"]);
+    let _source = Child::spawn(source);
+    let summary = dir.0.join("robot.json");
+    let mut robot = Command::new(python());
+    robot
+        .arg(script("ros2_robot.py"))
+        .args(["--connect", &endpoint, "--summary"])
+        .arg(&summary);
+    let mut robot = Child::spawn(robot);
+    let status = wait(&mut fleet, DEADLINE);
+    let r = report(&out);
+    assert!(status.success(), "fleet run failed ({status}): {r:#}");
+    let r1 = &r["robots"][0];
+    assert_eq!(r1["arrived"], true, "{r1}");
+    assert_eq!(r1["driven"]["limits_kept"], true, "{r1}");
+    assert!(
+        wait(&mut robot, DEADLINE).success(),
+        "the stand-in robot failed"
+    );
+    let seen: Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).expect("summary")).expect("json");
+    assert!(num(&seen["commands"]) > 20.0, "{seen}");
+    assert_eq!(seen["bad"], json!([]), "{seen}");
+    assert_nothing_left(&out);
+}
+
 /// The fleet's tokens as the stand-in parsed them: the agent's node in `/robot1` with its
 /// `cmd_vel` publisher, `plan` publisher and `odom` subscription; the launcher's node `/fleet`.
 fn check_tokens(tokens: &Value, stamped: bool) {

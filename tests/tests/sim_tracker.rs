@@ -334,3 +334,73 @@ async fn a_live_json_source_replaces_the_simulator_and_bad_input_is_dropped() {
     assert_eq!(counter(&counters, "refused"), 2, "{counters}");
     bus.close().await;
 }
+
+/// The docs' own set-up (docs/simulator-and-tracker.md): the tracker listens, the simulator
+/// and `fleet-bus listen-tracks --full` connect to it; on the shipped `scenarios/moving.toml`
+/// every mover has a track near it.
+#[tokio::test(flavor = "multi_thread")]
+async fn on_the_shipped_moving_scenario_every_mover_gets_a_track() {
+    let dir = TempDir::new("sim-moving");
+    let ns = unique_namespace("simmoving");
+    let endpoint = dir.endpoint("tracker");
+    let file = tests::workspace_root().join("scenarios/moving.toml");
+    let scenario = proto::Scenario::load(&file).expect("the shipped scenario");
+    let mut cmd = Command::new(binary("obstacle-tracker", "obstacle-tracker"));
+    cmd.args(["--namespace", &ns, "--listen", &endpoint])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let _tracker = Child::spawn(cmd);
+    let mut config = transport::TransportConfig::new(&ns);
+    config.connect = vec![endpoint.clone()];
+    let bus = transport::Bus::open(config, Role::Client)
+        .await
+        .expect("bus");
+    bus.wait_for(Role::Tracker, DEADLINE)
+        .await
+        .expect("tracker up");
+    let watcher = Command::new(binary("cli", "fleet-bus"))
+        .args(["--namespace", &ns, "--connect", &endpoint])
+        .args([
+            "listen-tracks",
+            "--full",
+            "--count",
+            "30",
+            "--timeout",
+            "60",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("fleet-bus starts");
+    let mut cmd = Command::new(binary("simulator", "simulator"));
+    cmd.args(["--namespace", &ns, "--connect", &endpoint, "--until", "60"])
+        .arg("--scenario")
+        .arg(&file);
+    let _sim = Child::spawn(cmd);
+    let out = tokio::task::spawn_blocking(move || watcher.wait_with_output())
+        .await
+        .expect("joined")
+        .expect("fleet-bus output");
+    let batches: Vec<TrackBatch> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a TrackBatch per line"))
+        .collect();
+    assert_eq!(batches.len(), 30, "fleet-bus stopped early");
+    // Past the first seconds (tracks being born; noise 0.5, 10 % dropout).
+    let late: Vec<&TrackBatch> = batches.iter().filter(|b| b.stamp >= 2.0).collect();
+    assert!(late.len() >= 10, "only {} batches past 2 s", late.len());
+    for batch in late {
+        for m in &scenario.moving {
+            let at = m.state_at(batch.stamp).position;
+            let (_, error) = nearest(&batch.tracks, at)
+                .unwrap_or_else(|| panic!("t = {}: no track for {}", batch.stamp, m.id));
+            assert!(
+                error < 2.0,
+                "t = {}: {} is {error:.2} from its track",
+                batch.stamp,
+                m.id
+            );
+        }
+    }
+}

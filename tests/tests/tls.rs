@@ -141,3 +141,69 @@ async fn mutual_tls_admits_its_own_and_refuses_the_rest() {
     assert!(err.to_string().contains("nobody.pem is missing"), "{err}");
     hub.close().await;
 }
+
+/// docs/deploy.md's mutual TLS pair, on loopback: `planner serve --listen tls/… --tls
+/// certs/host-a` and `planner request --connect tls/… --tls certs/host-b`, with the
+/// certificates `fleet certs certs --name host-a --name host-b` makes.
+#[tokio::test(flavor = "multi_thread")]
+async fn the_planner_serves_and_answers_over_mutual_tls() {
+    let dir = TempDir::new("tls-planner");
+    let certs_dir = dir.0.join("certs");
+    certs(&certs_dir, &["host-a", "host-b"]);
+    let ns = unique_namespace("tlsplan");
+    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let mut serve = Command::new(binary("planner", "planner"));
+    serve
+        .args([
+            "serve",
+            "--namespace",
+            &ns,
+            "--listen",
+            &endpoint,
+            "--scenario",
+        ])
+        .arg(tests::workspace_root().join("scenarios/env2.toml"))
+        .arg("--tls")
+        .arg(certs_dir.join("host-a"));
+    let _serve = Child::spawn(serve);
+    // Ready when a client of the same authority sees the planner's token (a client gives up
+    // at once while nothing listens yet, so it tries again until the deadline).
+    let host_b = || Some(TlsIdentity::at(&certs_dir.join("host-b")));
+    let watcher = tokio::time::timeout(DEADLINE, async {
+        loop {
+            if let Ok(bus) = Bus::open(client_config(&ns, &endpoint, host_b()), Role::Client).await
+            {
+                break bus;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await
+    .expect("the planner listens over TLS in time");
+    watcher
+        .wait_for(Role::Planner, DEADLINE)
+        .await
+        .expect("the planner is up");
+    let out = Command::new(binary("planner", "planner"))
+        .args(["request", "--start", "30,30", "--goal", "160,160", "--json"])
+        .args([
+            "--iterations",
+            "1000",
+            "--namespace",
+            &ns,
+            "--connect",
+            &endpoint,
+        ])
+        .arg("--tls")
+        .arg(certs_dir.join("host-b"))
+        .output()
+        .expect("planner request runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(json["feasible"], true, "{json}");
+    watcher.close().await;
+}
