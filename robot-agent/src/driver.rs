@@ -45,14 +45,15 @@
 //! goes round it.
 //!
 //! When every forward arc collides the robot considers escaping (arcs all round, reversing
-//! included, down to a quarter of its speed) before it stops, and it does not stand still
+//! included, down to a quarter of its speed; when the walls leave none that the robots'
+//! half-planes admit, the free one that violates them least, if little) before it stops, and it does not stand still
 //! inside a mover's predicted sweep when some motion keeps farther from it. A differential-
 //! drive base that must brake by a wall still turns where it stands, towards where it wants
 //! to go.
 //!
 //! # The deadlock breaker
 //! When a robot has made no progress for `yield_after` seconds and robots of higher priority
-//! are near it (priority: closer to its goal; on a tie, the smaller id), it yields: its
+//! are near it (under way, stopped ones included: not those that arrived) (priority: closer to its goal; on a tie, the smaller id), it yields: its
 //! preferred velocity becomes a half-speed step away from them and to its right, and ORCA lets
 //! the others through. Every agent applies the same rule to the same shared states, so the
 //! robots of a symmetric crowd agree on who goes first without a coordinator.
@@ -731,8 +732,8 @@ impl Driver {
     }
 
     /// The deadlock breaker: after `yield_after` seconds at under a quarter of its speed,
-    /// with robots of higher priority (closer to their goals; on a tie the smaller id) within
-    /// its rolling window, the velocity with which this robot gives way: half speed, away
+    /// with robots of higher priority (closer to their goals; on a tie the smaller id) under
+    /// way within its rolling window (stopped ones too, not those that arrived), the velocity with which this robot gives way: half speed, away
     /// from them and to the right of its way `dir`, for `yield_after` seconds or until none
     /// is near. `None`: it goes on.
     fn yield_velocity(&mut self, t: f64, dir: Vector, around: &Around) -> Option<Vector> {
@@ -748,7 +749,10 @@ impl Driver {
         let mut any = false;
         for p in &around.robots {
             let gap = p.mover.position - self.position;
-            if gap.length() - p.mover.radius > window + self.radius || !p.cooperates() {
+            // A robot that stopped because every motion failed is still under way: two of
+            // them face to face would otherwise wait for each other for good.
+            let standing = matches!(p.mode, RobotMode::Arrived | RobotMode::Idle);
+            if gap.length() - p.mover.radius > window + self.radius || standing {
                 continue;
             }
             let theirs = (p.to_goal, p.id.as_str());
@@ -852,7 +856,7 @@ impl Driver {
                 self.mode = RobotMode::Avoiding;
                 self.note_progress(t);
             }
-            None => self.escape(t, dt, target, tracks, &admit),
+            None => self.escape(t, dt, target, tracks, &worst, allowed),
         }
     }
 
@@ -927,21 +931,60 @@ impl Driver {
     }
 
     /// Every forward arc collides: an arc all round (turning away, reversing) that is free
-    /// by the same rule; else the motion that keeps farthest from the movers' predicted
-    /// sweeps, when it keeps farther than standing still; else stop.
+    /// by the same rule (the robots' half-planes violated no more than `allowed`); else, when
+    /// the walls leave no such motion, the free one that violates them least, if that is
+    /// little; else the motion that keeps farthest from the movers' predicted sweeps, when it
+    /// keeps farther than standing still; else stop.
     fn escape(
         &mut self,
         t: f64,
         dt: f64,
         target: Vector,
         tracks: &[Mover],
-        admit: &impl Fn(Vector) -> bool,
+        violation: &impl Fn(Vector) -> f64,
+        allowed: f64,
     ) {
         let all_round: Vec<f64> = (0..ESCAPE_ARCS)
             .map(|i| wrap(std::f64::consts::TAU * i as f64 / ESCAPE_ARCS as f64))
             .collect();
-        // In a cluttered map nothing may be free for a whole horizon at cruise speed; a
-        // quarter of it is a short step out of a corner.
+        let admit = |v: Vector| violation(v) <= allowed;
+        if self.escape_arc(t, dt, target, tracks, &all_round, &admit) {
+            return;
+        }
+        // ORCA knows no walls: two robots face to face in an aisle, inside the gap they keep,
+        // may each be asked to make room towards its own wall. The free motion that asks
+        // least of the half-planes then goes, while that is well under half its speed.
+        let floor = self
+            .least_violation(target, tracks, &all_round, violation)
+            .filter(|f| *f > allowed && *f < 0.5 * self.speed);
+        if let Some(floor) = floor {
+            let relaxed = |v: Vector| violation(v) <= floor + 1e-6;
+            if self.escape_arc(t, dt, target, tracks, &all_round, &relaxed) {
+                return;
+            }
+        }
+        match self.out_of_sweep(tracks, &admit) {
+            Some(v) => {
+                self.drive_velocity(v, dt);
+                self.mode = RobotMode::Avoiding;
+            }
+            None => self.halt(RobotMode::Stopped),
+        }
+        self.note_progress(t);
+    }
+
+    /// The escape's arcs (headings `all_round` from its own), at cruise, half and quarter
+    /// speed: in a cluttered map nothing may be free for a whole horizon at cruise speed, and
+    /// a quarter of it is a short step out of a corner. Whether it took one.
+    fn escape_arc(
+        &mut self,
+        t: f64,
+        dt: f64,
+        target: Vector,
+        tracks: &[Mover],
+        all_round: &[f64],
+        admit: &impl Fn(Vector) -> bool,
+    ) -> bool {
         for speed in [self.speed, self.speed * 0.5, self.speed * 0.25] {
             let motion = self.motion(speed);
             if let Some(arc) = self.morphin.decide_among(
@@ -959,17 +1002,36 @@ impl Driver {
                 self.arc = Some(arc.end);
                 self.mode = RobotMode::Avoiding;
                 self.note_progress(t);
-                return;
+                return true;
             }
         }
-        match self.out_of_sweep(tracks, admit) {
-            Some(v) => {
-                self.drive_velocity(v, dt);
-                self.mode = RobotMode::Avoiding;
+        false
+    }
+
+    /// The least `violation` of the robots' half-planes among the escape's straight motions
+    /// that are free of static obstacles and movers over the horizon.
+    fn least_violation(
+        &self,
+        target: Vector,
+        tracks: &[Mover],
+        all_round: &[f64],
+        violation: &impl Fn(Vector) -> f64,
+    ) -> Option<f64> {
+        let mut least: Option<f64> = None;
+        for speed in [self.speed, self.speed * 0.5, self.speed * 0.25] {
+            let motion = self.motion(speed);
+            for b in all_round {
+                let steer = Steer::straight(self.heading + b, speed);
+                let arc = self
+                    .morphin
+                    .evaluate_steer(&motion, &steer, target, tracks, &self.map, 0.0);
+                if arc.score.is_finite() {
+                    let v = steer.velocity_at(0.0);
+                    least = Some(least.map_or(violation(v), |l: f64| l.min(violation(v))));
+                }
             }
-            None => self.halt(RobotMode::Stopped),
         }
-        self.note_progress(t);
+        least
     }
 
     /// When standing still would leave the robot inside a mover's predicted sweep (closer
@@ -1743,5 +1805,52 @@ speed = 2.0
             t += 0.1;
         }
         assert!(d.arrived(), "still at {:?} after {t:.1} s", d.position());
+    }
+
+    #[test]
+    fn two_robots_face_to_face_in_an_aisle_do_not_wait_for_each_other_for_good() {
+        // An aisle 1.7 wide (walls at y = 48.3 and y = 50); two robots of radius 0.3 inside
+        // the gap robots keep (1.1 between centres, plus the tracking error), the other one
+        // stopped because every motion failed it. ORCA, which knows no walls, asks this one
+        // to make room towards its wall: it must still find a way, not stop for good.
+        let text = "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[40.0, 50.0], [56.0, 50.0], [56.0, 52.0], [40.0, 52.0]]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[40.0, 46.0], [49.2, 46.0], [49.2, 48.3], [40.0, 48.3]]\n\
+             [[robots]]\nid = \"r7\"\nstart = [49.052, 49.458]\ngoal = [38.0, 49.2]\nspeed = 1.0\nradius = 0.3\nclearance = 0.2\n";
+        let s = Scenario::from_toml(text, "aisle.toml").expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        d.heading = 2.221;
+        d.set_path(&[[49.052, 49.458], [38.0, 49.2]], Some(0.158));
+        let other = Vector::new(48.128, 48.848);
+        let stopped = Peer {
+            id: "r8".into(),
+            mover: Mover {
+                position: other,
+                velocity: Vector::ZERO,
+                radius: 0.3,
+            },
+            mode: RobotMode::Stopped,
+            to_goal: 4.15,
+        };
+        let around = peers(vec![stopped]);
+        let start = d.position();
+        let (mut t, mut moved, mut closest) = (0.0, 0.0f64, f64::INFINITY);
+        while t < 8.0 {
+            simulate_tick(&mut d, t, 0.1, &around, true);
+            moved = moved.max((d.position() - start).length());
+            closest = closest.min((d.position() - other).length() - 0.6);
+            assert!(
+                d.map.point_free(d.position()),
+                "in a wall at {:?}",
+                d.position()
+            );
+            t += 0.1;
+        }
+        assert!(
+            moved > 0.2,
+            "stood still: moved {moved:.3}, {:?}",
+            d.state(t)
+        );
+        assert!(closest > 0.0, "touched the other robot: {closest}");
     }
 }
