@@ -250,27 +250,32 @@ fn binary_of(s: &Shown) -> PathBuf {
     binary(package, s.binary)
 }
 
+/// Runs `s` with `extra` appended, in `dir`: why it failed, if it did.
+fn failure(s: &Shown, extra: &[&str], dir: &Path) -> Option<String> {
+    let out = Command::new(binary_of(s))
+        .args(&s.args)
+        .args(extra)
+        .current_dir(dir)
+        .output()
+        .expect("the binary starts");
+    (!out.status.success()).then(|| {
+        format!(
+            "{}: {} {}\n  {}",
+            s.at,
+            s.binary,
+            s.args.join(" "),
+            String::from_utf8_lossy(&out.stderr).trim()
+        )
+    })
+}
+
 #[test]
 fn every_command_the_docs_show_is_one_its_binary_takes() {
     let root = workspace_root();
     let shown = all_shown();
     let mut wrong = Vec::new();
     for s in &shown {
-        let out = Command::new(binary_of(s))
-            .args(&s.args)
-            .arg("--help")
-            .current_dir(&root)
-            .output()
-            .expect("the binary starts");
-        if !out.status.success() {
-            wrong.push(format!(
-                "{}: {} {}\n  {}",
-                s.at,
-                s.binary,
-                s.args.join(" "),
-                String::from_utf8_lossy(&out.stderr).trim()
-            ));
-        }
+        wrong.extend(failure(s, &["--help"], &root));
     }
     eprintln!("{} commands of the docs checked", shown.len());
     assert!(
@@ -381,20 +386,7 @@ fn the_commands_the_guide_gives_to_this_file_run_as_written() {
     }
     let mut wrong = Vec::new();
     for s in &here {
-        let out = Command::new(binary_of(s))
-            .args(&s.args)
-            .current_dir(&dir.0)
-            .output()
-            .expect("the binary starts");
-        if !out.status.success() {
-            wrong.push(format!(
-                "{}: {} {}\n  {}",
-                s.at,
-                s.binary,
-                s.args.join(" "),
-                String::from_utf8_lossy(&out.stderr).trim()
-            ));
-        }
+        wrong.extend(failure(s, &[], &dir.0));
     }
     eprintln!("{} commands of the guide run as written", here.len());
     assert!(wrong.is_empty(), "failed as written:\n{}", wrong.join("\n"));
