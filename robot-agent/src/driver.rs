@@ -40,9 +40,13 @@
 //! apart without the mirrored hesitation of two robots predicting each other at constant
 //! velocity.
 //!
-//! A robot that has arrived stays where it is and makes no way: it is avoided like a pillar,
-//! with the static clearance instead of the separation and over a short horizon, and a replan
-//! goes round it.
+//! A robot that has arrived stays where it is: it is avoided like a pillar, with the static
+//! clearance instead of the separation and over a short horizon, and a replan goes round it.
+//! When it holds up a robot under way (that robot, slower than half what it wants, wants to
+//! go through it within the horizon), it makes way: it moves to where it ends farthest from
+//! that robot's way (off it, not ahead on it) and waits, as a robot under way, until for
+//! `yield_after` seconds nobody is held up by it or on its way back; then it goes back to its
+//! goal.
 //!
 //! When every forward arc collides the robot considers escaping (arcs all round, reversing
 //! included, down to a quarter of its speed; when the walls leave none that the robots'
@@ -74,6 +78,9 @@ const ESCAPE_ARCS: usize = 24;
 
 /// τ of ORCA against a robot that has arrived, at most (seconds).
 const STANDING_HORIZON: f64 = 1.0;
+
+/// Beyond the gap robots under way keep, how far out of their way a robot making way goes.
+const MAKE_WAY_SPARE: f64 = 0.15;
 
 /// How much closer to its target key point a robot must get to count as making progress.
 pub const PROGRESS: f64 = 1.0;
@@ -141,6 +148,8 @@ pub struct Driver {
     slow_since: Option<f64>,
     /// Yielding until this fleet time.
     yield_until: f64,
+    /// Arrived, but out of its goal to make way for robots under way, until this fleet time.
+    making_way_until: f64,
     /// No progress since this fleet time: `(since, target, best)`, the target key point and
     /// the smallest distance to it seen since. Progress is a new target or getting
     /// [`PROGRESS`] closer to it.
@@ -194,6 +203,7 @@ impl Driver {
             crowded: false,
             slow_since: None,
             yield_until: f64::NEG_INFINITY,
+            making_way_until: f64::NEG_INFINITY,
             stall: None,
             driven: 0.0,
             limits: robot.limits(),
@@ -402,6 +412,7 @@ impl Driver {
             mover: self.as_mover(),
             mode: self.mode,
             to_goal: (self.goal - self.position).length(),
+            intent: self.intent,
         }
     }
 
@@ -507,19 +518,155 @@ impl Driver {
         self.map.segment_free(self.position, at) && self.map.segment_free(at, stop)
     }
 
-    /// At its goal, a robot still steps out of a mover's way; it comes back after.
-    fn step_aside(&mut self, dt: f64, around: &Around, fresh: bool) {
-        if fresh && !around.tracks.is_empty() {
+    /// At its goal, a robot still steps out of a mover's way, and out of the way of robots
+    /// under way that it holds up; it comes back after.
+    fn step_aside(&mut self, t: f64, dt: f64, around: &Around, fresh: bool) {
+        if !fresh {
+            return;
+        }
+        let planes = self.robot_planes(dt, around);
+        let admit = |v: Vector| planes.iter().all(|p| p.violation(v) <= 1e-6);
+        if !around.tracks.is_empty() {
             let tracks = self.inflate(&around.tracks);
-            let planes = self.robot_planes(dt, around);
-            let admit = |v: Vector| planes.iter().all(|p| p.violation(v) <= 1e-6);
             if let Some(v) = self.out_of_sweep(&tracks, &admit) {
                 self.drive_velocity(v, dt);
                 self.mode = RobotMode::Avoiding;
                 self.target = self.path.len() - 1;
                 self.stall = None;
+                return;
             }
         }
+        let (ids, ways) = self.ways(around, true);
+        let others = self.robot_planes(dt, &around.without(&ids));
+        let clear = |v: Vector| others.iter().all(|p| p.violation(v) <= 1e-6);
+        if let Some(v) = self.out_of_ways(&ways, &clear) {
+            self.drive_velocity(v, dt);
+            self.mode = RobotMode::Avoiding;
+            self.target = self.path.len() - 1;
+            self.stall = None;
+            self.making_way_until = t + self.settings.yield_after;
+        }
+    }
+
+    /// Making way (it had arrived): keeps out of the way of the robots it holds up, and
+    /// stands where it is, until for `yield_after` seconds none is held up by it or in its
+    /// way back; then it goes back to its goal. Whether it is still making way.
+    fn make_way(&mut self, t: f64, dt: f64, around: &Around) -> bool {
+        // Once under way, it keeps ahead of them (they are no longer held up).
+        let (ids, ways) = self.ways(around, false);
+        if !ways.is_empty() || self.way_back_taken(around) {
+            self.making_way_until = t + self.settings.yield_after;
+        }
+        if t >= self.making_way_until {
+            return false;
+        }
+        // Their ways are kept out of by the two bodies and the standing gap; ORCA, which
+        // would hold it in front of them, goes for the other robots only.
+        let planes = self.robot_planes(dt, &around.without(&ids));
+        let admit = |v: Vector| planes.iter().all(|p| p.violation(v) <= 1e-6);
+        match self.out_of_ways(&ways, &admit) {
+            Some(v) => self.drive_velocity(v, dt),
+            // Still in their way with no motion out of it: the robots' own rules (ORCA, the
+            // deadlock breaker) take it from here, as for any robot under way.
+            None if !ways.is_empty() => return false,
+            None => self.wanted = Vector::ZERO,
+        }
+        self.mode = RobotMode::Avoiding;
+        self.stall = None;
+        true
+    }
+
+    /// Whether a robot under way is on its way back to its goal (closer to the segment than
+    /// the two robots and the gap robots keep).
+    fn way_back_taken(&self, around: &Around) -> bool {
+        around
+            .robots
+            .iter()
+            .filter(|p| !matches!(p.mode, RobotMode::Arrived | RobotMode::Idle))
+            .any(|p| {
+                let d =
+                    map::shape::point_segment_distance(p.mover.position, self.position, self.goal);
+                d < p.mover.radius + self.radius + self.settings.separation
+            })
+    }
+
+    /// The ways of the robots under way near it (their way reaches it within the horizon),
+    /// only those held up (slower than half what they want) when `held`: each as a mover
+    /// going where it wants to, as wide as the two robots and the gap robots under way keep
+    /// (a robot making way is under way), and [`MAKE_WAY_SPARE`].
+    fn ways(&self, around: &Around, held: bool) -> (Vec<String>, Vec<Mover>) {
+        around
+            .robots
+            .iter()
+            .filter(|p| !matches!(p.mode, RobotMode::Arrived | RobotMode::Idle))
+            .filter_map(|p| {
+                let want = p.intent?;
+                // Near enough that its way reaches this robot within the horizon.
+                let near = p.mover.radius
+                    + self.radius
+                    + self.standing_gap()
+                    + want.length() * self.morphin.settings().horizon;
+                let slow = p.mover.velocity.length() < 0.5 * want.length();
+                (want.length() > 0.05
+                    && (slow || !held)
+                    && (p.mover.position - self.position).length() <= near)
+                    .then(|| {
+                        let way = Mover {
+                            position: p.mover.position,
+                            velocity: want,
+                            radius: p.mover.radius
+                                + self.radius
+                                + self.settings.separation
+                                + MAKE_WAY_SPARE,
+                        };
+                        (p.id.clone(), way)
+                    })
+            })
+            .unzip()
+    }
+
+    /// When it stands in `ways` (within the horizon): the velocity, all round at cruise or
+    /// half speed, free of static obstacles over the horizon and admitted by `admit`, that
+    /// keeps farther from them than standing still and ends farthest from them.
+    fn out_of_ways(&self, ways: &[Mover], admit: &impl Fn(Vector) -> bool) -> Option<Vector> {
+        let still = self
+            .morphin
+            .sweep_clearance(self.position, Vector::ZERO, ways);
+        if ways.is_empty() || still >= 0.0 {
+            return None;
+        }
+        let horizon = self.morphin.settings().horizon;
+        let mut best: Option<(f64, Vector)> = None;
+        for speed in [self.speed, self.speed * 0.5] {
+            for i in 0..ESCAPE_ARCS {
+                let h = self.heading + std::f64::consts::TAU * i as f64 / ESCAPE_ARCS as f64;
+                let v = Vector::new(h.cos(), h.sin()) * speed;
+                let free = self
+                    .map
+                    .segment_free(self.position, self.position + v * horizon);
+                if !free || !admit(v) {
+                    continue;
+                }
+                // Among the motions that keep farther from their ways than standing still
+                // does, the one that ends farthest from them: off their way, not ahead of
+                // them on it.
+                let g = self.morphin.sweep_clearance(self.position, v, ways);
+                if g <= still + 0.05 {
+                    continue;
+                }
+                let end = ways
+                    .iter()
+                    .map(|m| {
+                        let gap = self.position + v * horizon - (m.position + m.velocity * horizon);
+                        gap.length() - m.radius
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                if best.is_none_or(|(e, _)| end > e) {
+                    best = Some((end, v));
+                }
+            }
+        }
+        best.map(|(_, v)| v)
     }
 
     /// The last step, straight onto the goal, unless something is in the way: whether it
@@ -579,13 +726,16 @@ impl Driver {
             return;
         }
         if self.mode == RobotMode::Arrived {
-            self.step_aside(dt, around, fresh);
+            self.step_aside(t, dt, around, fresh);
             return;
         }
         if !fresh {
             // Stale input is unsafe input: stop where we are. Not "blocked": no replan.
             self.halt(RobotMode::Stopped);
             self.stall = None;
+            return;
+        }
+        if t < self.making_way_until && self.make_way(t, dt, around) {
             return;
         }
         self.rejoin();
@@ -1759,6 +1909,7 @@ speed = 2.0
             },
             mode: RobotMode::Arrived,
             to_goal: 0.0,
+            intent: None,
         };
         let around = peers(vec![standing]);
         let mut t = 0.0;
@@ -1831,6 +1982,7 @@ speed = 2.0
             },
             mode: RobotMode::Stopped,
             to_goal: 4.15,
+            intent: None,
         };
         let around = peers(vec![stopped]);
         let start = d.position();
@@ -1852,5 +2004,52 @@ speed = 2.0
             d.state(t)
         );
         assert!(closest > 0.0, "touched the other robot: {closest}");
+    }
+
+    #[test]
+    fn a_robot_that_arrived_in_a_corridor_makes_way_and_comes_back() {
+        // A corridor 1.2 wide (y 49.4 to 50.6) with a bay above it at x 55.5 to 57.5. Robot a
+        // arrives in the corridor before the bay; robot b comes along the corridor and cannot
+        // pass it (two bodies and the gap need 1.4): a goes on ahead of b into the bay, b
+        // passes, a goes back to its goal.
+        let text = "[world]\nbounds = [30.0, 40.0, 80.0, 60.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[30.0, 40.0], [80.0, 40.0], [80.0, 49.4], [30.0, 49.4]]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[30.0, 50.6], [55.5, 50.6], [55.5, 60.0], [30.0, 60.0]]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[57.5, 50.6], [80.0, 50.6], [80.0, 60.0], [57.5, 60.0]]\n\
+             [[robots]]\nid = \"a\"\nstart = [60.0, 50.0]\ngoal = [52.0, 50.0]\nspeed = 1.0\nradius = 0.3\nclearance = 0.2\n\
+             [[robots]]\nid = \"b\"\nstart = [33.0, 50.0]\ngoal = [70.0, 50.0]\nspeed = 1.0\nradius = 0.3\nclearance = 0.2\n";
+        let s = Scenario::from_toml(text, "corridor.toml").expect("valid");
+        let mut drivers: Vec<Driver> = s
+            .robots
+            .iter()
+            .map(|r| {
+                let mut d = Driver::new(r, &s, DriverSettings::default());
+                d.set_path(&[r.start, r.goal], Some(0.0));
+                d
+            })
+            .collect();
+        let (mut t, mut closest, mut made_way) = (0.0, f64::INFINITY, false);
+        while t < 200.0 && !drivers.iter().all(Driver::arrived) {
+            let all: Vec<Peer> = drivers.iter().map(Driver::as_peer).collect();
+            for d in drivers.iter_mut() {
+                let others = all.iter().filter(|p| p.id != d.id).cloned().collect();
+                simulate_tick(d, t, 0.1, &peers(others), true);
+            }
+            closest = closest.min((drivers[0].position() - drivers[1].position()).length() - 0.6);
+            made_way |= drivers[0].position().y > 50.3;
+            t += 0.1;
+        }
+        assert!(
+            made_way,
+            "a never stepped into the bay: {t:.1} s, {:?}",
+            drivers.iter().map(|d| d.state(t)).collect::<Vec<_>>()
+        );
+        assert!(
+            drivers.iter().all(Driver::arrived),
+            "not all arrived after {t:.1} s: {:?}",
+            drivers.iter().map(|d| d.state(t)).collect::<Vec<_>>()
+        );
+        assert!((drivers[0].position() - Vector::new(52.0, 50.0)).length() < 0.5);
+        assert!(closest > 0.0, "they touched: {closest}");
     }
 }

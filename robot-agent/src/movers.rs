@@ -54,6 +54,8 @@ pub struct Peer {
     pub mode: RobotMode,
     /// Its distance to its goal: the deadlock breaker's priority.
     pub to_goal: f64,
+    /// The velocity it wants (towards its next key point), when it says.
+    pub intent: Option<Vector>,
 }
 
 impl Peer {
@@ -77,6 +79,19 @@ pub struct Around {
 }
 
 impl Around {
+    /// The robots around but those of `ids`, without the tracks.
+    pub fn without(&self, ids: &[String]) -> Around {
+        Around {
+            tracks: Vec::new(),
+            robots: self
+                .robots
+                .iter()
+                .filter(|p| !ids.contains(&p.id))
+                .cloned()
+                .collect(),
+        }
+    }
+
     /// Tracks and robots as movers (for the planner's replan around them).
     pub fn movers(&self) -> Vec<Mover> {
         let mut all = self.tracks.clone();
@@ -189,6 +204,7 @@ impl TickMovers {
                     to_goal: (goal - mover.position).length(),
                     mover,
                     mode: s.mode,
+                    intent: s.intent.map(to_vector),
                 }
             })
             .collect();
