@@ -539,7 +539,7 @@ impl Driver {
         let (ids, ways) = self.ways(around, true);
         let others = self.robot_planes(dt, &around.without(&ids));
         let clear = |v: Vector| others.iter().all(|p| p.violation(v) <= 1e-6);
-        if let Some(v) = self.out_of_ways(&ways, &clear) {
+        if let Some(v) = self.out_of_ways(&ways, &self.bodies(around), &clear) {
             self.drive_velocity(v, dt);
             self.mode = RobotMode::Avoiding;
             self.target = self.path.len() - 1;
@@ -564,7 +564,7 @@ impl Driver {
         // would hold it in front of them, goes for the other robots only.
         let planes = self.robot_planes(dt, &around.without(&ids));
         let admit = |v: Vector| planes.iter().all(|p| p.violation(v) <= 1e-6);
-        match self.out_of_ways(&ways, &admit) {
+        match self.out_of_ways(&ways, &self.bodies(around), &admit) {
             Some(v) => self.drive_velocity(v, dt),
             // Still in their way with no motion out of it: the robots' own rules (ORCA, the
             // deadlock breaker) take it from here, as for any robot under way.
@@ -574,6 +574,19 @@ impl Driver {
         self.mode = RobotMode::Avoiding;
         self.stall = None;
         true
+    }
+
+    /// The robots around as they move now, each as wide as the two bodies and
+    /// [`MAKE_WAY_SPARE`]: what a robot making way never comes closer to.
+    fn bodies(&self, around: &Around) -> Vec<Mover> {
+        around
+            .robots
+            .iter()
+            .map(|p| Mover {
+                radius: p.mover.radius + self.radius + MAKE_WAY_SPARE,
+                ..p.mover
+            })
+            .collect()
     }
 
     /// Whether a robot under way is on its way back to its goal (closer to the segment than
@@ -626,15 +639,26 @@ impl Driver {
     }
 
     /// When it stands in `ways` (within the horizon): the velocity, all round at cruise or
-    /// half speed, free of static obstacles over the horizon and admitted by `admit`, that
-    /// keeps farther from them than standing still and ends farthest from them.
-    fn out_of_ways(&self, ways: &[Mover], admit: &impl Fn(Vector) -> bool) -> Option<Vector> {
+    /// half speed, free of static obstacles over the horizon, admitted by `admit` and coming
+    /// no closer to `bodies` (the robots as they move now) than they are, that keeps farther
+    /// from the ways than standing still and ends farthest from them.
+    fn out_of_ways(
+        &self,
+        ways: &[Mover],
+        bodies: &[Mover],
+        admit: &impl Fn(Vector) -> bool,
+    ) -> Option<Vector> {
         let still = self
             .morphin
             .sweep_clearance(self.position, Vector::ZERO, ways);
         if ways.is_empty() || still >= 0.0 {
             return None;
         }
+        // Never towards a robot as it moves now, whatever it wants.
+        let near = self
+            .morphin
+            .sweep_clearance(self.position, Vector::ZERO, bodies)
+            .min(0.0);
         let horizon = self.morphin.settings().horizon;
         let mut best: Option<(f64, Vector)> = None;
         for speed in [self.speed, self.speed * 0.5] {
@@ -644,7 +668,8 @@ impl Driver {
                 let free = self
                     .map
                     .segment_free(self.position, self.position + v * horizon);
-                if !free || !admit(v) {
+                let safe = self.morphin.sweep_clearance(self.position, v, bodies) >= near - 1e-9;
+                if !free || !safe || !admit(v) {
                     continue;
                 }
                 // Among the motions that keep farther from their ways than standing still
