@@ -592,15 +592,10 @@ impl Driver {
     /// Whether a robot under way is on its way back to its goal (closer to the segment than
     /// the two robots and the gap robots keep).
     fn way_back_taken(&self, around: &Around) -> bool {
-        around
-            .robots
-            .iter()
-            .filter(|p| !matches!(p.mode, RobotMode::Arrived | RobotMode::Idle))
-            .any(|p| {
-                let d =
-                    map::shape::point_segment_distance(p.mover.position, self.position, self.goal);
-                d < p.mover.radius + self.radius + self.settings.separation
-            })
+        around.robots.iter().filter(|p| p.under_way()).any(|p| {
+            let d = map::shape::point_segment_distance(p.mover.position, self.position, self.goal);
+            d < p.mover.radius + self.radius + self.settings.separation
+        })
     }
 
     /// The ways of the robots under way near it (their way reaches it within the horizon),
@@ -611,7 +606,7 @@ impl Driver {
         around
             .robots
             .iter()
-            .filter(|p| !matches!(p.mode, RobotMode::Arrived | RobotMode::Idle))
+            .filter(|p| p.under_way())
             .filter_map(|p| {
                 let want = p.intent?;
                 // Near enough that its way reaches this robot within the horizon.
@@ -661,34 +656,26 @@ impl Driver {
             .min(0.0);
         let horizon = self.morphin.settings().horizon;
         let mut best: Option<(f64, Vector)> = None;
-        for speed in [self.speed, self.speed * 0.5] {
-            for i in 0..ESCAPE_ARCS {
-                let h = self.heading + std::f64::consts::TAU * i as f64 / ESCAPE_ARCS as f64;
-                let v = Vector::new(h.cos(), h.sin()) * speed;
-                let free = self
-                    .map
-                    .segment_free(self.position, self.position + v * horizon);
-                let safe = self.morphin.sweep_clearance(self.position, v, bodies) >= near - 1e-9;
-                if !free || !safe || !admit(v) {
-                    continue;
-                }
-                // Among the motions that keep farther from their ways than standing still
-                // does, the one that ends farthest from them: off their way, not ahead of
-                // them on it.
-                let g = self.morphin.sweep_clearance(self.position, v, ways);
-                if g <= still + 0.05 {
-                    continue;
-                }
-                let end = ways
-                    .iter()
-                    .map(|m| {
-                        let gap = self.position + v * horizon - (m.position + m.velocity * horizon);
-                        gap.length() - m.radius
-                    })
-                    .fold(f64::INFINITY, f64::min);
-                if best.is_none_or(|(e, _)| end > e) {
-                    best = Some((end, v));
-                }
+        for v in self.free_motions(admit) {
+            if self.morphin.sweep_clearance(self.position, v, bodies) < near - 1e-9 {
+                continue;
+            }
+            // Among the motions that keep farther from their ways than standing still
+            // does, the one that ends farthest from them: off their way, not ahead of
+            // them on it.
+            let g = self.morphin.sweep_clearance(self.position, v, ways);
+            if g <= still + 0.05 {
+                continue;
+            }
+            let end = ways
+                .iter()
+                .map(|m| {
+                    let gap = self.position + v * horizon - (m.position + m.velocity * horizon);
+                    gap.length() - m.radius
+                })
+                .fold(f64::INFINITY, f64::min);
+            if best.is_none_or(|(e, _)| end > e) {
+                best = Some((end, v));
             }
         }
         best.map(|(_, v)| v)
@@ -926,8 +913,7 @@ impl Driver {
             let gap = p.mover.position - self.position;
             // A robot that stopped because every motion failed is still under way: two of
             // them face to face would otherwise wait for each other for good.
-            let standing = matches!(p.mode, RobotMode::Arrived | RobotMode::Idle);
-            if gap.length() - p.mover.radius > window + self.radius || standing {
+            if gap.length() - p.mover.radius > window + self.radius || !p.under_way() {
                 continue;
             }
             let theirs = (p.to_goal, p.id.as_str());
@@ -1201,8 +1187,8 @@ impl Driver {
                     .morphin
                     .evaluate_steer(&motion, &steer, target, tracks, &self.map, 0.0);
                 if arc.score.is_finite() {
-                    let v = steer.velocity_at(0.0);
-                    least = Some(least.map_or(violation(v), |l: f64| l.min(violation(v))));
+                    let v = violation(steer.velocity_at(0.0));
+                    least = Some(least.map_or(v, |l: f64| l.min(v)));
                 }
             }
         }
@@ -1223,24 +1209,35 @@ impl Driver {
             return None;
         }
         let mut best: Option<(f64, Vector)> = None;
-        for speed in [self.speed, self.speed * 0.5] {
-            for i in 0..ESCAPE_ARCS {
-                let h = self.heading + std::f64::consts::TAU * i as f64 / ESCAPE_ARCS as f64;
-                let v = Vector::new(h.cos(), h.sin()) * speed;
-                if !admit(v)
-                    || !self
-                        .map
-                        .segment_free(self.position, self.position + v * horizon)
-                {
-                    continue;
-                }
-                let g = self.morphin.sweep_clearance(self.position, v, tracks);
-                if best.is_none_or(|(bg, _)| g > bg) {
-                    best = Some((g, v));
-                }
+        for v in self.free_motions(admit) {
+            let g = self.morphin.sweep_clearance(self.position, v, tracks);
+            if best.is_none_or(|(bg, _)| g > bg) {
+                best = Some((g, v));
             }
         }
         best.filter(|(g, _)| *g > still + 0.1).map(|(_, v)| v)
+    }
+
+    /// The velocities all round (from its heading, [`ESCAPE_ARCS`] of them) at cruise and
+    /// half speed that `admit` admits and that are free of static obstacles over the horizon.
+    fn free_motions<'a>(
+        &'a self,
+        admit: &'a impl Fn(Vector) -> bool,
+    ) -> impl Iterator<Item = Vector> + 'a {
+        let horizon = self.morphin.settings().horizon;
+        [self.speed, self.speed * 0.5]
+            .into_iter()
+            .flat_map(move |speed| {
+                (0..ESCAPE_ARCS).filter_map(move |i| {
+                    let h = self.heading + std::f64::consts::TAU * i as f64 / ESCAPE_ARCS as f64;
+                    let v = Vector::new(h.cos(), h.sin()) * speed;
+                    let free = admit(v)
+                        && self
+                            .map
+                            .segment_free(self.position, self.position + v * horizon);
+                    free.then_some(v)
+                })
+            })
     }
 
     fn motion(&self, speed: f64) -> Motion {

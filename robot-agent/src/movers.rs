@@ -59,6 +59,12 @@ pub struct Peer {
 }
 
 impl Peer {
+    /// Whether it is still on its way: neither arrived nor idle (a robot stopped because
+    /// every motion failed is still under way).
+    pub fn under_way(&self) -> bool {
+        !matches!(self.mode, RobotMode::Arrived | RobotMode::Idle)
+    }
+
     /// Whether it runs the reciprocal rule (it moves out of the way): not when it stands
     /// still for good or for lack of input.
     pub fn cooperates(&self) -> bool {
