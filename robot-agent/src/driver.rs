@@ -1201,7 +1201,6 @@ impl Driver {
     /// keeps farther than standing still. `None`: standing still is safe, or the best there is.
     fn out_of_sweep(&self, tracks: &[Mover], admit: &impl Fn(Vector) -> bool) -> Option<Vector> {
         let d_c = self.morphin.settings().collision_distance;
-        let horizon = self.morphin.settings().horizon;
         let still = self
             .morphin
             .sweep_clearance(self.position, Vector::ZERO, tracks);
