@@ -23,7 +23,7 @@ fn benches(c: &mut Criterion) {
     let s = env2();
     let world = s.collision_world(0.0);
     let r = &s.robots[0];
-    let (start, goal) = (map::to_vector(r.start), map::to_vector(r.goal));
+    let (start, goal) = (map::to_vector(r.start), map::to_vector(r.goal()));
     let settings = s.planner.clone();
     let model = PathModel::new(&world, start, goal, 20, (-100.0, 100.0), (0.9, 0.1));
     let y: Vec<f64> = (0..20).map(|k| 25.0 * ((k as f64) * 0.7).sin()).collect();

@@ -270,7 +270,7 @@ pub fn bench_paths(
         .first()
         .ok_or_else(|| Error::UnknownRobot("(first)".into()))?;
     let world = scenario.collision_world(robot.radius);
-    let (start, goal) = (map::to_vector(robot.start), map::to_vector(robot.goal));
+    let (start, goal) = (map::to_vector(robot.start), map::to_vector(robot.goal()));
     let shortest = plan::reference_shortest(&world, start, goal)
         .map(|p| PathModel::length(&p))
         .unwrap_or(f64::INFINITY);

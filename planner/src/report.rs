@@ -60,7 +60,7 @@ pub fn environment_svg(path: &Path, scenario: &Scenario, rows: &[PathRow]) -> Re
             });
     }
     if let Some(robot) = scenario.robots.first() {
-        for (p, label) in [(robot.start, "S"), (robot.goal, "G")] {
+        for (p, label) in [(robot.start, "S"), (robot.goal(), "G")] {
             area.draw(&Circle::new((p[0], p[1]), 5, BLACK.filled()))
                 .map_err(|e| err(e.to_string()))?;
             area.draw(&Text::new(

@@ -25,7 +25,7 @@ fn request(s: &Scenario, settings: PlannerSettings, seed: u64, mode: PlanMode) -
     let r = &s.robots[0];
     Request {
         start: map::to_vector(r.start),
-        goal: map::to_vector(r.goal),
+        goal: map::to_vector(r.goal()),
         options: PlanOptions {
             mode,
             ..PlanOptions::new(settings, seed)
@@ -57,7 +57,7 @@ fn the_complete_planner_is_feasible_and_near_shortest_on_every_environment() {
         let s = scenario(env);
         let world = s.collision_world(0.0);
         let r = &s.robots[0];
-        let (a, b) = (map::to_vector(r.start), map::to_vector(r.goal));
+        let (a, b) = (map::to_vector(r.start), map::to_vector(r.goal()));
         let shortest =
             PathModel::length(&plan::reference_shortest(&world, a, b).expect("a path exists"));
         for algorithm in Algorithm::ALL {
@@ -79,7 +79,7 @@ fn the_complete_planner_is_feasible_and_near_shortest_on_every_environment() {
                     p.length
                 );
                 assert_eq!(p.waypoints.first(), Some(&r.start));
-                assert_eq!(p.waypoints.last(), Some(&r.goal));
+                assert_eq!(p.waypoints.last(), Some(&r.goal()));
             }
         }
     }

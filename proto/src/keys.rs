@@ -47,6 +47,8 @@ pub enum Role {
     Agent,
     /// A client or tool.
     Client,
+    /// The dispatcher of tasks.
+    Dispatcher,
     /// A robot whose agent a supervisor restarts when it dies (token id: the robot). While
     /// the token is up, the lockstep clock waits for that robot through its agent's absence.
     Supervised,
@@ -63,6 +65,7 @@ impl fmt::Display for Role {
             Role::Tracker => "tracker",
             Role::Agent => "agent",
             Role::Client => "client",
+            Role::Dispatcher => "dispatcher",
             Role::Supervised => "supervised",
             Role::SupervisedTracker => "supervised-tracker",
         })
@@ -184,6 +187,81 @@ impl Keys {
     /// Every robot's global path: `fleet/<ns>/robots/*/path`.
     pub fn all_robot_paths(&self) -> String {
         format!("{}/robots/*/path", self.root)
+    }
+
+    /// A robot's goal queryable, answered by its agent: `fleet/<ns>/robots/<id>/goal`.
+    ///
+    /// # Errors
+    /// [`InvalidName`] for a bad robot id.
+    pub fn robot_goal(&self, id: &str) -> Result<String, InvalidName> {
+        check("robot id", id)?;
+        Ok(format!("{}/robots/{id}/goal", self.root))
+    }
+
+    /// Every robot's goal queryable: `fleet/<ns>/robots/*/goal`.
+    pub fn all_robot_goals(&self) -> String {
+        format!("{}/robots/*/goal", self.root)
+    }
+
+    /// A robot's cancel queryable: `fleet/<ns>/robots/<id>/cancel`.
+    ///
+    /// # Errors
+    /// [`InvalidName`] for a bad robot id.
+    pub fn robot_cancel(&self, id: &str) -> Result<String, InvalidName> {
+        check("robot id", id)?;
+        Ok(format!("{}/robots/{id}/cancel", self.root))
+    }
+
+    /// Every robot's cancel queryable: `fleet/<ns>/robots/*/cancel`.
+    pub fn all_robot_cancels(&self) -> String {
+        format!("{}/robots/*/cancel", self.root)
+    }
+
+    /// A robot's goal status, published by its agent and answered to queries:
+    /// `fleet/<ns>/robots/<id>/goal/status`.
+    ///
+    /// # Errors
+    /// [`InvalidName`] for a bad robot id.
+    pub fn robot_goal_status(&self, id: &str) -> Result<String, InvalidName> {
+        check("robot id", id)?;
+        Ok(format!("{}/robots/{id}/goal/status", self.root))
+    }
+
+    /// Every robot's goal status: `fleet/<ns>/robots/*/goal/status`.
+    pub fn all_goal_statuses(&self) -> String {
+        format!("{}/robots/*/goal/status", self.root)
+    }
+
+    /// The robot id in a key `fleet/<ns>/robots/<id>/...`, if it is one.
+    pub fn robot_of<'k>(&self, key: &'k str) -> Option<&'k str> {
+        let rest = key.strip_prefix(&self.root)?.strip_prefix("/robots/")?;
+        rest.split('/').next().filter(|id| !id.is_empty())
+    }
+
+    /// The dispatcher's queryable for new tasks: `fleet/<ns>/tasks`.
+    pub fn tasks(&self) -> String {
+        format!("{}/tasks", self.root)
+    }
+
+    /// The dispatcher's queryable that cancels a task: `fleet/<ns>/tasks/cancel`.
+    pub fn task_cancel(&self) -> String {
+        format!("{}/tasks/cancel", self.root)
+    }
+
+    /// The dispatcher's queryable that lists the tasks: `fleet/<ns>/tasks/list`.
+    pub fn task_list(&self) -> String {
+        format!("{}/tasks/list", self.root)
+    }
+
+    /// A task's status, published by the dispatcher: `fleet/<ns>/tasks/<id>` (ids are
+    /// `t<n>`, never `cancel` or `list`).
+    pub fn task_status(&self, id: &str) -> String {
+        format!("{}/tasks/{id}", self.root)
+    }
+
+    /// Every task's status: `fleet/<ns>/tasks/t*`.
+    pub fn all_task_statuses(&self) -> String {
+        format!("{}/tasks/t*", self.root)
     }
 
     /// Ground truth of the simulator, for evaluation only (agents never read it):

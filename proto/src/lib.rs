@@ -17,6 +17,8 @@
 //! - [`validate`]: [`validate::Invalid`] and the helpers every check uses.
 //! - [`msg`]: the messages (plan requests and plans, detections, tracks, robot states, clock,
 //!   ground truth); each checks itself when decoded.
+//! - [`mission`]: goals for one robot and tasks for the fleet, sent at run time, and their
+//!   statuses.
 //! - [`keys`]: every key expression, under `fleet/<ns>/`.
 //! - [`codec`]: bincode and JSON, with version and value checks on decoding.
 //! - [`topic`]: each topic's messages as JSON and their JSON schemas, for recordings.
@@ -29,6 +31,7 @@
 
 pub mod codec;
 pub mod keys;
+pub mod mission;
 pub mod moving;
 pub mod msg;
 pub mod ros2;

@@ -19,7 +19,7 @@ use crate::validate::{self, Invalid};
 /// The protocol version this build speaks.
 pub const PROTOCOL_VERSION: u32 = 1;
 
-fn current_version() -> u32 {
+pub(crate) fn current_version() -> u32 {
     PROTOCOL_VERSION
 }
 
@@ -61,6 +61,7 @@ macro_rules! message {
         }
     };
 }
+pub(crate) use message;
 
 /// A request for a global path (`fleet/<ns>/planner/plan`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -293,6 +294,13 @@ pub enum ErrorCode {
     TooLarge,
     /// Planning took longer than the service's deadline per request.
     DeadlineExceeded,
+    /// No robot of the fleet has this id (a goal, a task's `robots`).
+    UnknownRobot,
+    /// No path leads there from where the robot is (a goal), or no robot allowed to do a
+    /// task can reach its places.
+    Unreachable,
+    /// No task has this id.
+    UnknownTask,
 }
 
 impl ErrorCode {
@@ -313,6 +321,9 @@ impl ErrorCode {
             ErrorCode::Internal => "internal",
             ErrorCode::TooLarge => "too_large",
             ErrorCode::DeadlineExceeded => "deadline_exceeded",
+            ErrorCode::UnknownRobot => "unknown_robot",
+            ErrorCode::Unreachable => "unreachable",
+            ErrorCode::UnknownTask => "unknown_task",
         }
     }
 }

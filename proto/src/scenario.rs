@@ -193,6 +193,17 @@ impl LoadedMap {
     }
 }
 
+/// Why a robot may not stand at a place ([`Scenario::place_on`]).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum PlaceError {
+    /// Outside the world bounds (shrunk by the radius: a place that is not finite too).
+    #[error("{0}")]
+    OutOfBounds(String),
+    /// Inside an obstacle inflated by the robot's radius, or on a blocked cell of the map.
+    #[error("{0}")]
+    InObstacle(String),
+}
+
 /// The world rectangle. Paths may not leave it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -221,8 +232,10 @@ pub struct Robot {
     pub id: String,
     /// Start `[x, y]`.
     pub start: Point,
-    /// Goal `[x, y]`.
-    pub goal: Point,
+    /// Goal `[x, y]`; none: the robot waits at its start for a goal sent at run time
+    /// ([`Robot::goal`] is then its start).
+    #[serde(default, rename = "goal", skip_serializing_if = "Option::is_none")]
+    pub given_goal: Option<Point>,
     /// Cruise speed, units per second.
     #[serde(default = "default_speed")]
     pub speed: f64,
@@ -285,9 +298,15 @@ impl Robot {
         }
     }
 
+    /// Its goal: the scenario's, else its start (where a robot without one waits).
+    pub fn goal(&self) -> Point {
+        self.given_goal.unwrap_or(self.start)
+    }
+
     /// The heading it starts with: towards its goal (along x when they coincide).
     pub fn start_heading(&self) -> f64 {
-        let d = [self.goal[0] - self.start[0], self.goal[1] - self.start[1]];
+        let goal = self.goal();
+        let d = [goal[0] - self.start[0], goal[1] - self.start[1]];
         if d[0] == 0.0 && d[1] == 0.0 {
             0.0
         } else {
@@ -380,6 +399,32 @@ impl Scenario {
         }
     }
 
+    /// Whether a robot may stand at `p` on `map` (the collision world of its radius,
+    /// [`Scenario::collision_world`]): inside the bounds and outside every obstacle inflated
+    /// by the radius. The goals of a run are checked with it as the scenario's are.
+    ///
+    /// # Errors
+    /// [`PlaceError`] saying where `p` is.
+    pub fn place_on(&self, map: &CollisionWorld, p: Point) -> Result<(), PlaceError> {
+        let (b, r) = (self.world.bounds, map.radius());
+        match map.place(to_vector(p)) {
+            Placement::Free => Ok(()),
+            Placement::OutOfBounds => Err(PlaceError::OutOfBounds(format!(
+                "{p:?} is outside the world bounds {b:?} (robot radius {r})"
+            ))),
+            Placement::InObstacle(j) if j >= self.obstacles.len() => {
+                Err(PlaceError::InObstacle(format!(
+                    "{p:?} is on a blocked or unknown cell of the map {} (or within the robot \
+                     radius {r} of one)",
+                    self.loaded.file.display()
+                )))
+            }
+            Placement::InObstacle(j) => Err(PlaceError::InObstacle(format!(
+                "{p:?} is inside obstacles[{j}] (inflated by the robot radius {r})"
+            ))),
+        }
+    }
+
     /// Checks every rule of the schema that serde cannot express.
     ///
     /// # Errors
@@ -405,34 +450,9 @@ impl Scenario {
                 format!("duplicate robot id `{}`", robot.id)
             })?;
             let map = self.collision_world(robot.radius);
-            for (name, p) in [("start", robot.start), ("goal", robot.goal)] {
-                let (b, r) = (self.world.bounds, robot.radius);
-                match map.place(to_vector(p)) {
-                    Placement::Free => {}
-                    Placement::OutOfBounds => {
-                        return Err(Invalid::new(
-                            name,
-                            format!("{p:?} is outside the world bounds {b:?} (robot radius {r})"),
-                        ));
-                    }
-                    Placement::InObstacle(j) if j >= self.obstacles.len() => {
-                        return Err(Invalid::new(
-                            name,
-                            format!(
-                                "{p:?} is on a blocked or unknown cell of the map {} (or within \
-                                 the robot radius {r} of one)",
-                                self.loaded.file.display()
-                            ),
-                        ));
-                    }
-                    Placement::InObstacle(j) => {
-                        return Err(Invalid::new(
-                            name,
-                            format!(
-                                "{p:?} is inside obstacles[{j}] (inflated by the robot radius {r})"
-                            ),
-                        ));
-                    }
+            for (name, p) in [("start", robot.start), ("goal", robot.goal())] {
+                if let Err(e) = self.place_on(&map, p) {
+                    return Err(Invalid::new(name, e.to_string()));
                 }
             }
             Ok(())
@@ -554,7 +574,10 @@ impl Robot {
         }
         validate::positive("cmd_timeout", self.cmd_timeout)?;
         validate::finite("start", &self.start)?;
-        validate::finite("goal", &self.goal)
+        match &self.given_goal {
+            Some(goal) => validate::finite("goal", goal),
+            None => Ok(()),
+        }
     }
 }
 #[cfg(test)]

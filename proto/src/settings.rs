@@ -431,7 +431,13 @@ impl MorphinSettings {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunSettings {
-    /// Seconds of fleet clock by which every robot must have arrived.
+    /// When the run ends: once every robot has arrived (`arrived`, the default), or only
+    /// when it is stopped (`stopped`: Ctrl-C or SIGTERM, no time limit; goals and tasks come
+    /// at run time).
+    #[serde(default)]
+    pub until: Until,
+    /// Seconds of fleet clock by which every robot must have arrived (with `until =
+    /// "arrived"`).
     #[serde(default = "default_time_limit")]
     pub time_limit: f64,
     /// What the launcher does when a child process dies.
@@ -444,6 +450,17 @@ pub struct RunSettings {
     /// child waits twice as long as the one before, at most 30 s.
     #[serde(default = "default_restart_backoff")]
     pub restart_backoff: f64,
+}
+
+/// When a run ends (`[run] until`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Until {
+    /// Once every robot has arrived at its goal, or at the time limit.
+    #[default]
+    Arrived,
+    /// When it is stopped (Ctrl-C, SIGTERM): a fleet that serves goals and tasks.
+    Stopped,
 }
 
 /// What the launcher does when a child process dies (`[run] restart`).
@@ -486,6 +503,7 @@ fn default_restart_backoff() -> f64 {
 impl Default for RunSettings {
     fn default() -> Self {
         RunSettings {
+            until: Until::default(),
             time_limit: default_time_limit(),
             restart: RestartPolicy::default(),
             max_restarts: default_max_restarts(),
@@ -501,6 +519,20 @@ impl RunSettings {
         validate::ensure(self.restart_backoff <= 60.0, "restart_backoff", || {
             format!("must be at most 60 s, got {}", self.restart_backoff)
         })
+    }
+
+    /// Whether the run goes on until it is stopped (no time limit, no end on arrival).
+    pub fn serves(&self) -> bool {
+        self.until == Until::Stopped
+    }
+
+    /// The time limit in force: none when the run goes on until it is stopped.
+    pub fn limit(&self) -> f64 {
+        if self.serves() {
+            f64::INFINITY
+        } else {
+            self.time_limit
+        }
     }
 
     /// The wall time to wait before restart number `n` (1 for the first) of a child.

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::mission::GoalStatus;
 use crate::msg::{
     Message, Odometry, PROTOCOL_VERSION, Plan, RobotState, TrackBatch, VelocityCommand,
 };
@@ -68,12 +69,21 @@ pub struct Snapshot {
     /// The latest velocity command of each robot, by robot id.
     #[serde(default)]
     pub commands: Vec<VelocityCommand>,
+    /// The latest goal status of each robot, by robot id: a restarted agent goes on with
+    /// the goal its robot had.
+    #[serde(default)]
+    pub goals: Vec<GoalStatus>,
 }
 
 impl Snapshot {
     /// The latest state of robot `id`.
     pub fn state(&self, id: &str) -> Option<&RobotState> {
         self.states.iter().find(|s| s.robot == id)
+    }
+
+    /// The latest goal status of robot `id`.
+    pub fn goal(&self, id: &str) -> Option<&GoalStatus> {
+        self.goals.iter().find(|s| s.robot == id)
     }
 
     /// The latest odometry of robot `id`.
@@ -116,6 +126,7 @@ impl Snapshot {
         validate::each("paths", &self.paths, Message::check)?;
         validate::each("odometry", &self.odometry, Message::check)?;
         validate::each("commands", &self.commands, Message::check)?;
+        validate::each("goals", &self.goals, Message::check)?;
         if let Some(tracks) = &self.tracks {
             tracks.check()?;
         }
@@ -185,6 +196,7 @@ mod tests {
             tracks: None,
             odometry: Vec::new(),
             commands: Vec::new(),
+            goals: Vec::new(),
         };
         snapshot.save(&file).expect("save");
         let back = Snapshot::load(&file).expect("load");

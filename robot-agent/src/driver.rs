@@ -175,7 +175,7 @@ impl Driver {
     /// The driver of `robot` of `scenario` (validated), at its start, without a path yet.
     pub fn new(robot: &Robot, scenario: &Scenario, settings: DriverSettings) -> Driver {
         let start = to_vector(robot.start);
-        let goal = to_vector(robot.goal);
+        let goal = to_vector(robot.goal());
         let d = goal - start;
         let clearance = robot.clearance_in(scenario);
         Driver {
@@ -213,6 +213,11 @@ impl Driver {
             command: None,
             odometry_stamp: None,
         }
+    }
+
+    /// The static map it drives on: the obstacles inflated by its radius.
+    pub fn map(&self) -> &CollisionWorld {
+        &self.map
     }
 
     /// What its base can do.
@@ -365,6 +370,47 @@ impl Driver {
         self.rejoin();
     }
 
+    /// Goes for `goal` from now on (a goal sent at run time): a robot that had arrived, or
+    /// was making way, is under way again; the blocked and yielding clocks restart. The
+    /// path comes after, with [`Driver::set_path`].
+    pub fn set_goal(&mut self, goal: Point) {
+        self.goal = to_vector(goal);
+        self.making_way_until = f64::NEG_INFINITY;
+        self.yield_until = f64::NEG_INFINITY;
+        self.slow_since = None;
+        self.stall = None;
+        if matches!(self.mode, RobotMode::Arrived | RobotMode::Idle) {
+            self.mode = RobotMode::Following;
+        }
+    }
+
+    /// Holds where it is (a goal cancelled): its goal becomes where it is, its path that one
+    /// point; it brakes there and then stands as a robot that has arrived, still stepping out
+    /// of the way of movers and robots.
+    pub fn hold(&mut self) {
+        let here = [self.position.x, self.position.y];
+        self.set_goal(here);
+        self.set_path(&[here], None);
+    }
+
+    /// The way left along its path: from where it is to the target key point, then along
+    /// the key points to the end.
+    pub fn distance_remaining(&self) -> f64 {
+        let Some(target) = self.path.get(self.target) else {
+            return (self.goal - self.position).length();
+        };
+        let along: f64 = self.path[self.target..]
+            .windows(2)
+            .map(|w| (w[1] - w[0]).length())
+            .sum();
+        (*target - self.position).length() + along
+    }
+
+    /// Its cruise speed.
+    pub fn speed(&self) -> f64 {
+        self.speed
+    }
+
     /// Puts the robot back where a run under way left it: at the pose of its last `state`, on
     /// its last path `waypoints`, aiming at the key point ahead of the pose (its progress).
     /// An agent restarted in the middle of a run calls it instead of asking for a path; the
@@ -373,6 +419,10 @@ impl Driver {
         self.position = to_vector(state.position);
         self.heading = state.heading;
         self.velocity = to_vector(state.velocity);
+        // Its goal is where its last path ends: a goal sent at run time, not the scenario's.
+        if let Some(end) = waypoints.last() {
+            self.goal = to_vector(*end);
+        }
         self.set_path(waypoints, clearance);
         if state.mode == RobotMode::Arrived {
             self.mode = RobotMode::Arrived;
@@ -1582,7 +1632,7 @@ speed = 2.0
             .iter()
             .map(|r| {
                 let mut d = Driver::new(r, &s, settings.clone());
-                d.set_path(&[r.start, r.goal], None);
+                d.set_path(&[r.start, r.goal()], None);
                 d
             })
             .collect();
@@ -1665,7 +1715,7 @@ speed = 2.0
             .iter()
             .map(|r| {
                 let mut d = Driver::new(r, &s, DriverSettings::default());
-                d.set_path(&[r.start, r.goal], None);
+                d.set_path(&[r.start, r.goal()], None);
                 d
             })
             .collect();
@@ -2045,7 +2095,7 @@ speed = 2.0
             .iter()
             .map(|r| {
                 let mut d = Driver::new(r, &s, DriverSettings::default());
-                d.set_path(&[r.start, r.goal], Some(0.0));
+                d.set_path(&[r.start, r.goal()], Some(0.0));
                 d
             })
             .collect();

@@ -12,6 +12,8 @@
 //! - [`inputs`]: the inputs of a tick (tracks, the other robots' states) and the lockstep
 //!   barrier that waits for them. No I/O.
 //! - [`movers`]: every robot and fresh track where it is at a tick. No I/O.
+//! - [`mission`]: a robot's goal given at run time: its places, legs and status. No I/O.
+//! - [`goals`]: the goal, cancel and status queryables and the status publications.
 //! - [`plan_client`]: paths from the planner service, with retries and backoff; the obstacles
 //!   of a replan.
 //! - [`ros2_base`]: a ROS 2 robot's base on the fleet's keys: `cmd_vel` out, `odom` in,
@@ -20,7 +22,9 @@
 
 pub mod control;
 pub mod driver;
+pub(crate) mod goals;
 pub mod inputs;
+pub mod mission;
 pub mod morphin;
 pub mod movers;
 pub mod orca;

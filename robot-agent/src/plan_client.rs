@@ -56,7 +56,23 @@ impl<'a> PlanClient<'a> {
     ) -> Result<Option<Plan>, AgentError> {
         let p = driver.position();
         let g = driver.goal();
-        let mut request = PlanRequest::new(driver.id(), [p.x, p.y], [g.x, g.y]);
+        self.plan_leg(driver, [p.x, p.y], [g.x, g.y], around, patience)
+            .await
+    }
+
+    /// [`PlanClient::plan`] of a path for `driver`'s robot from `from` to `to`.
+    ///
+    /// # Errors
+    /// As [`PlanClient::plan`].
+    pub async fn plan_leg(
+        &self,
+        driver: &Driver,
+        from: proto::Point,
+        to: proto::Point,
+        around: Around,
+        patience: Duration,
+    ) -> Result<Option<Plan>, AgentError> {
+        let mut request = PlanRequest::new(driver.id(), from, to);
         request.radius = Some(driver.radius());
         request.clearance = Some(driver.clearance());
         match around {

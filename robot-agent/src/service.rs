@@ -38,6 +38,7 @@ use std::time::Duration;
 use map::motion::Twist;
 use proto::Scenario;
 use proto::keys::Role;
+use proto::mission::GoalStatus;
 use proto::msg::{Clock, Odometry, Plan, RobotState, TrackBatch, VelocityCommand};
 use proto::settings::ClockMode;
 use proto::snapshot::Snapshot;
@@ -50,6 +51,8 @@ use transport::{
 
 use crate::AgentError;
 use crate::driver::{Driver, DriverSettings};
+use crate::goals::{self, GoalServices};
+use crate::mission::Mission;
 use crate::inputs::{Barrier, Input, Inputs};
 use crate::movers::{FleetInfo, TickMovers};
 use crate::plan_client::{Around, PlanClient, replan_obstacles};
@@ -120,16 +123,44 @@ pub struct AgentStats {
     pub no_odometry: AtomicU64,
     /// The ROS 2 robots' bridges.
     pub ros2: Arc<BridgeStats>,
+    /// Goals accepted at run time.
+    pub goals: AtomicU64,
+    /// Goal, cancel and status requests refused (undecodable, bad values, unknown robot,
+    /// unreachable, ...).
+    pub bad_requests: AtomicU64,
 }
 
 /// One robot of this process.
-struct Hosted {
-    driver: Driver,
+pub(crate) struct Hosted {
+    pub(crate) driver: Driver,
     state: HotPublisher<RobotState>,
-    path: MessagePublisher<Plan>,
+    pub(crate) path: MessagePublisher<Plan>,
     cmd: MessagePublisher<VelocityCommand>,
     /// Whether the lack of odometry has been logged.
     told_no_odometry: bool,
+    /// Its goal at run time, and how it goes.
+    pub(crate) mission: Mission,
+    /// Where its goal status goes.
+    pub(crate) status: MessagePublisher<GoalStatus>,
+    /// The fleet time its status was last published.
+    pub(crate) status_at: f64,
+}
+
+impl Hosted {
+    /// Robot `driver` with its publishers, its mission as `mission`.
+    async fn open(bus: &Bus, driver: Driver, mission: Mission) -> Result<Hosted, AgentError> {
+        let id = driver.id().to_owned();
+        Ok(Hosted {
+            state: hot_state(bus, &id).await?,
+            path: path_publisher(bus, &id).await?,
+            cmd: cmd_publisher(bus, &id).await?,
+            status: crate::goals::status_publisher(bus, &id).await?,
+            told_no_odometry: false,
+            mission,
+            status_at: f64::NEG_INFINITY,
+            driver,
+        })
+    }
 }
 
 /// What the agent listens to.
@@ -139,6 +170,8 @@ struct Subscriptions {
     clock: Inbox<Clock>,
     agents_alive: AliveWatch,
     trackers_alive: AliveWatch,
+    /// The robots' goal statuses: where the others go.
+    goals: Inbox<GoalStatus>,
 }
 
 impl Subscriptions {
@@ -164,22 +197,43 @@ impl Subscriptions {
             clock: bus.subscribe::<Clock>(&keys.clock(), 4096).await?,
             agents_alive: bus.watch_alive(Role::Agent).await?,
             trackers_alive: bus.watch_alive(Role::Tracker).await?,
+            goals: bus.subscribe(&keys.all_goal_statuses(), 4096).await?,
         })
     }
 
-    /// The next clock tick, taking in every input and liveliness change that comes first;
-    /// `None` on shutdown or when the bus closes.
+    /// Takes the goal statuses that came: each robot's goal, for the deadlock breaker's
+    /// priority (its distance to its goal).
+    fn take_goals(&mut self, fleet: &mut FleetInfo<'_>) {
+        while let Some(incoming) = self.goals.try_recv() {
+            if let Incoming::Message { message, .. } = incoming
+                && let Some(entry) = fleet.get_mut(message.robot.as_str())
+            {
+                // Where its driver goes now: the next waypoint, else the goal; where it
+                // stands once the goal is over.
+                let now = match message.state.is_final() {
+                    true => None,
+                    false => message.waypoints.first().copied().or(message.goal),
+                };
+                entry.1 = map::to_vector(now.unwrap_or(message.position));
+            }
+        }
+    }
+
+    /// The next clock tick or goal query, taking in every input and liveliness change that
+    /// comes first; `None` on shutdown or when the bus closes.
     async fn next_tick(
         &mut self,
         state: &mut Ticks,
+        goals: &GoalServices,
         shutdown: &CancellationToken,
         stats: &AgentStats,
-    ) -> Option<Clock> {
+    ) -> Option<Wake> {
         loop {
             tokio::select! {
                 _ = shutdown.cancelled() => return None,
+                request = goals.next() => return request.map(Wake::Request),
                 c = self.clock.recv() => match c? {
-                    Incoming::Message { message, .. } => return Some(message),
+                    Incoming::Message { message, .. } => return Some(Wake::Tick(message)),
                     Incoming::Malformed { key, error } => {
                         stats.malformed.fetch_add(1, Ordering::Relaxed);
                         warn!(%key, %error, "refused a clock sample");
@@ -254,6 +308,14 @@ impl Subscriptions {
     }
 }
 
+/// What wakes the agent's loop.
+enum Wake {
+    /// A clock tick.
+    Tick(Clock),
+    /// A goal, cancel or status query.
+    Request(goals::Request),
+}
+
 /// The agent's state from tick to tick.
 struct Ticks {
     inputs: Inputs,
@@ -311,24 +373,33 @@ async fn host(
             .robot(id)
             .ok_or_else(|| AgentError::UnknownRobot(id.clone()))?;
         let mut driver = Driver::new(robot, scenario, config.driver.clone());
+        let mut mission = Mission::new(id, robot.given_goal);
         let last = config.resume.as_ref().and_then(|s| s.state(id));
         let last_path = config.resume.as_ref().and_then(|s| s.path(id));
+        if let Some(status) = config.resume.as_ref().and_then(|s| s.goal(id)) {
+            mission.resume(status);
+            if let Some(place) = mission.current() {
+                driver.set_goal(place);
+            }
+        }
         match (last, last_path) {
             (Some(last), Some(plan)) => {
                 driver.resume(&plan.waypoints, plan.min_clearance, last);
                 info!(robot = %id, stamp = last.stamp, position = ?last.position, "resumed from the last state");
-                hosted.push(Hosted {
-                    driver,
-                    state: hot_state(bus, id).await?,
-                    path: path_publisher(bus, id).await?,
-                    cmd: cmd_publisher(bus, id).await?,
-                    told_no_odometry: false,
-                });
+                hosted.push(Hosted::open(bus, driver, mission).await?);
                 continue;
             }
             // A pose but no path: plan from where the robot is, not from its start.
             (Some(last), None) => driver.resume(&[], None, last),
             (None, _) => {}
+        }
+        if robot.given_goal.is_none() && mission.state().is_final() {
+            // No goal: it waits where it is for one.
+            let p = driver.position();
+            driver.set_path(&[[p.x, p.y]], None);
+            info!(robot = %id, "no goal; waiting for one");
+            hosted.push(Hosted::open(bus, driver, mission).await?);
+            continue;
         }
         let Some(plan) = client
             .plan(&driver, Around::ServiceMap, config.plan_patience)
@@ -345,16 +416,9 @@ async fn host(
         }
         driver.set_path(&plan.waypoints, plan.min_clearance);
         stats.plans.fetch_add(1, Ordering::Relaxed);
-        let state = hot_state(bus, id).await?;
-        let path = path_publisher(bus, id).await?;
-        path.put(&plan).await?;
-        hosted.push(Hosted {
-            driver,
-            state,
-            path,
-            cmd: cmd_publisher(bus, id).await?,
-            told_no_odometry: false,
-        });
+        let h = Hosted::open(bus, driver, mission).await?;
+        h.path.put(&plan).await?;
+        hosted.push(h);
     }
     Ok(Some(hosted))
 }
@@ -514,11 +578,12 @@ pub async fn run(
     let bridges =
         ros2_base::start(&bus, scenario, &ros2_robots, &bridges_stop, &stats.ros2).await?;
     let client = PlanClient::new(&bus, config.plan_timeout, &shutdown);
-    // 1. The global paths.
+    // 1. The global paths; goals at run time are taken from then on.
     let Some(mut hosted) = host(&bus, &config, &client, &stats).await? else {
         bridges_stop.cancel();
         return Ok(());
     };
+    let goal_services = GoalServices::open(&bus).await?;
     // 2. Who they are.
     let mut tokens = Vec::new();
     for h in &hosted {
@@ -536,12 +601,29 @@ pub async fn run(
     if let Some(snapshot) = &config.resume {
         ticks.resume(snapshot, &hosted_ids);
     }
-    let fleet: FleetInfo<'_> = scenario
+    let mut fleet: FleetInfo<'_> = scenario
         .robots
         .iter()
-        .map(|r| (r.id.as_str(), (r.radius, map::to_vector(r.goal))))
+        .map(|r| (r.id.as_str(), (r.radius, map::to_vector(r.goal()))))
         .collect();
-    while let Some(tick) = subs.next_tick(&mut ticks, &shutdown, &stats).await {
+    let cx = goals::Context {
+        bus: &bus,
+        scenario,
+        client: &client,
+        stats: &stats,
+    };
+    while let Some(wake) = subs
+        .next_tick(&mut ticks, &goal_services, &shutdown, &stats)
+        .await
+    {
+        let tick = match wake {
+            Wake::Tick(tick) => tick,
+            Wake::Request(request) => {
+                let t = ticks.last_tick.unwrap_or(0.0);
+                goals::handle(request, &mut hosted, t, &cx).await?;
+                continue;
+            }
+        };
         let t = tick.stamp;
         let Some(dt) = ticks.advance(t, config.realtime, scenario.clock.step) else {
             continue;
@@ -571,8 +653,16 @@ pub async fn run(
             if locate(h, t, &ticks.inputs, &config, &stats).await? {
                 states.push(drive(h, t, dt, &movers, &config, &client, &stats).await?);
             }
+            goals::advance(h, t, &cx).await?;
         }
         drop(burst);
+        // The others see these robots' goals (the deadlock breaker's priority) as they are.
+        for h in &hosted {
+            if let Some(entry) = fleet.get_mut(h.driver.id()) {
+                entry.1 = h.driver.goal();
+            }
+        }
+        subs.take_goals(&mut fleet);
         // The hosted robots are seen at the next tick as every process sees them.
         for state in states {
             ticks.inputs.take(Input::Peer(state));

@@ -559,7 +559,7 @@ async fn a_service_on_a_map_plans_on_the_grid_and_round_extra_obstacles() {
     let scenario = proto::Scenario::load(workspace_root().join("scenarios/warehouse-8.toml"))
         .expect("the scenario");
     let r1 = &scenario.robots[0];
-    let mut request = PlanRequest::new("r1", r1.start, r1.goal);
+    let mut request = PlanRequest::new("r1", r1.start, r1.goal());
     request.radius = Some(r1.radius);
     let plain = bus.request_plan(&request, DEADLINE).await.expect("a plan");
     assert!(plain.feasible);

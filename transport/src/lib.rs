@@ -9,8 +9,8 @@
 //! - [`config`]: [`TransportConfig`], how to reach the rest of the fleet, as a zenoh
 //!   configuration.
 //! - [`bus`]: the [`Bus`] and all its methods: liveliness ([`bus`]), typed zenoh streams
-//!   ([`bus::stream`]), the hot streams ([`bus::hot`]) and both halves of the plan call
-//!   ([`bus::plan`]).
+//!   ([`bus::stream`]), the hot streams ([`bus::hot`]), both halves of the plan call
+//!   ([`bus::plan`]) and of the other request–reply services ([`bus::service`]: goals, tasks).
 //! - [`shm`]: the iceoryx2 side of the hot streams: the node, the `#[repr(C)]` samples, clean-up
 //!   after dead processes.
 //! - [`wire`]: the zenoh encodings of the two wire encodings, and decoding a marked payload.
@@ -35,6 +35,7 @@ pub mod wire;
 pub use bus::Bus;
 pub use bus::hot::{HotPoller, HotPublisher, HotSubscriber, Received, WakeHold};
 pub use bus::plan::{PlanCall, PlanCallError, PlanServer};
+pub use bus::service::{Call, CallError, Service};
 pub use bus::ros2::{Ros2Inbox, Ros2Publisher, Ros2Sample};
 pub use bus::stream::{
     AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher, Queue, RawInbox, RawPublisher,

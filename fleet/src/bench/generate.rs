@@ -406,11 +406,11 @@ mod tests {
                 assert!(m.speed < slowest, "seed {seed}: mover {} too fast", m.id);
             }
             for r in &s.robots {
-                let trip = map::to_vector(r.goal) - map::to_vector(r.start);
+                let trip = map::to_vector(r.goal()) - map::to_vector(r.start);
                 assert!(trip.length() >= p.min_trip);
                 let w = s.collision_world(r.radius + CLEARANCE);
                 assert_eq!(w.place(map::to_vector(r.start)), Placement::Free);
-                assert_eq!(w.place(map::to_vector(r.goal)), Placement::Free);
+                assert_eq!(w.place(map::to_vector(r.goal())), Placement::Free);
             }
         }
     }
@@ -433,7 +433,7 @@ mod tests {
             let r0 = &s.robots[0];
             let c = (s.world.bounds[2]) / 2.0;
             assert!(
-                (r0.start[0] + r0.goal[0] - 2.0 * c).abs() < 1e-3,
+                (r0.start[0] + r0.goal()[0] - 2.0 * c).abs() < 1e-3,
                 "antipodal"
             );
         }
@@ -444,7 +444,7 @@ mod tests {
         assert!(
             s.robots
                 .iter()
-                .all(|r| (r.start[0] - 80.0).signum() != (r.goal[0] - 80.0).signum())
+                .all(|r| (r.start[0] - 80.0).signum() != (r.goal()[0] - 80.0).signum())
         );
     }
 }

@@ -199,7 +199,7 @@ fn nav_run(group: String, name: String, scenario: &proto::Scenario, r: &crate::R
         let Some(spec) = scenario.robot(&robot.id) else {
             continue;
         };
-        let straight = (spec.goal[0] - spec.start[0]).hypot(spec.goal[1] - spec.start[1]);
+        let straight = (spec.goal()[0] - spec.start[0]).hypot(spec.goal()[1] - spec.start[1]);
         if robot.arrived && straight > 0.0 {
             time_ratios.push(robot.time / (straight / spec.speed));
         }

@@ -70,6 +70,10 @@ pub(crate) struct RunArgs {
     /// (start it again where the fleet is) or `never` (end the run).
     #[arg(long)]
     restart: Option<RestartPolicy>,
+    /// Run until stopped (Ctrl-C, SIGTERM), as `[run] until = "stopped"`: no time limit;
+    /// robots take goals (`fleet goal`) and the dispatcher tasks (`fleet task`) at run time.
+    #[arg(long)]
+    serve: bool,
 }
 
 pub(crate) fn run(args: RunArgs) -> Result<ExitCode> {
@@ -91,6 +95,7 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode> {
     options.record = args.record;
     options.foxglove = args.foxglove;
     options.wait_for_viewer = args.wait_for_viewer;
+    options.serve = args.serve;
     let runtime = cli::runtime_for(transport::config::may_use_tls(
         options.tls.as_ref(),
         &options.listen,

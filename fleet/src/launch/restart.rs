@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use proto::msg::{
     Clock, Odometry, PROTOCOL_VERSION, Plan, RobotState, TrackBatch, VelocityCommand,
 };
+use proto::mission::GoalStatus;
 use proto::snapshot::Snapshot;
 
 use crate::FleetError;
@@ -27,6 +28,7 @@ pub struct Latest {
     tracks: Option<TrackBatch>,
     odometry: BTreeMap<String, Odometry>,
     commands: BTreeMap<String, VelocityCommand>,
+    goals: BTreeMap<String, GoalStatus>,
 }
 
 impl Latest {
@@ -38,6 +40,17 @@ impl Latest {
             .is_none_or(|c| cmd.stamp >= c.stamp)
         {
             self.commands.insert(cmd.robot.clone(), cmd);
+        }
+    }
+
+    /// Takes a goal status, when newer than the one held for its robot.
+    pub fn goal(&mut self, status: GoalStatus) {
+        if self
+            .goals
+            .get(&status.robot)
+            .is_none_or(|g| status.stamp >= g.stamp)
+        {
+            self.goals.insert(status.robot.clone(), status);
         }
     }
 
@@ -86,6 +99,7 @@ impl Latest {
             tracks: self.tracks.clone(),
             odometry: self.odometry.values().cloned().collect(),
             commands: self.commands.values().cloned().collect(),
+            goals: self.goals.values().cloned().collect(),
         }
     }
 

@@ -17,7 +17,8 @@
 //!    ([`crate::launch::restart`]); while an agent is away the lockstep clock waits for its robots
 //!    (the launcher's `supervised` tokens). Each restart is logged, shown and reported.
 //! 5. It stops every child when all robots have arrived, at the time limit, on Ctrl-C or when
-//!    a child dies for good, and finishes every sink (`report.json`, `trajectory.csv`,
+//!    a child dies for good (with `[run] until = "stopped"` or `--serve`: only on Ctrl-C,
+//!    SIGTERM or a death for good; the dispatcher of tasks runs beside the planner then), and finishes every sink (`report.json`, `trajectory.csv`,
 //!    `run.svg`) whatever the ending.
 
 use std::path::{Path, PathBuf};
@@ -28,6 +29,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use proto::Scenario;
 use proto::codec::WireEncoding;
 use proto::keys::Role;
+use proto::mission::GoalStatus;
 use proto::msg::{Clock, GroundTruth, Odometry, Plan, TrackBatch, VelocityCommand};
 use proto::settings::RestartPolicy;
 use tokio_util::sync::CancellationToken;
@@ -89,6 +91,8 @@ pub struct LaunchConfig {
     pub foxglove: Option<std::net::SocketAddr>,
     /// Start the fleet only once a live viewer has subscribed (with `foxglove`).
     pub wait_for_viewer: bool,
+    /// Run until stopped, taking goals and tasks (`[run] until = "stopped"`).
+    pub serve: bool,
 }
 
 impl LaunchConfig {
@@ -114,6 +118,7 @@ impl LaunchConfig {
             record: false,
             foxglove: None,
             wait_for_viewer: false,
+            serve: false,
         }
     }
 }
@@ -132,6 +137,7 @@ pub struct Outcome {
 enum Heard {
     Event(Event),
     Tracks(TrackBatch),
+    Goal(GoalStatus),
     Command(Incoming<VelocityCommand>),
     Malformed(String),
 }
@@ -239,6 +245,9 @@ impl Prepared {
         if let Some(policy) = options.restart {
             scenario.run.restart = policy;
         }
+        if options.serve {
+            scenario.run.until = proto::settings::Until::Stopped;
+        }
         if scenario.robots.is_empty() {
             return Err(FleetError::NoRobots(options.scenario.clone()));
         }
@@ -332,6 +341,15 @@ async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetErr
         heard_on
             .observe_hot_stream::<TrackBatch>(bus, &keys.tracks(), Heard::Tracks)
             .await?;
+        // A restarted agent goes on with its robots' goals.
+        heard_on.add_inbox(
+            bus.subscribe::<GoalStatus>(&keys.all_goal_statuses(), 65_536)
+                .await?,
+            |i| match i {
+                Incoming::Message { message, .. } => Heard::Goal(message),
+                Incoming::Malformed { key, error } => Heard::Malformed(format!("{key}: {error}")),
+            },
+        );
     }
     Ok(heard_on)
 }
@@ -465,7 +483,13 @@ async fn start(
     let scenario = &prepared.scenario;
     children.spawn(&ChildSpec::planner(&file))?;
     children.spawn(&ChildSpec::tracker(scenario, !options.no_sim))?;
-    for role in [Role::Planner, Role::Tracker] {
+    let mut roles = vec![Role::Planner, Role::Tracker];
+    if scenario.run.serves() {
+        let store = prepared.dir.join("tasks.redb").display().to_string();
+        children.spawn(&ChildSpec::dispatcher(&file, &store))?;
+        roles.push(Role::Dispatcher);
+    }
+    for role in roles {
         loop {
             tokio::select! {
                 _ = shutdown.cancelled() => return Ok(Started::Ended(Ending::Interrupted)),
@@ -501,7 +525,7 @@ async fn start(
         let clock = LiveClock::start(bus, scenario.clock.step, shutdown).await?;
         Ok(Started::Running(Some(clock)))
     } else {
-        children.spawn(&ChildSpec::simulator(&file, scenario.run.time_limit))?;
+        children.spawn(&ChildSpec::simulator(&file, scenario.run.limit()))?;
         Ok(Started::Running(None))
     }
 }
@@ -516,7 +540,11 @@ struct Progress {
 impl Progress {
     fn new(show: bool, limit: f64, robots: usize) -> Progress {
         let bar = if show {
-            let bar = ProgressBar::new((limit * 10.0).ceil() as u64);
+            let bar = if limit.is_finite() {
+                ProgressBar::new((limit * 10.0).ceil() as u64)
+            } else {
+                ProgressBar::new_spinner()
+            };
             bar.set_style(
                 ProgressStyle::with_template("{spinner} fleet time {msg} [{bar:30}] {elapsed}")
                     .unwrap_or_else(|_| ProgressStyle::default_bar())
@@ -558,6 +586,7 @@ async fn watch(
     restarts: &mut Restarts,
 ) -> Result<Ending, FleetError> {
     let mut progress = Progress::new(options.progress, limit, sinks.record.robots());
+    let serves = !limit.is_finite();
     let mut malformed = 0u64;
     let ending = loop {
         let due = restarts.next_due();
@@ -579,6 +608,7 @@ async fn watch(
             heard = heard_on.recv() => match heard {
                 None => break Ending::Interrupted,
                 Some(Heard::Tracks(batch)) => sinks.latest.tracks(batch),
+                Some(Heard::Goal(status)) => sinks.latest.goal(status),
                 Some(Heard::Command(Incoming::Message { message, .. })) => {
                     sinks.latest.command(message);
                 }
@@ -602,7 +632,9 @@ async fn watch(
                                 break Ending::TimeLimit;
                             }
                         }
-                        Event::State(_) if sinks.record.all_arrived() => break Ending::Completed,
+                        Event::State(_) if !serves && sinks.record.all_arrived() => {
+                            break Ending::Completed;
+                        }
                         _ => {}
                     }
                 }
@@ -777,6 +809,9 @@ pub async fn run(
     for b in BINARIES {
         children.binary(b)?;
     }
+    if prepared.scenario.run.serves() {
+        children.binary(crate::launch::spec::DISPATCHER)?;
+    }
     let mut sinks = Sinks {
         others: vec![Box::new(TrajectoryCsv::create(&prepared.dir)?)],
         record: RunRecord::new(&prepared.scenario, &prepared.dir),
@@ -797,7 +832,7 @@ pub async fn run(
     {
         Started::Ended(ending) => ending,
         Started::Running(clock) => {
-            let limit = prepared.scenario.run.time_limit;
+            let limit = prepared.scenario.run.limit();
             let ending = watch(
                 &mut children,
                 &mut heard_on,

@@ -10,6 +10,9 @@ use proto::Scenario;
 /// The binaries a run needs.
 pub const BINARIES: [&str; 4] = ["planner", "obstacle-tracker", "robot-agent", "simulator"];
 
+/// The binary a run that serves tasks needs besides [`BINARIES`].
+pub const DISPATCHER: &str = "dispatcher";
+
 /// One child: its name in logs and reports, its binary and its own arguments.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ChildSpec {
@@ -79,18 +82,35 @@ impl ChildSpec {
             .collect()
     }
 
-    /// The simulator, which waits for every agent and stops a second past the time limit.
+    /// The simulator, which waits for every agent and stops a second past the time limit
+    /// (never, with an infinite one: a run until it is stopped).
     pub fn simulator(scenario_file: &str, time_limit: f64) -> ChildSpec {
+        let mut args: Vec<String> = vec![
+            "--scenario".into(),
+            scenario_file.into(),
+            "--wait-agents".into(),
+            "300".into(),
+        ];
+        if time_limit.is_finite() {
+            args.extend(["--until".into(), format!("{}", time_limit + 1.0)]);
+        }
         ChildSpec {
             name: "simulator".into(),
             binary: "simulator",
+            args,
+        }
+    }
+
+    /// The dispatcher of tasks, its queue kept in `store` (a restarted one goes on from it).
+    pub fn dispatcher(scenario_file: &str, store: &str) -> ChildSpec {
+        ChildSpec {
+            name: "dispatcher".into(),
+            binary: "dispatcher",
             args: vec![
                 "--scenario".into(),
                 scenario_file.into(),
-                "--wait-agents".into(),
-                "300".into(),
-                "--until".into(),
-                format!("{}", time_limit + 1.0),
+                "--store".into(),
+                store.into(),
             ],
         }
     }
@@ -191,6 +211,12 @@ mod tests {
             ChildSpec::simulator("s.toml", 300.0).args[5],
             "301",
             "a second past the limit"
+        );
+        assert!(
+            !ChildSpec::simulator("s.toml", f64::INFINITY)
+                .args
+                .contains(&"--until".to_owned()),
+            "no limit until it is stopped"
         );
     }
 

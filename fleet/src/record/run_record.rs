@@ -28,8 +28,20 @@ struct Track {
     /// The smallest distance to each robot, by index ([`RunRecord::robots`]); infinite for a
     /// robot never met at an equal stamp.
     min_robot: Vec<f64>,
+    /// The first path and the latest ones (at most [`KEPT_PATHS`]).
     paths: Vec<Plan>,
+    /// How many paths came.
+    path_count: usize,
+    /// The driven positions, thinned to every other one each time they reach
+    /// [`KEPT_POSITIONS`]: a run of hours keeps its memory bounded.
     trajectory: Vec<Point>,
+    /// Every how many states a position is kept.
+    every: usize,
+    /// States since the last position kept.
+    since_kept: usize,
+    /// Whether the robot has a goal in the scenario (one without waits for goals at run
+    /// time, and needs no path to begin with).
+    has_goal: bool,
     min_clearance: f64,
     motion: crate::record::driven::DrivenTrack,
 }
@@ -53,7 +65,15 @@ pub struct RunRecord {
     first_tick: Option<f64>,
     /// The static obstacles, not inflated: the robots' clearance.
     statics: map::CollisionWorld,
+    /// The run goes on until it is stopped: arriving ends nothing.
+    serves: bool,
 }
+
+/// The most paths kept per robot: the first and the latest.
+const KEPT_PATHS: usize = 16;
+
+/// The most driven positions kept per robot before they are thinned.
+const KEPT_POSITIONS: usize = 40_000;
 
 fn key(stamp: f64) -> i64 {
     (stamp * 1e6).round() as i64
@@ -62,16 +82,20 @@ fn key(stamp: f64) -> i64 {
 impl RunRecord {
     /// The record of a run of `scenario` whose files go into `dir`.
     pub fn new(scenario: &Scenario, dir: &Path) -> RunRecord {
-        let radii: BTreeMap<&str, (f64, map::motion::Limits)> = scenario
+        let radii: BTreeMap<&str, (f64, map::motion::Limits, bool)> = scenario
             .robots
             .iter()
-            .map(|r| (r.id.as_str(), (r.radius, r.limits())))
+            .map(|r| (r.id.as_str(), (r.radius, r.limits(), r.given_goal.is_some())))
             .collect();
         let robots: Vec<(String, Track)> = radii
             .iter()
-            .map(|(id, (radius, limits))| {
+            .map(|(id, (radius, limits, has_goal))| {
                 let track = Track {
                     radius: *radius,
+                    path_count: 0,
+                    every: 1,
+                    since_kept: 0,
+                    has_goal: *has_goal,
                     motion: crate::record::driven::DrivenTrack::new(*limits),
                     last: None,
                     length: 0.0,
@@ -101,6 +125,7 @@ impl RunRecord {
             fleet_time: 0.0,
             origin: None,
             first_tick: None,
+            serves: scenario.run.serves(),
         }
     }
 
@@ -110,7 +135,7 @@ impl RunRecord {
     pub fn accepts(&self, event: &Event) -> bool {
         match event {
             Event::State(_) | Event::Tick(_) | Event::Odometry(_)
-                if !self.robots.is_empty() && self.all_arrived() =>
+                if !self.serves && !self.robots.is_empty() && self.all_arrived() =>
             {
                 false
             }
@@ -150,7 +175,16 @@ impl RunRecord {
         track.min_clearance = track
             .min_clearance
             .min(self.statics.clearance(map::to_vector(s.position)) - track.radius);
-        track.trajectory.push(s.position);
+        track.since_kept += 1;
+        if track.since_kept >= track.every {
+            track.since_kept = 0;
+            track.trajectory.push(s.position);
+            if track.trajectory.len() >= KEPT_POSITIONS {
+                let thinned = track.trajectory.iter().step_by(2).copied().collect();
+                track.trajectory = thinned;
+                track.every *= 2;
+            }
+        }
         track.last = Some(s.clone());
         self.fleet_time = self.fleet_time.max(s.stamp);
         self.robot_distances(i, s);
@@ -183,7 +217,12 @@ impl RunRecord {
     /// Records a path an agent published.
     fn path(&mut self, reply: &Plan) {
         if let Some(&i) = self.index.get(&reply.robot) {
-            self.robots[i].1.paths.push(reply.clone());
+            let track = &mut self.robots[i].1;
+            if track.paths.len() >= KEPT_PATHS {
+                track.paths.remove(1);
+            }
+            track.paths.push(reply.clone());
+            track.path_count += 1;
         }
     }
 
@@ -226,7 +265,9 @@ impl RunRecord {
 
     /// Whether every robot has its first path.
     pub fn all_planned(&self) -> bool {
-        self.robots.iter().all(|(_, t)| !t.paths.is_empty())
+        self.robots
+            .iter()
+            .all(|(_, t)| !t.paths.is_empty() || !t.has_goal)
     }
 
     /// The first path of each robot, and the path it drove.
@@ -283,14 +324,14 @@ impl RunRecord {
                     .map(|((other, _), d)| (other.clone(), *d))
                     .collect(),
                 collisions,
-                replans: t.paths.len().saturating_sub(1),
+                replans: t.path_count.saturating_sub(1),
                 planned_length: t.paths.first().map_or(0.0, |p| p.length),
                 min_clearance_planned: planned
                     .and_then(|p| finite(self.statics.path_clearance(&p) - radius)),
                 min_clearance_driven: finite(t.min_clearance),
                 driven: t.motion.driven(),
             });
-            if t.paths.is_empty() {
+            if t.paths.is_empty() && t.has_goal {
                 problems.push(format!("robot {id} never got a global path"));
             }
             match t.motion.driven() {
@@ -314,9 +355,17 @@ impl RunRecord {
             .iter()
             .flat_map(|r| r.min_robot_distance.values().copied())
             .reduce(f64::min);
-        let success = ending == Ending::Completed
-            && robots.iter().all(|r| r.arrived && r.collisions == 0)
-            && problems.is_empty();
+        // A run that serves goals ends when it is stopped; one of goals written before it,
+        // when every robot has arrived.
+        let success = if self.serves {
+            ending == Ending::Interrupted
+                && robots.iter().all(|r| r.collisions == 0)
+                && problems.is_empty()
+        } else {
+            ending == Ending::Completed
+                && robots.iter().all(|r| r.arrived && r.collisions == 0)
+                && problems.is_empty()
+        };
         Report {
             scenario: scenario_file.to_owned(),
             namespace: namespace.to_owned(),

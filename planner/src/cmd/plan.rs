@@ -74,7 +74,7 @@ pub(crate) fn plan(args: PlanArgs) -> Result<ExitCode> {
     for robot in robots {
         let clearance = args.clearance.unwrap_or(robot.clearance_in(&scenario));
         let world_for = |margin: f64| scenario.collision_world(robot.radius + margin);
-        let (start, goal) = (map::to_vector(robot.start), map::to_vector(robot.goal));
+        let (start, goal) = (map::to_vector(robot.start), map::to_vector(robot.goal()));
         for run in 0..args.runs {
             let options = PlanOptions {
                 mode: if args.raw {

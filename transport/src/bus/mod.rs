@@ -8,6 +8,7 @@
 pub mod hot;
 pub mod plan;
 pub mod ros2;
+pub mod service;
 pub mod stream;
 pub(crate) mod wake;
 
