@@ -1,0 +1,235 @@
+//! Ways on the map, as a robot would drive them: the length of the shortest 8-connected way
+//! over a grid of the cells a robot of some radius may stand in, from a place to every
+//! cell (Dijkstra, `pathfinding`'s). The dispatcher ranks robots for a task by it (the
+//! planned way, not the straight line: on a warehouse map the robot across the rack is far),
+//! and the lifelong benchmark measures a task's shortest possible time with it.
+//!
+//! The grid covers the world bounds with square cells of at least [`MIN_CELL`] and at most
+//! [`MAX_CELLS`] cells; a cell is free when its centre is free on the map inflated by the
+//! radius ([`map::CollisionWorld::point_free`]). A diagonal step needs both cells beside it
+//! free, so that no way cuts a corner. A place whose own cell is not free (a goal beside a
+//! wall, finer than the grid) starts from the free cells around it, its distance to each
+//! added.
+
+use std::collections::HashMap;
+
+use map::{CollisionWorld, Point, Vector};
+use pathfinding::prelude::dijkstra_all;
+use proto::Scenario;
+
+/// The smallest cell side.
+pub const MIN_CELL: f64 = 0.1;
+
+/// The most cells a grid has.
+pub const MAX_CELLS: usize = 250_000;
+
+/// Costs are integers: millimetres.
+const SCALE: f64 = 1000.0;
+
+/// The free cells of a map for one robot radius.
+#[derive(Clone, Debug)]
+pub struct Ways {
+    lo: Vector,
+    cell: f64,
+    w: usize,
+    h: usize,
+    free: Vec<bool>,
+}
+
+/// The distances from one place to every cell it reaches.
+#[derive(Clone, Debug)]
+pub struct Field<'a> {
+    ways: &'a Ways,
+    dist: HashMap<usize, u64>,
+}
+
+impl Ways {
+    /// The grid of `scenario`'s map for a robot of `radius`.
+    pub fn new(scenario: &Scenario, radius: f64) -> Ways {
+        Ways::on(&scenario.collision_world(radius))
+    }
+
+    /// The grid of `world` (the obstacles inflated by the robot's radius).
+    pub fn on(world: &CollisionWorld) -> Ways {
+        let (lo, hi) = (world.free_bounds().0, world.free_bounds().1);
+        let size = (hi - lo).max(Vector::splat(1e-6));
+        let cell = (size.x * size.y / MAX_CELLS as f64).sqrt().max(MIN_CELL);
+        let (w, h) = (
+            ((size.x / cell).ceil() as usize).max(1),
+            ((size.y / cell).ceil() as usize).max(1),
+        );
+        let mut free = vec![false; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let c = lo + Vector::new((x as f64 + 0.5) * cell, (y as f64 + 0.5) * cell);
+                free[y * w + x] = world.point_free(c);
+            }
+        }
+        Ways {
+            lo,
+            cell,
+            w,
+            h,
+            free,
+        }
+    }
+
+    /// The side of a cell.
+    pub fn cell(&self) -> f64 {
+        self.cell
+    }
+
+    fn cell_of(&self, p: Point) -> Option<(usize, usize)> {
+        let (x, y) = ((p[0] - self.lo.x) / self.cell, (p[1] - self.lo.y) / self.cell);
+        if !(x.is_finite() && y.is_finite()) || x < 0.0 || y < 0.0 {
+            return None;
+        }
+        let (x, y) = (x as usize, y as usize);
+        (x < self.w && y < self.h).then_some((x, y))
+    }
+
+    fn centre(&self, i: usize) -> Vector {
+        let (x, y) = (i % self.w, i / self.w);
+        self.lo + Vector::new((x as f64 + 0.5) * self.cell, (y as f64 + 0.5) * self.cell)
+    }
+
+    fn is_free(&self, x: i64, y: i64) -> bool {
+        x >= 0
+            && y >= 0
+            && (x as usize) < self.w
+            && (y as usize) < self.h
+            && self.free[y as usize * self.w + x as usize]
+    }
+
+    /// The free cells within two cells of `p`, each with its distance from `p` (mm).
+    fn entries(&self, p: Point) -> Vec<(usize, u64)> {
+        let Some((cx, cy)) = self.cell_of(p) else {
+            return Vec::new();
+        };
+        let at = Vector::new(p[0], p[1]);
+        let mut out = Vec::new();
+        for dy in -2i64..=2 {
+            for dx in -2i64..=2 {
+                let (x, y) = (cx as i64 + dx, cy as i64 + dy);
+                if self.is_free(x, y) {
+                    let i = y as usize * self.w + x as usize;
+                    let d = (self.centre(i) - at).length();
+                    out.push((i, (d * SCALE).round() as u64));
+                }
+            }
+        }
+        // Its own cell alone, when free.
+        if let Some(own) = out.iter().find(|(i, _)| *i == cy * self.w + cx) {
+            return vec![*own];
+        }
+        out
+    }
+
+    fn successors(&self, i: usize) -> Vec<(usize, u64)> {
+        let (x, y) = ((i % self.w) as i64, (i / self.w) as i64);
+        let straight = (self.cell * SCALE).round() as u64;
+        let diagonal = (self.cell * std::f64::consts::SQRT_2 * SCALE).round() as u64;
+        let mut out = Vec::with_capacity(8);
+        for (dx, dy) in [
+            (-1i64, -1i64),
+            (0, -1),
+            (1, -1),
+            (-1, 0),
+            (1, 0),
+            (-1, 1),
+            (0, 1),
+            (1, 1),
+        ] {
+            let (nx, ny) = (x + dx, y + dy);
+            if !self.is_free(nx, ny) {
+                continue;
+            }
+            let diag = dx != 0 && dy != 0;
+            if diag && !(self.is_free(x + dx, y) && self.is_free(x, y + dy)) {
+                continue;
+            }
+            out.push((
+                ny as usize * self.w + nx as usize,
+                if diag { diagonal } else { straight },
+            ));
+        }
+        out
+    }
+
+    /// The distances from `place` to every cell it reaches; `None` when no free cell is
+    /// near it.
+    pub fn from(&self, place: Point) -> Option<Field<'_>> {
+        let entries = self.entries(place);
+        if entries.is_empty() {
+            return None;
+        }
+        // A virtual node (`usize::MAX`) before the entries, at their distances.
+        let start = usize::MAX;
+        let reached = dijkstra_all(&start, |&i| {
+            if i == start {
+                entries.clone()
+            } else {
+                self.successors(i)
+            }
+        });
+        let mut dist: HashMap<usize, u64> = reached.into_iter().map(|(i, (_, d))| (i, d)).collect();
+        for (i, d) in &entries {
+            dist.entry(*i).and_modify(|x| *x = (*x).min(*d)).or_insert(*d);
+        }
+        Some(Field { ways: self, dist })
+    }
+
+    /// The way from `a` to `b`; `None` when none connects them.
+    pub fn between(&self, a: Point, b: Point) -> Option<f64> {
+        self.from(a)?.to(b)
+    }
+}
+
+impl Field<'_> {
+    /// The way to `p` (from the field's place); `None` when it is not reached.
+    pub fn to(&self, p: Point) -> Option<f64> {
+        self.ways
+            .entries(p)
+            .into_iter()
+            .filter_map(|(i, d)| self.dist.get(&i).map(|x| x + d))
+            .min()
+            .map(|mm| mm as f64 / SCALE)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(text: &str) -> Scenario {
+        Scenario::from_toml(text, "t.toml").expect("valid")
+    }
+
+    #[test]
+    fn the_way_goes_round_a_wall_not_through_it() {
+        // A wall from y = 0 to 16 at x = 10: from (5, 5) to (15, 5) the way goes over it.
+        let s = scenario(
+            "[world]\nbounds = [0.0, 0.0, 20.0, 20.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[9.5, 0.0], [10.5, 0.0], [10.5, 16.0], [9.5, 16.0]]\n",
+        );
+        let ways = Ways::new(&s, 0.5);
+        let d = ways.between([5.0, 5.0], [15.0, 5.0]).expect("connected");
+        // Straight it is 10; round the wall's end (inflated to 16.5) 2 × hypot(5, 11.5) ≈ 25.1,
+        // and 8-connected (octile, no corner cut) a little more, 2 × (11.5 + 0.41 × 5) ≈ 27.1.
+        assert!(d > 24.5 && d < 29.0, "{d}");
+        let open = ways.between([5.0, 18.0], [15.0, 18.0]).expect("connected");
+        assert!((open - 10.0).abs() < 0.5, "{open}");
+    }
+
+    #[test]
+    fn a_walled_in_place_is_not_reached() {
+        let s = scenario(
+            "[world]\nbounds = [0.0, 0.0, 20.0, 20.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[9.5, 0.0], [10.5, 0.0], [10.5, 20.0], [9.5, 20.0]]\n",
+        );
+        let ways = Ways::new(&s, 0.5);
+        assert_eq!(ways.between([5.0, 5.0], [15.0, 5.0]), None);
+        assert!(ways.from([10.0, 5.0]).is_none(), "inside the wall");
+        assert!(ways.from([f64::NAN, 5.0]).is_none());
+    }
+}
