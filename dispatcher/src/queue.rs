@@ -34,6 +34,13 @@ pub struct Task {
     pub status: TaskStatus,
     /// The robots that refused it as unreachable: not given it again.
     pub refused_by: Vec<String>,
+    /// The stamp of the latest status of its robot that showed its goal (this attempt's).
+    #[serde(default)]
+    pub seen: Option<f64>,
+    /// Its goal is on its way to the robot (the answer has not come): a status without it
+    /// means nothing yet. Not stored: a dispatcher started again has nothing on its way.
+    #[serde(skip)]
+    pub sending: bool,
 }
 
 impl Task {
@@ -118,6 +125,8 @@ impl Queue {
                 planned_way: None,
             },
             refused_by: Vec::new(),
+            seen: None,
+            sending: false,
         };
         self.by_id.insert(id, seq);
         self.tasks.entry(seq).or_insert(task)
@@ -174,7 +183,16 @@ impl Queue {
         task.status.assigned = Some(t);
         task.status.reason = None;
         task.status.planned_way = Some(way);
+        task.seen = None;
+        task.sending = true;
         Some(task)
+    }
+
+    /// The answer about task `id`'s goal came (whatever it was).
+    pub fn answered(&mut self, id: &str) {
+        if let Some(task) = self.get_mut(id) {
+            task.sending = false;
+        }
     }
 
     /// Task `id`'s robot accepted its goal: it is executing.
@@ -224,20 +242,25 @@ impl Queue {
     pub fn on_status(&mut self, status: &GoalStatus, robots: &[String], t: f64) -> Option<Task> {
         let held = self.held_by(&status.robot)?;
         let (id, goal) = (held.status.id.clone(), held.goal_id());
-        let assigned = held.status.assigned.unwrap_or(f64::NEG_INFINITY);
         if status.id.as_deref() != Some(goal.as_str()) {
-            // Another goal (an operator's), or none (a restarted agent without it): once the
-            // robot has had time to take ours, the task is not being done.
-            if status.stamp > assigned + 2.0 && held.status.state == TaskState::Executing
-                || status.stamp > assigned + 10.0
-            {
-                let why = match &status.id {
-                    Some(other) => format!("its robot {} took another goal ({other})", status.robot),
-                    None => format!("its robot {} has no goal", status.robot),
-                };
-                return self.requeue(&id, why, None, robots, t).cloned();
+            // Another goal (an operator's), or none (its agent started again without it),
+            // after the robot had ours; or, with no goal on its way, a robot that never got
+            // it (a dispatcher killed as it sent it).
+            let lost = match held.seen {
+                Some(seen) => status.stamp > seen,
+                None => !held.sending,
+            };
+            if !lost {
+                return None;
             }
-            return None;
+            let why = match &status.id {
+                Some(other) => format!("its robot {} took another goal ({other})", status.robot),
+                None => format!("its robot {} has no goal", status.robot),
+            };
+            return self.requeue(&id, why, None, robots, t).cloned();
+        }
+        if let Some(task) = self.get_mut(&id) {
+            task.seen = Some(task.seen.map_or(status.stamp, |s| s.max(status.stamp)));
         }
         match status.state {
             GoalState::Succeeded => {

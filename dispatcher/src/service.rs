@@ -214,7 +214,7 @@ impl Dispatcher {
     /// which robots are free and which hold its tasks.
     async fn ask_statuses(&mut self) {
         let key = self.bus.keys().all_goal_statuses();
-        let request = StatusRequest { version: PROTOCOL_VERSION };
+        let request = StatusRequest::default();
         if let Ok(replies) = self
             .bus
             .call_all::<_, GoalStatus>(&key, &request, Duration::from_secs(2))
@@ -593,6 +593,7 @@ impl Dispatcher {
         if !current {
             return Ok(());
         }
+        self.queue.answered(&sent.task);
         let changed = match sent.result {
             Ok(_) => self.queue.started(&sent.task).cloned(),
             Err(e) => {

@@ -6,6 +6,7 @@
 //! fleet record --namespace NS [--connect EP] [--out FILE] [--keys EXPR]
 //! fleet replay FILE [--namespace NS] [--listen EP | --connect EP] [--rate X] [--keys EXPR] [--loop]
 //! fleet certs DIR --name NAME [--ip ADDR]
+//! fleet goal ROBOT X,Y [--then X,Y ...] | cancel ROBOT | task X,Y [--priority N] | tasks | status
 //! fleet bench restarts [--robots N]
 //! fleet bench nav [--episodes N] [--circles 8,16] [--doorways 4] [--json]
 //! fleet scenario random --seed S | circle --robots N | doorway --robots N | map --map M
@@ -24,6 +25,7 @@ use clap::{Parser, Subcommand};
 
 use cmd::bench::BenchCommand;
 use cmd::certs::CertsArgs;
+use cmd::mission::{CancelArgs, GoalArgs, StatusArgs, TaskArgs, TasksArgs};
 use cmd::record::RecordArgs;
 use cmd::replay::ReplayArgs;
 use cmd::router::RouterArgs;
@@ -57,6 +59,16 @@ enum Command {
     /// Print a generated scenario (TOML) on stdout.
     #[command(subcommand)]
     Scenario(ScenarioCommand),
+    /// Send a robot of a running fleet to a place (after others, with --then).
+    Goal(GoalArgs),
+    /// Cancel a robot's goal (it holds where it is), or a task with --task.
+    Cancel(CancelArgs),
+    /// Give a running fleet a task: the dispatcher sends the nearest free robot.
+    Task(TaskArgs),
+    /// List a running fleet's tasks.
+    Tasks(TasksArgs),
+    /// Each robot of a running fleet: mode, goal, distance left, ETA.
+    Status(StatusArgs),
 }
 
 fn main() -> ExitCode {
@@ -66,6 +78,12 @@ fn main() -> ExitCode {
         Command::Router(_) => "warn,transport=info",
         // The live view's address (port 0 picks one) and its viewers.
         Command::Run(_) | Command::Record(_) => "warn,fleet::recording::live=info",
+        // A tool's own session: its answer is what it prints.
+        Command::Goal(_)
+        | Command::Cancel(_)
+        | Command::Task(_)
+        | Command::Tasks(_)
+        | Command::Status(_) => "error",
         _ => "warn",
     });
     let result = match command {
@@ -78,6 +96,11 @@ fn main() -> ExitCode {
         Command::Router(args) => cmd::router::router(args),
         Command::Record(args) => cmd::record::record(args),
         Command::Replay(args) => cmd::replay::replay(args),
+        Command::Goal(args) => cmd::mission::goal(args),
+        Command::Cancel(args) => cmd::mission::cancel(args),
+        Command::Task(args) => cmd::mission::task(args),
+        Command::Tasks(args) => cmd::mission::tasks(args),
+        Command::Status(args) => cmd::mission::status(args),
     };
     match result {
         Ok(code) => code,

@@ -116,7 +116,7 @@ message!(GoalAccepted, "GoalAccepted");
 
 /// Stops a robot's goal (`fleet/<ns>/robots/<id>/cancel`, a query): the robot holds where it
 /// is and keeps avoiding.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct CancelRequest {
     /// Protocol version.
     #[serde(default = "current_version")]
@@ -126,6 +126,16 @@ pub struct CancelRequest {
     pub id: Option<String>,
 }
 message!(CancelRequest, "CancelRequest", CancelRequest::check_values);
+
+impl Default for CancelRequest {
+    /// Cancels whatever goal is open.
+    fn default() -> Self {
+        CancelRequest {
+            version: current_version(),
+            id: None,
+        }
+    }
+}
 
 impl CancelRequest {
     fn check_values(&self) -> Result<(), Invalid> {
@@ -228,13 +238,21 @@ impl GoalStatus {
 
 /// Asks for robots' goal statuses (a query on `fleet/<ns>/robots/<id>/goal/status`, or on
 /// `robots/*/goal/status` for all; an empty payload is `{}`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct StatusRequest {
     /// Protocol version.
     #[serde(default = "current_version")]
     pub version: u32,
 }
 message!(StatusRequest, "StatusRequest");
+
+impl Default for StatusRequest {
+    fn default() -> Self {
+        StatusRequest {
+            version: current_version(),
+        }
+    }
+}
 
 /// A task for the fleet (`fleet/<ns>/tasks`, a query): a robot goes to the `places` in
 /// order. The dispatcher gives it to the free robot with the shortest way to its first place.
@@ -326,7 +344,7 @@ impl TaskCancel {
 }
 
 /// Asks for the tasks (`fleet/<ns>/tasks/list`, a query; an empty payload is `{}`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TaskListRequest {
     /// Protocol version.
     #[serde(default = "current_version")]
@@ -339,6 +357,17 @@ pub struct TaskListRequest {
     pub open: bool,
 }
 message!(TaskListRequest, "TaskListRequest");
+
+impl Default for TaskListRequest {
+    /// Every task.
+    fn default() -> Self {
+        TaskListRequest {
+            version: current_version(),
+            id: None,
+            open: false,
+        }
+    }
+}
 
 /// Where a task is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
@@ -497,6 +526,11 @@ mod tests {
     #[test]
     fn an_empty_list_request_is_every_task() {
         let l: TaskListRequest = codec::decode(b"{}", WireEncoding::Json).unwrap();
+        assert_eq!(l, TaskListRequest::default());
+        let bytes = codec::encode(&TaskListRequest::default(), WireEncoding::Bincode).unwrap();
+        assert!(codec::decode::<TaskListRequest>(&bytes, WireEncoding::Bincode).is_ok());
+        let bytes = codec::encode(&CancelRequest::default(), WireEncoding::Bincode).unwrap();
+        assert!(codec::decode::<CancelRequest>(&bytes, WireEncoding::Bincode).is_ok());
         assert_eq!(l.id, None);
         assert!(!l.open);
     }

@@ -2,6 +2,7 @@
 
 pub(crate) mod bench;
 pub(crate) mod certs;
+pub(crate) mod mission;
 pub(crate) mod record;
 pub(crate) mod replay;
 pub(crate) mod router;

@@ -207,6 +207,13 @@ fn run_dir(options: &LaunchConfig, stem: &str) -> Result<PathBuf, FleetError> {
     Ok(dir)
 }
 
+/// The unix socket of the launcher of namespace `namespace` on this host, which its children
+/// and the tools of this host (`fleet goal`, `fleet status`, ...) connect to. A socket path
+/// must be short (108 bytes): it is in the temporary folder.
+pub fn socket_of(namespace: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("fleet-{namespace}.sock"))
+}
+
 /// A run ready to start: its scenario, names and places.
 struct Prepared {
     scenario: Scenario,
@@ -268,8 +275,7 @@ impl Prepared {
                 .and_then(|p| p.parent().map(Path::to_path_buf))
                 .unwrap_or_else(|| PathBuf::from(".")),
         };
-        // A socket path must be short (108 bytes): it goes in the temporary folder.
-        let socket = std::env::temp_dir().join(format!("fleet-{namespace}.sock"));
+        let socket = socket_of(&namespace);
         let agents = local.len().div_ceil(options.robots_per_agent.max(1));
         Ok(Prepared {
             shm_peers: crate::launch::spec::shm_peers(agents),
@@ -819,6 +825,12 @@ pub async fn run(
     };
     let mut problems = Vec::new();
     info!(namespace = %prepared.namespace, dir = %prepared.dir.display(), "fleet run starting");
+    if prepared.scenario.run.serves() && options.progress {
+        eprintln!(
+            "serving namespace {ns} until Ctrl-C: fleet status --namespace {ns}, fleet goal --namespace {ns} ROBOT X,Y, fleet task --namespace {ns} X,Y",
+            ns = prepared.namespace
+        );
+    }
     let ending = match start(
         &mut children,
         &prepared,
