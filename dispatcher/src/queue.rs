@@ -195,7 +195,15 @@ impl Queue {
         }
     }
 
-    /// Task `id`'s robot accepted its goal: it is executing.
+    /// Task `id`'s robot accepted its goal at fleet time `stamp`: it is executing, and a
+    /// later status without the goal means it is not any more.
+    pub fn accepted(&mut self, id: &str, stamp: f64) -> Option<&Task> {
+        let task = self.get_mut(id)?;
+        task.seen = Some(task.seen.map_or(stamp, |s| s.max(stamp)));
+        self.started(id)
+    }
+
+    /// Task `id`'s robot shows its goal: it is executing.
     pub fn started(&mut self, id: &str) -> Option<&Task> {
         let task = self.get_mut(id)?;
         (task.status.state == TaskState::Assigned).then(|| {

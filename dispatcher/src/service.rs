@@ -595,7 +595,7 @@ impl Dispatcher {
         }
         self.queue.answered(&sent.task);
         let changed = match sent.result {
-            Ok(_) => self.queue.started(&sent.task).cloned(),
+            Ok(accepted) => self.queue.accepted(&sent.task, accepted.stamp).cloned(),
             Err(e) => {
                 self.cooldown.insert(sent.robot.clone(), Instant::now() + COOLDOWN);
                 let refused = match &e {

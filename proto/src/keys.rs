@@ -259,9 +259,9 @@ impl Keys {
         format!("{}/tasks/{id}", self.root)
     }
 
-    /// Every task's status: `fleet/<ns>/tasks/t*`.
+    /// Every task's status: `fleet/<ns>/tasks/t$*` (not `cancel` nor `list`).
     pub fn all_task_statuses(&self) -> String {
-        format!("{}/tasks/t*", self.root)
+        format!("{}/tasks/t$*", self.root)
     }
 
     /// Ground truth of the simulator, for evaluation only (agents never read it):

@@ -111,6 +111,9 @@ pub struct GoalAccepted {
     pub robot: String,
     /// The goal's id: the client's, or the one the agent made.
     pub id: String,
+    /// The fleet time it was accepted at: every status of the robot stamped later is about
+    /// this goal or a later one.
+    pub stamp: f64,
 }
 message!(GoalAccepted, "GoalAccepted");
 

@@ -226,6 +226,7 @@ async fn take_goal(
         version: PROTOCOL_VERSION,
         robot: h.driver.id().to_owned(),
         id,
+        stamp: t,
     })
     .await?;
     Ok(())

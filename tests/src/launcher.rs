@@ -25,6 +25,15 @@ pub fn fleet(scenario: &str, out: &Path, ns: &str, extra: &[&str]) -> Command {
     cmd
 }
 
+/// The endpoint of the launcher of namespace `ns` on this host: its unix socket, which the
+/// tools of this host (`fleet goal`, `fleet status`) and any zenoh client connect to.
+pub fn socket_endpoint(ns: &str) -> String {
+    format!(
+        "unixsock-stream/{}",
+        std::env::temp_dir().join(format!("fleet-{ns}.sock")).display()
+    )
+}
+
 /// Starts `fleet run` in the background.
 pub fn start(scenario: &str, out: &Path, ns: &str, extra: &[&str]) -> Child {
     Child(

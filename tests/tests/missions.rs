@@ -1,0 +1,262 @@
+//! Missions at run time, end to end: `fleet run --serve` with robots that have no goal, and
+//! goals and tasks sent to it over the bus as a client would (and by the Python client of
+//! `tests/python/missions_client.py`, with JSON only).
+//!
+//! The scenario: a 40 × 40 world, a wall from y = 0 to 30 at x = 20, robot `a` at (17, 5)
+//! left of it and `b` at (34, 22) right of it. A place at (23, 5) is 6 from `a` as the crow
+//! flies but 50 and more round the wall's end, 20 from `b`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use proto::keys::{Keys, Role};
+use proto::mission::{
+    CancelRequest, GoalAccepted, GoalRequest, GoalState, GoalStatus, TaskAccepted, TaskList,
+    TaskListRequest, TaskRequest, TaskState, TaskStatus,
+};
+use proto::msg::ErrorCode;
+use tests::launcher::{DEADLINE, child_pids, report, start, wait};
+use tests::{Child, TempDir, unique_namespace};
+use transport::{Bus, CallError, Incoming, TransportConfig, ZenohMode};
+
+/// Far more than any step takes on 2 cores.
+const STEP: Duration = Duration::from_secs(240);
+
+const CALL: Duration = Duration::from_secs(60);
+
+fn scenario(dir: &TempDir) -> PathBuf {
+    let file = dir.0.join("missions.toml");
+    std::fs::write(
+        &file,
+        "[world]\nbounds = [0.0, 0.0, 40.0, 40.0]\n\
+         [[obstacles]]\nshape = \"polygon\"\npoints = [[19.5, 0.0], [20.5, 0.0], [20.5, 30.0], [19.5, 30.0]]\n\
+         [run]\nuntil = \"stopped\"\n\
+         [[robots]]\nid = \"a\"\nstart = [17.0, 5.0]\nspeed = 2.0\nradius = 0.5\n\
+         [[robots]]\nid = \"b\"\nstart = [34.0, 22.0]\nspeed = 2.0\nradius = 0.5\n",
+    )
+    .expect("scenario written");
+    file
+}
+
+/// A client of the fleet in namespace `ns` on this host, through its launcher's socket.
+async fn client(ns: &str) -> Bus {
+    let mut config = TransportConfig::new(ns);
+    config.connect = vec![tests::launcher::socket_endpoint(ns)];
+    config.mode = Some(ZenohMode::Client);
+    config.shm = false;
+    let until = Instant::now() + STEP;
+    loop {
+        match Bus::open(config.clone(), Role::Client).await {
+            Ok(bus) => return bus,
+            Err(e) => assert!(Instant::now() < until, "the fleet's socket: {e}"),
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// Waits for the agents of both robots and the dispatcher.
+async fn wait_ready(bus: &Bus) {
+    bus.wait_for(Role::Dispatcher, STEP).await.expect("dispatcher up");
+    let until = Instant::now() + STEP;
+    while bus.alive(Role::Agent).await.expect("alive").len() < 2 {
+        assert!(Instant::now() < until, "the agents did not come up");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// The first status of `robot` on `inbox` that `ok` takes, within [`STEP`].
+async fn status_until(
+    inbox: &mut transport::Inbox<GoalStatus>,
+    robot: &str,
+    what: &str,
+    ok: impl Fn(&GoalStatus) -> bool,
+) -> GoalStatus {
+    let until = tokio::time::Instant::now() + STEP;
+    loop {
+        match tokio::time::timeout_at(until, inbox.recv()).await {
+            Ok(Some(Incoming::Message { message, .. })) if message.robot == robot && ok(&message) => {
+                return message;
+            }
+            Ok(Some(_)) => {}
+            Ok(None) | Err(_) => panic!("{robot}: no status where {what} within {STEP:?}"),
+        }
+    }
+}
+
+fn close(p: [f64; 2], q: [f64; 2], within: f64) -> bool {
+    (p[0] - q[0]).hypot(p[1] - q[1]) <= within
+}
+
+fn refused(e: Result<GoalAccepted, CallError>) -> (ErrorCode, String) {
+    match e {
+        Err(CallError::Rejected(r)) => (r.error, r.message),
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+}
+
+/// Stops the fleet with Ctrl-C: it ends cleanly, successful, with its report.
+fn stop(mut fleet: Child, out: &Path) {
+    let status = fleet.interrupt(Duration::from_secs(60)).expect("the fleet stops on Ctrl-C");
+    let r = report(out);
+    assert!(status.success(), "a served run stopped with Ctrl-C succeeds ({status}): {r:#}");
+    assert_eq!(r["ending"], "interrupted");
+    assert_eq!(r["contacts"].as_array().map(Vec::len), Some(0), "{r:#}");
+}
+
+#[test]
+fn goals_with_waypoints_preemption_cancel_and_bad_requests() {
+    let dir = TempDir::new("goals");
+    let ns = unique_namespace("goals");
+    let file = scenario(&dir);
+    let out = dir.0.join("run");
+    let fleet = start(file.to_str().expect("utf-8"), &out, &ns, &["--serve"]);
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    rt.block_on(async {
+        let bus = client(&ns).await;
+        wait_ready(&bus).await;
+        let keys = Keys::new(&ns).expect("keys");
+        let mut statuses = bus.subscribe::<GoalStatus>(&keys.all_goal_statuses(), 65_536).await.expect("sub");
+        let goal_a = keys.robot_goal("a").expect("key");
+        // Bad requests change nothing, each with its code, naming the field.
+        let bad = [
+            (GoalRequest::to([5.0, 5.0], vec![[20.0, 10.0]]), ErrorCode::GoalInObstacle, "waypoints[0]"),
+            (GoalRequest::to([50.0, 5.0], vec![]), ErrorCode::GoalOutOfBounds, "goal"),
+            (GoalRequest::to([f64::NAN, 5.0], vec![]), ErrorCode::InvalidRequest, "goal"),
+            (GoalRequest::to([5.0, 5.0], vec![[1.0, 1.0]; 65]), ErrorCode::TooLarge, "waypoints"),
+        ];
+        for (request, code, field) in bad {
+            let (got, message) = refused(bus.call(&goal_a, &request, CALL).await);
+            assert_eq!(got, code, "{message}");
+            assert!(message.contains(field), "{message}");
+        }
+        let (code, _) = refused(bus.call(&keys.robot_goal("zz").expect("key"), &GoalRequest::to([5.0, 5.0], vec![]), CALL).await);
+        assert_eq!(code, ErrorCode::UnknownRobot);
+        // A goal through a waypoint: accepted, visited in order, succeeded where it ends.
+        let mut request = GoalRequest::to([10.0, 30.0], vec![[10.0, 10.0]]);
+        request.id = Some("mine".into());
+        let accepted: GoalAccepted = bus.call(&goal_a, &request, CALL).await.expect("accepted");
+        assert_eq!(accepted.id, "mine");
+        let first = status_until(&mut statuses, "a", "the goal is under way", |s| s.id.as_deref() == Some("mine")).await;
+        assert_eq!(first.waypoints, vec![[10.0, 10.0]], "{first:?}");
+        assert!(first.distance_remaining > 25.0, "{first:?}");
+        let past = status_until(&mut statuses, "a", "the waypoint is behind", |s| s.id.as_deref() == Some("mine") && s.waypoints.is_empty()).await;
+        assert_eq!(past.state, GoalState::Executing);
+        let done = status_until(&mut statuses, "a", "the goal succeeded", |s| s.state == GoalState::Succeeded).await;
+        assert!(close(done.position, [10.0, 30.0], 0.6), "{done:?}");
+        // A new goal replaces the current one; the robot ends at the second.
+        let goal_b = keys.robot_goal("b").expect("key");
+        let far: GoalAccepted = bus.call(&goal_b, &GoalRequest::to([36.0, 38.0], vec![]), CALL).await.expect("accepted");
+        let near: GoalAccepted = bus.call(&goal_b, &GoalRequest::to([30.0, 10.0], vec![]), CALL).await.expect("accepted");
+        assert_ne!(far.id, near.id);
+        let replaced = status_until(&mut statuses, "b", "the new goal replaced the old", |s| s.id == Some(near.id.clone())).await;
+        assert!(replaced.reason.is_some_and(|r| r.contains(&far.id)));
+        let done = status_until(&mut statuses, "b", "the second goal succeeded", |s| s.id == Some(near.id.clone()) && s.state == GoalState::Succeeded).await;
+        assert!(close(done.position, [30.0, 10.0], 0.6), "{done:?}");
+        // Canceled on its way, a robot holds where it is.
+        let long: GoalAccepted = bus.call(&goal_a, &GoalRequest::to([3.0, 3.0], vec![]), CALL).await.expect("accepted");
+        status_until(&mut statuses, "a", "it is on its way", |s| s.id == Some(long.id.clone()) && s.mode != proto::msg::RobotMode::Arrived && s.distance_remaining < 20.0).await;
+        let canceled: GoalStatus = bus.call(&keys.robot_cancel("a").expect("key"), &CancelRequest::default(), CALL).await.expect("canceled");
+        assert_eq!(canceled.state, GoalState::Canceled);
+        let held = canceled.position;
+        let later = status_until(&mut statuses, "a", "ten seconds have passed", |s| s.stamp > canceled.stamp + 10.0).await;
+        assert_eq!(later.state, GoalState::Canceled);
+        assert!(close(later.position, held, 1.5), "it held: {held:?} then {later:?}");
+        assert!(!close(later.position, [3.0, 3.0], 5.0), "it did not go on: {later:?}");
+        bus.close().await;
+    });
+    stop(fleet, &out);
+}
+
+#[test]
+fn tasks_go_to_the_robot_nearest_by_way_and_survive_a_killed_dispatcher() {
+    let dir = TempDir::new("tasks");
+    let ns = unique_namespace("tasks");
+    let file = scenario(&dir);
+    let out = dir.0.join("run");
+    let fleet = start(file.to_str().expect("utf-8"), &out, &ns, &["--serve"]);
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    rt.block_on(async {
+        let bus = client(&ns).await;
+        wait_ready(&bus).await;
+        let keys = Keys::new(&ns).expect("keys");
+        let mut tasks = bus.subscribe::<TaskStatus>(&keys.all_task_statuses(), 65_536).await.expect("sub");
+        // Nearest by way, not as the crow flies: b, round the wall's end from a.
+        let first: TaskAccepted = bus.call(&keys.tasks(), &TaskRequest::to(vec![[23.0, 5.0]]), CALL).await.expect("accepted");
+        let until = tokio::time::Instant::now() + STEP;
+        let assigned = loop {
+            match tokio::time::timeout_at(until, tasks.recv()).await {
+                Ok(Some(Incoming::Message { message, .. })) if message.id == first.id && message.robot.is_some() => break message,
+                Ok(Some(_)) => {}
+                _ => panic!("the task was not assigned"),
+            }
+        };
+        assert_eq!(assigned.robot.as_deref(), Some("b"), "{assigned:?}");
+        assert!(assigned.planned_way.is_some_and(|w| w > 15.0 && w < 30.0), "{assigned:?}");
+        // Bad tasks: each refused with its code.
+        for (request, code) in [
+            (TaskRequest::to(vec![[20.0, 10.0]]), ErrorCode::GoalInObstacle),
+            (TaskRequest::to(vec![[41.0, 10.0]]), ErrorCode::GoalOutOfBounds),
+            (TaskRequest { robots: vec!["zz".into()], ..TaskRequest::to(vec![[5.0, 5.0]]) }, ErrorCode::UnknownRobot),
+        ] {
+            match bus.call::<_, TaskAccepted>(&keys.tasks(), &request, CALL).await {
+                Err(CallError::Rejected(r)) => assert_eq!(r.error, code, "{r:?}"),
+                other => panic!("{request:?}: {other:?}"),
+            }
+        }
+        // Tasks for a alone, more than it does at once; the dispatcher is killed with them
+        // queued, and the one started again does every one.
+        let mut ids = vec![first.id.clone()];
+        for place in [[5.0, 5.0], [5.0, 25.0], [12.0, 15.0]] {
+            let request = TaskRequest { robots: vec!["a".into()], ..TaskRequest::to(vec![place]) };
+            let accepted: TaskAccepted = bus.call(&keys.tasks(), &request, CALL).await.expect("accepted");
+            ids.push(accepted.id);
+        }
+        let pid = child_pids(&out).into_iter().find(|(n, _)| n == "dispatcher").map(|(_, p)| p).expect("dispatcher pid");
+        Command::new("kill").args(["-KILL", &pid.to_string()]).status().expect("kill");
+        let until = Instant::now() + STEP * 2;
+        loop {
+            let list = bus.call::<_, TaskList>(&keys.task_list(), &TaskListRequest::default(), Duration::from_secs(5)).await;
+            if let Ok(list) = list {
+                assert_eq!(list.tasks.len(), ids.len(), "no task lost: {list:?}");
+                assert!(list.tasks.iter().all(|t| t.state != TaskState::Failed), "{list:?}");
+                if list.tasks.iter().all(|t| t.state == TaskState::Succeeded) {
+                    break;
+                }
+            }
+            assert!(Instant::now() < until, "the tasks were not all done");
+            tokio::time::sleep(Duration::from_millis(500)).await;
+        }
+        bus.close().await;
+    });
+    stop(fleet, &out);
+    // The dispatcher started again took the four tasks from its store.
+    let log = std::fs::read_to_string(out.join("logs/dispatcher.log")).unwrap_or_default();
+    assert!(log.contains("0 tasks accepted, 4 reloaded"), "{log}");
+}
+
+/// The Python client: only documented keys, JSON, no fleet code.
+#[test]
+#[ignore = "needs FLEET_PYTHON with eclipse-zenoh; .ci/run installs it"]
+fn a_python_client_sends_goals_and_tasks_in_json() {
+    let dir = TempDir::new("py-missions");
+    let ns = unique_namespace("pymissions");
+    let file = scenario(&dir);
+    let out = dir.0.join("run");
+    let fleet = start(file.to_str().expect("utf-8"), &out, &ns, &["--serve"]);
+    let python = std::env::var_os("FLEET_PYTHON").map_or_else(|| PathBuf::from("python3"), PathBuf::from);
+    let endpoint = tests::launcher::socket_endpoint(&ns);
+    let summary = dir.0.join("client.json");
+    let mut client = Command::new(python);
+    client
+        .arg(tests::workspace_root().join("tests/python/missions_client.py"))
+        .args(["--connect", &endpoint, "--namespace", &ns, "--summary"])
+        .arg(&summary);
+    let mut client = Child::spawn(client);
+    let status = wait(&mut client, DEADLINE);
+    let seen = std::fs::read_to_string(&summary).unwrap_or_default();
+    assert!(status.success(), "the Python client failed: {seen}");
+    let seen: serde_json::Value = serde_json::from_str(&seen).expect("json");
+    assert_eq!(seen["problems"], serde_json::json!([]), "{seen}");
+    stop(fleet, &out);
+}
