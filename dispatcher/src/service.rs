@@ -239,7 +239,8 @@ impl Dispatcher {
 
     async fn publish(&self, status: &TaskStatus) {
         let key = self.bus.keys().task_status(&status.id);
-        let encoding = self.bus.encoding();
+        // JSON whatever the bus's encoding: any client reads it.
+        let encoding = proto::codec::WireEncoding::Json;
         match proto::codec::encode(status, encoding) {
             Ok(bytes) => {
                 if let Err(e) = self

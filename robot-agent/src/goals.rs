@@ -309,5 +309,6 @@ pub(crate) async fn status_publisher(
     id: &str,
 ) -> Result<MessagePublisher<GoalStatus>, AgentError> {
     let key = bus.keys().robot_goal_status(id).map_err(TransportError::from)?;
-    Ok(bus.publisher(&key).await?)
+    // JSON whatever the bus's encoding: any client reads it.
+    Ok(bus.publisher_in(&key, proto::codec::WireEncoding::Json).await?)
 }

@@ -184,9 +184,22 @@ impl Bus {
         &self,
         key: &str,
     ) -> Result<MessagePublisher<M>, TransportError> {
+        self.publisher_in(key, self.encoding()).await
+    }
+
+    /// [`Bus::publisher`] in `encoding` whatever the bus's: the statuses of goals and tasks,
+    /// low-rate and read by clients of any language, always go in JSON.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn publisher_in<M: Message>(
+        &self,
+        key: &str,
+        encoding: WireEncoding,
+    ) -> Result<MessagePublisher<M>, TransportError> {
         Ok(MessagePublisher {
             publisher: self.blocking_publisher(key).await?,
-            encoding: self.encoding(),
+            encoding,
             _message: std::marker::PhantomData,
         })
     }
