@@ -9,6 +9,7 @@
 //! fleet goal ROBOT X,Y [--then X,Y ...] | cancel ROBOT | task X,Y [--priority N] | tasks | status
 //! fleet bench restarts [--robots N]
 //! fleet bench nav [--episodes N] [--circles 8,16] [--doorways 4] [--json]
+//! fleet bench lifelong [--map M] [--robots N] [--hours H] [--load saturated | --tasks-per-hour N]
 //! fleet scenario random --seed S | circle --robots N | doorway --robots N | map --map M
 //! ```
 //!
@@ -91,6 +92,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Restarts(args)) => cmd::bench::restarts(args),
         Command::Bench(BenchCommand::Record(args)) => cmd::bench::record(args),
         Command::Bench(BenchCommand::Nav(args)) => cmd::bench::nav(args),
+        Command::Bench(BenchCommand::Lifelong(args)) => cmd::bench::lifelong(args),
         Command::Scenario(command) => cmd::scenario::scenario(command),
         Command::Certs(args) => cmd::certs::certs(args),
         Command::Router(args) => cmd::router::router(args),

@@ -3,12 +3,14 @@
 //! up their reports.
 //!
 //! - [`nav`]: `fleet bench nav`, the navigation benchmark.
+//! - [`lifelong`]: `fleet bench lifelong`, hours of tasks that keep the robots busy.
 //! - [`restarts`]: `fleet bench restarts`, every kind of child killed in an N-robot run.
 //! - [`recording`]: `fleet bench record`, what `--record` costs.
 //! - [`generate`]: the seeded scenario generators (random episodes, circle, doorway, scale,
 //!   maps made by robots).
 
 pub mod generate;
+pub mod lifelong;
 pub mod nav;
 pub mod recording;
 pub mod restarts;

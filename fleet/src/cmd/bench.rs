@@ -18,6 +18,75 @@ pub(crate) enum BenchCommand {
     /// rate, contacts by kind, arrival time over straight-line time, driven over planned
     /// length, smallest clearance, wall over fleet time.
     Nav(NavArgs),
+    /// Lifelong traffic: hours of fleet time with a seeded stream of tasks on a map or a
+    /// random world with movers; tasks completed, failed and lost, throughput, time over
+    /// shortest, stalls, contacts, wall over fleet time.
+    Lifelong(LifelongArgs),
+}
+
+#[derive(clap::Args)]
+pub(crate) struct LifelongArgs {
+    /// A map made by a robot (map_server YAML); a random world with movers without it.
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// Robots.
+    #[arg(long, default_value_t = 20)]
+    robots: usize,
+    /// Hours of fleet time.
+    #[arg(long, default_value_t = 1.0, value_parser = cli::positive)]
+    hours: f64,
+    /// `saturated` (always more tasks open than robots); or give --tasks-per-hour.
+    #[arg(long, default_value = "saturated", conflicts_with = "tasks_per_hour")]
+    load: String,
+    /// Tasks arriving at random at this rate per hour of fleet time.
+    #[arg(long, value_parser = cli::positive)]
+    tasks_per_hour: Option<f64>,
+    /// The seed of the world and the tasks.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Kill this child with SIGKILL once, halfway: dispatcher, agent or planner.
+    #[arg(long, value_enum)]
+    kill: Option<fleet::bench::lifelong::Victim>,
+    /// Robots per agent process.
+    #[arg(long, default_value_t = 1)]
+    robots_per_agent: usize,
+    /// Print the figures as JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Where the scenario, the run and lifelong.json go.
+    #[arg(long, default_value = "runs/bench-lifelong")]
+    out: PathBuf,
+}
+
+pub(crate) fn lifelong(args: LifelongArgs) -> Result<ExitCode> {
+    use fleet::bench::lifelong::Load;
+    let load = match (args.tasks_per_hour, args.load.as_str()) {
+        (Some(rate), _) => Load::PerHour(rate),
+        (None, "saturated") => Load::Saturated,
+        (None, other) => anyhow::bail!("unknown load `{other}` (saturated, or --tasks-per-hour N)"),
+    };
+    let options = fleet::bench::lifelong::LifelongOptions {
+        map: args.map,
+        robots: args.robots.max(1),
+        hours: args.hours,
+        load,
+        seed: args.seed,
+        kill: args.kill,
+        per_agent: args.robots_per_agent.max(1),
+        out: args.out.clone(),
+    };
+    let m = cli::runtime()?.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        fleet::bench::lifelong::lifelong(&options, &shutdown).await
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&m)?);
+    } else {
+        println!("{} (figures in {}/lifelong.json)", m.scenario, args.out.display());
+        print!("{}", fleet::bench::lifelong::lifelong_table(&m));
+    }
+    let clean = m.lost == 0 && m.contacts == 0 && m.stalls == 0 && m.refused == 0;
+    Ok(if clean { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
 #[derive(clap::Args)]
