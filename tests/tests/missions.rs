@@ -260,3 +260,29 @@ fn a_python_client_sends_goals_and_tasks_in_json() {
     assert_eq!(seen["problems"], serde_json::json!([]), "{seen}");
     stop(fleet, &out);
 }
+
+/// The lifelong benchmark's smoke case: a few minutes of tasks on Nav2's depot map; the long
+/// sweeps are `fleet bench lifelong` itself (docs/missions.md).
+#[test]
+fn a_short_lifelong_run_loses_no_task() {
+    let dir = TempDir::new("lifelong");
+    let out = dir.0.join("bench");
+    let status = Command::new(tests::binary("fleet", "fleet"))
+        .current_dir(tests::workspace_root())
+        .args(["bench", "lifelong", "--map", "maps/depot.yaml", "--robots", "3", "--hours", "0.03", "--seed", "5", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .expect("the bench runs");
+    let text = std::fs::read_to_string(out.join("lifelong.json")).expect("lifelong.json");
+    let m: serde_json::Value = serde_json::from_str(&text).expect("json");
+    assert!(status.success(), "{m:#}");
+    assert_eq!(m["lost"], 0, "{m:#}");
+    assert_eq!(m["contacts"], 0, "{m:#}");
+    assert!(m["completed"].as_u64().is_some_and(|n| n >= 2), "{m:#}");
+    assert!(num_of(&m["fleet_time"]) >= 100.0, "{m:#}");
+}
+
+fn num_of(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
