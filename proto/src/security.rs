@@ -59,6 +59,9 @@ pub enum PeerRole {
     Simulator,
     /// A viewer or recorder: it only listens.
     Viewer,
+    /// An operator or a fleet manager: it listens, and sends goals and tasks
+    /// (`robots/*/goal`, `robots/*/cancel`, `tasks/**`).
+    Operator,
     /// A launcher (or a host's router towards it): everything.
     Launcher,
 }
@@ -93,13 +96,21 @@ impl Peer {
         match self.role {
             PeerRole::Agent => {
                 let mut g = Grants {
-                    read: under(&["clock", "tracks", "robots/*/state", "robots/*/path"]),
+                    read: under(&[
+                        "clock",
+                        "tracks",
+                        "robots/*/state",
+                        "robots/*/path",
+                        "robots/*/goal/status",
+                    ]),
                     ask: under(&["planner/plan"]),
+                    // Goals come to every agent's queryables; each answers for its robots.
+                    serve: under(&["robots/*/goal", "robots/*/cancel", "robots/*/goal/status"]),
                     ..Grants::default()
                 };
                 g.read.push(watch);
                 for r in &self.robots {
-                    for what in ["state", "path", "cmd", "odom"] {
+                    for what in ["state", "path", "cmd", "odom", "goal/status"] {
                         g.publish.push(format!("{FLEET}/robots/{r}/{what}"));
                     }
                     g.read.push(format!("{FLEET}/robots/{r}/odom"));
@@ -137,6 +148,17 @@ impl Peer {
             },
             PeerRole::Viewer => Grants {
                 read: vec!["**".to_owned()],
+                ..Grants::default()
+            },
+            PeerRole::Operator => Grants {
+                read: vec!["**".to_owned()],
+                ask: under(&[
+                    "robots/*/goal",
+                    "robots/*/cancel",
+                    "robots/*/goal/status",
+                    "tasks",
+                    "tasks/**",
+                ]),
                 ..Grants::default()
             },
             PeerRole::Launcher => {
@@ -232,7 +254,24 @@ mod tests {
             ["fleet/*/alive/agent/r5", "fleet/*/alive/agent/r6"]
         );
         assert_eq!(g.ask, ["fleet/*/planner/plan"]);
-        assert!(g.serve.is_empty());
+        // Goals come to every agent; each answers for its own robots.
+        assert_eq!(
+            g.serve,
+            [
+                "fleet/*/robots/*/goal",
+                "fleet/*/robots/*/cancel",
+                "fleet/*/robots/*/goal/status"
+            ]
+        );
+    }
+
+    #[test]
+    fn an_operator_sends_goals_and_tasks_and_publishes_nothing() {
+        let o = peer("wms", PeerRole::Operator, &[]).grants();
+        assert!(o.publish.is_empty() && o.tokens.is_empty() && o.serve.is_empty());
+        assert!(o.ask.contains(&"fleet/*/robots/*/goal".to_owned()));
+        assert!(o.ask.contains(&"fleet/*/tasks".to_owned()));
+        assert!(!o.ask.contains(&"fleet/*/planner/plan".to_owned()));
     }
 
     #[test]
