@@ -286,3 +286,53 @@ fn a_short_lifelong_run_loses_no_task() {
 fn num_of(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
 }
+
+/// `fleet` as a person types it: the commands of docs/missions.md against
+/// `scenarios/warehouse-missions.toml` served in a namespace of the test's own.
+#[test]
+fn the_command_line_reaches_a_serving_fleet_by_its_namespace() {
+    let dir = TempDir::new("cli-missions");
+    let ns = unique_namespace("climissions");
+    let out = dir.0.join("run");
+    let fleet = start("scenarios/warehouse-missions.toml", &out, &ns, &["--serve"]);
+    let tool = |args: &[&str]| {
+        let o = Command::new(tests::binary("fleet", "fleet"))
+            .args(args)
+            .args(["--namespace", &ns])
+            .output()
+            .expect("fleet runs");
+        (o.status.code(), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    // The fleet is up once every robot answers.
+    let until = Instant::now() + STEP;
+    loop {
+        let (code, stdout, _) = tool(&["status"]);
+        if code == Some(0) && stdout.lines().filter(|l| l.contains(" idle ")).count() == 8 {
+            break;
+        }
+        assert!(Instant::now() < until, "the fleet did not answer: {stdout}");
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let (code, stdout, stderr) = tool(&["goal", "r1", "-6.8,-10", "--then", "-12.8,-5.4"]);
+    assert_eq!(code, Some(0), "{stdout}{stderr}");
+    assert!(stdout.starts_with("r1: goal r1-g"), "{stdout}");
+    let (code, stdout, _) = tool(&["cancel", "r1"]);
+    assert_eq!(code, Some(0));
+    assert!(stdout.contains("canceled"), "{stdout}");
+    let (code, _, stderr) = tool(&["goal", "r1", "100,100"]);
+    assert_eq!(code, Some(1), "a refusal exits 1");
+    assert!(stderr.contains("refused: goal_out_of_bounds"), "{stderr}");
+    let (code, stdout, _) = tool(&["task", "9.4,-18.8", "--priority", "2"]);
+    assert_eq!(code, Some(0));
+    assert!(stdout.contains("task t1 accepted"), "{stdout}");
+    let (code, stdout, _) = tool(&["tasks"]);
+    assert_eq!(code, Some(0));
+    assert!(stdout.lines().any(|l| l.starts_with("t1 ")), "{stdout}");
+    let (code, stdout, _) = tool(&["cancel", "--task", "t1"]);
+    assert_eq!(code, Some(0));
+    assert!(stdout.contains("t1: canceled") || stdout.contains("t1: succeeded"), "{stdout}");
+    let (code, _, stderr) = tool(&["cancel", "--task", "t99"]);
+    assert_eq!(code, Some(1));
+    assert!(stderr.contains("unknown_task"), "{stderr}");
+    stop(fleet, &out);
+}
