@@ -149,9 +149,11 @@ impl Queue {
 
     /// The open task robot `robot` holds.
     pub fn held_by(&self, robot: &str) -> Option<&Task> {
-        self.tasks
-            .values()
-            .find(|t| t.open() && t.status.robot.as_deref() == Some(robot) && t.status.state != TaskState::Queued)
+        self.tasks.values().find(|t| {
+            t.open()
+                && t.status.robot.as_deref() == Some(robot)
+                && t.status.state != TaskState::Queued
+        })
     }
 
     /// Cancels task `id` at `t`: the canceled task, and the robot and goal id to cancel when
@@ -234,7 +236,10 @@ impl Queue {
             task.status.state = TaskState::Failed;
             task.status.finished = Some(t);
             task.status.reason = Some(if anyone {
-                format!("{reason} (attempt {} of {MAX_ATTEMPTS})", task.status.attempts)
+                format!(
+                    "{reason} (attempt {} of {MAX_ATTEMPTS})",
+                    task.status.attempts
+                )
             } else {
                 format!("{reason}; no other robot may do it")
             });
@@ -322,7 +327,13 @@ impl Queue {
             }
             let ways: Vec<Option<f64>> = free
                 .iter()
-                .map(|r| if task.allows(&r.0) { way(r, task) } else { None })
+                .map(|r| {
+                    if task.allows(&r.0) {
+                        way(r, task)
+                    } else {
+                        None
+                    }
+                })
                 .collect();
             if ways.iter().any(Option::is_some) {
                 rows.push((task, ways));
@@ -411,8 +422,14 @@ mod tests {
         q.submit(&urgent, 1.0);
         let free = vec![("a".to_owned(), [0.0, 0.0])];
         let got = q.assignments(&free, straight);
-        assert_eq!(got[0].task, "t2", "the higher priority first, though farther");
-        assert!(q.assignments(&free, |_, _| None).is_empty(), "no way, no assignment");
+        assert_eq!(
+            got[0].task, "t2",
+            "the higher priority first, though farther"
+        );
+        assert!(
+            q.assignments(&free, |_, _| None).is_empty(),
+            "no way, no assignment"
+        );
         let mut only_b = request(vec![[1.0, 0.0]]);
         only_b.robots = vec!["b".into()];
         let mut q = Queue::default();
@@ -425,19 +442,44 @@ mod tests {
         let robots = vec!["a".to_owned(), "b".to_owned()];
         let mut q = Queue::default();
         q.submit(&request(vec![[1.0, 0.0]]), 0.0);
-        let goal = q.assign("t1", "a", 1.0, 1.0).map(Task::goal_id).expect("there");
+        let goal = q
+            .assign("t1", "a", 1.0, 1.0)
+            .map(Task::goal_id)
+            .expect("there");
         assert_eq!(goal, "t1-a1");
         assert_eq!(q.held_by("a").map(|t| t.status.id.as_str()), Some("t1"));
-        let started = q.on_status(&status("a", Some(&goal), GoalState::Executing, 1.5), &robots, 1.5);
+        let started = q.on_status(
+            &status("a", Some(&goal), GoalState::Executing, 1.5),
+            &robots,
+            1.5,
+        );
         assert_eq!(started.map(|t| t.status.state), Some(TaskState::Executing));
         // Aborted: back to the queue, counted.
-        let back = q.on_status(&status("a", Some(&goal), GoalState::Aborted, 3.0), &robots, 3.0);
+        let back = q.on_status(
+            &status("a", Some(&goal), GoalState::Aborted, 3.0),
+            &robots,
+            3.0,
+        );
         assert_eq!(back.map(|t| t.status.state), Some(TaskState::Queued));
-        let goal = q.assign("t1", "b", 1.0, 4.0).map(Task::goal_id).expect("there");
+        let goal = q
+            .assign("t1", "b", 1.0, 4.0)
+            .map(Task::goal_id)
+            .expect("there");
         assert_eq!(goal, "t1-a2");
         // An old status of b's previous goal changes nothing; success ends it.
-        assert!(q.on_status(&status("b", Some("x"), GoalState::Succeeded, 4.5), &robots, 4.5).is_none());
-        let done = q.on_status(&status("b", Some(&goal), GoalState::Succeeded, 9.0), &robots, 9.0);
+        assert!(
+            q.on_status(
+                &status("b", Some("x"), GoalState::Succeeded, 4.5),
+                &robots,
+                4.5
+            )
+            .is_none()
+        );
+        let done = q.on_status(
+            &status("b", Some(&goal), GoalState::Succeeded, 9.0),
+            &robots,
+            9.0,
+        );
         assert_eq!(done.map(|t| t.status.state), Some(TaskState::Succeeded));
         assert!(q.held_by("b").is_none());
     }
@@ -449,11 +491,22 @@ mod tests {
         q.submit(&request(vec![[1.0, 0.0]]), 0.0);
         q.assign("t1", "a", 1.0, 1.0);
         let failed = q
-            .requeue("t1", "unreachable: walled in".into(), Some("a"), &robots, 2.0)
+            .requeue(
+                "t1",
+                "unreachable: walled in".into(),
+                Some("a"),
+                &robots,
+                2.0,
+            )
             .cloned()
             .expect("there");
         assert_eq!(failed.status.state, TaskState::Failed);
-        assert!(failed.status.reason.is_some_and(|r| r.contains("walled in")));
+        assert!(
+            failed
+                .status
+                .reason
+                .is_some_and(|r| r.contains("walled in"))
+        );
     }
 
     #[test]
@@ -461,15 +514,29 @@ mod tests {
         let robots = vec!["a".to_owned()];
         let mut q = Queue::default();
         q.submit(&request(vec![[1.0, 0.0]]), 0.0);
-        let goal = q.assign("t1", "a", 1.0, 1.0).map(Task::goal_id).expect("there");
-        q.on_status(&status("a", Some(&goal), GoalState::Executing, 1.2), &robots, 1.2);
-        let back = q.on_status(&status("a", Some("op-1"), GoalState::Executing, 5.0), &robots, 5.0);
+        let goal = q
+            .assign("t1", "a", 1.0, 1.0)
+            .map(Task::goal_id)
+            .expect("there");
+        q.on_status(
+            &status("a", Some(&goal), GoalState::Executing, 1.2),
+            &robots,
+            1.2,
+        );
+        let back = q.on_status(
+            &status("a", Some("op-1"), GoalState::Executing, 5.0),
+            &robots,
+            5.0,
+        );
         assert!(back.is_some_and(|t| t.status.state == TaskState::Queued
             && t.status.reason.is_some_and(|r| r.contains("op-1"))));
         let (canceled, goal) = q.cancel("t1", 6.0).expect("there");
         assert_eq!(canceled.status.state, TaskState::Canceled);
         assert_eq!(goal, None, "queued: no robot to tell");
         let again = Queue::with(q.all().cloned().collect());
-        assert_eq!(again.get("t1").map(|t| t.status.state), Some(TaskState::Canceled));
+        assert_eq!(
+            again.get("t1").map(|t| t.status.state),
+            Some(TaskState::Canceled)
+        );
     }
 }

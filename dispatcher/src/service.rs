@@ -25,8 +25,8 @@ use std::time::{Duration, Instant};
 use map::CollisionWorld;
 use proto::keys::Role;
 use proto::mission::{
-    CancelRequest, GoalAccepted, GoalRequest, GoalStatus, StatusRequest, TaskAccepted,
-    TaskCancel, TaskList, TaskListRequest, TaskRequest, TaskStatus,
+    CancelRequest, GoalAccepted, GoalRequest, GoalStatus, StatusRequest, TaskAccepted, TaskCancel,
+    TaskList, TaskListRequest, TaskRequest, TaskStatus,
 };
 use proto::msg::{ErrorCode, PROTOCOL_VERSION, PlanError};
 use proto::scenario::PlaceError;
@@ -145,11 +145,24 @@ pub async fn run(
         agents: bus.watch_alive(Role::Agent).await?,
         sent,
     };
-    let ids: Vec<String> = config.scenario.robots.iter().map(|r| r.id.clone()).collect();
+    let ids: Vec<String> = config
+        .scenario
+        .robots
+        .iter()
+        .map(|r| r.id.clone())
+        .collect();
     let mut d = Dispatcher {
         robots: ids
             .iter()
-            .map(|id| (id.clone(), Robot { status: None, alive: false }))
+            .map(|id| {
+                (
+                    id.clone(),
+                    Robot {
+                        status: None,
+                        alive: false,
+                    },
+                )
+            })
             .collect(),
         ids,
         bus: bus.clone(),
@@ -397,10 +410,7 @@ impl Dispatcher {
                     version: PROTOCOL_VERSION,
                     id: Some(goal),
                 };
-                if let Err(e) = bus
-                    .call::<_, GoalStatus>(&key, &cancel, GOAL_TIMEOUT)
-                    .await
-                {
+                if let Err(e) = bus.call::<_, GoalStatus>(&key, &cancel, GOAL_TIMEOUT).await {
                     warn!(%robot, error = %e, "could not cancel a task's goal");
                 }
             });
@@ -439,11 +449,18 @@ impl Dispatcher {
         let Some(robot) = self.robots.get_mut(&status.robot) else {
             return Ok(());
         };
-        if robot.status.as_ref().is_some_and(|s| s.stamp > status.stamp) {
+        if robot
+            .status
+            .as_ref()
+            .is_some_and(|s| s.stamp > status.stamp)
+        {
             return Ok(());
         }
         robot.status = Some(status.clone());
-        if let Some(task) = self.queue.on_status(&status, &self.ids, self.now.max(status.stamp)) {
+        if let Some(task) = self
+            .queue
+            .on_status(&status, &self.ids, self.now.max(status.stamp))
+        {
             self.note_end(&task);
             self.save(&task).await?;
         }
@@ -500,7 +517,11 @@ impl Dispatcher {
                 continue;
             };
             let why = format!("the agent of its robot {id} is gone");
-            if let Some(task) = self.queue.requeue(&task, why, None, &self.ids, self.now).cloned() {
+            if let Some(task) = self
+                .queue
+                .requeue(&task, why, None, &self.ids, self.now)
+                .cloned()
+            {
                 self.note_end(&task);
                 self.save(&task).await?;
             }
@@ -543,7 +564,10 @@ impl Dispatcher {
                 .iter()
                 .map(|(id, at)| {
                     let r = radii.get(id).copied().unwrap_or(0.0);
-                    (id.as_str(), self.ways.get(&r.to_bits()).and_then(|w| w.from(*at)))
+                    (
+                        id.as_str(),
+                        self.ways.get(&r.to_bits()).and_then(|w| w.from(*at)),
+                    )
                 })
                 .collect();
             self.queue.assignments(&free, |(id, _), task| {
@@ -551,7 +575,11 @@ impl Dispatcher {
             })
         };
         for a in decided {
-            let Some(task) = self.queue.assign(&a.task, &a.robot, a.way, self.now).cloned() else {
+            let Some(task) = self
+                .queue
+                .assign(&a.task, &a.robot, a.way, self.now)
+                .cloned()
+            else {
                 continue;
             };
             // Stored before the goal goes: a dispatcher killed in between finds the task
@@ -567,7 +595,10 @@ impl Dispatcher {
     /// Sends `task`'s places to `robot` as its goal, from a task of its own.
     fn send(&self, task: &Task, robot: &str) {
         let places = &task.status.places;
-        let mut goal = GoalRequest::to(places[places.len() - 1], places[..places.len() - 1].to_vec());
+        let mut goal = GoalRequest::to(
+            places[places.len() - 1],
+            places[..places.len() - 1].to_vec(),
+        );
         goal.id = Some(task.goal_id());
         let (bus, tx) = (self.bus.clone(), self.sent_tx.clone());
         let (task, robot) = (task.status.id.clone(), robot.to_owned());
@@ -598,7 +629,8 @@ impl Dispatcher {
         let changed = match sent.result {
             Ok(accepted) => self.queue.accepted(&sent.task, accepted.stamp).cloned(),
             Err(e) => {
-                self.cooldown.insert(sent.robot.clone(), Instant::now() + COOLDOWN);
+                self.cooldown
+                    .insert(sent.robot.clone(), Instant::now() + COOLDOWN);
                 let refused = match &e {
                     CallError::Rejected(r)
                         if matches!(

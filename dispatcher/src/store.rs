@@ -116,7 +116,9 @@ mod tests {
             let store = Store::open(&file).expect("opens");
             let mut q = Queue::default();
             for i in 0..3 {
-                let task = q.submit(&TaskRequest::to(vec![[i as f64, 0.0]]), 0.0).clone();
+                let task = q
+                    .submit(&TaskRequest::to(vec![[i as f64, 0.0]]), 0.0)
+                    .clone();
                 store.put(&task).expect("written");
             }
             let task = q.assign("t2", "r1", 3.0, 1.0).cloned().expect("there");

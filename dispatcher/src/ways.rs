@@ -80,7 +80,10 @@ impl Ways {
     }
 
     fn cell_of(&self, p: Point) -> Option<(usize, usize)> {
-        let (x, y) = ((p[0] - self.lo.x) / self.cell, (p[1] - self.lo.y) / self.cell);
+        let (x, y) = (
+            (p[0] - self.lo.x) / self.cell,
+            (p[1] - self.lo.y) / self.cell,
+        );
         if !(x.is_finite() && y.is_finite()) || x < 0.0 || y < 0.0 {
             return None;
         }
@@ -174,7 +177,9 @@ impl Ways {
         });
         let mut dist: HashMap<usize, u64> = reached.into_iter().map(|(i, (_, d))| (i, d)).collect();
         for (i, d) in &entries {
-            dist.entry(*i).and_modify(|x| *x = (*x).min(*d)).or_insert(*d);
+            dist.entry(*i)
+                .and_modify(|x| *x = (*x).min(*d))
+                .or_insert(*d);
         }
         Some(Field { ways: self, dist })
     }

@@ -5,7 +5,11 @@
 use std::process::Command;
 
 fn dispatcher(scenario: &str, store: &[u8]) -> (bool, String) {
-    let dir = std::env::temp_dir().join(format!("dispatcher-cli-{}-{}", std::process::id(), store.len()));
+    let dir = std::env::temp_dir().join(format!(
+        "dispatcher-cli-{}-{}",
+        std::process::id(),
+        store.len()
+    ));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("s.toml");
     std::fs::write(&path, scenario).expect("write");
@@ -20,7 +24,10 @@ fn dispatcher(scenario: &str, store: &[u8]) -> (bool, String) {
         .output()
         .expect("runs");
     let _ = std::fs::remove_dir_all(&dir);
-    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 #[test]
@@ -32,8 +39,12 @@ fn a_bad_scenario_is_refused() {
 
 #[test]
 fn a_file_that_is_no_task_store_is_refused() {
-    let scenario = "[world]\nbounds = [0.0, 0.0, 10.0, 10.0]\n[[robots]]\nid = \"r1\"\nstart = [1.0, 1.0]\n";
-    let (ok, err) = dispatcher(scenario, b"this is not a database, but it is long enough to look at");
+    let scenario =
+        "[world]\nbounds = [0.0, 0.0, 10.0, 10.0]\n[[robots]]\nid = \"r1\"\nstart = [1.0, 1.0]\n";
+    let (ok, err) = dispatcher(
+        scenario,
+        b"this is not a database, but it is long enough to look at",
+    );
     assert!(!ok);
     assert!(err.contains("task store"), "{err}");
 }

@@ -489,7 +489,10 @@ mod tests {
         id.id = Some(String::new());
         for (goal, field) in [
             (GoalRequest::to([nan, 0.0], vec![]), "goal"),
-            (GoalRequest::to([1.0, 2.0], vec![[0.0, 0.0], [nan, 1.0]]), "waypoints[1]"),
+            (
+                GoalRequest::to([1.0, 2.0], vec![[0.0, 0.0], [nan, 1.0]]),
+                "waypoints[1]",
+            ),
             (heading, "heading"),
             (id, "id"),
         ] {
@@ -502,28 +505,43 @@ mod tests {
             }
         }
         // JSON has no NaN: such a number does not parse, and is refused as well.
-        assert!(codec::decode::<GoalRequest>(br#"{"goal": [1e999, 0]}"#, WireEncoding::Json).is_err());
+        assert!(
+            codec::decode::<GoalRequest>(br#"{"goal": [1e999, 0]}"#, WireEncoding::Json).is_err()
+        );
         assert!(
             codec::decode::<GoalRequest>(br#"{"version": 2, "goal": [1, 2]}"#, WireEncoding::Json)
                 .is_err()
         );
         let long = GoalRequest::to([0.0, 0.0], vec![[1.0, 1.0]; MAX_WAYPOINTS + 1]);
         assert!(long.exceeds().is_some());
-        assert!(GoalRequest::to([0.0, 0.0], vec![[1.0, 1.0]; MAX_WAYPOINTS]).exceeds().is_none());
+        assert!(
+            GoalRequest::to([0.0, 0.0], vec![[1.0, 1.0]; MAX_WAYPOINTS])
+                .exceeds()
+                .is_none()
+        );
     }
 
     #[test]
     fn a_task_needs_a_place_and_key_safe_robots() {
         assert!(codec::decode::<TaskRequest>(br#"{"places": []}"#, WireEncoding::Json).is_err());
         assert!(
-            codec::decode::<TaskRequest>(br#"{"places": [[1, 2]], "robots": ["R 1"]}"#, WireEncoding::Json)
-                .is_err()
+            codec::decode::<TaskRequest>(
+                br#"{"places": [[1, 2]], "robots": ["R 1"]}"#,
+                WireEncoding::Json
+            )
+            .is_err()
         );
-        let t: TaskRequest =
-            codec::decode(br#"{"places": [[1, 2]], "priority": 3}"#, WireEncoding::Json).unwrap();
+        let t: TaskRequest = codec::decode(
+            br#"{"places": [[1, 2]], "priority": 3}"#,
+            WireEncoding::Json,
+        )
+        .unwrap();
         assert_eq!(t.priority, 3);
         let bytes = codec::encode(&t, WireEncoding::Bincode).unwrap();
-        assert_eq!(codec::decode::<TaskRequest>(&bytes, WireEncoding::Bincode).unwrap(), t);
+        assert_eq!(
+            codec::decode::<TaskRequest>(&bytes, WireEncoding::Bincode).unwrap(),
+            t
+        );
     }
 
     #[test]

@@ -17,9 +17,7 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use proto::Scenario;
-use proto::mission::{
-    CancelRequest, GoalAccepted, GoalRequest, GoalStatus, StatusRequest,
-};
+use proto::mission::{CancelRequest, GoalAccepted, GoalRequest, GoalStatus, StatusRequest};
 use proto::msg::{ErrorCode, PROTOCOL_VERSION, Plan, PlanError};
 use proto::scenario::PlaceError;
 use tracing::{info, warn};
@@ -52,7 +50,9 @@ impl GoalServices {
     pub(crate) async fn open(bus: &Bus) -> Result<GoalServices, TransportError> {
         let keys = bus.keys();
         Ok(GoalServices {
-            goal: bus.serve(&keys.all_robot_goals(), GoalRequest::exceeds).await?,
+            goal: bus
+                .serve(&keys.all_robot_goals(), GoalRequest::exceeds)
+                .await?,
             cancel: bus.serve(&keys.all_robot_cancels(), |_| None).await?,
             status: bus.serve(&keys.all_goal_statuses(), |_| None).await?,
         })
@@ -89,7 +89,11 @@ pub(crate) async fn handle(
     match request {
         Request::Status(call) => {
             for h in hosted.iter() {
-                let key = cx.bus.keys().robot_goal_status(h.driver.id()).map_err(TransportError::from)?;
+                let key = cx
+                    .bus
+                    .keys()
+                    .robot_goal_status(h.driver.id())
+                    .map_err(TransportError::from)?;
                 if transport::key_matches(call.key(), &key) {
                     call.reply_at(&key, &h.mission.status(&h.driver, t)).await?;
                 }
@@ -111,7 +115,9 @@ pub(crate) async fn handle(
             };
             match request {
                 Ok(cancel) => {
-                    if h.mission.cancel(cancel.id.as_deref(), "canceled by a client") {
+                    if h.mission
+                        .cancel(cancel.id.as_deref(), "canceled by a client")
+                    {
                         info!(robot = %h.driver.id(), id = ?h.mission.id(), stamp = t, "goal canceled; holding here");
                         h.driver.hold();
                         publish_status(h, t).await?;
@@ -132,7 +138,12 @@ async fn robot_of<'h>(
     hosted: &'h mut [Hosted],
     cx: &Context<'_>,
 ) -> Result<Option<&'h mut Hosted>, AgentError> {
-    let id = cx.bus.keys().robot_of(call.key()).unwrap_or_default().to_owned();
+    let id = cx
+        .bus
+        .keys()
+        .robot_of(call.key())
+        .unwrap_or_default()
+        .to_owned();
     if let Some(h) = hosted.iter_mut().find(|h| h.driver.id() == id) {
         return Ok(Some(h));
     }
@@ -213,7 +224,10 @@ async fn take_goal(
     let legs: Vec<Leg> = places[1..]
         .iter()
         .zip(plans)
-        .map(|(to, plan)| Leg { to: *to, plan: Some(plan) })
+        .map(|(to, plan)| Leg {
+            to: *to,
+            plan: Some(plan),
+        })
         .collect();
     let replaced = h.mission.accept(id.clone(), places[0], legs, t);
     h.driver.set_goal(places[0]);
@@ -277,7 +291,8 @@ pub(crate) async fn advance(h: &mut Hosted, t: f64, cx: &Context<'_>) -> Result<
             None => match leg(h, here, to, cx).await {
                 Ok(plan) => plan,
                 Err(e) => {
-                    h.mission.abort(format!("no path to the next waypoint: {}", e.message));
+                    h.mission
+                        .abort(format!("no path to the next waypoint: {}", e.message));
                     h.driver.hold();
                     None
                 }
@@ -308,7 +323,12 @@ pub(crate) async fn status_publisher(
     bus: &Bus,
     id: &str,
 ) -> Result<MessagePublisher<GoalStatus>, AgentError> {
-    let key = bus.keys().robot_goal_status(id).map_err(TransportError::from)?;
+    let key = bus
+        .keys()
+        .robot_goal_status(id)
+        .map_err(TransportError::from)?;
     // JSON whatever the bus's encoding: any client reads it.
-    Ok(bus.publisher_in(&key, proto::codec::WireEncoding::Json).await?)
+    Ok(bus
+        .publisher_in(&key, proto::codec::WireEncoding::Json)
+        .await?)
 }

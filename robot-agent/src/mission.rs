@@ -108,7 +108,10 @@ impl Mission {
         let mut places: VecDeque<Point> = status.waypoints.iter().copied().collect();
         places.extend(status.goal);
         self.current = places.pop_front();
-        self.legs = places.into_iter().map(|to| Leg { to, plan: None }).collect();
+        self.legs = places
+            .into_iter()
+            .map(|to| Leg { to, plan: None })
+            .collect();
         if self.current.is_none() {
             self.state = GoalState::Idle;
         }
@@ -134,7 +137,12 @@ impl Mission {
     /// agent does not give an id twice.
     pub fn make_id(&mut self, t: f64) -> String {
         self.made += 1;
-        format!("{}-g{}-{}", self.robot, (t.max(0.0) * 1000.0).round() as u64, self.made)
+        format!(
+            "{}-g{}-{}",
+            self.robot,
+            (t.max(0.0) * 1000.0).round() as u64,
+            self.made
+        )
     }
 
     /// Takes a goal `id` whose first place is `first` and whose later legs are `legs`
@@ -225,7 +233,9 @@ impl Mission {
         if self.state.is_final() {
             return 0.0;
         }
-        let mut from = self.current.unwrap_or([driver.position().x, driver.position().y]);
+        let mut from = self
+            .current
+            .unwrap_or([driver.position().x, driver.position().y]);
         let mut left = driver.distance_remaining();
         for leg in &self.legs {
             left += match &leg.plan {
@@ -251,15 +261,10 @@ impl Mission {
     pub fn status(&self, driver: &Driver, t: f64) -> GoalStatus {
         let left = self.distance_remaining(driver);
         let time = left / driver.speed().max(1e-9);
-        let goal = self
-            .legs
-            .back()
-            .map(|l| l.to)
-            .or(self.current)
-            .or_else(|| {
-                // A finished goal: where it was (the driver's goal).
-                self.id.as_ref().map(|_| [driver.goal().x, driver.goal().y])
-            });
+        let goal = self.legs.back().map(|l| l.to).or(self.current).or_else(|| {
+            // A finished goal: where it was (the driver's goal).
+            self.id.as_ref().map(|_| [driver.goal().x, driver.goal().y])
+        });
         let mut waypoints: Vec<Point> = self.current.into_iter().collect();
         waypoints.extend(self.legs.iter().map(|l| l.to));
         waypoints.pop();
@@ -311,7 +316,10 @@ mod tests {
         let b = m.make_id(1.0);
         assert_ne!(a, b);
         assert_eq!(m.accept(b, [30.0, 10.0], vec![], 1.0), Some(a));
-        assert!(!m.cancel(Some("nope"), "asked"), "another goal's id cancels nothing");
+        assert!(
+            !m.cancel(Some("nope"), "asked"),
+            "another goal's id cancels nothing"
+        );
         assert!(m.cancel(None, "asked"));
         assert_eq!(m.state(), GoalState::Canceled);
         assert!(!m.cancel(None, "again"), "nothing open to cancel");
@@ -322,8 +330,14 @@ mod tests {
         let mut d = driver();
         let mut m = Mission::new("r", None);
         let legs = vec![
-            Leg { to: [10.0, 20.0], plan: None },
-            Leg { to: [20.0, 20.0], plan: None },
+            Leg {
+                to: [10.0, 20.0],
+                plan: None,
+            },
+            Leg {
+                to: [20.0, 20.0],
+                plan: None,
+            },
         ];
         m.accept("x".into(), [10.0, 10.0], legs, 0.0);
         let s = m.status(&d, 0.0);
@@ -336,7 +350,10 @@ mod tests {
         assert!(d.arrived());
         assert_eq!(
             m.after_tick(&d, 0.1),
-            Next::Leg { to: [10.0, 20.0], plan: None }
+            Next::Leg {
+                to: [10.0, 20.0],
+                plan: None
+            }
         );
         assert_eq!(m.state(), GoalState::Executing);
         m.after_tick(&d, 0.2);
@@ -356,14 +373,26 @@ mod tests {
         assert_eq!(m.state(), GoalState::Executing);
         m.after_tick(&d, 1.0 + ABORT_AFTER);
         assert_eq!(m.state(), GoalState::Aborted);
-        assert!(m.status(&d, 200.0).reason.is_some_and(|r| r.contains("no progress")));
+        assert!(
+            m.status(&d, 200.0)
+                .reason
+                .is_some_and(|r| r.contains("no progress"))
+        );
     }
 
     #[test]
     fn a_restarted_agent_goes_on_with_the_open_goal() {
         let d = driver();
         let mut m = Mission::new("r", None);
-        m.accept("x".into(), [10.0, 20.0], vec![Leg { to: [30.0, 30.0], plan: None }], 0.0);
+        m.accept(
+            "x".into(),
+            [10.0, 20.0],
+            vec![Leg {
+                to: [30.0, 30.0],
+                plan: None,
+            }],
+            0.0,
+        );
         let status = m.status(&d, 5.0);
         let mut again = Mission::new("r", None);
         again.resume(&status);

@@ -52,8 +52,8 @@ use transport::{
 use crate::AgentError;
 use crate::driver::{Driver, DriverSettings};
 use crate::goals::{self, GoalServices};
-use crate::mission::Mission;
 use crate::inputs::{Barrier, Input, Inputs};
+use crate::mission::Mission;
 use crate::movers::{FleetInfo, TickMovers};
 use crate::plan_client::{Around, PlanClient, replan_obstacles};
 use crate::ros2_base::{self, BridgeStats};
@@ -231,7 +231,7 @@ impl Subscriptions {
         loop {
             tokio::select! {
                 _ = shutdown.cancelled() => return None,
-                request = goals.next() => return request.map(Wake::Request),
+                request = goals.next() => return request.map(|r| Wake::Request(Box::new(r))),
                 c = self.clock.recv() => match c? {
                     Incoming::Message { message, .. } => return Some(Wake::Tick(message)),
                     Incoming::Malformed { key, error } => {
@@ -313,7 +313,7 @@ enum Wake {
     /// A clock tick.
     Tick(Clock),
     /// A goal, cancel or status query.
-    Request(goals::Request),
+    Request(Box<goals::Request>),
 }
 
 /// The agent's state from tick to tick.
@@ -324,6 +324,22 @@ struct Ticks {
 }
 
 impl Ticks {
+    /// The ticks of an agent of `config` among the robots `peers` of other processes: from
+    /// the start, or from the snapshot it resumes.
+    fn start(config: &AgentConfig, peers: Vec<String>, hosted: &HashSet<&str>) -> Ticks {
+        let scenario = &config.scenario;
+        let mut ticks = Ticks {
+            inputs: Inputs::default(),
+            barrier: Barrier::new(peers, &scenario.sensors)
+                .with_odometry(scenario.clock.step, config.robots.clone()),
+            last_tick: None,
+        };
+        if let Some(snapshot) = &config.resume {
+            ticks.resume(snapshot, hosted);
+        }
+        ticks
+    }
+
     /// Starts from `snapshot`: the ticks the hosted robots already answered (a state
     /// stamped `t_k` answers tick `k`) are behind, the robots' states and the tracks are the
     /// first inputs.
@@ -531,6 +547,39 @@ async fn drive(
     Ok(state)
 }
 
+/// Every robot's radius and goal (the scenario's, until their goal statuses say otherwise).
+fn fleet_info(scenario: &Scenario) -> FleetInfo<'_> {
+    scenario
+        .robots
+        .iter()
+        .map(|r| (r.id.as_str(), (r.radius, map::to_vector(r.goal()))))
+        .collect()
+}
+
+/// Drives every hosted robot whose odometry is fresh through tick `t` (step `dt`) among
+/// `movers`, and moves its goal on; returns the states published. Other processes wake once
+/// for the states of all of them.
+async fn drive_all(
+    hosted: &mut [Hosted],
+    t: f64,
+    dt: f64,
+    movers: &TickMovers,
+    inputs: &Inputs,
+    config: &AgentConfig,
+    cx: &goals::Context<'_>,
+) -> Result<Vec<RobotState>, AgentError> {
+    let burst = cx.bus.hold_wakeups();
+    let mut states = Vec::with_capacity(hosted.len());
+    for h in hosted.iter_mut() {
+        if locate(h, t, inputs, config, cx.stats).await? {
+            states.push(drive(h, t, dt, movers, config, cx.client, cx.stats).await?);
+        }
+        goals::advance(h, t, cx).await?;
+    }
+    drop(burst);
+    Ok(states)
+}
+
 /// A zero command to every hosted robot at `t`: a base left with a moving command would go
 /// on until its watchdog.
 async fn stop_robots(hosted: &[Hosted], t: f64) {
@@ -592,20 +641,8 @@ pub async fn run(
     info!(robots = ?config.robots, realtime = config.realtime, "agent running");
     // 3. The ticks.
     let step = scenario.clock.step;
-    let mut ticks = Ticks {
-        inputs: Inputs::default(),
-        barrier: Barrier::new(peer_ids, &scenario.sensors)
-            .with_odometry(step, config.robots.clone()),
-        last_tick: None,
-    };
-    if let Some(snapshot) = &config.resume {
-        ticks.resume(snapshot, &hosted_ids);
-    }
-    let mut fleet: FleetInfo<'_> = scenario
-        .robots
-        .iter()
-        .map(|r| (r.id.as_str(), (r.radius, map::to_vector(r.goal()))))
-        .collect();
+    let mut ticks = Ticks::start(&config, peer_ids, &hosted_ids);
+    let mut fleet = fleet_info(scenario);
     let cx = goals::Context {
         bus: &bus,
         scenario,
@@ -620,7 +657,7 @@ pub async fn run(
             Wake::Tick(tick) => tick,
             Wake::Request(request) => {
                 let t = ticks.last_tick.unwrap_or(0.0);
-                goals::handle(request, &mut hosted, t, &cx).await?;
+                goals::handle(*request, &mut hosted, t, &cx).await?;
                 continue;
             }
         };
@@ -646,16 +683,7 @@ pub async fn run(
             config.stale_after,
             scenario.morphin.horizon,
         );
-        // Other processes wake once for the states of all the robots of this tick.
-        let burst = bus.hold_wakeups();
-        let mut states = Vec::with_capacity(hosted.len());
-        for h in hosted.iter_mut() {
-            if locate(h, t, &ticks.inputs, &config, &stats).await? {
-                states.push(drive(h, t, dt, &movers, &config, &client, &stats).await?);
-            }
-            goals::advance(h, t, &cx).await?;
-        }
-        drop(burst);
+        let states = drive_all(&mut hosted, t, dt, &movers, &ticks.inputs, &config, &cx).await?;
         // The others see these robots' goals (the deadlock breaker's priority) as they are.
         for h in &hosted {
             if let Some(entry) = fleet.get_mut(h.driver.id()) {

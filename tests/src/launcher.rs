@@ -30,7 +30,9 @@ pub fn fleet(scenario: &str, out: &Path, ns: &str, extra: &[&str]) -> Command {
 pub fn socket_endpoint(ns: &str) -> String {
     format!(
         "unixsock-stream/{}",
-        std::env::temp_dir().join(format!("fleet-{ns}.sock")).display()
+        std::env::temp_dir()
+            .join(format!("fleet-{ns}.sock"))
+            .display()
     )
 }
 

@@ -57,7 +57,9 @@ async fn client(ns: &str) -> Bus {
 
 /// Waits for the agents of both robots and the dispatcher.
 async fn wait_ready(bus: &Bus) {
-    bus.wait_for(Role::Dispatcher, STEP).await.expect("dispatcher up");
+    bus.wait_for(Role::Dispatcher, STEP)
+        .await
+        .expect("dispatcher up");
     let until = Instant::now() + STEP;
     while bus.alive(Role::Agent).await.expect("alive").len() < 2 {
         assert!(Instant::now() < until, "the agents did not come up");
@@ -75,7 +77,9 @@ async fn status_until(
     let until = tokio::time::Instant::now() + STEP;
     loop {
         match tokio::time::timeout_at(until, inbox.recv()).await {
-            Ok(Some(Incoming::Message { message, .. })) if message.robot == robot && ok(&message) => {
+            Ok(Some(Incoming::Message { message, .. }))
+                if message.robot == robot && ok(&message) =>
+            {
                 return message;
             }
             Ok(Some(_)) => {}
@@ -97,11 +101,160 @@ fn refused(e: Result<GoalAccepted, CallError>) -> (ErrorCode, String) {
 
 /// Stops the fleet with Ctrl-C: it ends cleanly, successful, with its report.
 fn stop(mut fleet: Child, out: &Path) {
-    let status = fleet.interrupt(Duration::from_secs(60)).expect("the fleet stops on Ctrl-C");
+    let status = fleet
+        .interrupt(Duration::from_secs(60))
+        .expect("the fleet stops on Ctrl-C");
     let r = report(out);
-    assert!(status.success(), "a served run stopped with Ctrl-C succeeds ({status}): {r:#}");
+    assert!(
+        status.success(),
+        "a served run stopped with Ctrl-C succeeds ({status}): {r:#}"
+    );
     assert_eq!(r["ending"], "interrupted");
     assert_eq!(r["contacts"].as_array().map(Vec::len), Some(0), "{r:#}");
+}
+
+/// Part of [`goals_with_waypoints_preemption_cancel_and_bad_requests`].
+async fn bad_goals(bus: &Bus, keys: &Keys) {
+    let goal_a = keys.robot_goal("a").expect("key");
+    // Bad requests change nothing, each with its code, naming the field.
+    let bad = [
+        (
+            GoalRequest::to([5.0, 5.0], vec![[20.0, 10.0]]),
+            ErrorCode::GoalInObstacle,
+            "waypoints[0]",
+        ),
+        (
+            GoalRequest::to([50.0, 5.0], vec![]),
+            ErrorCode::GoalOutOfBounds,
+            "goal",
+        ),
+        (
+            GoalRequest::to([f64::NAN, 5.0], vec![]),
+            ErrorCode::InvalidRequest,
+            "goal",
+        ),
+        (
+            GoalRequest::to([5.0, 5.0], vec![[1.0, 1.0]; 65]),
+            ErrorCode::TooLarge,
+            "waypoints",
+        ),
+    ];
+    for (request, code, field) in bad {
+        let (got, message) = refused(bus.call(&goal_a, &request, CALL).await);
+        assert_eq!(got, code, "{message}");
+        assert!(message.contains(field), "{message}");
+    }
+    let (code, _) = refused(
+        bus.call(
+            &keys.robot_goal("zz").expect("key"),
+            &GoalRequest::to([5.0, 5.0], vec![]),
+            CALL,
+        )
+        .await,
+    );
+    assert_eq!(code, ErrorCode::UnknownRobot);
+}
+
+/// Part of [`goals_with_waypoints_preemption_cancel_and_bad_requests`].
+async fn a_goal_through_a_waypoint(
+    bus: &Bus,
+    keys: &Keys,
+    statuses: &mut transport::Inbox<GoalStatus>,
+) {
+    let goal_a = keys.robot_goal("a").expect("key");
+    // A goal through a waypoint: accepted, visited in order, succeeded where it ends.
+    let mut request = GoalRequest::to([10.0, 30.0], vec![[10.0, 10.0]]);
+    request.id = Some("mine".into());
+    let accepted: GoalAccepted = bus.call(&goal_a, &request, CALL).await.expect("accepted");
+    assert_eq!(accepted.id, "mine");
+    let first = status_until(statuses, "a", "the goal is under way", |s| {
+        s.id.as_deref() == Some("mine")
+    })
+    .await;
+    assert_eq!(first.waypoints, vec![[10.0, 10.0]], "{first:?}");
+    assert!(first.distance_remaining > 25.0, "{first:?}");
+    let past = status_until(statuses, "a", "the waypoint is behind", |s| {
+        s.id.as_deref() == Some("mine") && s.waypoints.is_empty()
+    })
+    .await;
+    assert_eq!(past.state, GoalState::Executing);
+    let done = status_until(statuses, "a", "the goal succeeded", |s| {
+        s.state == GoalState::Succeeded
+    })
+    .await;
+    assert!(close(done.position, [10.0, 30.0], 0.6), "{done:?}");
+}
+
+/// Part of [`goals_with_waypoints_preemption_cancel_and_bad_requests`].
+async fn a_new_goal_replaces_the_old(
+    bus: &Bus,
+    keys: &Keys,
+    statuses: &mut transport::Inbox<GoalStatus>,
+) {
+    // A new goal replaces the current one; the robot ends at the second.
+    let goal_b = keys.robot_goal("b").expect("key");
+    let far: GoalAccepted = bus
+        .call(&goal_b, &GoalRequest::to([36.0, 38.0], vec![]), CALL)
+        .await
+        .expect("accepted");
+    let near: GoalAccepted = bus
+        .call(&goal_b, &GoalRequest::to([30.0, 10.0], vec![]), CALL)
+        .await
+        .expect("accepted");
+    assert_ne!(far.id, near.id);
+    let replaced = status_until(statuses, "b", "the new goal replaced the old", |s| {
+        s.id == Some(near.id.clone())
+    })
+    .await;
+    assert!(replaced.reason.is_some_and(|r| r.contains(&far.id)));
+    let done = status_until(statuses, "b", "the second goal succeeded", |s| {
+        s.id == Some(near.id.clone()) && s.state == GoalState::Succeeded
+    })
+    .await;
+    assert!(close(done.position, [30.0, 10.0], 0.6), "{done:?}");
+}
+
+/// Part of [`goals_with_waypoints_preemption_cancel_and_bad_requests`].
+async fn a_canceled_goal_holds(
+    bus: &Bus,
+    keys: &Keys,
+    statuses: &mut transport::Inbox<GoalStatus>,
+) {
+    let goal_a = keys.robot_goal("a").expect("key");
+    // Canceled on its way, a robot holds where it is.
+    let long: GoalAccepted = bus
+        .call(&goal_a, &GoalRequest::to([3.0, 3.0], vec![]), CALL)
+        .await
+        .expect("accepted");
+    status_until(statuses, "a", "it is on its way", |s| {
+        s.id == Some(long.id.clone())
+            && s.mode != proto::msg::RobotMode::Arrived
+            && s.distance_remaining < 20.0
+    })
+    .await;
+    let canceled: GoalStatus = bus
+        .call(
+            &keys.robot_cancel("a").expect("key"),
+            &CancelRequest::default(),
+            CALL,
+        )
+        .await
+        .expect("canceled");
+    assert_eq!(canceled.state, GoalState::Canceled);
+    let held = canceled.position;
+    let later = status_until(statuses, "a", "ten seconds have passed", |s| {
+        s.stamp > canceled.stamp + 10.0
+    })
+    .await;
+    assert_eq!(later.state, GoalState::Canceled);
+    assert!(
+        close(later.position, held, 1.5),
+        "it held: {held:?} then {later:?}"
+    );
+    assert!(
+        !close(later.position, [3.0, 3.0], 5.0),
+        "it did not go on: {later:?}"
+    );
 }
 
 #[test]
@@ -116,56 +269,124 @@ fn goals_with_waypoints_preemption_cancel_and_bad_requests() {
         let bus = client(&ns).await;
         wait_ready(&bus).await;
         let keys = Keys::new(&ns).expect("keys");
-        let mut statuses = bus.subscribe::<GoalStatus>(&keys.all_goal_statuses(), 65_536).await.expect("sub");
-        let goal_a = keys.robot_goal("a").expect("key");
-        // Bad requests change nothing, each with its code, naming the field.
-        let bad = [
-            (GoalRequest::to([5.0, 5.0], vec![[20.0, 10.0]]), ErrorCode::GoalInObstacle, "waypoints[0]"),
-            (GoalRequest::to([50.0, 5.0], vec![]), ErrorCode::GoalOutOfBounds, "goal"),
-            (GoalRequest::to([f64::NAN, 5.0], vec![]), ErrorCode::InvalidRequest, "goal"),
-            (GoalRequest::to([5.0, 5.0], vec![[1.0, 1.0]; 65]), ErrorCode::TooLarge, "waypoints"),
-        ];
-        for (request, code, field) in bad {
-            let (got, message) = refused(bus.call(&goal_a, &request, CALL).await);
-            assert_eq!(got, code, "{message}");
-            assert!(message.contains(field), "{message}");
-        }
-        let (code, _) = refused(bus.call(&keys.robot_goal("zz").expect("key"), &GoalRequest::to([5.0, 5.0], vec![]), CALL).await);
-        assert_eq!(code, ErrorCode::UnknownRobot);
-        // A goal through a waypoint: accepted, visited in order, succeeded where it ends.
-        let mut request = GoalRequest::to([10.0, 30.0], vec![[10.0, 10.0]]);
-        request.id = Some("mine".into());
-        let accepted: GoalAccepted = bus.call(&goal_a, &request, CALL).await.expect("accepted");
-        assert_eq!(accepted.id, "mine");
-        let first = status_until(&mut statuses, "a", "the goal is under way", |s| s.id.as_deref() == Some("mine")).await;
-        assert_eq!(first.waypoints, vec![[10.0, 10.0]], "{first:?}");
-        assert!(first.distance_remaining > 25.0, "{first:?}");
-        let past = status_until(&mut statuses, "a", "the waypoint is behind", |s| s.id.as_deref() == Some("mine") && s.waypoints.is_empty()).await;
-        assert_eq!(past.state, GoalState::Executing);
-        let done = status_until(&mut statuses, "a", "the goal succeeded", |s| s.state == GoalState::Succeeded).await;
-        assert!(close(done.position, [10.0, 30.0], 0.6), "{done:?}");
-        // A new goal replaces the current one; the robot ends at the second.
-        let goal_b = keys.robot_goal("b").expect("key");
-        let far: GoalAccepted = bus.call(&goal_b, &GoalRequest::to([36.0, 38.0], vec![]), CALL).await.expect("accepted");
-        let near: GoalAccepted = bus.call(&goal_b, &GoalRequest::to([30.0, 10.0], vec![]), CALL).await.expect("accepted");
-        assert_ne!(far.id, near.id);
-        let replaced = status_until(&mut statuses, "b", "the new goal replaced the old", |s| s.id == Some(near.id.clone())).await;
-        assert!(replaced.reason.is_some_and(|r| r.contains(&far.id)));
-        let done = status_until(&mut statuses, "b", "the second goal succeeded", |s| s.id == Some(near.id.clone()) && s.state == GoalState::Succeeded).await;
-        assert!(close(done.position, [30.0, 10.0], 0.6), "{done:?}");
-        // Canceled on its way, a robot holds where it is.
-        let long: GoalAccepted = bus.call(&goal_a, &GoalRequest::to([3.0, 3.0], vec![]), CALL).await.expect("accepted");
-        status_until(&mut statuses, "a", "it is on its way", |s| s.id == Some(long.id.clone()) && s.mode != proto::msg::RobotMode::Arrived && s.distance_remaining < 20.0).await;
-        let canceled: GoalStatus = bus.call(&keys.robot_cancel("a").expect("key"), &CancelRequest::default(), CALL).await.expect("canceled");
-        assert_eq!(canceled.state, GoalState::Canceled);
-        let held = canceled.position;
-        let later = status_until(&mut statuses, "a", "ten seconds have passed", |s| s.stamp > canceled.stamp + 10.0).await;
-        assert_eq!(later.state, GoalState::Canceled);
-        assert!(close(later.position, held, 1.5), "it held: {held:?} then {later:?}");
-        assert!(!close(later.position, [3.0, 3.0], 5.0), "it did not go on: {later:?}");
+        let mut statuses = bus
+            .subscribe::<GoalStatus>(&keys.all_goal_statuses(), 65_536)
+            .await
+            .expect("sub");
+        bad_goals(&bus, &keys).await;
+        a_goal_through_a_waypoint(&bus, &keys, &mut statuses).await;
+        a_new_goal_replaces_the_old(&bus, &keys, &mut statuses).await;
+        a_canceled_goal_holds(&bus, &keys, &mut statuses).await;
         bus.close().await;
     });
     stop(fleet, &out);
+}
+
+/// Part of [`tasks_go_to_the_robot_nearest_by_way_and_survive_a_killed_dispatcher`]: the
+/// first task's id.
+async fn nearest_by_way(
+    bus: &Bus,
+    keys: &Keys,
+    tasks: &mut transport::Inbox<TaskStatus>,
+) -> String {
+    // Nearest by way, not as the crow flies: b, round the wall's end from a.
+    let first: TaskAccepted = bus
+        .call(&keys.tasks(), &TaskRequest::to(vec![[23.0, 5.0]]), CALL)
+        .await
+        .expect("accepted");
+    let until = tokio::time::Instant::now() + STEP;
+    let assigned = loop {
+        match tokio::time::timeout_at(until, tasks.recv()).await {
+            Ok(Some(Incoming::Message { message, .. }))
+                if message.id == first.id && message.robot.is_some() =>
+            {
+                break message;
+            }
+            Ok(Some(_)) => {}
+            _ => panic!("the task was not assigned"),
+        }
+    };
+    assert_eq!(assigned.robot.as_deref(), Some("b"), "{assigned:?}");
+    assert!(
+        assigned.planned_way.is_some_and(|w| w > 15.0 && w < 30.0),
+        "{assigned:?}"
+    );
+    // Bad tasks: each refused with its code.
+    for (request, code) in [
+        (
+            TaskRequest::to(vec![[20.0, 10.0]]),
+            ErrorCode::GoalInObstacle,
+        ),
+        (
+            TaskRequest::to(vec![[41.0, 10.0]]),
+            ErrorCode::GoalOutOfBounds,
+        ),
+        (
+            TaskRequest {
+                robots: vec!["zz".into()],
+                ..TaskRequest::to(vec![[5.0, 5.0]])
+            },
+            ErrorCode::UnknownRobot,
+        ),
+    ] {
+        match bus
+            .call::<_, TaskAccepted>(&keys.tasks(), &request, CALL)
+            .await
+        {
+            Err(CallError::Rejected(r)) => assert_eq!(r.error, code, "{r:?}"),
+            other => panic!("{request:?}: {other:?}"),
+        }
+    }
+    first.id
+}
+
+/// Part of [`tasks_go_to_the_robot_nearest_by_way_and_survive_a_killed_dispatcher`].
+async fn a_killed_dispatcher_loses_none(bus: &Bus, keys: &Keys, out: &Path, first: String) {
+    // Tasks for a alone, more than it does at once; the dispatcher is killed with them
+    // queued, and the one started again does every one.
+    let mut ids = vec![first];
+    for place in [[5.0, 5.0], [5.0, 25.0], [12.0, 15.0]] {
+        let request = TaskRequest {
+            robots: vec!["a".into()],
+            ..TaskRequest::to(vec![place])
+        };
+        let accepted: TaskAccepted = bus
+            .call(&keys.tasks(), &request, CALL)
+            .await
+            .expect("accepted");
+        ids.push(accepted.id);
+    }
+    let pid = child_pids(out)
+        .into_iter()
+        .find(|(n, _)| n == "dispatcher")
+        .map(|(_, p)| p)
+        .expect("dispatcher pid");
+    Command::new("kill")
+        .args(["-KILL", &pid.to_string()])
+        .status()
+        .expect("kill");
+    let until = Instant::now() + STEP * 2;
+    loop {
+        let list = bus
+            .call::<_, TaskList>(
+                &keys.task_list(),
+                &TaskListRequest::default(),
+                Duration::from_secs(5),
+            )
+            .await;
+        if let Ok(list) = list {
+            assert_eq!(list.tasks.len(), ids.len(), "no task lost: {list:?}");
+            assert!(
+                list.tasks.iter().all(|t| t.state != TaskState::Failed),
+                "{list:?}"
+            );
+            if list.tasks.iter().all(|t| t.state == TaskState::Succeeded) {
+                break;
+            }
+        }
+        assert!(Instant::now() < until, "the tasks were not all done");
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    }
 }
 
 #[test]
@@ -180,53 +401,12 @@ fn tasks_go_to_the_robot_nearest_by_way_and_survive_a_killed_dispatcher() {
         let bus = client(&ns).await;
         wait_ready(&bus).await;
         let keys = Keys::new(&ns).expect("keys");
-        let mut tasks = bus.subscribe::<TaskStatus>(&keys.all_task_statuses(), 65_536).await.expect("sub");
-        // Nearest by way, not as the crow flies: b, round the wall's end from a.
-        let first: TaskAccepted = bus.call(&keys.tasks(), &TaskRequest::to(vec![[23.0, 5.0]]), CALL).await.expect("accepted");
-        let until = tokio::time::Instant::now() + STEP;
-        let assigned = loop {
-            match tokio::time::timeout_at(until, tasks.recv()).await {
-                Ok(Some(Incoming::Message { message, .. })) if message.id == first.id && message.robot.is_some() => break message,
-                Ok(Some(_)) => {}
-                _ => panic!("the task was not assigned"),
-            }
-        };
-        assert_eq!(assigned.robot.as_deref(), Some("b"), "{assigned:?}");
-        assert!(assigned.planned_way.is_some_and(|w| w > 15.0 && w < 30.0), "{assigned:?}");
-        // Bad tasks: each refused with its code.
-        for (request, code) in [
-            (TaskRequest::to(vec![[20.0, 10.0]]), ErrorCode::GoalInObstacle),
-            (TaskRequest::to(vec![[41.0, 10.0]]), ErrorCode::GoalOutOfBounds),
-            (TaskRequest { robots: vec!["zz".into()], ..TaskRequest::to(vec![[5.0, 5.0]]) }, ErrorCode::UnknownRobot),
-        ] {
-            match bus.call::<_, TaskAccepted>(&keys.tasks(), &request, CALL).await {
-                Err(CallError::Rejected(r)) => assert_eq!(r.error, code, "{r:?}"),
-                other => panic!("{request:?}: {other:?}"),
-            }
-        }
-        // Tasks for a alone, more than it does at once; the dispatcher is killed with them
-        // queued, and the one started again does every one.
-        let mut ids = vec![first.id.clone()];
-        for place in [[5.0, 5.0], [5.0, 25.0], [12.0, 15.0]] {
-            let request = TaskRequest { robots: vec!["a".into()], ..TaskRequest::to(vec![place]) };
-            let accepted: TaskAccepted = bus.call(&keys.tasks(), &request, CALL).await.expect("accepted");
-            ids.push(accepted.id);
-        }
-        let pid = child_pids(&out).into_iter().find(|(n, _)| n == "dispatcher").map(|(_, p)| p).expect("dispatcher pid");
-        Command::new("kill").args(["-KILL", &pid.to_string()]).status().expect("kill");
-        let until = Instant::now() + STEP * 2;
-        loop {
-            let list = bus.call::<_, TaskList>(&keys.task_list(), &TaskListRequest::default(), Duration::from_secs(5)).await;
-            if let Ok(list) = list {
-                assert_eq!(list.tasks.len(), ids.len(), "no task lost: {list:?}");
-                assert!(list.tasks.iter().all(|t| t.state != TaskState::Failed), "{list:?}");
-                if list.tasks.iter().all(|t| t.state == TaskState::Succeeded) {
-                    break;
-                }
-            }
-            assert!(Instant::now() < until, "the tasks were not all done");
-            tokio::time::sleep(Duration::from_millis(500)).await;
-        }
+        let mut tasks = bus
+            .subscribe::<TaskStatus>(&keys.all_task_statuses(), 65_536)
+            .await
+            .expect("sub");
+        let first = nearest_by_way(&bus, &keys, &mut tasks).await;
+        a_killed_dispatcher_loses_none(&bus, &keys, &out, first).await;
         bus.close().await;
     });
     stop(fleet, &out);
@@ -244,7 +424,8 @@ fn a_python_client_sends_goals_and_tasks_in_json() {
     let file = scenario(&dir);
     let out = dir.0.join("run");
     let fleet = start(file.to_str().expect("utf-8"), &out, &ns, &["--serve"]);
-    let python = std::env::var_os("FLEET_PYTHON").map_or_else(|| PathBuf::from("python3"), PathBuf::from);
+    let python =
+        std::env::var_os("FLEET_PYTHON").map_or_else(|| PathBuf::from("python3"), PathBuf::from);
     let endpoint = tests::launcher::socket_endpoint(&ns);
     let summary = dir.0.join("client.json");
     let mut client = Command::new(python);
@@ -269,7 +450,19 @@ fn a_short_lifelong_run_loses_no_task() {
     let out = dir.0.join("bench");
     let status = Command::new(tests::binary("fleet", "fleet"))
         .current_dir(tests::workspace_root())
-        .args(["bench", "lifelong", "--map", "maps/depot.yaml", "--robots", "3", "--hours", "0.03", "--seed", "5", "--out"])
+        .args([
+            "bench",
+            "lifelong",
+            "--map",
+            "maps/depot.yaml",
+            "--robots",
+            "3",
+            "--hours",
+            "0.03",
+            "--seed",
+            "5",
+            "--out",
+        ])
         .arg(&out)
         .stdout(std::process::Stdio::null())
         .status()
@@ -301,7 +494,11 @@ fn the_command_line_reaches_a_serving_fleet_by_its_namespace() {
             .args(["--namespace", &ns])
             .output()
             .expect("fleet runs");
-        (o.status.code(), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).into_owned(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
     };
     // The fleet is up once every robot answers.
     let until = Instant::now() + STEP;
@@ -330,7 +527,10 @@ fn the_command_line_reaches_a_serving_fleet_by_its_namespace() {
     assert!(stdout.lines().any(|l| l.starts_with("t1 ")), "{stdout}");
     let (code, stdout, _) = tool(&["cancel", "--task", "t1"]);
     assert_eq!(code, Some(0));
-    assert!(stdout.contains("t1: canceled") || stdout.contains("t1: succeeded"), "{stdout}");
+    assert!(
+        stdout.contains("t1: canceled") || stdout.contains("t1: succeeded"),
+        "{stdout}"
+    );
     let (code, _, stderr) = tool(&["cancel", "--task", "t99"]);
     assert_eq!(code, Some(1));
     assert!(stderr.contains("unknown_task"), "{stderr}");

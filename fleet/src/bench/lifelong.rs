@@ -172,7 +172,11 @@ struct Places {
 
 impl Places {
     fn new(s: &proto::Scenario, seed: u64) -> Places {
-        let r = s.robots.iter().map(|r| r.radius + r.clearance_in(s)).fold(0.0, f64::max);
+        let r = s
+            .robots
+            .iter()
+            .map(|r| r.radius + r.clearance_in(s))
+            .fold(0.0, f64::max);
         let world = s.collision_world(r + 0.1);
         let (lo, hi) = world.free_bounds();
         Places {
@@ -339,7 +343,8 @@ async fn drive(
     shutdown: &CancellationToken,
 ) -> Result<Lifelong, FleetError> {
     let keys = bus.keys().clone();
-    bus.wait_for(Role::Dispatcher, Duration::from_secs(300)).await?;
+    bus.wait_for(Role::Dispatcher, Duration::from_secs(300))
+        .await?;
     let mut follow = Follow {
         statuses: bus.subscribe(&keys.all_goal_statuses(), 65_536).await?,
         clock: bus.subscribe(&keys.clock(), 65_536).await?,
@@ -429,7 +434,9 @@ fn kill(dir: &std::path::Path, victim: Victim) {
     };
     let pid = pids.lines().rev().find_map(|l| {
         let (name, pid) = l.split_once(' ')?;
-        wanted(name).then(|| pid.trim().parse::<i32>().ok()).flatten()
+        wanted(name)
+            .then(|| pid.trim().parse::<i32>().ok())
+            .flatten()
     });
     if let Some(pid) = pid {
         use nix::sys::signal::{Signal, kill};
@@ -450,12 +457,19 @@ async fn tally(
 ) {
     m.submitted = accepted.len();
     let list = bus
-        .call::<_, TaskList>(&keys.task_list(), &TaskListRequest::default(), Duration::from_secs(30))
+        .call::<_, TaskList>(
+            &keys.task_list(),
+            &TaskListRequest::default(),
+            Duration::from_secs(30),
+        )
         .await
         .unwrap_or_default();
-    let by_id: HashMap<&str, &TaskStatus> =
-        list.tasks.iter().map(|t| (t.id.as_str(), t)).collect();
-    let speed = s.robots.iter().map(|r| r.speed).fold(f64::INFINITY, f64::min);
+    let by_id: HashMap<&str, &TaskStatus> = list.tasks.iter().map(|t| (t.id.as_str(), t)).collect();
+    let speed = s
+        .robots
+        .iter()
+        .map(|r| r.speed)
+        .fold(f64::INFINITY, f64::min);
     let mut ratios = Vec::new();
     for id in accepted {
         let Some(t) = by_id.get(id.as_str()) else {

@@ -82,11 +82,19 @@ pub(crate) fn lifelong(args: LifelongArgs) -> Result<ExitCode> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&m)?);
     } else {
-        println!("{} (figures in {}/lifelong.json)", m.scenario, args.out.display());
+        println!(
+            "{} (figures in {}/lifelong.json)",
+            m.scenario,
+            args.out.display()
+        );
         print!("{}", fleet::bench::lifelong::lifelong_table(&m));
     }
     let clean = m.lost == 0 && m.contacts == 0 && m.stalls == 0 && m.refused == 0;
-    Ok(if clean { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if clean {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 #[derive(clap::Args)]

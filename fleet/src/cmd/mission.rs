@@ -12,8 +12,8 @@ use std::time::Duration;
 use anyhow::{Result, bail};
 use proto::Point;
 use proto::mission::{
-    CancelRequest, GoalAccepted, GoalRequest, GoalStatus, StatusRequest, TaskAccepted,
-    TaskCancel, TaskList, TaskListRequest, TaskRequest, TaskStatus,
+    CancelRequest, GoalAccepted, GoalRequest, GoalStatus, StatusRequest, TaskAccepted, TaskCancel,
+    TaskList, TaskListRequest, TaskRequest, TaskStatus,
 };
 use proto::msg::PROTOCOL_VERSION;
 use transport::{Bus, CallError, TransportConfig, ZenohMode};
@@ -161,7 +161,9 @@ fn failed(e: CallError) -> Result<ExitCode> {
             eprintln!("refused: {}: {}", r.error, r.message);
             Ok(ExitCode::from(1))
         }
-        other => bail!("{other} (is a fleet serving namespace this one? `fleet run --serve --namespace NS`)"),
+        other => bail!(
+            "{other} (is a fleet serving namespace this one? `fleet run --serve --namespace NS`)"
+        ),
     }
 }
 
@@ -179,7 +181,10 @@ pub(crate) fn goal(args: GoalArgs) -> Result<ExitCode> {
     let reach = &args.reach;
     let key = proto::keys::Keys::new(&reach.namespace)?.robot_goal(&args.robot)?;
     reach.with_bus(async |bus| {
-        match bus.call::<_, GoalAccepted>(&key, &request, reach.timeout()).await {
+        match bus
+            .call::<_, GoalAccepted>(&key, &request, reach.timeout())
+            .await
+        {
             Ok(a) if reach.json => print_json(&a).map(|()| ExitCode::SUCCESS),
             Ok(a) => {
                 println!("{}: goal {} accepted", a.robot, a.id);
@@ -219,7 +224,12 @@ pub(crate) fn cancel(args: CancelArgs) -> Result<ExitCode> {
             {
                 Ok(s) if reach.json => print_json(&s).map(|()| ExitCode::SUCCESS),
                 Ok(s) => {
-                    println!("{}: goal {} {}", s.robot, s.id.as_deref().unwrap_or("-"), s.state.as_str());
+                    println!(
+                        "{}: goal {} {}",
+                        s.robot,
+                        s.id.as_deref().unwrap_or("-"),
+                        s.state.as_str()
+                    );
                     Ok(ExitCode::SUCCESS)
                 }
                 Err(e) => failed(e),
@@ -239,7 +249,10 @@ pub(crate) fn task(args: TaskArgs) -> Result<ExitCode> {
     let reach = &args.reach;
     let key = proto::keys::Keys::new(&reach.namespace)?.tasks();
     reach.with_bus(async |bus| {
-        match bus.call::<_, TaskAccepted>(&key, &request, reach.timeout()).await {
+        match bus
+            .call::<_, TaskAccepted>(&key, &request, reach.timeout())
+            .await
+        {
             Ok(a) if reach.json => print_json(&a).map(|()| ExitCode::SUCCESS),
             Ok(a) => {
                 println!("task {} accepted", a.id);
@@ -265,7 +278,10 @@ pub(crate) fn tasks(args: TasksArgs) -> Result<ExitCode> {
         ..TaskListRequest::default()
     };
     reach.with_bus(async |bus| {
-        let list = match bus.call::<_, TaskList>(&key, &request, reach.timeout()).await {
+        let list = match bus
+            .call::<_, TaskList>(&key, &request, reach.timeout())
+            .await
+        {
             Ok(list) => list,
             Err(e) => return failed(e),
         };
@@ -273,7 +289,10 @@ pub(crate) fn tasks(args: TasksArgs) -> Result<ExitCode> {
             print_json(&list)?;
             return Ok(ExitCode::SUCCESS);
         }
-        println!("{:<8} {:<10} {:<8} {:>4} {:>3}  {:<28} reason", "task", "state", "robot", "prio", "try", "places");
+        println!(
+            "{:<8} {:<10} {:<8} {:>4} {:>3}  {:<28} reason",
+            "task", "state", "robot", "prio", "try", "places"
+        );
         for t in &list.tasks {
             println!(
                 "{:<8} {:<10} {:<8} {:>4} {:>3}  {:<28} {}",
@@ -296,14 +315,18 @@ pub(crate) fn status(args: StatusArgs) -> Result<ExitCode> {
     let request = StatusRequest::default();
     let wait = reach.timeout().min(Duration::from_secs(3));
     reach.with_bus(async |bus| {
-        let mut all: Vec<GoalStatus> = match bus.call_all::<_, GoalStatus>(&key, &request, wait).await {
-            Ok(replies) => replies.into_iter().filter_map(|(_, r)| r.ok()).collect(),
-            Err(e) => return failed(e),
-        };
+        let mut all: Vec<GoalStatus> =
+            match bus.call_all::<_, GoalStatus>(&key, &request, wait).await {
+                Ok(replies) => replies.into_iter().filter_map(|(_, r)| r.ok()).collect(),
+                Err(e) => return failed(e),
+            };
         all.sort_by(|a, b| a.robot.cmp(&b.robot));
         all.dedup_by(|a, b| a.robot == b.robot);
         if all.is_empty() {
-            bail!("no robot answered in namespace `{}` (is the fleet running?)", reach.namespace);
+            bail!(
+                "no robot answered in namespace `{}` (is the fleet running?)",
+                reach.namespace
+            );
         }
         if reach.json {
             for s in &all {
@@ -311,7 +334,10 @@ pub(crate) fn status(args: StatusArgs) -> Result<ExitCode> {
             }
             return Ok(ExitCode::SUCCESS);
         }
-        println!("{:<8} {:<14} {:<18} {:<10} {:>9} {:>9}  place", "robot", "mode", "goal", "state", "left", "eta");
+        println!(
+            "{:<8} {:<14} {:<18} {:<10} {:>9} {:>9}  place",
+            "robot", "mode", "goal", "state", "left", "eta"
+        );
         for s in &all {
             println!(
                 "{:<8} {:<14} {:<18} {:<10} {:>9.1} {:>9.1}  {}",

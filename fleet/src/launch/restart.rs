@@ -10,10 +10,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use proto::mission::GoalStatus;
 use proto::msg::{
     Clock, Odometry, PROTOCOL_VERSION, Plan, RobotState, TrackBatch, VelocityCommand,
 };
-use proto::mission::GoalStatus;
 use proto::snapshot::Snapshot;
 
 use crate::FleetError;

@@ -785,6 +785,24 @@ fn supervisor(
     )
 }
 
+/// Checks every binary the run needs before any starts; on a run that serves, says on a
+/// terminal how to reach it.
+fn check_binaries(children: &Supervisor, prepared: &Prepared) -> Result<(), FleetError> {
+    for b in BINARIES {
+        children.binary(b)?;
+    }
+    if prepared.scenario.run.serves() {
+        children.binary(crate::launch::spec::DISPATCHER)?;
+        if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+            eprintln!(
+                "serving namespace {ns} until Ctrl-C: fleet status --namespace {ns}, fleet goal --namespace {ns} ROBOT X,Y, fleet task --namespace {ns} X,Y",
+                ns = prepared.namespace
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Runs `options`' scenario until it ends; `shutdown` is Ctrl-C.
 ///
 /// # Errors
@@ -811,13 +829,7 @@ pub async fn run(
     // restarted and goes on from its last state.
     let supervised = announce_supervised(&bus, &prepared).await?;
     let mut restarts = Restarts::new(prepared.dir.join("snapshots"), started);
-    // Check them all before starting any.
-    for b in BINARIES {
-        children.binary(b)?;
-    }
-    if prepared.scenario.run.serves() {
-        children.binary(crate::launch::spec::DISPATCHER)?;
-    }
+    check_binaries(&children, &prepared)?;
     let mut sinks = Sinks {
         others: vec![Box::new(TrajectoryCsv::create(&prepared.dir)?)],
         record: RunRecord::new(&prepared.scenario, &prepared.dir),
@@ -825,12 +837,6 @@ pub async fn run(
     };
     let mut problems = Vec::new();
     info!(namespace = %prepared.namespace, dir = %prepared.dir.display(), "fleet run starting");
-    if prepared.scenario.run.serves() && options.progress {
-        eprintln!(
-            "serving namespace {ns} until Ctrl-C: fleet status --namespace {ns}, fleet goal --namespace {ns} ROBOT X,Y, fleet task --namespace {ns} X,Y",
-            ns = prepared.namespace
-        );
-    }
     let ending = match start(
         &mut children,
         &prepared,

@@ -125,7 +125,13 @@ mod tests {
         let paths: Vec<(String, Vec<Point>, Vec<Point>)> = scenario
             .robots
             .iter()
-            .map(|r| (r.id.clone(), vec![r.start, r.goal()], vec![r.start, r.goal()]))
+            .map(|r| {
+                (
+                    r.id.clone(),
+                    vec![r.start, r.goal()],
+                    vec![r.start, r.goal()],
+                )
+            })
             .collect();
         let file = std::env::temp_dir().join(format!("run-svg-{n}-{}.svg", std::process::id()));
         run_svg(&file, "t", &scenario, &paths, 10.0).expect("drawn");

@@ -85,7 +85,12 @@ impl RunRecord {
         let radii: BTreeMap<&str, (f64, map::motion::Limits, bool)> = scenario
             .robots
             .iter()
-            .map(|r| (r.id.as_str(), (r.radius, r.limits(), r.given_goal.is_some())))
+            .map(|r| {
+                (
+                    r.id.as_str(),
+                    (r.radius, r.limits(), r.given_goal.is_some()),
+                )
+            })
             .collect();
         let robots: Vec<(String, Track)> = radii
             .iter()
