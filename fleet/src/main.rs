@@ -79,6 +79,9 @@ fn main() -> ExitCode {
         Command::Router(_) => "warn,transport=info",
         // The live view's address (port 0 picks one) and its viewers.
         Command::Run(_) | Command::Record(_) => "warn,fleet::recording::live=info",
+        // A bench's client connects before the fleet's socket is there: zenoh's retries are
+        // no news.
+        Command::Bench(_) => "warn,zenoh=error,zenoh_link_unixsock_stream=error",
         // A tool's own session: its answer is what it prints.
         Command::Goal(_)
         | Command::Cancel(_)

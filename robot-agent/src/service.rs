@@ -208,13 +208,16 @@ impl Subscriptions {
             if let Incoming::Message { message, .. } = incoming
                 && let Some(entry) = fleet.get_mut(message.robot.as_str())
             {
-                // Where its driver goes now: the next waypoint, else the goal; where it
-                // stands once the goal is over.
+                // Where its driver goes now: the next waypoint, else the goal (once the goal
+                // is over, the place it ended at). Never where the robot happens to be when
+                // the status comes, so that a lockstep run does not depend on when it comes.
                 let now = match message.state.is_final() {
-                    true => None,
+                    true => message.goal,
                     false => message.waypoints.first().copied().or(message.goal),
                 };
-                entry.1 = map::to_vector(now.unwrap_or(message.position));
+                if let Some(goal) = now {
+                    entry.1 = map::to_vector(goal);
+                }
             }
         }
     }
