@@ -15,6 +15,7 @@ use proto::codec::{self, CodecError, WireEncoding};
 use proto::msg::{ErrorCode, Plan, PlanError, PlanLimits, PlanRequest};
 use zenoh::query::{Query, Queryable};
 
+use crate::bus::service::{self, Call};
 use crate::wire;
 use crate::{Bus, TransportError, zenoh_err};
 
@@ -130,8 +131,7 @@ impl PlanServer {
             .unwrap_or_default();
         let request = self.decode(&bytes, &marked);
         let call = PlanCall {
-            query,
-            encoding,
+            call: Call::new(query, encoding),
             key: self.key.clone(),
         };
         Some((call, request))
@@ -143,14 +143,7 @@ impl PlanServer {
         bytes: &[u8],
         marked: &zenoh::bytes::Encoding,
     ) -> Result<PlanRequest, PlanError> {
-        let coded = |e: CodecError| PlanError::new(code_of(&e), e.to_string());
-        let wire = wire::wire_of(marked)
-            .ok_or_else(|| coded(CodecError::UnsupportedEncoding(marked.to_string())))?;
-        let request: PlanRequest = codec::decode_unchecked(bytes, wire).map_err(coded)?;
-        if let Some(why) = request.exceeds(&self.limits) {
-            return Err(PlanError::new(ErrorCode::TooLarge, why));
-        }
-        codec::checked(request).map_err(coded)
+        service::decode(bytes, marked, |r: &PlanRequest| r.exceeds(&self.limits))
     }
 
     /// Undeclares the queryable.
@@ -176,17 +169,16 @@ pub fn code_of(e: &CodecError) -> ErrorCode {
     }
 }
 
-/// One plan query, to be answered once.
+/// One plan query, to be answered once (a [`Call`] answered on the planner's key).
 pub struct PlanCall {
-    query: Query,
-    encoding: WireEncoding,
+    call: Call,
     key: String,
 }
 
 impl std::fmt::Debug for PlanCall {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("PlanCall")
-            .field("encoding", &self.encoding)
+            .field("encoding", &self.call.encoding())
             .finish_non_exhaustive()
     }
 }
@@ -194,7 +186,7 @@ impl std::fmt::Debug for PlanCall {
 impl PlanCall {
     /// The encoding the answer goes in.
     pub fn encoding(&self) -> WireEncoding {
-        self.encoding
+        self.call.encoding()
     }
 
     /// Answers with `plan`.
@@ -203,18 +195,13 @@ impl PlanCall {
     /// The plan cannot be encoded (then an `internal` error reply is sent instead) or the
     /// reply cannot be sent.
     pub async fn reply(self, plan: &Plan) -> Result<(), TransportError> {
-        match codec::encode(plan, self.encoding) {
-            Ok(bytes) => self
-                .query
-                .reply(&self.key, bytes)
-                .encoding(wire::encoding(self.encoding))
-                .await
-                .map_err(zenoh_err("plan reply")),
-            Err(e) => {
+        match self.call.reply_at(&self.key, plan).await {
+            Err(TransportError::Codec(e)) => {
                 let error = PlanError::new(ErrorCode::Internal, e.to_string());
-                self.reject(&error).await?;
-                Err(e.into())
+                self.call.reject(&error).await?;
+                Err(TransportError::Codec(e))
             }
+            other => other,
         }
     }
 
@@ -223,11 +210,6 @@ impl PlanCall {
     /// # Errors
     /// The error cannot be encoded or sent.
     pub async fn reject(self, error: &PlanError) -> Result<(), TransportError> {
-        let bytes = codec::encode(error, self.encoding)?;
-        self.query
-            .reply_err(bytes)
-            .encoding(wire::encoding(self.encoding))
-            .await
-            .map_err(zenoh_err("plan error reply"))
+        self.call.reject(error).await
     }
 }

@@ -180,22 +180,17 @@ impl<R: Message> Service<R> {
         } else {
             decode(&bytes, &marked, self.bound)
         };
-        let key = query.key_expr().to_string();
-        (
-            Call {
-                query,
-                encoding,
-                key,
-            },
-            request,
-        )
+        (Call::new(query, encoding), request)
     }
 }
 
-fn decode<R: Message>(
+/// Decodes a request marked with `marked`, bounds its size with `bound` (`too_large`), then
+/// checks its values: what every request–reply service of the fleet, the planner's too, does
+/// with a query's payload.
+pub(crate) fn decode<R: Message>(
     bytes: &[u8],
     marked: &zenoh::bytes::Encoding,
-    bound: Bound<R>,
+    bound: impl FnOnce(&R) -> Option<String>,
 ) -> Result<R, PlanError> {
     let coded = |e: CodecError| PlanError::new(code_of(&e), e.to_string());
     let wire = wire::wire_of(marked)
@@ -224,6 +219,21 @@ impl std::fmt::Debug for Call {
 }
 
 impl Call {
+    /// The call of `query`, answered in `encoding`.
+    pub(crate) fn new(query: Query, encoding: WireEncoding) -> Call {
+        let key = query.key_expr().to_string();
+        Call {
+            query,
+            encoding,
+            key,
+        }
+    }
+
+    /// The encoding the answer goes in.
+    pub fn encoding(&self) -> WireEncoding {
+        self.encoding
+    }
+
     /// The key the query was sent to (for a queryable on `robots/*/goal`, which robot).
     pub fn key(&self) -> &str {
         &self.key
