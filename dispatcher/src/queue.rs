@@ -297,6 +297,19 @@ impl Queue {
         }
     }
 
+    /// Whether any task is queued.
+    pub fn has_waiting(&self) -> bool {
+        self.tasks
+            .values()
+            .any(|t| t.status.state == TaskState::Queued)
+    }
+
+    /// Whether task `id` is queued.
+    pub fn is_waiting(&self, id: &str) -> bool {
+        self.get(id)
+            .is_some_and(|t| t.status.state == TaskState::Queued)
+    }
+
     /// The queued tasks in the order they are given out: priority, then age.
     fn waiting(&self) -> Vec<&Task> {
         let mut q: Vec<&Task> = self

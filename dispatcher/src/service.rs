@@ -85,6 +85,50 @@ struct Sent {
     result: Result<GoalAccepted, CallError>,
 }
 
+/// The ways from free robots to queued tasks' first places, each robot's kept while it
+/// stands within [`KnownWays::MOVED`] of where they were measured: an assignment round
+/// (four a second) then costs a Dijkstra only for a robot that moved or a task that is new.
+#[derive(Default)]
+struct KnownWays {
+    by_robot: HashMap<String, (Point, HashMap<String, Option<f64>>)>,
+}
+
+impl KnownWays {
+    /// How far a robot may move before its ways are measured again.
+    const MOVED: f64 = 0.05;
+
+    /// Forgets the robots that are no longer free or moved, and the tasks no longer queued.
+    fn keep(&mut self, free: &[(String, Point)], queue: &Queue) {
+        self.by_robot.retain(|id, (at, tasks)| {
+            let stands = free
+                .iter()
+                .any(|(f, p)| f == id && (p[0] - at[0]).hypot(p[1] - at[1]) <= KnownWays::MOVED);
+            tasks.retain(|task, _| queue.is_waiting(task));
+            stands
+        });
+    }
+
+    /// The way from robot `id` at `at` to `task`, known or measured by `measure`.
+    fn get_or(
+        &mut self,
+        id: &str,
+        at: Point,
+        task: &str,
+        measure: impl FnOnce() -> Option<f64>,
+    ) -> Option<f64> {
+        let (_, tasks) = self
+            .by_robot
+            .entry(id.to_owned())
+            .or_insert_with(|| (at, HashMap::new()));
+        if let Some(way) = tasks.get(task) {
+            return *way;
+        }
+        let way = measure();
+        tasks.insert(task.to_owned(), way);
+        way
+    }
+}
+
 /// The dispatcher's state.
 struct Dispatcher {
     bus: Arc<Bus>,
@@ -95,6 +139,8 @@ struct Dispatcher {
     ids: Vec<String>,
     /// The free cells for each robot radius (by its bits), made when first needed.
     ways: HashMap<u64, Ways>,
+    /// The ways from the free robots to the queued tasks, while they stand.
+    known_ways: KnownWays,
     /// The map for each robot radius, for checking places.
     worlds: HashMap<u64, CollisionWorld>,
     /// Robots whose agent went away, since when.
@@ -170,6 +216,7 @@ pub async fn run(
         store,
         queue: Queue::with(tasks),
         ways: HashMap::new(),
+        known_ways: KnownWays::default(),
         worlds: HashMap::new(),
         gone: HashMap::new(),
         cooldown: HashMap::new(),
@@ -547,7 +594,8 @@ impl Dispatcher {
     /// Gives queued tasks to free robots and sends their goals.
     async fn assign(&mut self) -> Result<(), DispatchError> {
         let free = self.free();
-        if free.is_empty() {
+        self.known_ways.keep(&free, &self.queue);
+        if free.is_empty() || !self.queue.has_waiting() {
             return Ok(());
         }
         let radii: HashMap<String, f64> = self
@@ -560,18 +608,18 @@ impl Dispatcher {
             self.ways_for(radii.get(id).copied().unwrap_or(0.0));
         }
         let decided = {
-            let fields: HashMap<&str, Option<crate::ways::Field<'_>>> = free
-                .iter()
-                .map(|(id, at)| {
+            let (ways, known) = (&self.ways, &mut self.known_ways);
+            // A robot's field is made when a way from it is first needed and not known.
+            let mut fields: HashMap<String, Option<crate::ways::Field<'_>>> = HashMap::new();
+            self.queue.assignments(&free, |(id, at), task| {
+                known.get_or(id, *at, &task.status.id, || {
                     let r = radii.get(id).copied().unwrap_or(0.0);
-                    (
-                        id.as_str(),
-                        self.ways.get(&r.to_bits()).and_then(|w| w.from(*at)),
-                    )
+                    fields
+                        .entry(id.clone())
+                        .or_insert_with(|| ways.get(&r.to_bits()).and_then(|w| w.from(*at)))
+                        .as_ref()?
+                        .to(task.status.places[0])
                 })
-                .collect();
-            self.queue.assignments(&free, |(id, _), task| {
-                fields.get(id.as_str())?.as_ref()?.to(task.status.places[0])
             })
         };
         for a in decided {
@@ -655,5 +703,40 @@ impl Dispatcher {
             self.save(&task).await?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn known_ways_are_measured_once_and_forgotten_when_the_robot_moves() {
+        let mut queue = Queue::default();
+        let task = queue
+            .submit(&TaskRequest::to(vec![[5.0, 5.0]]), 0.0)
+            .status
+            .id
+            .clone();
+        let mut known = KnownWays::default();
+        let mut measured = 0;
+        for _ in 0..3 {
+            let way = known.get_or("r1", [0.0, 0.0], &task, || {
+                measured += 1;
+                Some(7.0)
+            });
+            assert_eq!(way, Some(7.0));
+        }
+        assert_eq!(measured, 1, "measured once while it stands");
+        // Standing within the tolerance keeps it; moving forgets it.
+        known.keep(&[("r1".to_owned(), [0.01, 0.0])], &queue);
+        assert!(known.by_robot["r1"].1.contains_key(&task));
+        known.keep(&[("r1".to_owned(), [1.0, 0.0])], &queue);
+        assert!(known.by_robot.is_empty());
+        // A task given out is forgotten too.
+        known.get_or("r1", [1.0, 0.0], &task, || Some(6.0));
+        queue.assign(&task, "r1", 6.0, 1.0);
+        known.keep(&[("r1".to_owned(), [1.0, 0.0])], &queue);
+        assert!(known.by_robot["r1"].1.is_empty());
     }
 }
