@@ -8,6 +8,7 @@
 use parry2d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry2d_f64::math::{Pose, Vector};
 use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy};
+use parry2d_f64::query::PointQuery;
 use parry2d_f64::shape::Segment;
 
 use std::ops::Range;
@@ -308,11 +309,28 @@ impl CollisionWorld {
     }
 
     /// Distance from `p` to the nearest obstacle's solid (not inflated); ∞ without obstacles.
+    /// Best-first over the parts' bounding volumes (a map's thousands of blocked-cell
+    /// rectangles are then a few dozen distance queries, not all of them).
     pub fn clearance(&self, p: Vector) -> f64 {
-        self.obstacles
-            .iter()
-            .map(|o| o.distance_to_point(p))
-            .fold(f64::INFINITY, f64::min)
+        let part_distance = |leaf: usize| {
+            let (o, i) = self.parts[leaf];
+            let part = &self.obstacles[o as usize].parts()[i as usize];
+            part.shape.distance_to_point(&part.pose, p, true)
+        };
+        if self.parts.len() <= LINEAR_SCAN_PARTS {
+            return (0..self.parts.len())
+                .map(part_distance)
+                .fold(f64::INFINITY, f64::min);
+        }
+        // The boxes are loosened by the radius: the distance to one, less nothing, is still a
+        // lower bound of the distance to its part.
+        self.bvh
+            .find_best(
+                f64::INFINITY,
+                |node, _| node.aabb().distance_to_local_point(p, true),
+                |leaf, _| Some(part_distance(leaf as usize)),
+            )
+            .map_or(f64::INFINITY, |(_, d)| d)
     }
 
     /// The smallest distance from the polyline `points` to any obstacle's solid (not
@@ -325,18 +343,37 @@ impl CollisionWorld {
         let mut min = f64::INFINITY;
         for w in points.windows(2) {
             let segment = Segment::new(w[0], w[1]);
-            for o in &self.obstacles {
-                for part in o.parts() {
-                    let d = parry2d_f64::query::distance(
-                        &Pose::IDENTITY,
-                        &segment,
-                        &part.pose,
-                        part.shape.as_ref(),
+            let (lo, hi) = (w[0].min(w[1]), w[0].max(w[1]));
+            let part_distance = |leaf: usize| {
+                let (o, i) = self.parts[leaf];
+                let part = &self.obstacles[o as usize].parts()[i as usize];
+                parry2d_f64::query::distance(
+                    &Pose::IDENTITY,
+                    &segment,
+                    &part.pose,
+                    part.shape.as_ref(),
+                )
+                .map_or(0.0, |d| d.distance)
+            };
+            let nearest = if self.parts.len() <= LINEAR_SCAN_PARTS {
+                (0..self.parts.len())
+                    .map(part_distance)
+                    .fold(f64::INFINITY, f64::min)
+            } else {
+                // The distance between the segment's box and a node's is a lower bound.
+                self.bvh
+                    .find_best(
+                        min,
+                        |node, _| {
+                            let b = node.aabb();
+                            let gap = (b.mins - hi).max(lo - b.maxs).max(Vector::ZERO);
+                            gap.length()
+                        },
+                        |leaf, _| Some(part_distance(leaf as usize)),
                     )
-                    .map_or(0.0, |d| d.distance);
-                    min = min.min(d);
-                }
-            }
+                    .map_or(f64::INFINITY, |(_, d)| d)
+            };
+            min = min.min(nearest);
         }
         min
     }
@@ -427,6 +464,56 @@ mod tests {
     fn square(x0: f64, y0: f64, s: f64) -> ObstacleShape {
         ObstacleShape::polygon(&[v(x0, y0), v(x0 + s, y0), v(x0 + s, y0 + s), v(x0, y0 + s)])
             .expect("square")
+    }
+
+    #[test]
+    fn clearance_through_the_bvh_is_the_nearest_obstacles() {
+        // 100 squares and discs, more than a linear scan takes: every answer is the scan's.
+        let obstacles: Vec<ObstacleShape> = (0..100)
+            .map(|i| {
+                let (x, y) = ((i % 10) as f64 * 10.0 + 2.0, (i / 10) as f64 * 10.0 + 3.0);
+                if i % 3 == 0 {
+                    ObstacleShape::circle(v(x + 2.0, y + 2.0), 1.5)
+                } else {
+                    square(x, y, 1.0 + (i % 4) as f64)
+                }
+            })
+            .collect();
+        let w = world(obstacles.clone(), 0.4);
+        for k in 0..500 {
+            let p = v((k * 37 % 1000) as f64 / 10.0, (k * 53 % 1000) as f64 / 10.0);
+            let scan = obstacles
+                .iter()
+                .map(|o| o.distance_to_point(p))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                (w.clearance(p) - scan).abs() < 1e-9,
+                "{p:?}: {} vs {scan}",
+                w.clearance(p)
+            );
+        }
+        assert_eq!(world(Vec::new(), 0.4).clearance(v(1.0, 1.0)), f64::INFINITY);
+        // And a path's, segment by segment.
+        for k in 0..100 {
+            let a = v((k * 37 % 1000) as f64 / 10.0, (k * 53 % 1000) as f64 / 10.0);
+            let b = v((k * 71 % 1000) as f64 / 10.0, (k * 29 % 1000) as f64 / 10.0);
+            let seg = Segment::new(a, b);
+            let scan = obstacles
+                .iter()
+                .flat_map(|o| o.parts())
+                .map(|part| {
+                    parry2d_f64::query::distance(
+                        &Pose::IDENTITY,
+                        &seg,
+                        &part.pose,
+                        part.shape.as_ref(),
+                    )
+                    .map_or(0.0, |d| d.distance)
+                })
+                .fold(f64::INFINITY, f64::min);
+            let got = w.path_clearance(&[a, b]);
+            assert!((got - scan).abs() < 1e-9, "{a:?}-{b:?}: {got} vs {scan}");
+        }
     }
 
     #[test]
