@@ -96,6 +96,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Record(args)) => cmd::bench::record(args),
         Command::Bench(BenchCommand::Nav(args)) => cmd::bench::nav(args),
         Command::Bench(BenchCommand::Lifelong(args)) => cmd::bench::lifelong(args),
+        Command::Bench(BenchCommand::Fuzz(args)) => cmd::bench::fuzz(args),
         Command::Scenario(command) => cmd::scenario::scenario(command),
         Command::Certs(args) => cmd::certs::certs(args),
         Command::Router(args) => cmd::router::router(args),

@@ -739,14 +739,25 @@ impl Driver {
         if to_goal.length() > (self.speed * dt).max(self.settings.arrive_tolerance) {
             return false;
         }
+        let robots_clear = around.robots.iter().all(|p| {
+            (p.mover.position - self.goal).length() - p.mover.radius - self.radius
+                >= self.settings.separation
+        });
+        let within = to_goal.length() <= self.settings.arrive_tolerance;
+        if !robots_clear {
+            // A robot stands at its goal (in lifelong traffic a task's place may be where
+            // another waits): within the tolerance it has arrived where it is, once it can
+            // stop; it never steps onto the goal through that robot.
+            if within && self.velocity.length() <= self.limits.max_decel * dt + 1e-9 {
+                self.halt(RobotMode::Arrived);
+                return true;
+            }
+            return false;
+        }
         let clear = around
             .tracks
             .iter()
-            .all(|m| (m.position - self.goal).length() - m.radius - self.radius >= d_c)
-            && around.robots.iter().all(|p| {
-                (p.mover.position - self.goal).length() - p.mover.radius - self.radius
-                    >= self.settings.separation
-            });
+            .all(|m| (m.position - self.goal).length() - m.radius - self.radius >= d_c);
         // Within the tolerance it takes its goal beside a mover that stays where it is,
         // not in front of one that comes at it.
         let nothing_coming = || {
@@ -760,12 +771,10 @@ impl Driver {
                 .fold(f64::INFINITY, f64::min);
             still >= d_c || still >= now - 1e-6
         };
-        if clear || (to_goal.length() <= self.settings.arrive_tolerance && nothing_coming()) {
+        if clear || (within && nothing_coming()) {
             // Arrived once it is there and can stop within the tick; until then it
             // brakes onto the goal.
-            if to_goal.length() <= self.settings.arrive_tolerance
-                && self.velocity.length() <= self.limits.max_decel * dt + 1e-9
-            {
+            if within && self.velocity.length() <= self.limits.max_decel * dt + 1e-9 {
                 self.halt(RobotMode::Arrived);
             } else {
                 self.drive_to(self.goal, dt);
@@ -1794,6 +1803,38 @@ speed = 2.0
             "moved aside: {:?}",
             d.position()
         );
+    }
+
+    #[test]
+    fn a_robot_standing_at_its_goal_is_not_driven_into() {
+        // Another robot (radius 0.5, as this one) has arrived 0.9 beyond the goal: stepping
+        // onto the goal would touch it. The robot arrives short of it, within the
+        // tolerance, never touching it.
+        let (s, mut d) = open();
+        d.set_path(&[[80.0, 50.0], [90.0, 50.0]], None);
+        d.position = Vector::new(80.0, 50.0);
+        let other = Peer {
+            id: "r2".into(),
+            mover: Mover {
+                position: Vector::new(90.9, 50.0),
+                velocity: Vector::ZERO,
+                radius: 0.5,
+            },
+            mode: RobotMode::Arrived,
+            to_goal: 0.0,
+            intent: None,
+        };
+        let around = peers(vec![other.clone()]);
+        let mut t = 0.0;
+        let mut closest = f64::INFINITY;
+        while !d.arrived() && t < 60.0 {
+            simulate_tick(&mut d, t, s.clock.step, &around, true);
+            closest = closest.min((d.position() - other.mover.position).length() - 1.0);
+            t += s.clock.step;
+        }
+        assert!(d.arrived(), "it arrives: {:?}", d.state(t));
+        assert!(closest > 0.0, "it touched the robot at its goal: {closest}");
+        assert!((d.position() - d.goal()).length() <= DriverSettings::default().arrive_tolerance);
     }
 
     #[test]

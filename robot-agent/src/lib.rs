@@ -23,6 +23,7 @@
 pub mod control;
 pub mod driver;
 pub(crate) mod goals;
+pub mod idle;
 pub mod inputs;
 pub mod mission;
 pub mod morphin;

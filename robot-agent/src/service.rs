@@ -38,7 +38,7 @@ use std::time::Duration;
 use map::motion::Twist;
 use proto::Scenario;
 use proto::keys::Role;
-use proto::mission::GoalStatus;
+use proto::mission::{GoalState, GoalStatus};
 use proto::msg::{Clock, Odometry, Plan, RobotState, TrackBatch, VelocityCommand};
 use proto::settings::ClockMode;
 use proto::snapshot::Snapshot;
@@ -52,6 +52,7 @@ use transport::{
 use crate::AgentError;
 use crate::driver::{Driver, DriverSettings};
 use crate::goals::{self, GoalServices};
+use crate::idle::{self, Idle};
 use crate::inputs::{Barrier, Input, Inputs};
 use crate::mission::Mission;
 use crate::movers::{FleetInfo, TickMovers};
@@ -144,6 +145,8 @@ pub(crate) struct Hosted {
     pub(crate) status: MessagePublisher<GoalStatus>,
     /// The fleet time its status was last published.
     pub(crate) status_at: f64,
+    /// When, without work, it last looked at where it stands.
+    idle: Idle,
 }
 
 impl Hosted {
@@ -158,6 +161,7 @@ impl Hosted {
             told_no_odometry: false,
             mission,
             status_at: f64::NEG_INFINITY,
+            idle: Idle::default(),
             driver,
         })
     }
@@ -578,9 +582,50 @@ async fn drive_all(
             states.push(drive(h, t, dt, movers, config, cx.client, cx.stats).await?);
         }
         goals::advance(h, t, cx).await?;
+        if cx.scenario.run.serves() {
+            leave_passage(h, t, movers);
+        }
     }
     drop(burst);
     Ok(states)
+}
+
+/// Moves hosted robot `h` out of a passage it stands in without work (see [`crate::idle`]):
+/// once at each place it comes to stand at, and again every [`Idle::AGAIN_AFTER`] while it
+/// found no place to go.
+fn leave_passage(h: &mut Hosted, t: f64, movers: &TickMovers) {
+    let d = &h.driver;
+    let without_work = matches!(h.mission.state(), GoalState::Succeeded | GoalState::Idle);
+    let p = d.position();
+    if !without_work || d.mode() != proto::msg::RobotMode::Arrived || !h.idle.should_look(p, t) {
+        return;
+    }
+    h.idle.looked(p, t);
+    let standing = idle::Standing {
+        radius: d.radius(),
+        gap: d.standing_gap(),
+        clearance: d.clearance(),
+    };
+    if !idle::closes_passage(d.map(), p, &standing) {
+        return;
+    }
+    let others: Vec<map::Vector> = movers
+        .robots
+        .iter()
+        .filter(|r| r.id != d.id())
+        .map(|r| r.mover.position)
+        .filter(|q| (*q - p).length() <= idle::SEARCH_RADIUS + 2.0)
+        .collect();
+    match idle::spot(d.map(), p, &others, &standing) {
+        Some(q) => {
+            info!(robot = %d.id(), stamp = t, from = ?[p.x, p.y], to = ?[q.x, q.y], "without work in a passage; standing aside");
+            h.driver.set_goal([q.x, q.y]);
+            h.driver.set_path(&[[p.x, p.y], [q.x, q.y]], None);
+        }
+        None => {
+            debug!(robot = %d.id(), stamp = t, "without work in a passage, and no place near to stand aside");
+        }
+    }
 }
 
 /// A zero command to every hosted robot at `t`: a base left with a moving command would go

@@ -536,3 +536,52 @@ fn the_command_line_reaches_a_serving_fleet_by_its_namespace() {
     assert!(stderr.contains("unknown_task"), "{stderr}");
     stop(fleet, &out);
 }
+
+/// The fuzzing bench's smoke case: 300 seeded requests, good, odd and broken (JSON, bincode,
+/// garbage, a foreign encoding), against the serving test fleet (`fleet bench fuzz`; its
+/// 2,000-request run is in docs/missions.md): each is answered, accepted or with a coded
+/// error, and the fleet then still completes a task per robot and ends cleanly.
+#[test]
+fn fuzzed_requests_are_each_answered_and_the_fleet_still_works() {
+    let dir = TempDir::new("fuzz");
+    let file = scenario(&dir);
+    let out = dir.0.join("bench");
+    let status = Command::new(tests::binary("fleet", "fleet"))
+        .current_dir(tests::workspace_root())
+        .args([
+            "bench",
+            "fuzz",
+            "--requests",
+            "300",
+            "--seed",
+            "1",
+            "--scenario",
+        ])
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .expect("the bench runs");
+    let text = std::fs::read_to_string(out.join("fuzz.json")).expect("fuzz.json");
+    let m: serde_json::Value = serde_json::from_str(&text).expect("json");
+    assert!(status.success(), "{m:#}");
+    assert_eq!(m["requests"], 300, "{m:#}");
+    assert_eq!(m["unanswered"], 0, "{m:#}");
+    assert_eq!(m["unreadable"], 0, "{m:#}");
+    assert!(m["accepted"].as_u64().is_some_and(|n| n >= 100), "{m:#}");
+    let refused = m["refused"].as_object().expect("refusals by code");
+    for code in [
+        "invalid_request",
+        "goal_in_obstacle",
+        "goal_out_of_bounds",
+        "unknown_robot",
+        "too_large",
+        "unsupported_version",
+        "unsupported_encoding",
+    ] {
+        assert!(refused.contains_key(code), "no {code}: {m:#}");
+    }
+    assert_eq!(m["completed_after"], m["tasks_after"], "{m:#}");
+    assert_eq!(m["clean_end"], true, "{m:#}");
+}

@@ -161,7 +161,7 @@ fn scenario(options: &LifelongOptions) -> Result<String, FleetError> {
 
 /// A seeded stream of task places: free for a robot of the fleet's largest radius with its
 /// clearance, and reachable.
-struct Places {
+pub(crate) struct Places {
     rng: rand_pcg::Pcg64Mcg,
     world: map::CollisionWorld,
     ways: dispatcher::ways::Ways,
@@ -171,7 +171,7 @@ struct Places {
 }
 
 impl Places {
-    fn new(s: &proto::Scenario, seed: u64) -> Places {
+    pub(crate) fn new(s: &proto::Scenario, seed: u64) -> Places {
         let r = s
             .robots
             .iter()
@@ -189,7 +189,7 @@ impl Places {
         }
     }
 
-    fn next(&mut self) -> Point {
+    pub(crate) fn next(&mut self) -> Point {
         for _ in 0..10_000 {
             let p = [
                 self.rng.random_range(self.lo.x..self.hi.x),
@@ -237,7 +237,7 @@ impl Stalls {
 }
 
 /// A client of the fleet being measured.
-async fn client(ns: &str) -> Result<Bus, FleetError> {
+pub(crate) async fn client(ns: &str) -> Result<Bus, FleetError> {
     let mut config = TransportConfig::new(ns);
     config.connect = vec![format!("unixsock-stream/{}", socket_of(ns).display())];
     config.mode = Some(ZenohMode::Client);
@@ -249,6 +249,46 @@ async fn client(ns: &str) -> Result<Bus, FleetError> {
             Err(e) if Instant::now() > until => return Err(e.into()),
             Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
         }
+    }
+}
+
+/// A serving fleet started by a bench, and its client.
+pub(crate) struct Serving {
+    /// The bench's session, through the launcher's socket.
+    pub bus: Bus,
+    stop: CancellationToken,
+    fleet: tokio::task::JoinHandle<Result<crate::launch::run::Outcome, FleetError>>,
+    dir: PathBuf,
+}
+
+impl Serving {
+    /// Starts `launch` to serve in namespace `ns` and connects to it.
+    pub(crate) async fn start(
+        mut launch: LaunchConfig,
+        ns: &str,
+        shutdown: &CancellationToken,
+    ) -> Result<Serving, FleetError> {
+        launch.progress = false;
+        launch.serve = true;
+        let dir = launch.out.clone().unwrap_or_default();
+        let stop = shutdown.child_token();
+        let fleet = tokio::spawn(run(launch, stop.clone()));
+        let bus = client(ns).await?;
+        Ok(Serving {
+            bus,
+            stop,
+            fleet,
+            dir,
+        })
+    }
+
+    /// Closes the session and stops the fleet as Ctrl-C does; its outcome.
+    pub(crate) async fn stop(self) -> Result<crate::launch::run::Outcome, FleetError> {
+        self.bus.close().await;
+        self.stop.cancel();
+        self.fleet
+            .await
+            .map_err(|e| FleetError::io(&self.dir, std::io::Error::other(e.to_string())))?
     }
 }
 
@@ -273,18 +313,10 @@ pub async fn lifelong(
     launch.out = Some(dir.clone());
     launch.namespace = Some(ns.clone());
     launch.robots_per_agent = options.per_agent.max(1);
-    launch.progress = false;
-    launch.serve = true;
-    let stop = shutdown.child_token();
     let started = Instant::now();
-    let fleet = tokio::spawn(run(launch, stop.clone()));
-    let bus = client(&ns).await?;
-    let result = drive(options, &s, &bus, &dir, shutdown).await;
-    bus.close().await;
-    stop.cancel();
-    let outcome = fleet
-        .await
-        .map_err(|e| FleetError::io(&dir, std::io::Error::other(e.to_string())))??;
+    let fleet = Serving::start(launch, &ns, shutdown).await?;
+    let result = drive(options, &s, &fleet.bus, &dir, shutdown).await;
+    let outcome = fleet.stop().await?;
     let mut m = result?;
     let r = &outcome.report;
     m.scenario = file.display().to_string();

@@ -4,11 +4,13 @@
 //!
 //! - [`nav`]: `fleet bench nav`, the navigation benchmark.
 //! - [`lifelong`]: `fleet bench lifelong`, hours of tasks that keep the robots busy.
+//! - [`fuzz`]: `fleet bench fuzz`, good, odd and broken requests against a serving fleet.
 //! - [`restarts`]: `fleet bench restarts`, every kind of child killed in an N-robot run.
 //! - [`recording`]: `fleet bench record`, what `--record` costs.
 //! - [`generate`]: the seeded scenario generators (random episodes, circle, doorway, scale,
 //!   maps made by robots).
 
+pub mod fuzz;
 pub mod generate;
 pub mod lifelong;
 pub mod nav;

@@ -22,6 +22,58 @@ pub(crate) enum BenchCommand {
     /// random world with movers; tasks completed, failed and lost, throughput, time over
     /// shortest, stalls, contacts, wall over fleet time.
     Lifelong(LifelongArgs),
+    /// Good, odd and broken goal, cancel and task requests (JSON, bincode, garbage) against
+    /// a serving fleet; every one must be answered, and the fleet must then still do its work.
+    Fuzz(FuzzArgs),
+}
+
+#[derive(clap::Args)]
+pub(crate) struct FuzzArgs {
+    /// The serving scenario to start.
+    #[arg(long, default_value = "scenarios/warehouse-missions.toml")]
+    scenario: PathBuf,
+    /// Requests to send.
+    #[arg(long, default_value_t = 2000)]
+    requests: usize,
+    /// The seed of the requests.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print the figures as JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Where the run and fuzz.json go.
+    #[arg(long, default_value = "runs/bench-fuzz")]
+    out: PathBuf,
+}
+
+pub(crate) fn fuzz(args: FuzzArgs) -> Result<ExitCode> {
+    let options = fleet::bench::fuzz::FuzzOptions {
+        scenario: args.scenario,
+        requests: args.requests,
+        seed: args.seed,
+        out: args.out.clone(),
+    };
+    let m = cli::runtime()?.block_on(async {
+        let shutdown = transport::harness::shutdown_token();
+        fleet::bench::fuzz::fuzz(&options, &shutdown).await
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&m)?);
+    } else {
+        println!(
+            "{} (figures in {}/fuzz.json)",
+            m.scenario,
+            args.out.display()
+        );
+        print!("{}", fleet::bench::fuzz::fuzz_table(&m));
+    }
+    let clean =
+        m.unanswered == 0 && m.unreadable == 0 && m.completed_after == m.tasks_after && m.clean_end;
+    Ok(if clean {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 #[derive(clap::Args)]

@@ -60,7 +60,9 @@ impl Bus {
         timeout: Duration,
     ) -> Result<A, CallError> {
         let replies = self.query(key, request, timeout).await?;
-        match replies.recv_async().await {
+        let first = replies.recv_async().await;
+        drain(replies);
+        match first {
             Ok(reply) => answer_of(reply),
             Err(_) => Err(CallError::NoAnswer(key.to_owned())),
         }
@@ -97,14 +99,104 @@ impl Bus {
     ) -> Result<zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>, CallError> {
         let encoding = self.encoding();
         let payload = codec::encode(request, encoding).map_err(TransportError::from)?;
+        self.query_bytes(key, payload, wire::encoding(encoding), timeout)
+            .await
+    }
+
+    async fn query_bytes(
+        &self,
+        key: &str,
+        payload: Vec<u8>,
+        encoding: zenoh::bytes::Encoding,
+        timeout: Duration,
+    ) -> Result<zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>, CallError> {
         Ok(self
             .session()
             .get(key)
             .payload(payload)
-            .encoding(wire::encoding(encoding))
+            .encoding(encoding)
             .timeout(timeout)
             .await
             .map_err(zenoh_err("query"))?)
+    }
+
+    /// Sends `payload`, marked `encoding` (a MIME type, which need not be one of ours), to
+    /// `key` as a query and returns the first answer as it came, undecoded: what a client
+    /// outside the fleet sees (the fuzzing bench sends garbage this way). `None`: nothing
+    /// answered within `timeout`.
+    ///
+    /// # Errors
+    /// The query could not be sent.
+    pub async fn call_raw(
+        &self,
+        key: &str,
+        payload: Vec<u8>,
+        encoding: &str,
+        timeout: Duration,
+    ) -> Result<Option<RawAnswer>, CallError> {
+        let encoding = zenoh::bytes::Encoding::from(encoding.to_owned());
+        let replies = self.query_bytes(key, payload, encoding, timeout).await?;
+        let first = replies.recv_async().await;
+        drain(replies);
+        let Ok(reply) = first else {
+            return Ok(None);
+        };
+        Ok(Some(match reply.result() {
+            Ok(sample) => RawAnswer {
+                error: false,
+                payload: sample.payload().to_bytes().to_vec(),
+                encoding: sample.encoding().to_string(),
+            },
+            Err(err) => RawAnswer {
+                error: true,
+                payload: err.payload().to_bytes().to_vec(),
+                encoding: err.encoding().to_string(),
+            },
+        }))
+    }
+}
+
+/// An answer to a raw query ([`Bus::call_raw`]).
+#[derive(Clone, Debug)]
+pub struct RawAnswer {
+    /// An error reply (a refusal) rather than an answer.
+    pub error: bool,
+    /// Its bytes.
+    pub payload: Vec<u8>,
+    /// Its encoding (MIME).
+    pub encoding: String,
+}
+
+impl RawAnswer {
+    /// The refusal it carries, decoded; `None` for an answer, or one that cannot be read.
+    pub fn refusal(&self) -> Option<PlanError> {
+        if !self.error {
+            return None;
+        }
+        let marked = zenoh::bytes::Encoding::from(self.encoding.clone());
+        wire::decode_marked::<PlanError>(&self.payload, &marked)
+            .ok()
+            .map(|(m, _)| m)
+    }
+
+    /// The answer decoded as `A`; `None` for a refusal or bytes that are not one.
+    pub fn answer<A: Message>(&self) -> Option<A> {
+        if self.error {
+            return None;
+        }
+        let marked = zenoh::bytes::Encoding::from(self.encoding.clone());
+        wire::decode_marked::<A>(&self.payload, &marked)
+            .ok()
+            .map(|(m, _)| m)
+    }
+}
+
+/// Takes the replies after the first in the background, until the query is over: a query
+/// that every agent answers (a robot none of them has) would otherwise send its later
+/// replies to a closed channel, which zenoh logs as an error.
+fn drain(replies: zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>) {
+    if let Ok(handle) = tokio::runtime::Handle::try_current() {
+        handle.spawn(async move { while replies.recv_async().await.is_ok() {} });
     }
 }
 
