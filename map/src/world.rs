@@ -312,23 +312,37 @@ impl CollisionWorld {
     /// Best-first over the parts' bounding volumes (a map's thousands of blocked-cell
     /// rectangles are then a few dozen distance queries, not all of them).
     pub fn clearance(&self, p: Vector) -> f64 {
-        let part_distance = |leaf: usize| {
+        self.nearest_part(
+            f64::INFINITY,
+            |b| b.distance_to_local_point(p, true),
+            |part| part.shape.distance_to_point(&part.pose, p, true),
+        )
+    }
+
+    /// The smallest `distance` to a part, below `bound` (∞ when none is below it): every part
+    /// of a small world, else best-first through the BVH, where `box_gap` (the distance to a
+    /// part's box, loosened by the radius) is a lower bound of `distance`.
+    fn nearest_part(
+        &self,
+        bound: f64,
+        box_gap: impl Fn(&Aabb) -> f64,
+        distance: impl Fn(&crate::shape::ConvexPart) -> f64,
+    ) -> f64 {
+        let of_leaf = |leaf: usize| {
             let (o, i) = self.parts[leaf];
-            let part = &self.obstacles[o as usize].parts()[i as usize];
-            part.shape.distance_to_point(&part.pose, p, true)
+            distance(&self.obstacles[o as usize].parts()[i as usize])
         };
         if self.parts.len() <= LINEAR_SCAN_PARTS {
             return (0..self.parts.len())
-                .map(part_distance)
+                .map(of_leaf)
+                .filter(|d| *d < bound)
                 .fold(f64::INFINITY, f64::min);
         }
-        // The boxes are loosened by the radius: the distance to one, less nothing, is still a
-        // lower bound of the distance to its part.
         self.bvh
             .find_best(
-                f64::INFINITY,
-                |node, _| node.aabb().distance_to_local_point(p, true),
-                |leaf, _| Some(part_distance(leaf as usize)),
+                bound,
+                |node, _| box_gap(&node.aabb()),
+                |leaf, _| Some(of_leaf(leaf as usize)),
             )
             .map_or(f64::INFINITY, |(_, d)| d)
     }
@@ -344,35 +358,20 @@ impl CollisionWorld {
         for w in points.windows(2) {
             let segment = Segment::new(w[0], w[1]);
             let (lo, hi) = (w[0].min(w[1]), w[0].max(w[1]));
-            let part_distance = |leaf: usize| {
-                let (o, i) = self.parts[leaf];
-                let part = &self.obstacles[o as usize].parts()[i as usize];
-                parry2d_f64::query::distance(
-                    &Pose::IDENTITY,
-                    &segment,
-                    &part.pose,
-                    part.shape.as_ref(),
-                )
-                .map_or(0.0, |d| d.distance)
-            };
-            let nearest = if self.parts.len() <= LINEAR_SCAN_PARTS {
-                (0..self.parts.len())
-                    .map(part_distance)
-                    .fold(f64::INFINITY, f64::min)
-            } else {
-                // The distance between the segment's box and a node's is a lower bound.
-                self.bvh
-                    .find_best(
-                        min,
-                        |node, _| {
-                            let b = node.aabb();
-                            let gap = (b.mins - hi).max(lo - b.maxs).max(Vector::ZERO);
-                            gap.length()
-                        },
-                        |leaf, _| Some(part_distance(leaf as usize)),
+            // The distance between the segment's box and a part's is a lower bound.
+            let nearest = self.nearest_part(
+                min,
+                |b| (b.mins - hi).max(lo - b.maxs).max(Vector::ZERO).length(),
+                |part| {
+                    parry2d_f64::query::distance(
+                        &Pose::IDENTITY,
+                        &segment,
+                        &part.pose,
+                        part.shape.as_ref(),
                     )
-                    .map_or(f64::INFINITY, |(_, d)| d)
-            };
+                    .map_or(0.0, |d| d.distance)
+                },
+            );
             min = min.min(nearest);
         }
         min
