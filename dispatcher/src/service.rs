@@ -10,8 +10,9 @@
 //! - `fleet/<ns>/tasks/<id>` (publication): a task's [`TaskStatus`] on every change.
 //!
 //! It follows every robot's goal status (`fleet/<ns>/robots/*/goal/status`), the agents'
-//! liveliness and the clock; every quarter of a second it gives the queued tasks to the free
-//! robots ([`Queue::assignments`]), storing each change before it sends the goal
+//! liveliness and the clock; it gives the queued tasks to the free robots
+//! ([`Queue::assignments`]) as soon as a change allows it (and every quarter of a second),
+//! storing each change before it sends the goal
 //! (`fleet/<ns>/robots/<id>/goal`, id `<task>-a<attempt>`). Goals are sent from tasks of
 //! their own, so that a slow planner holds up no request. A robot whose agent has been gone
 //! for [`AGENT_GONE`] gives its task back to the queue.
@@ -47,6 +48,10 @@ pub const AGENT_GONE: Duration = Duration::from_secs(20);
 
 /// How long a robot that did not take a goal is left out of the assignments.
 const COOLDOWN: Duration = Duration::from_secs(5);
+
+/// How long after a change the tasks are given out: a burst of submissions or of robots
+/// coming free is assigned together (optimally), not one by one.
+const BATCH: Duration = Duration::from_millis(20);
 
 /// How long a robot's agent may take to accept a goal (it plans every leg first).
 const GOAL_TIMEOUT: Duration = Duration::from_secs(30);
@@ -182,7 +187,7 @@ pub async fn run(
     stats.reloaded.store(tasks.len() as u64, Ordering::Relaxed);
     let keys = bus.keys().clone();
     let (sent_tx, sent) = mpsc::unbounded_channel();
-    let mut inputs = Inputs {
+    let inputs = Inputs {
         submit: bus.serve(&keys.tasks(), TaskRequest::exceeds).await?,
         cancel: bus.serve(&keys.task_cancel(), |_| None).await?,
         list: bus.serve(&keys.task_list(), |_| None).await?,
@@ -227,49 +232,75 @@ pub async fn run(
     d.ask_statuses().await;
     let _token = bus.announce(Role::Dispatcher, "dispatcher").await?;
     info!(tasks = d.queue.all().count(), store = %d.store.file().display(), "dispatcher running");
-    let mut round = tokio::time::interval(Duration::from_millis(250));
-    round.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    loop {
-        tokio::select! {
-            _ = shutdown.cancelled() => break,
-            c = inputs.submit.next() => match c {
-                Some((call, request)) => d.submit(call, request).await?,
-                None => break,
-            },
-            c = inputs.cancel.next() => match c {
-                Some((call, request)) => d.cancel(call, request).await?,
-                None => break,
-            },
-            c = inputs.list.next() => match c {
-                Some((call, request)) => d.list(call, request).await?,
-                None => break,
-            },
-            s = inputs.statuses.recv() => match s {
-                Some(Incoming::Message { message, .. }) => d.status(message).await?,
-                Some(Incoming::Malformed { key, error }) => warn!(%key, %error, "refused a goal status"),
-                None => break,
-            },
-            c = inputs.clock.recv() => match c {
-                Some(Incoming::Message { message, .. }) => d.now = d.now.max(message.stamp),
-                Some(Incoming::Malformed { .. }) => {}
-                None => break,
-            },
-            a = inputs.agents.recv() => match a {
-                Some(change) => d.agent(change),
-                None => break,
-            },
-            Some(sent) = inputs.sent.recv() => d.sent(sent).await?,
-            _ = round.tick() => {
-                d.agents_gone().await?;
-                d.assign().await?;
-            }
-        }
-    }
+    d.serve(inputs, shutdown).await?;
     info!("dispatcher stopped");
     Ok(())
 }
 
 impl Dispatcher {
+    /// Answers and follows until shutdown or the bus closes. Tasks are given out
+    /// [`BATCH`] after a change that may allow it (a task accepted, a robot free, a goal not
+    /// taken), so that a burst is assigned at once and no robot waits for a round; the
+    /// quarter-second round catches the rest (cooldowns ending, agents gone).
+    async fn serve(
+        &mut self,
+        mut inputs: Inputs,
+        shutdown: CancellationToken,
+    ) -> Result<(), DispatchError> {
+        let mut round = tokio::time::interval(Duration::from_millis(250));
+        round.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let mut soon: Option<tokio::time::Instant> = None;
+        loop {
+            let wake = soon;
+            let mut changed = false;
+            tokio::select! {
+                _ = shutdown.cancelled() => break,
+                c = inputs.submit.next() => match c {
+                    Some((call, request)) => {
+                        self.submit(call, request).await?;
+                        changed = true;
+                    }
+                    None => break,
+                },
+                c = inputs.cancel.next() => match c {
+                    Some((call, request)) => self.cancel(call, request).await?,
+                    None => break,
+                },
+                c = inputs.list.next() => match c {
+                    Some((call, request)) => self.list(call, request).await?,
+                    None => break,
+                },
+                s = inputs.statuses.recv() => match s {
+                    Some(Incoming::Message { message, .. }) => changed = self.status(message).await?,
+                    Some(Incoming::Malformed { key, error }) => warn!(%key, %error, "refused a goal status"),
+                    None => break,
+                },
+                c = inputs.clock.recv() => match c {
+                    Some(Incoming::Message { message, .. }) => self.now = self.now.max(message.stamp),
+                    Some(Incoming::Malformed { .. }) => {}
+                    None => break,
+                },
+                a = inputs.agents.recv() => match a {
+                    Some(change) => self.agent(change),
+                    None => break,
+                },
+                Some(sent) = inputs.sent.recv() => changed = self.sent(sent).await?,
+                _ = tokio::time::sleep_until(wake.unwrap_or_else(tokio::time::Instant::now)), if wake.is_some() => {
+                    soon = None;
+                    self.assign().await?;
+                }
+                _ = round.tick() => {
+                    self.agents_gone().await?;
+                    self.assign().await?;
+                }
+            }
+            if changed && soon.is_none() {
+                soon = Some(tokio::time::Instant::now() + BATCH);
+            }
+        }
+        Ok(())
+    }
+
     /// Every robot's goal status now, so that a dispatcher (re)started mid-run knows at once
     /// which robots are free and which hold its tasks.
     async fn ask_statuses(&mut self) {
@@ -492,26 +523,34 @@ impl Dispatcher {
     }
 
     /// A robot's goal status.
-    async fn status(&mut self, status: GoalStatus) -> Result<(), DispatchError> {
+    /// A robot's goal status; whether it may free a robot or a task for the assignments.
+    async fn status(&mut self, status: GoalStatus) -> Result<bool, DispatchError> {
         let Some(robot) = self.robots.get_mut(&status.robot) else {
-            return Ok(());
+            return Ok(false);
         };
         if robot
             .status
             .as_ref()
             .is_some_and(|s| s.stamp > status.stamp)
         {
-            return Ok(());
+            return Ok(false);
         }
+        let came_free = status.state.is_final()
+            && robot
+                .status
+                .as_ref()
+                .is_none_or(|s| !s.state.is_final() || s.id != status.id);
         robot.status = Some(status.clone());
+        let mut changed = came_free;
         if let Some(task) = self
             .queue
             .on_status(&status, &self.ids, self.now.max(status.stamp))
         {
             self.note_end(&task);
             self.save(&task).await?;
+            changed = true;
         }
-        Ok(())
+        Ok(changed)
     }
 
     fn note_end(&self, task: &Task) {
@@ -664,14 +703,14 @@ impl Dispatcher {
         });
     }
 
-    /// What came of a goal sent.
-    async fn sent(&mut self, sent: Sent) -> Result<(), DispatchError> {
+    /// What came of a goal sent; whether its task went back to the queue.
+    async fn sent(&mut self, sent: Sent) -> Result<bool, DispatchError> {
         let current = self
             .queue
             .get(&sent.task)
             .is_some_and(|t| t.goal_id() == sent.goal && !t.status.state.is_final());
         if !current {
-            return Ok(());
+            return Ok(false);
         }
         self.queue.answered(&sent.task);
         let changed = match sent.result {
@@ -698,11 +737,14 @@ impl Dispatcher {
                     .cloned()
             }
         };
+        let requeued = changed
+            .as_ref()
+            .is_some_and(|t| t.status.state == proto::mission::TaskState::Queued);
         if let Some(task) = changed {
             self.note_end(&task);
             self.save(&task).await?;
         }
-        Ok(())
+        Ok(requeued)
     }
 }
 

@@ -122,8 +122,25 @@ pub struct Lifelong {
     pub killed: Option<(Victim, f64)>,
     /// The children restarted.
     pub restarts: usize,
-    /// Each completed task: its id, robot, shortest possible time and the time it took (s).
-    pub tasks: Vec<(String, String, f64, f64)>,
+    /// Each completed task, with its timeline.
+    pub tasks: Vec<TaskTime>,
+}
+
+/// A completed task's timeline (fleet seconds).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct TaskTime {
+    /// The task's id.
+    pub id: String,
+    /// The robot that did it.
+    pub robot: String,
+    /// Its shortest possible time: grid way over the speed.
+    pub shortest: f64,
+    /// When it was accepted.
+    pub submitted: f64,
+    /// When it was last given to a robot.
+    pub assigned: f64,
+    /// When it succeeded.
+    pub finished: f64,
 }
 
 /// The scenario of the bench: `options`' world, its robots without goals, until stopped.
@@ -341,10 +358,13 @@ struct Follow {
     clock: transport::Inbox<proto::msg::Clock>,
     now: f64,
     stalls: Stalls,
+    /// Each robot's latest goal and whether it had ended.
+    ended: HashMap<String, (Option<String>, bool)>,
 }
 
 impl Follow {
-    /// Takes what came; waits at most `wait` for it.
+    /// Takes what came; waits at most `wait` for it, or until a robot's goal ends (a robot
+    /// may be free for the next task).
     async fn take(&mut self, wait: Duration) {
         let deadline = tokio::time::Instant::now() + wait;
         loop {
@@ -352,6 +372,11 @@ impl Follow {
                 s = self.statuses.recv() => {
                     if let Some(Incoming::Message { message, .. }) = s {
                         self.stalls.take(&message);
+                        let now = (message.id.clone(), message.state.is_final());
+                        let before = self.ended.insert(message.robot.clone(), now.clone());
+                        if now.1 && before.is_none_or(|b| b != now) {
+                            return;
+                        }
                     }
                 }
                 c = self.clock.recv() => {
@@ -382,6 +407,7 @@ async fn drive(
         clock: bus.subscribe(&keys.clock(), 65_536).await?,
         now: 0.0,
         stalls: Stalls::default(),
+        ended: HashMap::new(),
     };
     let mut places = Places::new(s, options.seed);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(options.seed ^ 0x11fe);
@@ -521,8 +547,14 @@ async fn tally(
                     && shortest > 1.0
                 {
                     ratios.push((f - a) / shortest);
-                    let robot = t.robot.clone().unwrap_or_default();
-                    m.tasks.push((t.id.clone(), robot, shortest, f - a));
+                    m.tasks.push(TaskTime {
+                        id: t.id.clone(),
+                        robot: t.robot.clone().unwrap_or_default(),
+                        shortest,
+                        submitted: t.submitted,
+                        assigned: a,
+                        finished: f,
+                    });
                 }
             }
             TaskState::Failed | TaskState::Canceled => match &t.reason {
