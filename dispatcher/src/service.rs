@@ -430,7 +430,7 @@ impl Dispatcher {
             }
         }
         for (i, pair) in request.places.windows(2).enumerate() {
-            if ways.between(pair[0], pair[1]).is_none() {
+            if !ways.connected(pair[0], pair[1]) {
                 return Err(PlanError::new(
                     ErrorCode::Unreachable,
                     format!("places[{}]: no way there from places[{i}]", i + 1),
@@ -438,15 +438,15 @@ impl Dispatcher {
             }
         }
         let first = request.places[0];
-        let Some(field) = ways.from(first) else {
+        if !ways.reaches(first) {
             return Err(PlanError::new(
                 ErrorCode::Unreachable,
                 "places[0]: no free cell near it".to_owned(),
             ));
-        };
+        }
         let reached = radii.iter().any(|(id, _, start)| {
             let at = self.position(id).unwrap_or(*start);
-            field.to(at).is_some()
+            ways.connected(at, first)
         });
         if !reached {
             return Err(PlanError::new(

@@ -11,7 +11,8 @@
 //! radius ([`map::CollisionWorld::point_free`]). A diagonal step needs both cells beside it
 //! free, so that no way cuts a corner. A place whose own cell is not free (a goal beside a
 //! wall, finer than the grid) starts from the free cells around it, its distance to each
-//! added.
+//! added. The grid's connected parts are labelled once, so that whether a task's places
+//! can be reached (checked on every submission) costs no field.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -39,6 +40,9 @@ pub struct Ways {
     w: usize,
     h: usize,
     free: Vec<bool>,
+    /// Each cell's connected part (cells joined by steps), [`UNREACHED`] for blocked ones:
+    /// whether two places are connected is known without a field.
+    parts: Vec<u32>,
 }
 
 /// The distances from one place to every cell it reaches.
@@ -71,13 +75,58 @@ impl Ways {
                 free[y * w + x] = world.point_free(c);
             }
         }
-        Ways {
+        let mut ways = Ways {
             lo,
             cell,
             w,
             h,
+            parts: vec![UNREACHED; free.len()],
             free,
+        };
+        ways.label_parts();
+        ways
+    }
+
+    /// Labels the connected parts of the free cells (a flood fill from each cell not yet
+    /// labelled; steps are symmetric, so a part is whatever one fill reaches).
+    fn label_parts(&mut self) {
+        let mut next = 0;
+        let mut stack = Vec::new();
+        for seed in 0..self.free.len() {
+            if !self.free[seed] || self.parts[seed] != UNREACHED {
+                continue;
+            }
+            self.parts[seed] = next;
+            stack.push(seed);
+            while let Some(i) = stack.pop() {
+                let mut reached = Vec::with_capacity(8);
+                self.for_each_step(i, |j, _| reached.push(j));
+                for j in reached {
+                    if self.parts[j] == UNREACHED {
+                        self.parts[j] = next;
+                        stack.push(j);
+                    }
+                }
+            }
+            next += 1;
         }
+    }
+
+    /// Whether a free cell is near `p` (a robot may start a way from it).
+    pub fn reaches(&self, p: Point) -> bool {
+        !self.entries(p).is_empty()
+    }
+
+    /// Whether a way connects `a` and `b` (without measuring it).
+    pub fn connected(&self, a: Point, b: Point) -> bool {
+        let of_b: Vec<u32> = self
+            .entries(b)
+            .iter()
+            .map(|(i, _)| self.parts[*i])
+            .collect();
+        self.entries(a)
+            .iter()
+            .any(|(i, _)| of_b.contains(&self.parts[*i]))
     }
 
     /// The side of a cell.
@@ -245,7 +294,40 @@ mod tests {
         );
         let ways = Ways::new(&s, 0.5);
         assert_eq!(ways.between([5.0, 5.0], [15.0, 5.0]), None);
+        assert!(!ways.connected([5.0, 5.0], [15.0, 5.0]));
+        assert!(ways.connected([5.0, 5.0], [2.0, 18.0]));
+        assert!(ways.connected([15.0, 5.0], [18.0, 18.0]));
         assert!(ways.from([10.0, 5.0]).is_none(), "inside the wall");
+        assert!(!ways.reaches([10.0, 5.0]));
+        assert!(!ways.connected([10.0, 5.0], [5.0, 5.0]));
         assert!(ways.from([f64::NAN, 5.0]).is_none());
+        assert!(!ways.reaches([f64::NAN, 5.0]));
+    }
+
+    #[test]
+    fn parts_agree_with_the_fields() {
+        // Three rooms, two of them joined by a door: connected exactly where a field reaches.
+        let s = scenario(
+            "[world]\nbounds = [0.0, 0.0, 30.0, 10.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[9.5, 0.0], [10.5, 0.0], [10.5, 10.0], [9.5, 10.0]]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[19.5, 0.0], [20.5, 0.0], [20.5, 6.0], [19.5, 6.0]]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[19.5, 8.5], [20.5, 8.5], [20.5, 10.0], [19.5, 10.0]]\n",
+        );
+        let ways = Ways::new(&s, 0.5);
+        let places = [
+            [5.0, 5.0],
+            [15.0, 2.0],
+            [25.0, 2.0],
+            [15.0, 9.0],
+            [28.0, 9.0],
+        ];
+        for a in places {
+            for b in places {
+                let measured = ways.between(a, b).is_some();
+                assert_eq!(ways.connected(a, b), measured, "{a:?} {b:?}");
+            }
+        }
+        assert!(ways.connected([15.0, 2.0], [25.0, 2.0]), "through the door");
+        assert!(!ways.connected([5.0, 5.0], [25.0, 2.0]));
     }
 }

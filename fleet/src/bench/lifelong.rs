@@ -122,6 +122,8 @@ pub struct Lifelong {
     pub killed: Option<(Victim, f64)>,
     /// The children restarted.
     pub restarts: usize,
+    /// Completed tasks given to a robot more than once (their time runs from the first).
+    pub reassigned: usize,
     /// Each completed task, with its timeline.
     pub tasks: Vec<TaskTime>,
 }
@@ -137,8 +139,10 @@ pub struct TaskTime {
     pub shortest: f64,
     /// When it was accepted.
     pub submitted: f64,
-    /// When it was last given to a robot.
+    /// When it was first given to a robot.
     pub assigned: f64,
+    /// How many times it was given to a robot.
+    pub attempts: u32,
     /// When it succeeded.
     pub finished: f64,
 }
@@ -360,6 +364,9 @@ struct Follow {
     stalls: Stalls,
     /// Each robot's latest goal and whether it had ended.
     ended: HashMap<String, (Option<String>, bool)>,
+    tasks: transport::Inbox<TaskStatus>,
+    /// Each task's first assignment: when, and the way its robot had.
+    first: HashMap<String, (f64, Option<f64>)>,
 }
 
 impl Follow {
@@ -382,6 +389,13 @@ impl Follow {
                 c = self.clock.recv() => {
                     if let Some(Incoming::Message { message, .. }) = c {
                         self.now = self.now.max(message.stamp);
+                    }
+                }
+                t = self.tasks.recv() => {
+                    if let Some(Incoming::Message { message: t, .. }) = t
+                        && let Some(at) = t.assigned
+                    {
+                        self.first.entry(t.id).or_insert((at, t.planned_way));
                     }
                 }
                 _ = tokio::time::sleep_until(deadline) => return,
@@ -408,6 +422,8 @@ async fn drive(
         now: 0.0,
         stalls: Stalls::default(),
         ended: HashMap::new(),
+        tasks: bus.subscribe(&keys.all_task_statuses(), 65_536).await?,
+        first: HashMap::new(),
     };
     let mut places = Places::new(s, options.seed);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(options.seed ^ 0x11fe);
@@ -467,7 +483,16 @@ async fn drive(
         }
     }
     m.stalls = follow.stalls.count;
-    tally(&mut m, bus, &keys, s, &accepted, &places.ways).await;
+    tally(
+        &mut m,
+        bus,
+        &keys,
+        s,
+        &accepted,
+        &places.ways,
+        &follow.first,
+    )
+    .await;
     Ok(m)
 }
 
@@ -512,6 +537,7 @@ async fn tally(
     s: &proto::Scenario,
     accepted: &[String],
     ways: &dispatcher::ways::Ways,
+    first: &HashMap<String, (f64, Option<f64>)>,
 ) {
     m.submitted = accepted.len();
     let list = bus
@@ -542,8 +568,15 @@ async fn tally(
                     .windows(2)
                     .filter_map(|w| ways.between(w[0], w[1]))
                     .sum();
-                let shortest = (t.planned_way.unwrap_or(0.0) + between) / speed;
-                if let (Some(a), Some(f)) = (t.assigned, t.finished)
+                // A task given again (its goal aborted) is timed from its first robot's
+                // start, against the way that robot had.
+                let (assigned, way) = match first.get(&t.id) {
+                    Some(&(at, way)) => (Some(at), way.or(t.planned_way)),
+                    None => (t.assigned, t.planned_way),
+                };
+                m.reassigned += usize::from(t.attempts > 1);
+                let shortest = (way.unwrap_or(0.0) + between) / speed;
+                if let (Some(a), Some(f)) = (assigned, t.finished)
                     && shortest > 1.0
                 {
                     ratios.push((f - a) / shortest);
@@ -553,6 +586,7 @@ async fn tally(
                         shortest,
                         submitted: t.submitted,
                         assigned: a,
+                        attempts: t.attempts,
                         finished: f,
                     });
                 }
@@ -586,10 +620,11 @@ pub fn lifelong_table(m: &Lifelong) -> String {
         m.submitted, m.completed, failed, m.open_at_end, m.lost, m.refused
     );
     out += &format!(
-        "throughput {:.1} tasks/h; time over shortest: mean {}, p95 {}\n",
+        "throughput {:.1} tasks/h; time over shortest: mean {}, p95 {}; {} given twice or more\n",
         m.throughput,
         f(m.time_ratio_mean),
-        f(m.time_ratio_p95)
+        f(m.time_ratio_p95),
+        m.reassigned
     );
     out += &format!(
         "stalls {}, contacts {}, smallest clearance {}, restarts {}\n",
