@@ -811,12 +811,16 @@ impl Driver {
         }
         self.rejoin();
         let window = self.morphin.settings().window_radius;
-        // A robot at its goal makes no way: it counts as an obstacle to plan round.
-        self.crowded = around.robots.iter().any(|p| {
-            p.mode != RobotMode::Arrived
-                && (p.mover.position - self.position).length() - p.mover.radius
-                    <= window + self.radius
-        });
+        // A robot at its goal makes no way: it counts as an obstacle to plan round. A robot
+        // cut off from its path by a wall (pushed round a rack's end while making room, say)
+        // is blocked by the map, not by robots: it plans again however crowded it is.
+        let cut_off = !self.map.segment_free(self.position, self.path[self.target]);
+        self.crowded = !cut_off
+            && around.robots.iter().any(|p| {
+                p.mode != RobotMode::Arrived
+                    && (p.mover.position - self.position).length() - p.mover.radius
+                        <= window + self.radius
+            });
         if self.last_step(t, dt, around) {
             return;
         }
@@ -1803,6 +1807,51 @@ speed = 2.0
             "moved aside: {:?}",
             d.position()
         );
+    }
+
+    #[test]
+    fn a_robot_cut_off_from_its_path_by_a_wall_plans_again_among_robots() {
+        // A pocket under a rack, open to the west only (walls above, y 40..42, and to the
+        // east, x 70..72): the robot stands in its far end, its path above the rack. Another
+        // robot under way is within its window, which alone would hold a replan back
+        // (robots are no obstacles to plan round); a wall between it and its path is not.
+        let s = Scenario::from_toml(
+            "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[30.0, 40.0], [72.0, 40.0], [72.0, 42.0], [30.0, 42.0]]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[70.0, 20.0], [72.0, 20.0], [72.0, 40.0], [70.0, 40.0]]\n\
+             [[robots]]\nid = \"r1\"\nstart = [68.0, 38.0]\ngoal = [90.0, 50.0]\nspeed = 2.0\n",
+            "wall.toml",
+        )
+        .expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        d.set_path(&[[20.0, 50.0], [50.0, 50.0], [90.0, 50.0]], None);
+        let other = Peer {
+            id: "r2".into(),
+            mover: Mover {
+                position: Vector::new(64.0, 34.0),
+                velocity: Vector::ZERO,
+                radius: 0.5,
+            },
+            mode: RobotMode::Following,
+            to_goal: 30.0,
+            intent: None,
+        };
+        let around = peers(vec![other]);
+        let mut t = 0.0;
+        while t < 4.0 && !d.wants_replan(t) {
+            simulate_tick(&mut d, t, s.clock.step, &around, true);
+            t += s.clock.step;
+        }
+        assert!(
+            d.wants_replan(t),
+            "still no replan at {t}: {:?}",
+            d.state(t)
+        );
+        // The same robot on its side of the wall, the path in sight: the crowd holds it back.
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        d.set_path(&[[68.0, 38.0], [50.0, 36.0], [20.0, 30.0]], None);
+        simulate_tick(&mut d, 0.0, s.clock.step, &around, true);
+        assert!(d.crowded);
     }
 
     #[test]
