@@ -27,6 +27,10 @@ use serde::{Deserialize, Serialize};
 /// Attempts after which a task fails.
 pub const MAX_ATTEMPTS: u32 = 5;
 
+/// How much farther than its way a robot whose goal for a task aborted counts for that
+/// task's next attempt: a robot that got stuck on the way is the last choice, not excluded.
+pub const AVOID_AFTER_ABORT: f64 = 1000.0;
+
 /// A task as the dispatcher keeps it (and stores it).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Task {
@@ -34,6 +38,10 @@ pub struct Task {
     pub status: TaskStatus,
     /// The robots that refused it as unreachable: not given it again.
     pub refused_by: Vec<String>,
+    /// The robot whose goal for it was last aborted (stuck where it was): another free
+    /// robot is preferred for the next attempt, as if [`AVOID_AFTER_ABORT`] farther.
+    #[serde(default)]
+    pub aborted_by: Option<String>,
     /// The stamp of the latest status of its robot that showed its goal (this attempt's).
     #[serde(default)]
     pub seen: Option<f64>,
@@ -125,6 +133,7 @@ impl Queue {
                 planned_way: None,
             },
             refused_by: Vec::new(),
+            aborted_by: None,
             seen: None,
             sending: false,
         };
@@ -284,6 +293,11 @@ impl Queue {
                 Some(task.clone())
             }
             GoalState::Aborted | GoalState::Canceled => {
+                if status.state == GoalState::Aborted
+                    && let Some(task) = self.get_mut(&id)
+                {
+                    task.aborted_by = Some(status.robot.clone());
+                }
                 let why = format!(
                     "its goal on {} was {}: {}",
                     status.robot,
@@ -358,9 +372,17 @@ impl Queue {
         // Kuhn–Munkres maximises integer weights: the negated way in millimetres, and far
         // below any real way for a pair with none.
         const NONE: i64 = -1_000_000_000_000;
-        let weights = Matrix::from_rows(rows.iter().map(|(_, ways)| {
+        let weights = Matrix::from_rows(rows.iter().map(|(task, ways)| {
             ways.iter()
-                .map(|w| w.map_or(NONE, |w| -(w * 1000.0).round() as i64))
+                .zip(free)
+                .map(|(w, (robot, _))| {
+                    let avoid = if task.aborted_by.as_deref() == Some(robot.as_str()) {
+                        AVOID_AFTER_ABORT
+                    } else {
+                        0.0
+                    };
+                    w.map_or(NONE, |w| -((w + avoid) * 1000.0).round() as i64)
+                })
                 .collect::<Vec<i64>>()
         }));
         let Ok(weights) = weights else {
@@ -495,6 +517,41 @@ mod tests {
         );
         assert_eq!(done.map(|t| t.status.state), Some(TaskState::Succeeded));
         assert!(q.held_by("b").is_none());
+    }
+
+    #[test]
+    fn a_robot_whose_goal_aborted_is_the_last_choice_for_that_task() {
+        let robots = vec!["a".to_owned(), "b".to_owned()];
+        let mut q = Queue::default();
+        q.submit(&request(vec![[1.0, 0.0]]), 0.0);
+        let goal = q
+            .assign("t1", "a", 1.0, 1.0)
+            .map(Task::goal_id)
+            .expect("there");
+        q.on_status(
+            &status("a", Some(&goal), GoalState::Aborted, 3.0),
+            &robots,
+            3.0,
+        );
+        // a is nearer (1 against 20), but got stuck with it: b takes it.
+        let both = vec![("a".to_owned(), [0.0, 0.0]), ("b".to_owned(), [21.0, 0.0])];
+        let got = q.assignments(&both, straight);
+        assert_eq!((got[0].robot.as_str(), got[0].way), ("b", 20.0));
+        // a alone still gets it: preferred against, not excluded.
+        let got = q.assignments(&both[..1], straight);
+        assert_eq!((got[0].robot.as_str(), got[0].way), ("a", 1.0));
+        // A goal canceled (by an operator) is no mark against the robot.
+        let goal = q
+            .assign("t1", "a", 1.0, 4.0)
+            .map(Task::goal_id)
+            .expect("there");
+        q.get_mut("t1").expect("there").aborted_by = None;
+        q.on_status(
+            &status("a", Some(&goal), GoalState::Canceled, 5.0),
+            &robots,
+            5.0,
+        );
+        assert_eq!(q.assignments(&both, straight)[0].robot, "a");
     }
 
     #[test]
