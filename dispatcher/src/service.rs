@@ -92,7 +92,7 @@ struct Sent {
 
 /// The ways from free robots to queued tasks' first places, each robot's kept while it
 /// stands within [`KnownWays::MOVED`] of where they were measured: an assignment round
-/// (four a second) then costs a Dijkstra only for a robot that moved or a task that is new.
+/// then costs a Dijkstra only for a task that is new or a robot that moved.
 #[derive(Default)]
 struct KnownWays {
     by_robot: HashMap<String, (Point, HashMap<String, Option<f64>>)>,
@@ -648,16 +648,19 @@ impl Dispatcher {
         }
         let decided = {
             let (ways, known) = (&self.ways, &mut self.known_ways);
-            // A robot's field is made when a way from it is first needed and not known.
-            let mut fields: HashMap<String, Option<crate::ways::Field<'_>>> = HashMap::new();
+            // A task's field (from its first place, per robot radius) is made when a way to
+            // it is first needed and not known: ways on the grid are the same both ways, so
+            // one field serves every free robot (many free robots and a new task: one
+            // Dijkstra, not one per robot).
+            let mut fields: HashMap<(String, u64), Option<crate::ways::Field<'_>>> = HashMap::new();
             self.queue.assignments(&free, |(id, at), task| {
                 known.get_or(id, *at, &task.status.id, || {
-                    let r = radii.get(id).copied().unwrap_or(0.0);
+                    let r = radii.get(id).copied().unwrap_or(0.0).to_bits();
                     fields
-                        .entry(id.clone())
-                        .or_insert_with(|| ways.get(&r.to_bits()).and_then(|w| w.from(*at)))
+                        .entry((task.status.id.clone(), r))
+                        .or_insert_with(|| ways.get(&r).and_then(|w| w.from(task.status.places[0])))
                         .as_ref()?
-                        .to(task.status.places[0])
+                        .to(*at)
                 })
             })
         };

@@ -328,6 +328,12 @@ mod tests {
             }
         }
         assert!(ways.connected([15.0, 2.0], [25.0, 2.0]), "through the door");
+        // The same both ways (the dispatcher measures from a task to every robot).
+        for a in places {
+            for b in places {
+                assert_eq!(ways.between(a, b), ways.between(b, a), "{a:?} {b:?}");
+            }
+        }
         assert!(!ways.connected([5.0, 5.0], [25.0, 2.0]));
     }
 }

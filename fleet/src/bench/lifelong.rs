@@ -367,6 +367,8 @@ struct Follow {
     tasks: transport::Inbox<TaskStatus>,
     /// Each task's first assignment: when, and the way its robot had.
     first: HashMap<String, (f64, Option<f64>)>,
+    /// Each task's latest status as published (what the tally has when no list comes).
+    latest: HashMap<String, TaskStatus>,
 }
 
 impl Follow {
@@ -392,10 +394,11 @@ impl Follow {
                     }
                 }
                 t = self.tasks.recv() => {
-                    if let Some(Incoming::Message { message: t, .. }) = t
-                        && let Some(at) = t.assigned
-                    {
-                        self.first.entry(t.id).or_insert((at, t.planned_way));
+                    if let Some(Incoming::Message { message: t, .. }) = t {
+                        if let Some(at) = t.assigned {
+                            self.first.entry(t.id.clone()).or_insert((at, t.planned_way));
+                        }
+                        self.latest.insert(t.id.clone(), t);
                     }
                 }
                 _ = tokio::time::sleep_until(deadline) => return,
@@ -424,6 +427,7 @@ async fn drive(
         ended: HashMap::new(),
         tasks: bus.subscribe(&keys.all_task_statuses(), 65_536).await?,
         first: HashMap::new(),
+        latest: HashMap::new(),
     };
     let mut places = Places::new(s, options.seed);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(options.seed ^ 0x11fe);
@@ -483,16 +487,7 @@ async fn drive(
         }
     }
     m.stalls = follow.stalls.count;
-    tally(
-        &mut m,
-        bus,
-        &keys,
-        s,
-        &accepted,
-        &places.ways,
-        &follow.first,
-    )
-    .await;
+    tally(&mut m, bus, &keys, s, &accepted, &places.ways, &follow).await;
     Ok(m)
 }
 
@@ -537,8 +532,9 @@ async fn tally(
     s: &proto::Scenario,
     accepted: &[String],
     ways: &dispatcher::ways::Ways,
-    first: &HashMap<String, (f64, Option<f64>)>,
+    follow: &Follow,
 ) {
+    let first = &follow.first;
     m.submitted = accepted.len();
     let list = bus
         .call::<_, TaskList>(
@@ -546,9 +542,19 @@ async fn tally(
             &TaskListRequest::default(),
             Duration::from_secs(30),
         )
-        .await
-        .unwrap_or_default();
-    let by_id: HashMap<&str, &TaskStatus> = list.tasks.iter().map(|t| (t.id.as_str(), t)).collect();
+        .await;
+    // The dispatcher's list is the record; the statuses followed fill in what it lacks (no
+    // list at all when the dispatcher is gone at the end).
+    let list = list.unwrap_or_else(|e| {
+        warn!(error = %e, "the dispatcher did not list the tasks; counting the statuses followed");
+        TaskList::default()
+    });
+    let mut by_id: HashMap<&str, &TaskStatus> = follow
+        .latest
+        .iter()
+        .map(|(id, t)| (id.as_str(), t))
+        .collect();
+    by_id.extend(list.tasks.iter().map(|t| (t.id.as_str(), t)));
     let speed = s
         .robots
         .iter()
