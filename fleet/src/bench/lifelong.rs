@@ -389,8 +389,14 @@ impl Follow {
                     }
                 }
                 c = self.clock.recv() => {
-                    if let Some(Incoming::Message { message, .. }) = c {
-                        self.now = self.now.max(message.stamp);
+                    // The newest tick is the time: a bench held up in its calls catches up at
+                    // once instead of reading ticks one by one from its backlog.
+                    let mut c = c;
+                    while let Some(tick) = c {
+                        if let Incoming::Message { message, .. } = tick {
+                            self.now = self.now.max(message.stamp);
+                        }
+                        c = self.clock.try_recv();
                     }
                 }
                 t = self.tasks.recv() => {
