@@ -365,8 +365,8 @@ struct Follow {
     /// Each robot's latest goal and whether it had ended.
     ended: HashMap<String, (Option<String>, bool)>,
     tasks: transport::Inbox<TaskStatus>,
-    /// Each task's first assignment: when, and the way its robot had.
-    first: HashMap<String, (f64, Option<f64>)>,
+    /// Each task's first assignment: when, the way its robot had, and the robot.
+    first: HashMap<String, (f64, Option<f64>, Option<String>)>,
     /// Each task's latest status as published (what the tally has when no list comes).
     latest: HashMap<String, TaskStatus>,
 }
@@ -402,7 +402,8 @@ impl Follow {
                 t = self.tasks.recv() => {
                     if let Some(Incoming::Message { message: t, .. }) = t {
                         if let Some(at) = t.assigned {
-                            self.first.entry(t.id.clone()).or_insert((at, t.planned_way));
+                            let first = (at, t.planned_way, t.robot.clone());
+                            self.first.entry(t.id.clone()).or_insert(first);
                         }
                         self.latest.insert(t.id.clone(), t);
                     }
@@ -561,11 +562,9 @@ async fn tally(
         .map(|(id, t)| (id.as_str(), t))
         .collect();
     by_id.extend(list.tasks.iter().map(|t| (t.id.as_str(), t)));
-    let speed = s
-        .robots
-        .iter()
-        .map(|r| r.speed)
-        .fold(f64::INFINITY, f64::min);
+    // Each task against its own (first) robot's speed: robots of a random world differ.
+    let speed_of =
+        |robot: Option<&str>| robot.and_then(|r| s.robot(r)).map_or(f64::NAN, |r| r.speed);
     let mut ratios = Vec::new();
     for id in accepted {
         let Some(t) = by_id.get(id.as_str()) else {
@@ -582,12 +581,16 @@ async fn tally(
                     .sum();
                 // A task given again (its goal aborted) is timed from its first robot's
                 // start, against the way that robot had.
-                let (assigned, way) = match first.get(&t.id) {
-                    Some(&(at, way)) => (Some(at), way.or(t.planned_way)),
-                    None => (t.assigned, t.planned_way),
+                let (assigned, way, robot) = match first.get(&t.id) {
+                    Some((at, way, robot)) => (
+                        Some(*at),
+                        way.or(t.planned_way),
+                        robot.as_deref().or(t.robot.as_deref()),
+                    ),
+                    None => (t.assigned, t.planned_way, t.robot.as_deref()),
                 };
                 m.reassigned += usize::from(t.attempts > 1);
-                let shortest = (way.unwrap_or(0.0) + between) / speed;
+                let shortest = (way.unwrap_or(0.0) + between) / speed_of(robot);
                 if let (Some(a), Some(f)) = (assigned, t.finished)
                     && shortest > 1.0
                 {
