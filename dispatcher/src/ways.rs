@@ -1,15 +1,18 @@
-//! Ways on the map, as a robot would drive them: the length of the shortest 8-connected way
+//! Ways on the map, as a robot would drive them: the length of the shortest 16-connected way
 //! over a grid of the cells a robot of some radius may stand in, from a place to every
 //! cell (Dijkstra over the grid's cells, its distances in one array: `pathfinding`'s
-//! `dijkstra_all` keeps them in a hash map, and took 59 ms for a field on the warehouse
-//! map's 250 000 cells against this one's 12, `cargo bench -p dispatcher`). The dispatcher ranks robots for a task by it (the
+//! `dijkstra_all` keeps them in a hash map, and took 59 ms for an 8-connected field on the
+//! warehouse map's 250 000 cells against this one's 12; 16-connected, this one takes 26,
+//! `cargo bench -p dispatcher`). The dispatcher ranks robots for a task by it (the
 //! planned way, not the straight line: on a warehouse map the robot across the rack is far),
 //! and the lifelong benchmark measures a task's shortest possible time with it.
 //!
 //! The grid covers the world bounds with square cells of at least [`MIN_CELL`] and at most
 //! [`MAX_CELLS`] cells; a cell is free when its centre is free on the map inflated by the
-//! radius ([`map::CollisionWorld::point_free`]). A diagonal step needs both cells beside it
-//! free, so that no way cuts a corner. A place whose own cell is not free (a goal beside a
+//! radius ([`map::CollisionWorld::point_free`]). A step goes to one of the 8 neighbours or a
+//! knight's move away (a way then overestimates the straight line by 2.8 % at most, against
+//! 8 % with 8 neighbours, which would give time ratios under 1), and needs every cell it
+//! crosses free, so that no way cuts a corner. A place whose own cell is not free (a goal beside a
 //! wall, finer than the grid) starts from the free cells around it, its distance to each
 //! added. The grid's connected parts are labelled once, so that whether a task's places
 //! can be reached (checked on every submission) costs no field.
@@ -31,6 +34,26 @@ const SCALE: f64 = 1000.0;
 
 /// The distance of a cell not reached.
 const UNREACHED: u32 = u32::MAX;
+
+/// The steps from a cell: its 8 neighbours and the 8 knight's moves.
+const STEPS: [(i64, i64); 16] = [
+    (-1, -1),
+    (0, -1),
+    (1, -1),
+    (-1, 0),
+    (1, 0),
+    (-1, 1),
+    (0, 1),
+    (1, 1),
+    (2, 1),
+    (1, 2),
+    (-1, 2),
+    (-2, 1),
+    (-2, -1),
+    (-1, -2),
+    (1, -2),
+    (2, -1),
+];
 
 /// The free cells of a map for one robot radius.
 #[derive(Clone, Debug)]
@@ -99,7 +122,7 @@ impl Ways {
             self.parts[seed] = next;
             stack.push(seed);
             while let Some(i) = stack.pop() {
-                let mut reached = Vec::with_capacity(8);
+                let mut reached = Vec::with_capacity(STEPS.len());
                 self.for_each_step(i, |j, _| reached.push(j));
                 for j in reached {
                     if self.parts[j] == UNREACHED {
@@ -183,33 +206,35 @@ impl Ways {
         out
     }
 
-    /// Calls `f` with each cell one step from free cell `i` and the step's cost (mm).
+    /// Calls `f` with each cell one step from free cell `i` and the step's cost (mm): the 8
+    /// neighbours and the 8 knight's moves (16-connected: a way is at most 2.8 % longer than
+    /// the straight line where nothing is in the way, against 8 % with 8 neighbours), each
+    /// only where every cell it crosses is free.
     fn for_each_step(&self, i: usize, mut f: impl FnMut(usize, u32)) {
         let (x, y) = ((i % self.w) as i64, (i / self.w) as i64);
-        let straight = (self.cell * SCALE).round() as u32;
-        let diagonal = (self.cell * std::f64::consts::SQRT_2 * SCALE).round() as u32;
-        for (dx, dy) in [
-            (-1i64, -1i64),
-            (0, -1),
-            (1, -1),
-            (-1, 0),
-            (1, 0),
-            (-1, 1),
-            (0, 1),
-            (1, 1),
-        ] {
-            let (nx, ny) = (x + dx, y + dy);
-            if !self.is_free(nx, ny) {
+        let cost = |k: f64| (self.cell * k * SCALE).round() as u32;
+        let (straight, diagonal, knight) =
+            (cost(1.0), cost(std::f64::consts::SQRT_2), cost(5f64.sqrt()));
+        for (dx, dy) in STEPS {
+            if !self.is_free(x + dx, y + dy) {
                 continue;
             }
-            let diag = dx != 0 && dy != 0;
-            if diag && !(self.is_free(x + dx, y) && self.is_free(x, y + dy)) {
+            // The cells the step crosses on its way.
+            let crossed = match (dx.abs(), dy.abs()) {
+                (1, 1) => [(dx, 0), (0, dy)],
+                (2, 1) => [(dx / 2, 0), (dx / 2, dy)],
+                (1, 2) => [(0, dy / 2), (dx, dy / 2)],
+                _ => [(0, 0), (0, 0)],
+            };
+            if !crossed.iter().all(|(cx, cy)| self.is_free(x + cx, y + cy)) {
                 continue;
             }
-            f(
-                ny as usize * self.w + nx as usize,
-                if diag { diagonal } else { straight },
-            );
+            let step = match dx.abs() + dy.abs() {
+                1 => straight,
+                2 => diagonal,
+                _ => knight,
+            };
+            f((y + dy) as usize * self.w + (x + dx) as usize, step);
         }
     }
 
@@ -280,10 +305,35 @@ mod tests {
         let ways = Ways::new(&s, 0.5);
         let d = ways.between([5.0, 5.0], [15.0, 5.0]).expect("connected");
         // Straight it is 10; round the wall's end (inflated to 16.5) 2 × hypot(5, 11.5) ≈ 25.1,
-        // and 8-connected (octile, no corner cut) a little more, 2 × (11.5 + 0.41 × 5) ≈ 27.1.
+        // and on the grid (no corner cut) a little more.
         assert!(d > 24.5 && d < 29.0, "{d}");
         let open = ways.between([5.0, 18.0], [15.0, 18.0]).expect("connected");
         assert!((open - 10.0).abs() < 0.5, "{open}");
+    }
+
+    #[test]
+    fn an_open_way_is_within_a_few_percent_of_the_straight_line() {
+        // With 8 neighbours a way at 22.5° from an axis is 8 % too long; knight's moves keep
+        // every heading within 2.8 % (and a little for the cells' rounding).
+        let s = scenario("[world]\nbounds = [0.0, 0.0, 40.0, 40.0]\n");
+        let ways = Ways::new(&s, 0.5);
+        for (dx, dy) in [
+            (30.0, 0.0),
+            (30.0, 12.4),
+            (20.0, 20.0),
+            (12.0, 30.0),
+            (25.0, 5.0),
+        ] {
+            let d = ways
+                .between([5.0, 5.0], [5.0 + dx, 5.0 + dy])
+                .expect("open");
+            let straight: f64 = f64::hypot(dx, dy);
+            assert!(d >= straight - 2.0 * ways.cell(), "{d} against {straight}");
+            assert!(
+                d <= straight * 1.03 + 2.0 * ways.cell(),
+                "{d} against {straight}"
+            );
+        }
     }
 
     #[test]

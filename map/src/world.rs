@@ -131,7 +131,8 @@ impl CollisionWorld {
         margin: f64,
         mut visit: impl FnMut(usize, u32) -> bool,
     ) -> bool {
-        let query = segment_aabb(a, b).loosened(margin);
+        // A negative margin (the bare obstacles) must not shrink a thin segment's box away.
+        let query = segment_aabb(a, b).loosened(margin.max(0.0));
         let d = b - a;
         let inv = Vector::new(1.0 / d.x, 1.0 / d.y);
         let mut check = |leaf: usize| {
@@ -249,6 +250,25 @@ impl CollisionWorld {
                 && p.y <= self.max.y - margin
         };
         inside(a) && inside(b) && !self.segment_hits_any(a, b, margin)
+    }
+
+    /// Whether the segment `ab` touches no obstacle itself (not inflated by the robot
+    /// radius): whether a robot at `a` sees one at `b` past the walls.
+    ///
+    /// # Example
+    /// ```
+    /// use parry2d_f64::math::Vector;
+    /// use map::{CollisionWorld, ObstacleShape};
+    ///
+    /// let disc = ObstacleShape::circle(Vector::new(5.0, 0.0), 1.0);
+    /// let world = CollisionWorld::new(Vector::new(-10.0, -10.0), Vector::new(10.0, 10.0), vec![disc], 0.5);
+    /// // Within the radius of the disc's side, not through it.
+    /// assert!(world.in_sight(Vector::new(0.0, 1.2), Vector::new(10.0, 1.2)));
+    /// assert!(!world.segment_free(Vector::new(0.0, 1.2), Vector::new(10.0, 1.2)));
+    /// assert!(!world.in_sight(Vector::new(0.0, 0.5), Vector::new(10.0, 0.5)));
+    /// ```
+    pub fn in_sight(&self, a: Vector, b: Vector) -> bool {
+        !self.segment_hits_any(a, b, -self.radius)
     }
 
     /// The number of collisions of segment `ab` in the sense of eqs. (4)–(5): one per obstacle it

@@ -56,8 +56,11 @@
 //! to go.
 //!
 //! # The deadlock breaker
-//! When a robot has made no progress for `yield_after` seconds and robots of higher priority
-//! are near it (under way, stopped ones included: not those that arrived) (priority: closer to its goal; on a tie, the smaller id), it yields: its
+//! When a robot has made no progress for `yield_after` seconds (it got less far than a
+//! quarter of its speed would take it: rocking between two escapes is no progress) and
+//! robots of higher priority are near it and in sight (under way, stopped ones included: not
+//! those that arrived, nor one in the next aisle) (priority: closer to its goal; on a tie,
+//! the smaller id), it yields: its
 //! preferred velocity becomes a half-speed step away from them and to its right, and ORCA lets
 //! the others through. Every agent applies the same rule to the same shared states, so the
 //! robots of a symmetric crowd agree on who goes first without a coordinator.
@@ -144,8 +147,11 @@ pub struct Driver {
     intent: Option<Vector>,
     /// Whether another robot was within its rolling window this tick.
     crowded: bool,
-    /// Slower than a quarter of its speed since this fleet time (not arrived).
+    /// Since this fleet time (and from `slow_from`) it has got less far than a quarter of its
+    /// speed would take it in `yield_after` seconds (not arrived).
     slow_since: Option<f64>,
+    /// Where it was at `slow_since`.
+    slow_from: Vector,
     /// Yielding until this fleet time.
     yield_until: f64,
     /// Arrived, but out of its goal to make way for robots under way, until this fleet time.
@@ -202,6 +208,7 @@ impl Driver {
             intent: None,
             crowded: false,
             slow_since: None,
+            slow_from: Vector::ZERO,
             yield_until: f64::NEG_INFINITY,
             making_way_until: f64::NEG_INFINITY,
             stall: None,
@@ -867,10 +874,17 @@ impl Driver {
             }
             _ => self.avoid(t, dt, target, &tracks, &planes, velocity),
         }
-        if self.velocity.length().max(self.wanted.length()) < 0.25 * self.speed {
-            self.slow_since.get_or_insert(t);
-        } else {
-            self.slow_since = None;
+        self.note_slowness(t);
+    }
+
+    /// Whether it gets anywhere, judged by the way it made and not the speed it wanted: a
+    /// robot rocking back and forth between two escapes, face to face with another in an
+    /// aisle, wants a quarter of its speed every tick and gets nowhere.
+    fn note_slowness(&mut self, t: f64) {
+        let far = 0.25 * self.speed * self.settings.yield_after;
+        if self.slow_since.is_none() || (self.position - self.slow_from).length() > far {
+            self.slow_since = Some(t);
+            self.slow_from = self.position;
         }
     }
 
@@ -956,15 +970,18 @@ impl Driver {
         all
     }
 
-    /// The deadlock breaker: after `yield_after` seconds at under a quarter of its speed,
+    /// The deadlock breaker: after `yield_after` seconds in which it got less far than a
+    /// quarter of its speed would take it,
     /// with robots of higher priority (closer to their goals; on a tie the smaller id) under
     /// way within its rolling window (stopped ones too, not those that arrived), the velocity with which this robot gives way: half speed, away
     /// from them and to the right of its way `dir`, for `yield_after` seconds or until none
     /// is near. `None`: it goes on.
     fn yield_velocity(&mut self, t: f64, dir: Vector, around: &Around) -> Option<Vector> {
-        let stuck = self
-            .slow_since
-            .is_some_and(|since| t - since >= self.settings.yield_after - 1e-9);
+        let far = 0.25 * self.speed * self.settings.yield_after;
+        let stuck = self.slow_since.is_some_and(|since| {
+            t - since >= self.settings.yield_after - 1e-9
+                && (self.position - self.slow_from).length() <= far
+        });
         if t >= self.yield_until && !stuck {
             return None;
         }
@@ -976,7 +993,12 @@ impl Driver {
             let gap = p.mover.position - self.position;
             // A robot that stopped because every motion failed is still under way: two of
             // them face to face would otherwise wait for each other for good.
-            if gap.length() - p.mover.radius > window + self.radius || !p.under_way() {
+            // Nor is a robot behind a wall in its way (a robot in the next aisle, closer to
+            // its goal, would make it back off from its own for nothing).
+            if gap.length() - p.mover.radius > window + self.radius
+                || !p.under_way()
+                || !self.map.in_sight(self.position, p.mover.position)
+            {
                 continue;
             }
             let theirs = (p.to_goal, p.id.as_str());
@@ -1747,6 +1769,7 @@ speed = 2.0
             // Not stalled yet: nobody yields.
             assert!(d.yield_velocity(0.0, dir, &around(i)).is_none());
             d.slow_since = Some(0.0);
+            d.slow_from = d.position();
         }
         // a is 10 from its goal, c 22, b 22: a goes on; b and c tie, and b (the smaller id)
         // goes before c.
@@ -2165,6 +2188,100 @@ speed = 2.0
             d.state(t)
         );
         assert!(closest > 0.0, "touched the other robot: {closest}");
+    }
+
+    /// Drives `drivers` together on straight paths to their goals, each seeing the others,
+    /// until all arrive or `until` seconds pass: the time and the smallest gap between two
+    /// robots' boundaries.
+    fn drive_together(drivers: &mut [Driver], until: f64) -> (f64, f64) {
+        let (mut t, mut closest) = (0.0, f64::INFINITY);
+        while t < until && !drivers.iter().all(Driver::arrived) {
+            let all: Vec<Peer> = drivers.iter().map(Driver::as_peer).collect();
+            for d in drivers.iter_mut() {
+                let others = all.iter().filter(|p| p.id != d.id).cloned().collect();
+                simulate_tick(d, t, 0.1, &peers(others), true);
+            }
+            for (i, a) in drivers.iter().enumerate() {
+                for b in &drivers[i + 1..] {
+                    let gap = (a.position() - b.position()).length() - a.radius - b.radius;
+                    closest = closest.min(gap);
+                }
+            }
+            t += 0.1;
+        }
+        (t, closest)
+    }
+
+    #[test]
+    fn two_robots_meeting_in_a_one_metre_aisle_get_through_it() {
+        // An aisle 1 m wide and 20 m long (y 49.5 to 50.5), open at both ends: two robots of
+        // radius 0.3 and clearance 0.2 meet in its middle. One of them must back out of it.
+        let text = "[world]\nbounds = [20.0, 40.0, 80.0, 60.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[40.0, 40.0], [60.0, 40.0], [60.0, 49.5], [40.0, 49.5]]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[40.0, 50.5], [60.0, 50.5], [60.0, 60.0], [40.0, 60.0]]\n\
+             [[robots]]\nid = \"a\"\nstart = [44.0, 50.0]\ngoal = [70.0, 50.0]\nspeed = 1.0\nradius = 0.3\nclearance = 0.2\n\
+             [[robots]]\nid = \"b\"\nstart = [56.0, 50.0]\ngoal = [30.0, 50.0]\nspeed = 1.0\nradius = 0.3\nclearance = 0.2\n";
+        let s = Scenario::from_toml(text, "aisle.toml").expect("valid");
+        let mut drivers: Vec<Driver> = s
+            .robots
+            .iter()
+            .map(|r| {
+                let mut d = Driver::new(r, &s, DriverSettings::default());
+                d.set_path(&[r.start, r.goal()], Some(0.2));
+                d
+            })
+            .collect();
+        let (t, closest) = drive_together(&mut drivers, 300.0);
+        assert!(
+            drivers.iter().all(Driver::arrived),
+            "not all arrived after {t:.1} s: {:?}",
+            drivers.iter().map(|d| d.state(t)).collect::<Vec<_>>()
+        );
+        assert!(closest > 0.0, "they touched: {closest}");
+    }
+
+    #[test]
+    fn four_robots_at_a_crossing_of_one_metre_aisles_get_through_it() {
+        // Two aisles 1 m wide cross at (50, 50), each 20 m long and open at both ends; a
+        // robot comes down each arm towards the opposite one.
+        let block = |x0: f64, y0: f64, x1: f64, y1: f64| {
+            format!(
+                "[[obstacles]]\nshape = \"polygon\"\npoints = [[{x0}, {y0}], [{x1}, {y0}], [{x1}, {y1}], [{x0}, {y1}]]\n"
+            )
+        };
+        let mut text = String::from("[world]\nbounds = [30.0, 30.0, 70.0, 70.0]\n");
+        for (x0, x1) in [(40.0, 49.5), (50.5, 60.0)] {
+            for (y0, y1) in [(40.0, 49.5), (50.5, 60.0)] {
+                text += &block(x0, y0, x1, y1);
+            }
+        }
+        for (id, start, goal) in [
+            ("a", [44.0, 50.0], [66.0, 50.0]),
+            ("b", [56.0, 50.0], [34.0, 50.0]),
+            ("c", [50.0, 45.0], [50.0, 66.0]),
+            ("d", [50.0, 55.5], [50.0, 34.0]),
+        ] {
+            text += &format!(
+                "[[robots]]\nid = \"{id}\"\nstart = {start:?}\ngoal = {goal:?}\nspeed = 1.0\nradius = 0.3\nclearance = 0.2\n"
+            );
+        }
+        let s = Scenario::from_toml(&text, "crossing.toml").expect("valid");
+        let mut drivers: Vec<Driver> = s
+            .robots
+            .iter()
+            .map(|r| {
+                let mut d = Driver::new(r, &s, DriverSettings::default());
+                d.set_path(&[r.start, r.goal()], Some(0.2));
+                d
+            })
+            .collect();
+        let (t, closest) = drive_together(&mut drivers, 600.0);
+        assert!(
+            drivers.iter().all(Driver::arrived),
+            "not all arrived after {t:.1} s: {:?}",
+            drivers.iter().map(|d| d.state(t)).collect::<Vec<_>>()
+        );
+        assert!(closest > 0.0, "they touched: {closest}");
     }
 
     #[test]
