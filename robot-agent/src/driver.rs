@@ -2212,6 +2212,28 @@ speed = 2.0
         (t, closest)
     }
 
+    /// A driver for each of `s`'s robots, on the straight path to its goal (which keeps 0.2).
+    fn straight_drivers(s: &Scenario) -> Vec<Driver> {
+        s.robots
+            .iter()
+            .map(|r| {
+                let mut d = Driver::new(r, s, DriverSettings::default());
+                d.set_path(&[r.start, r.goal()], Some(0.2));
+                d
+            })
+            .collect()
+    }
+
+    /// Asserts that every driver arrived and no two touched.
+    fn all_through(drivers: &[Driver], t: f64, closest: f64) {
+        assert!(
+            drivers.iter().all(Driver::arrived),
+            "not all arrived after {t:.1} s: {:?}",
+            drivers.iter().map(|d| d.state(t)).collect::<Vec<_>>()
+        );
+        assert!(closest > 0.0, "they touched: {closest}");
+    }
+
     #[test]
     fn two_robots_meeting_in_a_one_metre_aisle_get_through_it() {
         // An aisle 1 m wide and 20 m long (y 49.5 to 50.5), open at both ends: two robots of
@@ -2222,22 +2244,9 @@ speed = 2.0
              [[robots]]\nid = \"a\"\nstart = [44.0, 50.0]\ngoal = [70.0, 50.0]\nspeed = 1.0\nradius = 0.3\nclearance = 0.2\n\
              [[robots]]\nid = \"b\"\nstart = [56.0, 50.0]\ngoal = [30.0, 50.0]\nspeed = 1.0\nradius = 0.3\nclearance = 0.2\n";
         let s = Scenario::from_toml(text, "aisle.toml").expect("valid");
-        let mut drivers: Vec<Driver> = s
-            .robots
-            .iter()
-            .map(|r| {
-                let mut d = Driver::new(r, &s, DriverSettings::default());
-                d.set_path(&[r.start, r.goal()], Some(0.2));
-                d
-            })
-            .collect();
+        let mut drivers = straight_drivers(&s);
         let (t, closest) = drive_together(&mut drivers, 300.0);
-        assert!(
-            drivers.iter().all(Driver::arrived),
-            "not all arrived after {t:.1} s: {:?}",
-            drivers.iter().map(|d| d.state(t)).collect::<Vec<_>>()
-        );
-        assert!(closest > 0.0, "they touched: {closest}");
+        all_through(&drivers, t, closest);
     }
 
     #[test]
@@ -2266,22 +2275,9 @@ speed = 2.0
             );
         }
         let s = Scenario::from_toml(&text, "crossing.toml").expect("valid");
-        let mut drivers: Vec<Driver> = s
-            .robots
-            .iter()
-            .map(|r| {
-                let mut d = Driver::new(r, &s, DriverSettings::default());
-                d.set_path(&[r.start, r.goal()], Some(0.2));
-                d
-            })
-            .collect();
+        let mut drivers = straight_drivers(&s);
         let (t, closest) = drive_together(&mut drivers, 600.0);
-        assert!(
-            drivers.iter().all(Driver::arrived),
-            "not all arrived after {t:.1} s: {:?}",
-            drivers.iter().map(|d| d.state(t)).collect::<Vec<_>>()
-        );
-        assert!(closest > 0.0, "they touched: {closest}");
+        all_through(&drivers, t, closest);
     }
 
     #[test]
