@@ -56,8 +56,8 @@
 //! to go.
 //!
 //! # The deadlock breaker
-//! When a robot has made no progress for `yield_after` seconds (it got less far than a
-//! quarter of its speed would take it: rocking between two escapes is no progress) and
+//! When a robot has made no progress for `yield_after` seconds (slower than a quarter of its
+//! speed, or rocking near one place between two escapes however fast it wants to go) and
 //! robots of higher priority are near it and in sight (under way, stopped ones included: not
 //! those that arrived, nor one in the next aisle) (priority: closer to its goal; on a tie,
 //! the smaller id), it yields: its
@@ -84,6 +84,10 @@ const STANDING_HORIZON: f64 = 1.0;
 
 /// Beyond the gap robots under way keep, how far out of their way a robot making way goes.
 const MAKE_WAY_SPARE: f64 = 0.15;
+
+/// A robot that stays within this fraction of the way its speed covers in `yield_after`
+/// seconds of one place, for that long, is stuck whatever speed it wants.
+const ROCKING: f64 = 0.1;
 
 /// How much closer to its target key point a robot must get to count as making progress.
 pub const PROGRESS: f64 = 1.0;
@@ -147,11 +151,14 @@ pub struct Driver {
     intent: Option<Vector>,
     /// Whether another robot was within its rolling window this tick.
     crowded: bool,
-    /// Since this fleet time (and from `slow_from`) it has got less far than a quarter of its
-    /// speed would take it in `yield_after` seconds (not arrived).
+    /// Slower than a quarter of its speed, and wanting no more, since this fleet time (not
+    /// arrived).
     slow_since: Option<f64>,
-    /// Where it was at `slow_since`.
-    slow_from: Vector,
+    /// Since this fleet time it has stayed near `rocking_from` ([`Driver::rocking`]; not
+    /// arrived).
+    rocking_since: Option<f64>,
+    /// Where it was at `rocking_since`.
+    rocking_from: Vector,
     /// Yielding until this fleet time.
     yield_until: f64,
     /// Arrived, but out of its goal to make way for robots under way, until this fleet time.
@@ -208,7 +215,8 @@ impl Driver {
             intent: None,
             crowded: false,
             slow_since: None,
-            slow_from: Vector::ZERO,
+            rocking_since: None,
+            rocking_from: Vector::ZERO,
             yield_until: f64::NEG_INFINITY,
             making_way_until: f64::NEG_INFINITY,
             stall: None,
@@ -385,6 +393,7 @@ impl Driver {
         self.making_way_until = f64::NEG_INFINITY;
         self.yield_until = f64::NEG_INFINITY;
         self.slow_since = None;
+        self.rocking_since = None;
         self.stall = None;
         if matches!(self.mode, RobotMode::Arrived | RobotMode::Idle) {
             self.mode = RobotMode::Following;
@@ -877,15 +886,35 @@ impl Driver {
         self.note_slowness(t);
     }
 
-    /// Whether it gets anywhere, judged by the way it made and not the speed it wanted: a
-    /// robot rocking back and forth between two escapes, face to face with another in an
-    /// aisle, wants a quarter of its speed every tick and gets nowhere.
+    /// Whether it gets anywhere: slow (under a quarter of its speed, wanting no more), or
+    /// rocking (staying near one place, however fast it wants to go: face to face with
+    /// another in an aisle, a robot swings between two escapes every tick).
     fn note_slowness(&mut self, t: f64) {
-        let far = 0.25 * self.speed * self.settings.yield_after;
-        if self.slow_since.is_none() || (self.position - self.slow_from).length() > far {
-            self.slow_since = Some(t);
-            self.slow_from = self.position;
+        if self.velocity.length().max(self.wanted.length()) < 0.25 * self.speed {
+            self.slow_since.get_or_insert(t);
+        } else {
+            self.slow_since = None;
         }
+        if self.rocking_since.is_none()
+            || (self.position - self.rocking_from).length() > self.rocking()
+        {
+            self.rocking_since = Some(t);
+            self.rocking_from = self.position;
+        }
+    }
+
+    /// Whether it has been slow or rocking for `yield_after` seconds.
+    fn stuck(&self, t: f64) -> bool {
+        let long =
+            |since: Option<f64>| since.is_some_and(|s| t - s >= self.settings.yield_after - 1e-9);
+        long(self.slow_since)
+            || (long(self.rocking_since)
+                && (self.position - self.rocking_from).length() <= self.rocking())
+    }
+
+    /// How near one place a robot that is rocking stays ([`ROCKING`]).
+    fn rocking(&self) -> f64 {
+        ROCKING * self.speed * self.settings.yield_after
     }
 
     /// How far its base may stray from the velocity it wants, for ORCA: a unicycle cannot
@@ -970,18 +999,13 @@ impl Driver {
         all
     }
 
-    /// The deadlock breaker: after `yield_after` seconds in which it got less far than a
-    /// quarter of its speed would take it,
+    /// The deadlock breaker: after `yield_after` seconds slow or rocking ([`Driver::stuck`]),
     /// with robots of higher priority (closer to their goals; on a tie the smaller id) under
     /// way within its rolling window (stopped ones too, not those that arrived), the velocity with which this robot gives way: half speed, away
     /// from them and to the right of its way `dir`, for `yield_after` seconds or until none
     /// is near. `None`: it goes on.
     fn yield_velocity(&mut self, t: f64, dir: Vector, around: &Around) -> Option<Vector> {
-        let far = 0.25 * self.speed * self.settings.yield_after;
-        let stuck = self.slow_since.is_some_and(|since| {
-            t - since >= self.settings.yield_after - 1e-9
-                && (self.position - self.slow_from).length() <= far
-        });
+        let stuck = self.stuck(t);
         if t >= self.yield_until && !stuck {
             return None;
         }
@@ -1769,7 +1793,6 @@ speed = 2.0
             // Not stalled yet: nobody yields.
             assert!(d.yield_velocity(0.0, dir, &around(i)).is_none());
             d.slow_since = Some(0.0);
-            d.slow_from = d.position();
         }
         // a is 10 from its goal, c 22, b 22: a goes on; b and c tie, and b (the smaller id)
         // goes before c.

@@ -142,6 +142,18 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode> {
             }
         );
     }
+    print_run_notes(r);
+    println!("  written to {}", outcome.dir.display());
+    Ok(match (r.success, r.ending) {
+        (true, _) => ExitCode::SUCCESS,
+        (false, Ending::Interrupted) => ExitCode::from(130),
+        (false, _) => ExitCode::from(1),
+    })
+}
+
+/// What the report says beyond the robots: the recording, access control, restarts,
+/// problems and warnings.
+fn print_run_notes(r: &fleet::record::report::Report) {
     if let Some(rec) = &r.recording {
         println!(
             "  recorded {} messages and {} scene messages to {} ({} malformed left out, {} dropped)",
@@ -170,10 +182,7 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode> {
     for p in &r.problems {
         println!("  problem: {p}");
     }
-    println!("  written to {}", outcome.dir.display());
-    Ok(match (r.success, r.ending) {
-        (true, _) => ExitCode::SUCCESS,
-        (false, Ending::Interrupted) => ExitCode::from(130),
-        (false, _) => ExitCode::from(1),
-    })
+    for w in &r.warnings {
+        println!("  warning: {w}");
+    }
 }

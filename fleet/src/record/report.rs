@@ -95,6 +95,9 @@ pub struct Report {
     pub contacts: Vec<Contact>,
     /// Anything that went wrong (a child that died, a robot without a path).
     pub problems: Vec<String>,
+    /// What was not as it should be without failing the run (a real base's odometry past its
+    /// limits on a real-time clock).
+    pub warnings: Vec<String>,
     /// The children that died and were started again, in order.
     pub restarts: Vec<Restart>,
     /// What `--record` wrote (`run.mcap`), when asked.

@@ -13,6 +13,7 @@ use proto::msg::{Contact, Plan, RobotMode, RobotState};
 use proto::{Point, Scenario};
 
 use crate::FleetError;
+use crate::record::driven;
 use crate::record::initial::{self, min_into};
 use crate::record::report::{Ending, Report, RobotReport};
 use crate::record::sink::{Event, EventSink};
@@ -304,6 +305,7 @@ impl RunRecord {
         let limit = self.scenario.run.time_limit;
         let origin = self.origin.unwrap_or(0.0);
         let mut robots = Vec::new();
+        let mut warnings = Vec::new();
         let finite = |d: f64| d.is_finite().then_some(d);
         for (id, t) in &self.robots {
             let collisions = self.contacts.iter().filter(|c| c.robot == *id).count();
@@ -343,10 +345,21 @@ impl RunRecord {
                 None => problems.push(format!(
                     "robot {id}: no odometry came from its base (its position is not known)"
                 )),
-                Some(d) if !d.limits_kept => problems.push(format!(
-                    "robot {id} drove beyond its limits: top speed {:.3}, acceleration {:.3}, braking {:.3}, turn rate {:.3}",
-                    d.top_speed, d.max_accel, d.max_decel, d.max_yaw_rate
-                )),
+                // A simulated base past its limits is a fault of the fleet's own; a real one
+                // (a real-time clock) may be the base's timing: said, with the figures.
+                Some(d) if !d.limits_kept => {
+                    let text = format!(
+                        "robot {id} drove beyond its limits (by more than {:.0} %, rates over {} s): {}",
+                        driven::TOLERANCE * 100.0,
+                        driven::WINDOW,
+                        d.excess(t.motion.limits())
+                    );
+                    if self.scenario.clock.mode == proto::settings::ClockMode::Realtime {
+                        warnings.push(text);
+                    } else {
+                        problems.push(text);
+                    }
+                }
                 Some(_) => {}
             }
         }
@@ -383,6 +396,7 @@ impl RunRecord {
             initial,
             contacts: self.contacts.clone(),
             problems,
+            warnings,
             restarts: Vec::new(),
             recording: None,
             access: None,
