@@ -87,7 +87,7 @@ const MAKE_WAY_SPARE: f64 = 0.15;
 
 /// A robot that stays within this fraction of the way its speed covers in `yield_after`
 /// seconds of one place, for that long, is stuck whatever speed it wants.
-const ROCKING: f64 = 0.1;
+const ROCKING: f64 = 0.05;
 
 /// How much closer to its target key point a robot must get to count as making progress.
 pub const PROGRESS: f64 = 1.0;

@@ -14,6 +14,9 @@
 //! - [`movers`]: every robot and fresh track where it is at a tick. No I/O.
 //! - [`mission`]: a robot's goal given at run time: its places, legs and status. No I/O.
 //! - [`goals`]: the goal, cancel and status queryables and the status publications.
+//! - [`navigate`]: Nav2's `navigate_to_pose` action for one robot as the fleet's goals: its
+//!   goals' statuses, results, cancels and feedback. No I/O.
+//! - [`navigate_server`]: that action in rmw_zenoh's format, on the fleet's goal keys.
 //! - [`plan_client`]: paths from the planner service, with retries and backoff; the obstacles
 //!   of a replan.
 //! - [`ros2_base`]: a ROS 2 robot's base on the fleet's keys: `cmd_vel` out, `odom` in,
@@ -28,6 +31,8 @@ pub mod inputs;
 pub mod mission;
 pub mod morphin;
 pub mod movers;
+pub mod navigate;
+pub mod navigate_server;
 pub mod orca;
 pub mod plan_client;
 pub mod ros2_base;

@@ -58,8 +58,9 @@ impl CmdOut {
     }
 }
 
-/// Starts a bridge for each of `robots` (those of `scenario` with `base = "ros2"`) on `bus`.
-/// Each runs until `stop`, then sends its robot a zero `cmd_vel`.
+/// Starts a bridge for each of `robots` (those of `scenario` with `base = "ros2"`) on `bus`,
+/// its node and entity ids from `ids` (distinct within the session). Each runs until `stop`,
+/// then sends its robot a zero `cmd_vel`.
 ///
 /// # Errors
 /// A declaration on the bus fails.
@@ -67,21 +68,31 @@ pub async fn start(
     bus: &Arc<Bus>,
     scenario: &Scenario,
     robots: &[&Robot],
+    ids: &AtomicU32,
     stop: &CancellationToken,
     stats: &Arc<BridgeStats>,
 ) -> Result<Vec<JoinHandle<()>>, TransportError> {
     let Some(settings) = &scenario.ros2 else {
         return Ok(Vec::new());
     };
-    // Node and entity ids, distinct within the session.
-    let ids = AtomicU32::new(0);
     let mut handles = Vec::new();
     for robot in robots {
-        let bridge = Bridge::open(bus, settings.domain, robot, &ids).await?;
+        let bridge = Bridge::open(bus, settings.domain, robot, ids).await?;
         let (stop, stats) = (stop.clone(), stats.clone());
         handles.push(tokio::spawn(bridge.run(stop, stats)));
     }
     Ok(handles)
+}
+
+/// A node of this agent's session named `name` in namespace `ns`, its id from `ids`.
+pub(crate) fn node_of(bus: &Bus, domain: u32, ns: &str, name: &str, ids: &AtomicU32) -> Node {
+    Node {
+        domain,
+        zid: bus.zid(),
+        nid: ids.fetch_add(1, Ordering::Relaxed),
+        namespace: ns.to_owned(),
+        name: name.to_owned(),
+    }
 }
 
 /// One ROS 2 robot's bridge.
@@ -107,13 +118,7 @@ impl Bridge {
         ids: &AtomicU32,
     ) -> Result<Bridge, TransportError> {
         let ns = robot.ros2_namespace();
-        let node = Node {
-            domain,
-            zid: bus.zid(),
-            nid: ids.fetch_add(1, Ordering::Relaxed),
-            namespace: ns.clone(),
-            name: NODE_NAME.into(),
-        };
+        let node = node_of(bus, domain, &ns, NODE_NAME, ids);
         let entity = |kind, topic: &str, info| Entity {
             node: node.clone(),
             id: ids.fetch_add(1, Ordering::Relaxed),

@@ -56,6 +56,7 @@ use crate::idle::{self, Idle};
 use crate::inputs::{Barrier, Input, Inputs};
 use crate::mission::Mission;
 use crate::movers::{FleetInfo, TickMovers};
+use crate::navigate_server::{self, NavStats};
 use crate::plan_client::{Around, PlanClient, replan_obstacles};
 use crate::ros2_base::{self, BridgeStats};
 
@@ -124,6 +125,8 @@ pub struct AgentStats {
     pub no_odometry: AtomicU64,
     /// The ROS 2 robots' bridges.
     pub ros2: Arc<BridgeStats>,
+    /// What the `navigate_to_pose` servers counted.
+    pub navigate: Arc<NavStats>,
     /// Goals accepted at run time.
     pub goals: AtomicU64,
     /// Goal, cancel and status requests refused (undecodable, bad values, unknown robot,
@@ -642,6 +645,37 @@ async fn stop_robots(hosted: &[Hosted], t: f64) {
     }
 }
 
+/// The ROS 2 side of the robots it drives: the bridges of those with `base = "ros2"`, and
+/// Nav2's `navigate_to_pose` on every one of them with `[ros2]`, whatever its base. All run
+/// until `stop`.
+async fn start_ros2(
+    bus: &Arc<Bus>,
+    scenario: &Scenario,
+    hosted_ids: &HashSet<&str>,
+    stop: &CancellationToken,
+    stats: &AgentStats,
+) -> Result<Vec<tokio::task::JoinHandle<()>>, TransportError> {
+    let hosted: Vec<&proto::Robot> = scenario
+        .robots
+        .iter()
+        .filter(|r| hosted_ids.contains(r.id.as_str()))
+        .collect();
+    let ros2_bases: Vec<&proto::Robot> = hosted
+        .iter()
+        .copied()
+        .filter(|r| r.base == proto::settings::Base::Ros2)
+        .collect();
+    // Node and entity ids of the ROS 2 graph, distinct within the session.
+    let ids = std::sync::atomic::AtomicU32::new(0);
+    let mut handles = ros2_base::start(bus, scenario, &ros2_bases, &ids, stop, &stats.ros2).await?;
+    if let Some(ros2) = &scenario.ros2 {
+        handles.extend(
+            navigate_server::start(bus, ros2.domain, &hosted, &ids, stop, &stats.navigate).await?,
+        );
+    }
+    Ok(handles)
+}
+
 /// Runs the agent until shutdown or the bus closes.
 ///
 /// # Errors
@@ -665,15 +699,8 @@ pub async fn run(
         .collect();
     // Inputs first, so that nothing published after our announcement is missed.
     let mut subs = Subscriptions::open(&bus, &peer_ids, &config.robots).await?;
-    // The ROS 2 robots' bases, on the fleet's keys.
-    let ros2_robots: Vec<&proto::Robot> = scenario
-        .robots
-        .iter()
-        .filter(|r| hosted_ids.contains(r.id.as_str()) && r.base == proto::settings::Base::Ros2)
-        .collect();
     let bridges_stop = CancellationToken::new();
-    let bridges =
-        ros2_base::start(&bus, scenario, &ros2_robots, &bridges_stop, &stats.ros2).await?;
+    let bridges = start_ros2(&bus, scenario, &hosted_ids, &bridges_stop, &stats).await?;
     let client = PlanClient::new(&bus, config.plan_timeout, &shutdown);
     // 1. The global paths; goals at run time are taken from then on.
     let Some(mut hosted) = host(&bus, &config, &client, &stats).await? else {

@@ -43,6 +43,36 @@ fn sample<T: RosType>(m: &T) -> Value {
 
 #[test]
 #[ignore = "needs FLEET_PYTHON with eclipse-zenoh and rosbags; .ci/run installs them"]
+fn the_action_s_service_and_message_hashes_are_those_rosbags_computes() {
+    // The script first reproduces the published hashes of CancelGoal and Fibonacci's services.
+    let out = Command::new(python())
+        .arg(script("type_hashes.py"))
+        .arg("--check")
+        .output()
+        .expect(NEEDS_PYTHON);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    use ros2::action::{self, FeedbackMessage, GoalStatusArray};
+    let ours = [
+        action::SEND_GOAL,
+        action::GET_RESULT,
+        action::CANCEL_GOAL,
+        FeedbackMessage::INFO,
+        GoalStatusArray::INFO,
+        msgs::PoseStamped::INFO,
+    ];
+    for info in ours {
+        let line = format!("{} {}", info.name, info.hash);
+        assert!(text.lines().any(|l| l == line), "{line} not in:\n{text}");
+    }
+}
+
+#[test]
+#[ignore = "needs FLEET_PYTHON with eclipse-zenoh and rosbags; .ci/run installs them"]
 fn type_hashes_and_cdr_bytes_are_those_of_rosbags() {
     let cmd = VelocityCommand {
         version: 1,
@@ -90,6 +120,20 @@ fn type_hashes_and_cdr_bytes_are_those_of_rosbags() {
         sample(&convert::robot_markers(&states, 3.0)),
         sample(&convert::track_markers(&tracks, 3.0)),
         sample(&convert::clock_of(42.000_000_5)),
+        sample(&msgs::PoseStamped {
+            header: msgs::Header {
+                stamp: msgs::Time { sec: 7, nanosec: 9 },
+                frame_id: "map".into(),
+            },
+            pose: msgs::Pose {
+                position: msgs::Vector3 {
+                    x: 1.5,
+                    y: -2.0,
+                    z: 0.0,
+                },
+                orientation: msgs::Quaternion::from_yaw(1.0),
+            },
+        }),
     ];
     assert_eq!(
         samples.len(),
@@ -424,4 +468,57 @@ fn on_a_simulated_clock_ros2_tools_get_clock_and_markers() {
             .any(|m| m.text == "r1" && m.header.frame_id == "map")
     );
     assert_nothing_left(&out);
+}
+
+/// Nav2's `navigate_to_pose` on a simulated robot, driven by a Python action client that
+/// knows only ROS 2's conventions (`tests/python/nav2_client.py`): three goals in turn, a
+/// cancel, a goal in a wall.
+#[test]
+#[ignore = "needs FLEET_PYTHON with eclipse-zenoh and rosbags; .ci/run installs them"]
+fn a_nav2_action_client_sends_a_simulated_robot_its_goals() {
+    let dir = TempDir::new("nav2-action");
+    let ns = unique_namespace("nav2action");
+    let scenario = dir.0.join("nav2.toml");
+    std::fs::write(
+        &scenario,
+        "[world]\nbounds = [0.0, 0.0, 40.0, 40.0]\n\
+         [[obstacles]]\nshape = \"polygon\"\npoints = [[19.5, 0.0], [20.5, 0.0], [20.5, 30.0], [19.5, 30.0]]\n\
+         [run]\nuntil = \"stopped\"\n\
+         [ros2]\n\
+         [[robots]]\nid = \"r1\"\nstart = [10.0, 10.0]\nspeed = 2.0\nradius = 0.5\n",
+    )
+    .expect("scenario written");
+    let out = dir.0.join("run");
+    let mut fleet = start(scenario.to_str().expect("utf-8"), &out, &ns, &["--serve"]);
+    let summary = dir.0.join("client.json");
+    let mut client = Command::new(python());
+    client
+        .arg(script("nav2_client.py"))
+        .args(["--connect", &tests::launcher::socket_endpoint(&ns)])
+        .args(["--namespace", "/r1", "--goals", "14,10;10,16;6,8"])
+        .args(["--cancel", "35,35", "--wall", "20,10", "--summary"])
+        .arg(&summary);
+    let mut client = Child::spawn(client);
+    let status = wait(&mut client, DEADLINE);
+    let seen = std::fs::read_to_string(&summary).unwrap_or_default();
+    assert!(status.success(), "the action client failed: {seen}");
+    let seen: Value = serde_json::from_str(&seen).expect("json");
+    eprintln!("the action client saw: {seen:#}");
+    assert_eq!(seen["problems"], json!([]), "{seen:#}");
+    // Three goals reached, a fourth cancelled, one in the wall refused with a code.
+    let what = seen["seen"].as_array().expect("seen");
+    let succeeded = what.iter().filter(|s| s["status"] == "SUCCEEDED").count();
+    assert_eq!(succeeded, 3, "{seen:#}");
+    assert!(what.iter().any(|s| s["status"] == "CANCELED"), "{seen:#}");
+    assert!(
+        what.iter()
+            .any(|s| s["wall"].is_array() && s["error_code"] == 1001),
+        "{seen:#}"
+    );
+    let status = fleet
+        .interrupt(std::time::Duration::from_secs(60))
+        .expect("the fleet stops on Ctrl-C");
+    let r = report(&out);
+    assert!(status.success(), "{r:#}");
+    assert_eq!(r["contacts"].as_array().map(Vec::len), Some(0), "{r:#}");
 }

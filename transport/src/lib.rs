@@ -35,7 +35,7 @@ pub mod wire;
 pub use bus::Bus;
 pub use bus::hot::{HotPoller, HotPublisher, HotSubscriber, Received, WakeHold};
 pub use bus::plan::{PlanCall, PlanCallError, PlanServer};
-pub use bus::ros2::{Ros2Inbox, Ros2Publisher, Ros2Sample};
+pub use bus::ros2::{Ros2Inbox, Ros2Publisher, Ros2Request, Ros2Sample, Ros2Server};
 pub use bus::service::{Call, CallError, RawAnswer, Service};
 pub use bus::stream::{
     AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher, Queue, RawInbox, RawPublisher,

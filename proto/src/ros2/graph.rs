@@ -51,6 +51,13 @@ impl Qos {
         transient_local: false,
         depth: 10,
     };
+    /// Reliable, transient local, keep last 1: an action's `_action/status` (rcl_action's
+    /// status QoS).
+    pub const ACTION_STATUS: Qos = Qos {
+        reliable: true,
+        transient_local: true,
+        depth: 1,
+    };
     /// Best effort, keep last 1: rclcpp's clock QoS.
     pub const CLOCK: Qos = Qos {
         reliable: false,
@@ -104,16 +111,21 @@ impl Node {
     }
 }
 
-/// A publisher or a subscription.
+/// A publisher, a subscription, or a service's server or client.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EntityKind {
     /// `MP`.
     Publisher,
     /// `MS`.
     Subscription,
+    /// `SS`: a service's server (a queryable on the service's key).
+    ServiceServer,
+    /// `SC`: a service's client.
+    ServiceClient,
 }
 
-/// A publisher or subscription of a [`Node`].
+/// A publisher, subscription or service of a [`Node`] (for a service, `topic` is the
+/// service's name and `info` the service type's).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Entity {
     /// Its node.
@@ -137,6 +149,8 @@ impl Entity {
         let kind = match self.kind {
             EntityKind::Publisher => "MP",
             EntityKind::Subscription => "MS",
+            EntityKind::ServiceServer => "SS",
+            EntityKind::ServiceClient => "SC",
         };
         let n = &self.node;
         format!(
@@ -295,6 +309,21 @@ mod tests {
             )
         );
         assert_eq!(Qos::CLOCK.token_field(), "2::,1:,:,:,,");
+        assert_eq!(Qos::ACTION_STATUS.token_field(), ":1:,1:,:,:,,");
+        let server = Entity {
+            kind: EntityKind::ServiceServer,
+            topic: "/robot1/navigate_to_pose/_action/send_goal".into(),
+            info: crate::ros2::action::SEND_GOAL,
+            ..publisher.clone()
+        };
+        assert!(
+            server.token().starts_with(
+                "@ros2_lv/0/1f2e3d/3/4/SS/%/%robot1/fleet_agent/%robot1%navigate_to_pose%_action%send_goal/\
+                 nav2_msgs::action::dds_::NavigateToPose_SendGoal_/RIHS01_a4fcb3"
+            ),
+            "{}",
+            server.token()
+        );
         // The GID is the token's XXH3-128: stable, and another token's differs.
         let other = Entity {
             id: 5,

@@ -13,9 +13,12 @@
 //! - liveliness tokens `@ros2_lv/...` per node and per publisher or subscription
 //!   ([`graph`]).
 //!
+//! [`action`] is Nav2's `navigate_to_pose` action: its services, topics and messages.
+//!
 //! [`convert`] turns fleet messages into ROS 2 ones and back (frames, stamps, markers).
 //! Nothing here does I/O.
 
+pub mod action;
 pub mod convert;
 pub mod graph;
 pub mod msgs;
@@ -91,6 +94,12 @@ ros_type!(
     "RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf"
 );
 ros_type!(
+    msgs::PoseStamped,
+    "geometry_msgs/msg/PoseStamped",
+    "geometry_msgs::msg::dds_::PoseStamped_",
+    "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8"
+);
+ros_type!(
     msgs::Clock,
     "rosgraph_msgs/msg/Clock",
     "rosgraph_msgs::msg::dds_::Clock_",
@@ -98,13 +107,14 @@ ros_type!(
 );
 
 /// Every type the fleet speaks, for tests and docs.
-pub const TYPES: [TypeInfo; 6] = [
+pub const TYPES: [TypeInfo; 7] = [
     <msgs::Twist as RosType>::INFO,
     <msgs::TwistStamped as RosType>::INFO,
     <msgs::Odometry as RosType>::INFO,
     <msgs::Path as RosType>::INFO,
     <msgs::MarkerArray as RosType>::INFO,
     <msgs::Clock as RosType>::INFO,
+    <msgs::PoseStamped as RosType>::INFO,
 ];
 
 /// `message` as a ROS 2 payload: the encapsulation header, then CDR little endian.
@@ -112,15 +122,7 @@ pub const TYPES: [TypeInfo; 6] = [
 /// # Errors
 /// [`CodecError::Encode`] when serde refuses the value (it does not for these types).
 pub fn encode<T: RosType>(message: &T) -> Result<Vec<u8>, CodecError> {
-    let body =
-        cdr_encoding::to_vec::<T, LittleEndian>(message).map_err(|e| CodecError::Encode {
-            message: T::INFO.name,
-            reason: e.to_string(),
-        })?;
-    let mut out = Vec::with_capacity(body.len() + 4);
-    out.extend_from_slice(&CDR_LE);
-    out.extend_from_slice(&body);
-    Ok(out)
+    encode_cdr(message, T::INFO.name)
 }
 
 /// A ROS 2 payload as a `T`.
@@ -129,8 +131,35 @@ pub fn encode<T: RosType>(message: &T) -> Result<Vec<u8>, CodecError> {
 /// [`CodecError::Malformed`] for another encapsulation (big endian, XCDR2), truncated or
 /// garbage bytes.
 pub fn decode<T: RosType>(payload: &[u8]) -> Result<T, CodecError> {
+    decode_cdr(payload, T::INFO.name)
+}
+
+/// Any serde value as a ROS 2 payload (a message or a service's request or response), named
+/// `name` in errors.
+///
+/// # Errors
+/// [`CodecError::Encode`] when serde refuses the value.
+pub fn encode_cdr<T: Serialize>(value: &T, name: &'static str) -> Result<Vec<u8>, CodecError> {
+    let body = cdr_encoding::to_vec::<T, LittleEndian>(value).map_err(|e| CodecError::Encode {
+        message: name,
+        reason: e.to_string(),
+    })?;
+    let mut out = Vec::with_capacity(body.len() + 4);
+    out.extend_from_slice(&CDR_LE);
+    out.extend_from_slice(&body);
+    Ok(out)
+}
+
+/// A ROS 2 payload as any serde value, named `name` in errors.
+///
+/// # Errors
+/// [`CodecError::Malformed`] for another encapsulation, truncated or garbage bytes.
+pub fn decode_cdr<T: DeserializeOwned>(
+    payload: &[u8],
+    name: &'static str,
+) -> Result<T, CodecError> {
     let malformed = |reason: String| CodecError::Malformed {
-        message: T::INFO.name,
+        message: name,
         reason,
     };
     let Some((header, body)) = payload.split_at_checked(4) else {

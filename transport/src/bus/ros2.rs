@@ -1,7 +1,9 @@
 //! ROS 2 on the [`Bus`]: publishers that speak rmw_zenoh (CDR payload, the attachment every
 //! sample must carry, a liveliness token per node and per publisher or subscription), and
 //! subscriptions that hand over each sample with its key and attachment, so that the receiver
-//! checks type, hash and attachment and counts what it drops ([`proto::ros2`]).
+//! checks type, hash and attachment and counts what it drops ([`proto::ros2`]); and service
+//! servers ([`Ros2Server`]): a complete queryable on the service's key whose replies carry
+//! the request's sequence number and the client's GID, as rmw_zenoh's client matches them.
 
 use std::sync::atomic::{AtomicI64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
@@ -134,5 +136,102 @@ impl Bus {
             .declare_token(key)
             .await
             .map_err(zenoh_err("ros2 liveliness token"))
+    }
+}
+
+/// A ROS 2 service's server: a queryable on the service's key (complete, as rmw_zenoh's),
+/// announced with its `SS` token while it lives.
+pub struct Ros2Server {
+    queryable: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+    _token: LivelinessToken,
+}
+
+/// One request to a [`Ros2Server`]: its CDR payload and attachment as they came, and the
+/// query to answer.
+pub struct Ros2Request {
+    query: zenoh::query::Query,
+}
+
+impl Ros2Request {
+    /// The request's CDR payload (empty without one).
+    pub fn payload(&self) -> Vec<u8> {
+        self.query
+            .payload()
+            .map(|p| p.to_bytes().into_owned())
+            .unwrap_or_default()
+    }
+
+    /// The client's attachment, read; `None` when it has none or an unreadable one (rmw_zenoh
+    /// drops such a request: the fleet answers nothing either, and counts it).
+    pub fn attachment(&self) -> Option<Attachment> {
+        self.query
+            .attachment()
+            .and_then(|a| Attachment::from_bytes(&a.to_bytes()).ok())
+    }
+
+    /// The key the request was sent on.
+    pub fn key(&self) -> String {
+        self.query.key_expr().as_str().to_owned()
+    }
+
+    /// Answers with `payload` (CDR), on the server's key, with the attachment rmw_zenoh's
+    /// client matches replies by: the request's sequence number and the client's GID, and
+    /// now as the source time.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn reply(
+        &self,
+        key: &str,
+        payload: Vec<u8>,
+        request: &Attachment,
+    ) -> Result<(), TransportError> {
+        let attachment = Attachment {
+            sequence: request.sequence,
+            source_time_ns: now_ns(),
+            gid: request.gid,
+        };
+        self.query
+            .reply(key, payload)
+            .encoding(ENCODING)
+            .attachment(attachment.to_bytes().to_vec())
+            .await
+            .map_err(zenoh_err("ros2 reply"))
+    }
+}
+
+impl Ros2Server {
+    /// The next request; `None` once the session is closed.
+    pub async fn recv(&self) -> Option<Ros2Request> {
+        self.queryable
+            .recv_async()
+            .await
+            .ok()
+            .map(|query| Ros2Request { query })
+    }
+}
+
+impl Bus {
+    /// Serves `entity` (a [`proto::ros2::EntityKind::ServiceServer`]) on its key, at most
+    /// `capacity` requests waiting, announced with its token.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn ros2_server(
+        &self,
+        entity: &Entity,
+        capacity: usize,
+    ) -> Result<Ros2Server, TransportError> {
+        let queryable = self
+            .session()
+            .declare_queryable(entity.key())
+            .complete(true)
+            .with(zenoh::handlers::FifoChannel::new(capacity))
+            .await
+            .map_err(zenoh_err("ros2 service"))?;
+        Ok(Ros2Server {
+            queryable,
+            _token: self.token(entity.token()).await?,
+        })
     }
 }
