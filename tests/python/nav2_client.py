@@ -139,6 +139,11 @@ def drain(inbox, goal):
             out.append((t, d))
 
 
+def drain_one(inbox, goal):
+    """Whether a feedback of `goal` is waiting (the others are dropped)."""
+    return bool(drain(inbox, goal))
+
+
 def point(text):
     x, y = text.split(",")
     return float(x), float(y)
@@ -177,7 +182,11 @@ def run(client, args, seen):
     if answer is None or not answer.accepted:
         client.problems.append("the goal to cancel was not accepted")
     else:
-        time.sleep(1.0)
+        # Cancel once it is under way (its first feedback), not after a wall-clock sleep: a
+        # simulated clock may run many times faster than the wall's.
+        until = time.time() + args.deadline
+        while time.time() < until and not drain_one(inbox, bytes(goal.uuid)):
+            time.sleep(0.01)
         c = client.cancel(goal)
         if c is None or c.return_code != 0 or len(c.goals_canceling) != 1:
             client.problems.append(f"cancel answered {c}")
