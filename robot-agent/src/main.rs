@@ -108,6 +108,15 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 ros2.commands.load(Relaxed),
             );
         }
+        let nav = &stats.navigate;
+        if nav.goals.load(Relaxed) + nav.dropped.load(Relaxed) + nav.goal_poses.load(Relaxed) > 0 {
+            eprintln!(
+                "robot-agent: navigate_to_pose: {} goals, {} goal poses, {} dropped",
+                nav.goals.load(Relaxed),
+                nav.goal_poses.load(Relaxed),
+                nav.dropped.load(Relaxed),
+            );
+        }
         result.context("robot agent")?;
         Ok(ExitCode::SUCCESS)
     })

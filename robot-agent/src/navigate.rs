@@ -29,6 +29,7 @@ use proto::ros2::action::{
     GoalStatus as ActionStatus, GoalStatusArray, NavigateToPoseFeedback, NavigateToPoseResult,
     SendGoalRequest, Uuid, cancel, duration, nav_error, status,
 };
+use proto::ros2::convert::goal_of_pose;
 use proto::ros2::msgs::{Header, Pose, PoseStamped, Quaternion, Time, Vector3};
 
 /// Ended goals kept for `get_result` and the status list.
@@ -63,22 +64,9 @@ fn ended(code: i8) -> bool {
 /// A text naming the field: a frame other than `map`, or a position or orientation that is
 /// not finite.
 pub fn fleet_goal(request: &SendGoalRequest) -> Result<GoalRequest, String> {
-    let pose = &request.goal.pose;
-    let frame = pose.header.frame_id.trim_start_matches('/');
-    if !(frame.is_empty() || frame == "map") {
-        return Err(format!(
-            "pose.header.frame_id: `{frame}`, the fleet's frame is `map`"
-        ));
-    }
-    let (p, q) = (pose.pose.position, pose.pose.orientation);
-    if ![p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
-        return Err("pose.pose.position: not finite".into());
-    }
-    if ![q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite()) {
-        return Err("pose.pose.orientation: not finite".into());
-    }
-    let mut goal = GoalRequest::to([p.x, p.y], Vec::new());
-    goal.heading = Some(q.yaw());
+    let (place, heading) = goal_of_pose(&request.goal.pose)?;
+    let mut goal = GoalRequest::to(place, Vec::new());
+    goal.heading = Some(heading);
     goal.id = Some(request.goal_id.to_text());
     Ok(goal)
 }

@@ -6,6 +6,12 @@
 //! follows its `goal/status`, as any client of the fleet would ([`crate::navigate`] keeps
 //! the books).
 //!
+//! The same node subscribes to `<robot ns>/goal_pose` (`geometry_msgs/msg/PoseStamped`,
+//! frame `map`: what RViz's "2D Goal Pose" publishes in the robot's namespace): a pose there
+//! is a goal of the fleet's own, which preempts an action goal as Nav2's navigator does.
+//! Samples that are not such a pose (another type, no attachment, NaN, another frame) are
+//! dropped and counted like bad requests.
+//!
 //! A request without a readable rmw_zenoh attachment, or whose body is not the service's
 //! CDR, gets no answer (as from rmw_zenoh); it is counted in [`NavStats::dropped`] and the
 //! first of each robot is logged.
@@ -15,18 +21,22 @@ use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::time::Duration;
 
 use proto::Robot;
-use proto::mission::{CancelRequest, GoalAccepted, GoalStatus};
+use proto::mission::{CancelRequest, GoalAccepted, GoalRequest, GoalStatus};
 use proto::msg::{Plan, RobotState};
 use proto::ros2::action::{
     self, ActionNames, CancelGoalRequest, FeedbackMessage, GetResultRequest, GetResultResponse,
     GoalStatusArray, SendGoalRequest, SendGoalResponse, ServiceBody, ServiceInfo, Uuid,
 };
-use proto::ros2::msgs::Time;
-use proto::ros2::{Attachment, Entity, EntityKind, Qos, RosType};
+use proto::ros2::convert::goal_of_pose;
+use proto::ros2::msgs::{PoseStamped, Time};
+use proto::ros2::{Attachment, Entity, EntityKind, Qos, RosType, graph};
 use tokio::task::JoinHandle;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
-use transport::{Bus, CallError, Incoming, Ros2Publisher, Ros2Request, Ros2Server, TransportError};
+use transport::{
+    Bus, CallError, Incoming, Ros2Inbox, Ros2Publisher, Ros2Request, Ros2Sample, Ros2Server,
+    TransportError,
+};
 
 use crate::navigate::{Navigate, fleet_goal};
 
@@ -35,6 +45,10 @@ pub const NODE_NAME: &str = "fleet_navigator";
 
 /// How long a call to the robot's own goal or cancel queryable may take.
 const CALL_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Feedback on the goal under way goes out at least this often (Nav2's navigator sends it
+/// at its loop's rate; clients expect 1 Hz or more).
+const FEEDBACK_EVERY: Duration = Duration::from_millis(500);
 
 /// `get_result` requests waiting for their goal to end, at most (the oldest is answered
 /// UNKNOWN past that).
@@ -45,8 +59,11 @@ const MAX_WAITING: usize = 64;
 pub struct NavStats {
     /// Goals sent (accepted, refused or rejected).
     pub goals: AtomicU64,
-    /// Requests dropped unanswered: no or a bad attachment, not the service's CDR.
+    /// Requests dropped unanswered: no or a bad attachment, not the service's CDR; and
+    /// `goal_pose` samples that are no pose to go to.
     pub dropped: AtomicU64,
+    /// Poses taken from `goal_pose` and sent as goals (accepted or refused by the fleet).
+    pub goal_poses: AtomicU64,
 }
 
 /// Starts the action server of each of `robots` on `bus`, in ROS domain `domain`; node and
@@ -81,11 +98,20 @@ struct Services {
     get_result: (Ros2Server, String),
 }
 
+/// The `goal_pose` subscription: its samples and topic.
+struct GoalPoses {
+    inbox: Ros2Inbox,
+    topic: String,
+    _token: transport::LivelinessToken,
+}
+
 /// One robot's action server.
 struct Server {
     robot: String,
     bus: Arc<Bus>,
+    domain: u32,
     services: Services,
+    goal_poses: GoalPoses,
     feedback: Ros2Publisher<FeedbackMessage>,
     status: Ros2Publisher<GoalStatusArray>,
     goal_status: transport::Inbox<GoalStatus>,
@@ -140,11 +166,26 @@ impl Server {
             GoalStatusArray::INFO,
             Qos::ACTION_STATUS,
         );
+        let poses = entity(
+            EntityKind::Subscription,
+            &format!("{ns}/goal_pose"),
+            PoseStamped::INFO,
+            Qos::DEFAULT,
+        );
+        let (inbox, token) = bus
+            .ros2_subscribe(&poses, &graph::topic_any_type(domain, &poses.topic), 16)
+            .await?;
         let keys = bus.keys();
         Ok(Server {
             robot: robot.id.clone(),
             bus: bus.clone(),
+            domain,
             services,
+            goal_poses: GoalPoses {
+                inbox,
+                topic: poses.topic,
+                _token: token,
+            },
             feedback: bus.ros2_publisher(&feedback).await?,
             status: bus.ros2_publisher(&status).await?,
             goal_status: bus
@@ -158,7 +199,7 @@ impl Server {
 
     async fn run(mut self, stop: CancellationToken, stats: Arc<NavStats>) {
         let mut books = Books::default();
-        let mut every = tokio::time::interval(Duration::from_secs(1));
+        let mut every = tokio::time::interval(FEEDBACK_EVERY);
         loop {
             let outcome = tokio::select! {
                 _ = stop.cancelled() => break,
@@ -168,12 +209,14 @@ impl Server {
                 }
                 Some(r) = self.services.cancel_goal.0.recv() => self.cancel_goal(&mut books, r).await,
                 Some(r) = self.services.get_result.0.recv() => self.get_result(&mut books, r).await,
+                Some(sample) = self.goal_poses.inbox.recv() => self.goal_pose(&sample, &stats).await,
                 Some(s) = self.goal_status.recv() => match s {
                     Incoming::Message { message, .. } => self.on_status(&mut books, message).await,
                     Incoming::Malformed { .. } => Ok(()),
                 },
                 Some(Incoming::Message { message, .. }) = self.states.recv() => {
-                    books.heading = message.heading;
+                    books.now = books.now.max(message.stamp);
+                    books.state = Some(message);
                     Ok(())
                 }
                 Some(Incoming::Message { .. }) = self.paths.recv() => {
@@ -210,16 +253,7 @@ impl Server {
                 return reply(&r, &self.services.send_goal.1, &answer(false), &attachment).await;
             }
         };
-        let key = self
-            .bus
-            .keys()
-            .robot_goal(&self.robot)
-            .map_err(TransportError::from)?;
-        match self
-            .bus
-            .call::<_, GoalAccepted>(&key, &goal, CALL_TIMEOUT)
-            .await
-        {
+        match self.send(&goal).await? {
             Ok(a) => books.nav.accepted(request.goal_id, a.stamp, books.paths),
             Err(CallError::Rejected(e)) => {
                 info!(robot = %self.robot, code = e.error.as_str(), message = %e.message, "navigate_to_pose goal aborted");
@@ -232,6 +266,38 @@ impl Server {
         }
         reply(&r, &self.services.send_goal.1, &answer(true), &attachment).await?;
         self.settle(books).await
+    }
+
+    /// Sends `goal` to the robot's own goal queryable; its answer.
+    async fn send(&self, goal: &GoalRequest) -> Result<Result<GoalAccepted, CallError>, Refusal> {
+        let key = self
+            .bus
+            .keys()
+            .robot_goal(&self.robot)
+            .map_err(TransportError::from)?;
+        Ok(self.bus.call(&key, goal, CALL_TIMEOUT).await)
+    }
+
+    /// A pose on `goal_pose`: the robot's goal from now on (the fleet's refusal is logged).
+    async fn goal_pose(&self, sample: &Ros2Sample, stats: &NavStats) -> Result<(), Refusal> {
+        let dropped = |why: String| Refusal::Dropped(format!("{}: {why}", sample.key));
+        let pose: PoseStamped = sample
+            .message(self.domain, &self.goal_poses.topic)
+            .map_err(|e| dropped(e.to_string()))?;
+        let (place, heading) = goal_of_pose(&pose).map_err(dropped)?;
+        stats.goal_poses.fetch_add(1, Ordering::Relaxed);
+        let mut goal = GoalRequest::to(place, Vec::new());
+        goal.heading = Some(heading);
+        match self.send(&goal).await? {
+            Ok(a) => {
+                info!(robot = %self.robot, id = %a.id, x = place[0], y = place[1], "goal_pose: a goal")
+            }
+            Err(CallError::Rejected(e)) => {
+                info!(robot = %self.robot, code = e.error.as_str(), message = %e.message, "goal_pose refused");
+            }
+            Err(e) => warn!(robot = %self.robot, error = %e, "goal_pose not taken"),
+        }
+        Ok(())
     }
 
     async fn cancel_goal(&self, books: &mut Books, r: Ros2Request) -> Result<(), Refusal> {
@@ -286,7 +352,7 @@ impl Server {
     async fn on_status(&self, books: &mut Books, s: GoalStatus) -> Result<(), Refusal> {
         books.now = books.now.max(s.stamp);
         let changed = books.nav.on_status(&s);
-        if let Some(f) = books.nav.feedback(&s, books.heading, books.paths) {
+        if let Some(f) = books.feedback(&s, false) {
             self.feedback.put(&f).await.map_err(Refusal::Bus)?;
         }
         books.last = Some(s);
@@ -317,12 +383,12 @@ impl Server {
         self.publish(books, false).await.map_err(Refusal::Bus)
     }
 
-    /// The status list, and (once a second) the feedback of the goal under way again.
+    /// The status list, and (every [`FEEDBACK_EVERY`]) the feedback of the goal under way again.
     async fn publish(&self, books: &Books, again: bool) -> Result<(), TransportError> {
         self.status.put(&books.nav.status_array()).await?;
         if again
             && let Some(s) = &books.last
-            && let Some(f) = books.nav.feedback(s, books.heading, books.paths)
+            && let Some(f) = books.feedback(s, true)
         {
             self.feedback.put(&f).await?;
         }
@@ -336,10 +402,26 @@ struct Books {
     nav: Navigate,
     waiting: Vec<Waiting>,
     last: Option<GoalStatus>,
-    heading: f64,
+    /// The robot's newest state.
+    state: Option<RobotState>,
     paths: u64,
     /// The newest fleet time seen.
     now: f64,
+}
+
+impl Books {
+    /// The feedback on the goal of status `s`; `newest`: at the robot's newest state
+    /// (10 Hz) rather than at the status (1 Hz, and on changes): its pose and time.
+    fn feedback(&self, s: &GoalStatus, newest: bool) -> Option<FeedbackMessage> {
+        let mut s = s.clone();
+        let state = self.state.as_ref();
+        if newest && let Some(state) = state.filter(|st| st.stamp >= s.stamp) {
+            s.stamp = state.stamp;
+            s.position = state.position;
+        }
+        self.nav
+            .feedback(&s, state.map_or(0.0, |st| st.heading), self.paths)
+    }
 }
 
 /// Why a request got no answer, or what failed answering it.

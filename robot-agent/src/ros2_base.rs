@@ -17,7 +17,7 @@ use std::time::Duration;
 use map::motion::{Pose, Twist};
 use proto::codec::CodecError;
 use proto::msg::{Odometry, Plan, VelocityCommand};
-use proto::ros2::{self, Attachment, Entity, EntityKind, Node, Qos, RosType, convert, graph, msgs};
+use proto::ros2::{Entity, EntityKind, Node, Qos, RosType, convert, graph, msgs};
 use proto::settings::Ros2Cmd;
 use proto::{Robot, Scenario};
 use tokio::task::JoinHandle;
@@ -172,20 +172,7 @@ impl Bridge {
 
     /// The fleet odometry of a sample from the ROS side, or why it is dropped.
     fn odometry(&self, sample: &Ros2Sample) -> Result<Odometry, CodecError> {
-        graph::check_type(
-            &sample.key,
-            self.domain,
-            &self.odom_topic,
-            &msgs::Odometry::INFO,
-        )?;
-        let Some(attachment) = &sample.attachment else {
-            return Err(CodecError::Malformed {
-                message: "rmw_zenoh attachment",
-                reason: "missing (rmw_zenoh sends one with every sample)".into(),
-            });
-        };
-        Attachment::from_bytes(attachment)?;
-        let m: msgs::Odometry = ros2::decode(&sample.payload)?;
+        let m: msgs::Odometry = sample.message(self.domain, &self.odom_topic)?;
         convert::odometry_from_ros(&self.robot.id, &m, self.robot.ros2_frame, self.origin)
     }
 

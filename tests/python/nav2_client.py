@@ -8,7 +8,10 @@ fleet. Against robot ROBOT of a running fleet it
 - sends a fourth and cancels it: CANCELED;
 - sends a goal inside a wall: rejected, or ABORTED with an error code and message;
 - checks that every reply's attachment carries its request's sequence number and the client's
-  GID.
+  GID;
+- first, sends bad requests, which must not take the server down: without an attachment,
+  with bytes that are not CDR, on a key with a wrong type hash (no answer to any of them, as
+  from rmw_zenoh), a pose with NaN and one in frame `odom` (rejected: `accepted` false).
 
     python nav2_client.py --connect ENDPOINT --namespace /r1 --goals 'x,y;x,y;x,y' \
         --cancel x,y --wall x,y --summary OUT.json
@@ -99,8 +102,15 @@ class Client:
                 position=t["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
                 orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
 
-    def send(self, goal_id, x, y):
-        goal = self.ts.types[ACTION + "_Goal"](pose=self.pose(x, y), behavior_tree="")
+    def answers(self, key, payload, attachment):
+        """How many replies a raw request to `key` gets within 3 s."""
+        return sum(1 for _ in self.session.get(key, payload=payload, attachment=attachment,
+                                              timeout=3.0))
+
+    def send(self, goal_id, x, y, frame="map"):
+        pose = self.pose(x, y)
+        pose.header.frame_id = frame
+        goal = self.ts.types[ACTION + "_Goal"](pose=pose, behavior_tree="")
         return self.call("send_goal", ACTION + "_SendGoal", ACTION + "_SendGoal_Request",
                          {"goal_id": goal_id, "goal": goal})
 
@@ -149,7 +159,32 @@ def point(text):
     return float(x), float(y)
 
 
+def bad_requests(client, seen):
+    """Requests the server must drop (no answer) or reject, and go on."""
+    service = ACTION + "_SendGoal"
+    key = client.key("send_goal", service)
+    goal = client.ts.types[ACTION + "_Goal"](pose=client.pose(1.0, 1.0), behavior_tree="")
+    good = bytes(client.ts.serialize_cdr(
+        client.ts.types[service + "_Request"](goal_id=client.uuid(), goal=goal),
+        service + "_Request"))
+    wrong_hash = key[:-64] + "0" * 64
+    for what, k, payload, with_attachment in [
+            ("no attachment", key, good, False),
+            ("not CDR", key, b"\x00\x01\x00\x00garbage", True),
+            ("a wrong type hash", wrong_hash, good, True)]:
+        got = client.answers(k, payload, client.attachment()[1] if with_attachment else None)
+        seen.append({"bad": what, "answers": got})
+        if got:
+            client.problems.append(f"a request with {what} got {got} answers")
+    for what, x, frame in [("NaN", float("nan"), "map"), ("frame odom", 1.0, "odom")]:
+        answer = client.send(client.uuid(), x, 1.0, frame)
+        seen.append({"bad": what, "accepted": answer and bool(answer.accepted)})
+        if answer is None or answer.accepted:
+            client.problems.append(f"a goal with {what}: {answer}")
+
+
 def run(client, args, seen):
+    bad_requests(client, seen)
     inbox, _sub = client.feedback_inbox()
     for i, (x, y) in enumerate(point(p) for p in args.goals.split(";")):
         goal = client.uuid()

@@ -16,10 +16,11 @@ with the fleet). It is a TurtleBot-like unicycle that
   rmw_zenoh's `Entity::make` does.
 
     python ros2_robot.py --connect ENDPOINT --summary OUT.json [--ns /robot1] [--domain 0]
-        [--stamped] [--duration 90]
+        [--stamped] [--duration 90] [--until-file PATH]
 
 It stops once commands have come and none came for 3 s (the fleet is done), or after
---duration; then writes what it saw to OUT.json.
+--duration; with --until-file, once that file exists (a robot that waits for goals between
+commands); then writes what it saw to OUT.json.
 """
 
 import argparse
@@ -129,6 +130,7 @@ def main():
     ap.add_argument("--domain", type=int, default=0)
     ap.add_argument("--stamped", action="store_true")
     ap.add_argument("--duration", type=float, default=90.0)
+    ap.add_argument("--until-file")
     args = ap.parse_args()
     ns, d = args.ns, args.domain
     cmd_type = "geometry_msgs/msg/TwistStamped" if args.stamped else "geometry_msgs/msg/Twist"
@@ -220,7 +222,10 @@ def main():
             time.sleep(dt)
             with lock:
                 want = twist if time.monotonic() - last_cmd[0] <= 0.5 else [0.0, 0.0]
-                done = seen["commands"] > 0 and time.monotonic() - last_cmd[0] > 3.0
+                if args.until_file:
+                    done = os.path.exists(args.until_file)
+                else:
+                    done = seen["commands"] > 0 and time.monotonic() - last_cmd[0] > 3.0
             if done:
                 break
             v += max(-decel * dt, min(accel * dt, want[0] - v))

@@ -140,3 +140,60 @@ pub fn assert_nothing_left(out: &Path) {
         );
     }
 }
+
+/// A client of the fleet in namespace `ns` on this host, through its launcher's socket
+/// ([`socket_endpoint`]), retried until the launcher listens (within `deadline`).
+///
+/// # Panics
+/// When the socket does not take a client within `deadline`.
+pub async fn client_bus(ns: &str, deadline: Duration) -> transport::Bus {
+    let mut config = transport::TransportConfig::new(ns);
+    config.connect = vec![socket_endpoint(ns)];
+    config.mode = Some(transport::ZenohMode::Client);
+    config.shm = false;
+    let until = Instant::now() + deadline;
+    loop {
+        match transport::Bus::open(config.clone(), proto::keys::Role::Client).await {
+            Ok(bus) => return bus,
+            Err(e) => assert!(Instant::now() < until, "the fleet's socket: {e}"),
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// Waits until the launcher listens on its unix socket `socket` (a socket endpoint without
+/// its `unixsock-stream/` prefix), for the processes that connect to it.
+///
+/// # Panics
+/// When it does not within [`DEADLINE`].
+pub fn wait_for_socket(socket: &Path) {
+    let until = Instant::now() + DEADLINE;
+    while !socket.exists() {
+        assert!(Instant::now() < until, "the launcher never listened");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The URL the live view of `child` (a `fleet run --foxglove 127.0.0.1:0` with its stderr
+/// piped) bound, from its log; the rest of its log goes on to the test's, prefixed `fleet: `.
+///
+/// # Panics
+/// When the log names no URL within [`DEADLINE`].
+pub fn live_view_url(child: &mut Child) -> String {
+    use std::io::{BufRead, BufReader};
+    let stderr = child.0.stderr.take().expect("stderr piped");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            eprintln!("fleet: {line}");
+            if let Some(i) = line.find("ws://") {
+                let url: String = line[i..]
+                    .chars()
+                    .take_while(|c| !c.is_whitespace())
+                    .collect();
+                let _ = tx.send(url);
+            }
+        }
+    });
+    rx.recv_timeout(DEADLINE).expect("the live view's address")
+}

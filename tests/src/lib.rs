@@ -16,6 +16,21 @@ pub fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("."))
 }
 
+/// The Python of the interoperability tests: `FLEET_PYTHON` (a path relative to the
+/// workspace root, or absolute; `.ci/run` makes a venv with what they need), else `python3`.
+pub fn python() -> PathBuf {
+    match std::env::var_os("FLEET_PYTHON").map(PathBuf::from) {
+        Some(p) if p.components().count() > 1 => workspace_root().join(p),
+        Some(p) => p,
+        None => "python3".into(),
+    }
+}
+
+/// The path of the Python script `name` of `tests/python`.
+pub fn python_script(name: &str) -> PathBuf {
+    workspace_root().join("tests/python").join(name)
+}
+
 /// The path of workspace binary `name`, built with the profile the tests run under.
 ///
 /// `cargo test --workspace` builds every binary of the workspace before any test runs (each

@@ -3,16 +3,14 @@
 //! `foxglove.sdk.v1`: the server's `advertise`, the client's `subscribe`, binary message data)
 //! receives `foxglove.SceneUpdate`s of the map and of the robot, and the run then completes.
 
-use std::io::{BufRead, BufReader};
 use std::process::Stdio;
-use std::sync::mpsc;
 use std::time::Duration;
 
 use foxglove::Decode;
 use foxglove::messages::SceneUpdate;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};
-use tests::launcher::{fleet, report, wait};
+use tests::launcher::{fleet, live_view_url, report, wait};
 use tests::{Child, TempDir, unique_namespace};
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
@@ -34,21 +32,7 @@ async fn a_websocket_client_receives_the_live_scene() {
     cmd.stdout(Stdio::null()).stderr(Stdio::piped());
     let mut child = Child(cmd.spawn().expect("fleet starts"));
     // The launcher logs the address it bound (port 0: a free one); its log goes on to ours.
-    let stderr = child.0.stderr.take().expect("stderr");
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            eprintln!("fleet: {line}");
-            if let Some(i) = line.find("ws://") {
-                let url: String = line[i..]
-                    .chars()
-                    .take_while(|c| !c.is_whitespace())
-                    .collect();
-                let _ = tx.send(url);
-            }
-        }
-    });
-    let url = rx.recv_timeout(DEADLINE).expect("the live view's address");
+    let url = live_view_url(&mut child);
     let mut request = url.as_str().into_client_request().expect("a request");
     request.headers_mut().insert(
         "Sec-WebSocket-Protocol",

@@ -18,7 +18,7 @@ use proto::mission::{
 use proto::msg::ErrorCode;
 use tests::launcher::{DEADLINE, child_pids, report, start, wait};
 use tests::{Child, TempDir, unique_namespace};
-use transport::{Bus, CallError, Incoming, TransportConfig, ZenohMode};
+use transport::{Bus, CallError, Incoming};
 
 /// Far more than any step takes on 2 cores.
 const STEP: Duration = Duration::from_secs(240);
@@ -41,18 +41,7 @@ fn scenario(dir: &TempDir) -> PathBuf {
 
 /// A client of the fleet in namespace `ns` on this host, through its launcher's socket.
 async fn client(ns: &str) -> Bus {
-    let mut config = TransportConfig::new(ns);
-    config.connect = vec![tests::launcher::socket_endpoint(ns)];
-    config.mode = Some(ZenohMode::Client);
-    config.shm = false;
-    let until = Instant::now() + STEP;
-    loop {
-        match Bus::open(config.clone(), Role::Client).await {
-            Ok(bus) => return bus,
-            Err(e) => assert!(Instant::now() < until, "the fleet's socket: {e}"),
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    tests::launcher::client_bus(ns, STEP).await
 }
 
 /// Waits for the agents of both robots and the dispatcher.
@@ -424,13 +413,11 @@ fn a_python_client_sends_goals_and_tasks_in_json() {
     let file = scenario(&dir);
     let out = dir.0.join("run");
     let fleet = start(file.to_str().expect("utf-8"), &out, &ns, &["--serve"]);
-    let python =
-        std::env::var_os("FLEET_PYTHON").map_or_else(|| PathBuf::from("python3"), PathBuf::from);
     let endpoint = tests::launcher::socket_endpoint(&ns);
     let summary = dir.0.join("client.json");
-    let mut client = Command::new(python);
+    let mut client = Command::new(tests::python());
     client
-        .arg(tests::workspace_root().join("tests/python/missions_client.py"))
+        .arg(tests::python_script("missions_client.py"))
         .args(["--connect", &endpoint, "--namespace", &ns, "--summary"])
         .arg(&summary);
     let mut client = Child::spawn(client);

@@ -6,7 +6,7 @@
 //! `eclipse-zenoh==1.10.2` and `rosbags`) and runs these with `--ignored`, naming it in
 //! `FLEET_PYTHON`. A plain `cargo test` lists them as ignored.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use proto::msg::{Odometry, RobotState, Track, VelocityCommand};
@@ -14,23 +14,10 @@ use proto::ros2::{self, RosType, convert, msgs};
 use proto::settings::Ros2Frame;
 use serde_json::{Value, json};
 use tests::launcher::{DEADLINE, assert_nothing_left, num, report, start, wait};
-use tests::{Child, TempDir, unique_namespace, workspace_root};
+use tests::{Child, TempDir, python, python_script, unique_namespace, workspace_root};
 
 const NEEDS_PYTHON: &str =
     "needs FLEET_PYTHON with eclipse-zenoh and rosbags; .ci/run installs them";
-
-/// `FLEET_PYTHON` (a path relative to the workspace root, or absolute), else `python3`.
-fn python() -> PathBuf {
-    match std::env::var_os("FLEET_PYTHON").map(PathBuf::from) {
-        Some(p) if p.components().count() > 1 => workspace_root().join(p),
-        Some(p) => p,
-        None => "python3".into(),
-    }
-}
-
-fn script(name: &str) -> PathBuf {
-    workspace_root().join("tests/python").join(name)
-}
 
 fn sample<T: RosType>(m: &T) -> Value {
     json!({
@@ -46,7 +33,7 @@ fn sample<T: RosType>(m: &T) -> Value {
 fn the_action_s_service_and_message_hashes_are_those_rosbags_computes() {
     // The script first reproduces the published hashes of CancelGoal and Fibonacci's services.
     let out = Command::new(python())
-        .arg(script("type_hashes.py"))
+        .arg(python_script("type_hashes.py"))
         .arg("--check")
         .output()
         .expect(NEEDS_PYTHON);
@@ -144,7 +131,7 @@ fn type_hashes_and_cdr_bytes_are_those_of_rosbags() {
     let file = dir.0.join("samples.json");
     std::fs::write(&file, serde_json::to_string(&samples).expect("json")).expect("write");
     let out = Command::new(python())
-        .arg(script("ros2_check.py"))
+        .arg(python_script("ros2_check.py"))
         .arg(&file)
         .output()
         .expect(NEEDS_PYTHON);
@@ -225,7 +212,7 @@ fn a_ros2_robot_speaking_only_rmw_zenoh_is_driven_to_its_goal() {
         let summary = dir.0.join("robot.json");
         let mut robot = Command::new(python());
         robot
-            .arg(script("ros2_robot.py"))
+            .arg(python_script("ros2_robot.py"))
             .args(["--connect", &endpoint, "--ns", "/robot1", "--summary"])
             .arg(&summary);
         if stamped {
@@ -300,14 +287,7 @@ fn the_pages_try_it_drives_the_shipped_ros2_scenario() {
         &["--no-sim", "--listen", &endpoint],
     );
     // The others connect once the launcher listens.
-    let until = std::time::Instant::now() + DEADLINE;
-    while !socket.exists() {
-        assert!(
-            std::time::Instant::now() < until,
-            "the launcher never listened"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    tests::launcher::wait_for_socket(&socket);
     let mut source = Command::new(tests::example("obstacle-tracker", "circle_obstacle"));
     source
         .args(["--namespace", &ns, "--connect", &endpoint])
@@ -316,7 +296,7 @@ fn the_pages_try_it_drives_the_shipped_ros2_scenario() {
     let summary = dir.0.join("robot.json");
     let mut robot = Command::new(python());
     robot
-        .arg(script("ros2_robot.py"))
+        .arg(python_script("ros2_robot.py"))
         .args(["--connect", &endpoint, "--summary"])
         .arg(&summary);
     let mut robot = Child::spawn(robot);
@@ -470,6 +450,25 @@ fn on_a_simulated_clock_ros2_tools_get_clock_and_markers() {
     assert_nothing_left(&out);
 }
 
+/// The world of the action clients: 40 × 40, a wall at x = 20 from y = 0 to 30, one robot
+/// `r1` at (10, 10) without a goal, `[ros2]`; `clock` and `robot` add to the clock and the
+/// robot.
+fn nav2_scenario(dir: &TempDir, clock: &str, robot: &str) -> PathBuf {
+    let scenario = dir.0.join("nav2.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "[world]\nbounds = [0.0, 0.0, 40.0, 40.0]\n\
+             [[obstacles]]\nshape = \"polygon\"\npoints = [[19.5, 0.0], [20.5, 0.0], [20.5, 30.0], [19.5, 30.0]]\n\
+             {clock}[run]\nuntil = \"stopped\"\n\
+             [ros2]\n\
+             [[robots]]\nid = \"r1\"\nstart = [10.0, 10.0]\nspeed = 2.0\nradius = 0.5\n{robot}"
+        ),
+    )
+    .expect("scenario written");
+    scenario
+}
+
 /// Nav2's `navigate_to_pose` on a simulated robot, driven by a Python action client that
 /// knows only ROS 2's conventions (`tests/python/nav2_client.py`): three goals in turn, a
 /// cancel, a goal in a wall.
@@ -478,34 +477,117 @@ fn on_a_simulated_clock_ros2_tools_get_clock_and_markers() {
 fn a_nav2_action_client_sends_a_simulated_robot_its_goals() {
     let dir = TempDir::new("nav2-action");
     let ns = unique_namespace("nav2action");
-    let scenario = dir.0.join("nav2.toml");
-    std::fs::write(
-        &scenario,
-        "[world]\nbounds = [0.0, 0.0, 40.0, 40.0]\n\
-         [[obstacles]]\nshape = \"polygon\"\npoints = [[19.5, 0.0], [20.5, 0.0], [20.5, 30.0], [19.5, 30.0]]\n\
-         [run]\nuntil = \"stopped\"\n\
-         [ros2]\n\
-         [[robots]]\nid = \"r1\"\nstart = [10.0, 10.0]\nspeed = 2.0\nradius = 0.5\n",
-    )
-    .expect("scenario written");
+    let scenario = nav2_scenario(&dir, "", "");
     let out = dir.0.join("run");
     let mut fleet = start(scenario.to_str().expect("utf-8"), &out, &ns, &["--serve"]);
     let summary = dir.0.join("client.json");
     let mut client = Command::new(python());
     client
-        .arg(script("nav2_client.py"))
+        .arg(python_script("nav2_client.py"))
         .args(["--connect", &tests::launcher::socket_endpoint(&ns)])
         .args(["--namespace", "/r1", "--goals", "14,10;10,16;6,8"])
         .args(["--cancel", "35,35", "--wall", "20,10", "--summary"])
         .arg(&summary);
     let mut client = Child::spawn(client);
     let status = wait(&mut client, DEADLINE);
-    let seen = std::fs::read_to_string(&summary).unwrap_or_default();
+    check_action_client(status, &summary);
+    let status = fleet
+        .interrupt(std::time::Duration::from_secs(60))
+        .expect("the fleet stops on Ctrl-C");
+    let r = report(&out);
+    assert!(status.success(), "{r:#}");
+    assert_eq!(r["contacts"].as_array().map(Vec::len), Some(0), "{r:#}");
+}
+
+/// The same action client against the ROS 2 stand-in robot (`tests/python/ros2_robot.py`):
+/// the fleet drives it over `cmd_vel` and `odom` while its agent serves its
+/// `navigate_to_pose`; the stand-in reads the graph and parses the action's tokens as
+/// rmw_zenoh's `Entity::make` does.
+#[test]
+#[ignore = "needs FLEET_PYTHON with eclipse-zenoh and rosbags; .ci/run installs them"]
+fn a_nav2_action_client_sends_a_ros2_stand_in_robot_its_goals() {
+    let dir = TempDir::new("nav2-standin");
+    let ns = unique_namespace("nav2standin");
+    let scenario = nav2_scenario(
+        &dir,
+        "[clock]\nmode = \"realtime\"\nstep = 0.1\n",
+        "max_yaw_rate = 3.0\nbase = \"ros2\"\nros2_namespace = \"/robot1\"\n",
+    );
+    let out = dir.0.join("run");
+    let endpoint = tests::launcher::socket_endpoint(&ns);
+    let mut fleet = start(
+        scenario.to_str().expect("utf-8"),
+        &out,
+        &ns,
+        &["--serve", "--no-sim"],
+    );
+    // The stand-in connects once the launcher listens.
+    tests::launcher::wait_for_socket(Path::new(endpoint.trim_start_matches("unixsock-stream/")));
+    // Without a live source of tracks the robot would hold (stale input): a mover far away.
+    let mut source = Command::new(tests::example("obstacle-tracker", "circle_obstacle"));
+    source
+        .args(["--namespace", &ns, "--connect", &endpoint])
+        .args(["--center", "35,35", "--radius", "2", "--source", "lidar"]);
+    let _source = Child::spawn(source);
+    let (robot_summary, done) = (dir.0.join("robot.json"), dir.0.join("done"));
+    let mut robot = Command::new(python());
+    robot
+        .arg(python_script("ros2_robot.py"))
+        .args([
+            "--connect",
+            &endpoint,
+            "--ns",
+            "/robot1",
+            "--duration",
+            "400",
+        ])
+        .arg("--until-file")
+        .arg(&done)
+        .arg("--summary")
+        .arg(&robot_summary);
+    let mut robot = Child::spawn(robot);
+    let summary = dir.0.join("client.json");
+    let mut client = Command::new(python());
+    client
+        .arg(python_script("nav2_client.py"))
+        .args(["--connect", &endpoint, "--namespace", "/robot1"])
+        .args([
+            "--goals",
+            "14,10;10,16;6,8",
+            "--cancel",
+            "35,35",
+            "--wall",
+            "20,10",
+        ])
+        .arg("--summary")
+        .arg(&summary);
+    let mut client = Child::spawn(client);
+    let status = wait(&mut client, DEADLINE);
+    std::fs::write(&done, "").expect("done file");
+    check_action_client(status, &summary);
+    assert!(wait(&mut robot, DEADLINE).success(), "the stand-in failed");
+    let robot: Value =
+        serde_json::from_str(&std::fs::read_to_string(&robot_summary).expect("summary"))
+            .expect("json");
+    assert!(num(&robot["commands"]) > 20.0, "{robot}");
+    assert_eq!(robot["token_errors"], json!([]), "{robot}");
+    check_action_tokens(&robot["tokens"]);
+    let status = fleet
+        .interrupt(std::time::Duration::from_secs(60))
+        .expect("the fleet stops on Ctrl-C");
+    let r = report(&out);
+    assert!(status.success(), "{r:#}");
+    assert_eq!(r["contacts"].as_array().map(Vec::len), Some(0), "{r:#}");
+}
+
+/// What `nav2_client.py` saw (its summary): no problem, three goals reached, a fourth
+/// cancelled, one in the wall refused with Nav2's code.
+fn check_action_client(status: std::process::ExitStatus, summary: &Path) {
+    let seen = std::fs::read_to_string(summary).unwrap_or_default();
     assert!(status.success(), "the action client failed: {seen}");
     let seen: Value = serde_json::from_str(&seen).expect("json");
     eprintln!("the action client saw: {seen:#}");
     assert_eq!(seen["problems"], json!([]), "{seen:#}");
-    // Three goals reached, a fourth cancelled, one in the wall refused with a code.
     let what = seen["seen"].as_array().expect("seen");
     let succeeded = what.iter().filter(|s| s["status"] == "SUCCEEDED").count();
     assert_eq!(succeeded, 3, "{seen:#}");
@@ -515,10 +597,28 @@ fn a_nav2_action_client_sends_a_simulated_robot_its_goals() {
             .any(|s| s["wall"].is_array() && s["error_code"] == 1001),
         "{seen:#}"
     );
-    let status = fleet
-        .interrupt(std::time::Duration::from_secs(60))
-        .expect("the fleet stops on Ctrl-C");
-    let r = report(&out);
-    assert!(status.success(), "{r:#}");
-    assert_eq!(r["contacts"].as_array().map(Vec::len), Some(0), "{r:#}");
+}
+
+/// The action's tokens as the stand-in parsed them (rmw_zenoh's `Entity::make`): the node
+/// `fleet_navigator` in `/robot1` with its three service servers, feedback and status
+/// publishers and its `goal_pose` subscription.
+fn check_action_tokens(tokens: &Value) {
+    let tokens = tokens.as_array().expect("tokens");
+    let has = |kind: &str, topic: &str| {
+        tokens.iter().any(|t| {
+            t["kind"] == kind
+                && t["namespace"] == "/robot1"
+                && t["node"] == "fleet_navigator"
+                && t["topic"] == topic
+        })
+    };
+    for service in ["send_goal", "cancel_goal", "get_result"] {
+        let topic = format!("/robot1/navigate_to_pose/_action/{service}");
+        assert!(has("SS", &topic), "{topic}: {tokens:?}");
+    }
+    for topic in ["feedback", "status"] {
+        let topic = format!("/robot1/navigate_to_pose/_action/{topic}");
+        assert!(has("MP", &topic), "{topic}: {tokens:?}");
+    }
+    assert!(has("MS", "/robot1/goal_pose"), "{tokens:?}");
 }

@@ -46,6 +46,7 @@ pub(crate) fn record(args: RecordArgs) -> Result<ExitCode> {
         foxglove: args.foxglove,
         keys: args.keys,
         scenario,
+        poses: None,
     };
     let runtime = cli::runtime_for(config.uses_tls())?;
     let stats = runtime.block_on(async {

@@ -6,8 +6,10 @@
 //!   graceful stop.
 //! - [`restart`]: what a restarted child resumes from.
 //! - [`clock`]: the fleet clock of a live run.
+//! - [`goal_pose`]: goal poses from RViz and Foxglove, sent as tasks and goals.
 
 pub mod clock;
+pub mod goal_pose;
 pub mod restart;
 pub mod run;
 pub mod spec;

@@ -38,6 +38,7 @@ use transport::{Bus, FanIn, Incoming, TransportConfig, ZenohMode};
 
 use crate::FleetError;
 use crate::launch::clock::LiveClock;
+use crate::launch::goal_pose::Intake;
 use crate::launch::restart::Latest;
 use crate::launch::spec::{BINARIES, ChildSpec, common_args};
 use crate::launch::supervisor::{Supervisor, Verdict};
@@ -691,12 +692,14 @@ async fn start_tap(
     prepared: &Prepared,
     options: &LaunchConfig,
     shutdown: &CancellationToken,
+    intake: &Intake,
 ) -> Result<Option<TapTask>, FleetError> {
     let tap_options = TapOptions {
         record: options.record.then(|| prepared.dir.join("run.mcap")),
         foxglove: options.foxglove,
         keys: None,
         scenario: Some(prepared.scenario.clone()),
+        poses: Some(intake.sender()),
     };
     if !tap_options.any() {
         return Ok(None);
@@ -822,8 +825,9 @@ pub async fn run(
     let _parent_token = bus.announce(Role::Client, &parent).await?;
     let mut heard_on = listen(&bus, &prepared.scenario).await?;
     // The tap subscribes before any child starts: it has every message of the run.
-    let recording = start_tap(&bus, &prepared, &options, &shutdown).await?;
-    let ros2 = Ros2View::start(&bus, &prepared.scenario).await?;
+    let intake = Intake::start(bus.clone(), &prepared.scenario);
+    let recording = start_tap(&bus, &prepared, &options, &shutdown, &intake).await?;
+    let ros2 = Ros2View::start(&bus, &prepared.scenario, intake.sender()).await?;
     let mut children = supervisor(&prepared, &options, parent)?;
     // While these are up, the lockstep clock waits for a robot whose agent died: the agent is
     // restarted and goes on from its last state.
@@ -881,6 +885,7 @@ pub async fn run(
         view.stop().await;
     }
     let recorded = stop_tap(recording, &mut problems).await;
+    intake.stop().await;
     let mut report = sinks.record.report(
         &options.scenario.display().to_string(),
         &prepared.namespace,

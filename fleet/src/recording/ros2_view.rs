@@ -7,23 +7,32 @@
 //!   scaled), so that ROS nodes with `use_sim_time` follow the fleet; a real-time fleet runs
 //!   on UNIX time, as ROS does.
 //!
-//! The ROS 2 robots' own topics (`cmd_vel`, `odom`, `plan`) are their agents'
-//! ([`robot_agent::ros2_base`]).
+//! and subscribes to `/goal_pose` (`geometry_msgs/msg/PoseStamped`, what RViz's "2D Goal
+//! Pose" publishes by default): each pose there becomes a task for the fleet
+//! ([`crate::launch::goal_pose`]). A sample that is not one (another type or hash, no
+//! attachment, not CDR) is dropped, counted and logged once.
+//!
+//! The robots' own topics (`cmd_vel`, `odom`, `plan`, `goal_pose`) and actions are their
+//! agents' ([`robot_agent::ros2_base`], [`robot_agent::navigate_server`]).
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Duration;
 
 use proto::msg::{Clock, RobotState, TrackBatch};
-use proto::ros2::{Entity, EntityKind, Node, Qos, RosType, convert, msgs};
+use proto::ros2::{Entity, EntityKind, Node, Qos, RosType, TypeInfo, convert, graph, msgs};
 use proto::scenario::Scenario;
 use proto::settings::ClockMode;
+use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 use tokio_util::sync::CancellationToken;
-use tracing::warn;
-use transport::{Bus, Incoming, LivelinessToken, Ros2Publisher, TransportError};
+use tracing::{debug, warn};
+use transport::{
+    Bus, Incoming, LivelinessToken, Ros2Inbox, Ros2Publisher, Ros2Sample, TransportError,
+};
 
 use crate::FleetError;
+use crate::launch::goal_pose::{FLEET_TOPIC, GoalPose};
 
 /// The robots' markers go out at most this often.
 const ROBOTS_EVERY: Duration = Duration::from_millis(100);
@@ -42,16 +51,36 @@ impl Ros2View {
     pub async fn start(
         bus: &Arc<Bus>,
         scenario: &Scenario,
+        poses: mpsc::Sender<GoalPose>,
     ) -> Result<Option<Ros2View>, FleetError> {
         let Some(settings) = &scenario.ros2 else {
             return Ok(None);
         };
         let publishers = Publishers::open(bus, settings.domain, scenario.clock.mode).await?;
         let keys = bus.keys();
+        let goal_pose = entity(
+            &publishers.node,
+            4,
+            EntityKind::Subscription,
+            FLEET_TOPIC,
+            msgs::PoseStamped::INFO,
+            Qos::DEFAULT,
+        );
+        let (goal_poses, token) = bus
+            .ros2_subscribe(
+                &goal_pose,
+                &graph::topic_any_type(settings.domain, FLEET_TOPIC),
+                64,
+            )
+            .await?;
         let inputs = Inputs {
             states: bus.subscribe(&keys.all_robot_states(), 1024).await?,
             tracks: bus.subscribe(&keys.tracks(), 64).await?,
             clock: bus.subscribe(&keys.clock(), 64).await?,
+            goal_poses,
+            poses,
+            domain: settings.domain,
+            _token: token,
         };
         let stop = CancellationToken::new();
         let task = tokio::spawn(publishers.run(inputs, stop.clone()));
@@ -69,9 +98,26 @@ struct Inputs {
     states: transport::Inbox<RobotState>,
     tracks: transport::Inbox<TrackBatch>,
     clock: transport::Inbox<Clock>,
+    goal_poses: Ros2Inbox,
+    poses: mpsc::Sender<GoalPose>,
+    domain: u32,
+    _token: LivelinessToken,
+}
+
+impl Inputs {
+    /// Hands a `/goal_pose` sample on as a pose, or says why it is dropped.
+    fn goal_pose(&self, sample: &Ros2Sample) -> Result<(), String> {
+        let pose: msgs::PoseStamped = sample
+            .message(self.domain, FLEET_TOPIC)
+            .map_err(|e| e.to_string())?;
+        self.poses
+            .try_send((FLEET_TOPIC.to_owned(), pose))
+            .map_err(|e| format!("not sent: {e}"))
+    }
 }
 
 struct Publishers {
+    node: Node,
     robots: Ros2Publisher<msgs::MarkerArray>,
     tracks: Ros2Publisher<msgs::MarkerArray>,
     clock: Option<Ros2Publisher<msgs::Clock>>,
@@ -87,14 +133,8 @@ impl Publishers {
             namespace: "/".into(),
             name: "fleet".into(),
         };
-        let entity = |id, topic: &str, info, qos| Entity {
-            node: node.clone(),
-            id,
-            kind: EntityKind::Publisher,
-            topic: topic.into(),
-            info,
-            qos,
-        };
+        let entity =
+            |id, topic: &str, info, qos| entity(&node, id, EntityKind::Publisher, topic, info, qos);
         let markers = msgs::MarkerArray::INFO;
         let clock = match mode {
             ClockMode::Realtime => None,
@@ -112,6 +152,7 @@ impl Publishers {
                 .await?,
             clock,
             _node: bus.ros2_node(&node).await?,
+            node,
         })
     }
 
@@ -119,6 +160,7 @@ impl Publishers {
         let mut states: BTreeMap<String, RobotState> = BTreeMap::new();
         let mut changed = false;
         let mut every = tokio::time::interval(ROBOTS_EVERY);
+        let mut dropped = 0_u64;
         loop {
             let result = tokio::select! {
                 _ = stop.cancelled() => break,
@@ -129,6 +171,17 @@ impl Publishers {
                 }
                 Some(Incoming::Message { message, .. }) = inputs.tracks.recv() => {
                     self.tracks.put(&convert::track_markers(&message.tracks, message.stamp)).await
+                }
+                Some(sample) = inputs.goal_poses.recv() => {
+                    if let Err(why) = inputs.goal_pose(&sample) {
+                        dropped += 1;
+                        if dropped == 1 {
+                            warn!(key = %sample.key, why, "/goal_pose sample dropped (further ones at debug level)");
+                        } else {
+                            debug!(key = %sample.key, why, "/goal_pose sample dropped");
+                        }
+                    }
+                    Ok(())
                 }
                 Some(Incoming::Message { message, .. }) = inputs.clock.recv() => match &self.clock {
                     Some(c) => c.put(&convert::clock_of(message.stamp)).await,
@@ -145,5 +198,17 @@ impl Publishers {
                 warn!(error = %e, "ROS 2 view");
             }
         }
+    }
+}
+
+/// An entity of the launcher's node.
+fn entity(node: &Node, id: u32, kind: EntityKind, topic: &str, info: TypeInfo, qos: Qos) -> Entity {
+    Entity {
+        node: node.clone(),
+        id,
+        kind,
+        topic: topic.into(),
+        info,
+        qos,
     }
 }

@@ -33,6 +33,8 @@ pub struct TapOptions {
     pub keys: Option<String>,
     /// The fleet's scenario, for the map, the movers' shapes and the robots' footprints.
     pub scenario: Option<Scenario>,
+    /// Where the live view's clients' goal poses go (none: clients cannot publish).
+    pub poses: Option<tokio::sync::mpsc::Sender<crate::launch::goal_pose::GoalPose>>,
 }
 
 impl TapOptions {
@@ -72,7 +74,9 @@ impl Tap {
             None => None,
         };
         let live = match options.foxglove {
-            Some(addr) => Some(LiveView::start(addr, &format!("fleet {namespace}")).await?),
+            Some(addr) => Some(
+                LiveView::start(addr, &format!("fleet {namespace}"), options.poses.clone()).await?,
+            ),
             None => None,
         };
         Ok(Tap {

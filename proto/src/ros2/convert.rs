@@ -1,6 +1,6 @@
 //! Fleet messages as ROS 2 messages and back: a robot's odometry (in its `map` or `odom`
 //! frame), its velocity command, its global path, the robots and tracks as RViz markers, the
-//! fleet clock.
+//! fleet clock; and a goal pose (RViz's "2D Goal Pose", Nav2's action goal) as a place.
 //!
 //! Times: a stamp is the fleet time; on a real-time clock that is UNIX time, which is what a
 //! ROS 2 node stamps with (`use_sim_time` false); on a simulated clock the fleet publishes
@@ -214,6 +214,30 @@ pub fn clock_of(stamp: f64) -> msgs::Clock {
     msgs::Clock {
         clock: msgs::Time::from_seconds(stamp),
     }
+}
+
+/// Where a goal pose (`geometry_msgs/msg/PoseStamped`) sends a robot, and its heading there:
+/// the pose must be in frame `map` (an empty frame is taken as `map`, as RViz's fixed frame
+/// usually is) and finite.
+///
+/// # Errors
+/// A text naming the field: a frame other than `map`, or a position or orientation that is
+/// not finite.
+pub fn goal_of_pose(pose: &msgs::PoseStamped) -> Result<(crate::Point, f64), String> {
+    let frame = pose.header.frame_id.trim_start_matches('/');
+    if !(frame.is_empty() || frame == MAP_FRAME) {
+        return Err(format!(
+            "pose.header.frame_id: `{frame}`, the fleet's frame is `{MAP_FRAME}`"
+        ));
+    }
+    let (p, q) = (pose.pose.position, pose.pose.orientation);
+    if ![p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
+        return Err("pose.pose.position: not finite".into());
+    }
+    if ![q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite()) {
+        return Err("pose.pose.orientation: not finite".into());
+    }
+    Ok(([p.x, p.y], q.yaw()))
 }
 
 fn header(stamp: f64, frame: &str) -> msgs::Header {

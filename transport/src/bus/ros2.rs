@@ -8,6 +8,7 @@
 use std::sync::atomic::{AtomicI64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
+use proto::codec::CodecError;
 use proto::ros2::{self, Attachment, Entity, Node, RosType};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::qos::CongestionControl;
@@ -57,6 +58,26 @@ pub struct Ros2Sample {
     pub payload: Vec<u8>,
     /// Its attachment's bytes; `None` without one.
     pub attachment: Option<Vec<u8>>,
+}
+
+impl Ros2Sample {
+    /// The message, once the sample proves to be one of `topic` in ROS domain `domain`: its
+    /// key names `T`'s type and hash, it carries a readable rmw_zenoh attachment (rmw_zenoh
+    /// sends one with every sample) and its payload is `T`'s CDR.
+    ///
+    /// # Errors
+    /// Which of those it is not.
+    pub fn message<T: RosType>(&self, domain: u32, topic: &str) -> Result<T, CodecError> {
+        ros2::graph::check_type(&self.key, domain, topic, &T::INFO)?;
+        let Some(attachment) = &self.attachment else {
+            return Err(CodecError::Malformed {
+                message: "rmw_zenoh attachment",
+                reason: "missing (rmw_zenoh sends one with every sample)".into(),
+            });
+        };
+        Attachment::from_bytes(attachment)?;
+        ros2::decode(&self.payload)
+    }
 }
 
 /// The samples of a ROS 2 subscription, in a bounded queue.
