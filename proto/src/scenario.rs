@@ -17,8 +17,8 @@ use serde::{Deserialize, Serialize};
 use crate::moving::MovingObstacle;
 use crate::security::Security;
 use crate::settings::{
-    Base, ClockMode, ClockSettings, MorphinSettings, PlannerSettings, Ros2Cmd, Ros2Frame,
-    Ros2Settings, RunSettings, Sensors,
+    Base, ClockMode, ClockSettings, MorphinSettings, PlannerSettings, Realism, RealismValues,
+    Ros2Cmd, Ros2Frame, Ros2Settings, RunSettings, Sensors,
 };
 use crate::validate::{self, Invalid};
 
@@ -99,6 +99,10 @@ pub struct Scenario {
     /// anything.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub security: Option<Security>,
+    /// The world's imperfections in the simulator; absent: commands act at once and exactly,
+    /// and the pose reported is the true one (or `[sensors] odom_noise` on it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realism: Option<Realism>,
     /// The `[map]` as read: its blocked cells and the rectangles that cover them.
     #[serde(skip)]
     pub loaded: LoadedMap,
@@ -326,6 +330,21 @@ fn default_speed() -> f64 {
 }
 
 impl Scenario {
+    /// The `[realism]` values (all 0 without one). Its preset's lengths are scaled by the
+    /// scenario's units per metre: 1 on a `[map]` (maps are in metres), else the largest robot
+    /// radius over 0.3 m (a typical robot's), unless `units_per_metre` says.
+    pub fn realism(&self) -> RealismValues {
+        let Some(r) = &self.realism else {
+            return RealismValues::default();
+        };
+        let units = if self.map.is_some() {
+            1.0
+        } else {
+            self.robots.iter().map(|r| r.radius).fold(0.3, f64::max) / 0.3
+        };
+        r.values(units)
+    }
+
     /// Reads and validates a scenario file.
     ///
     /// # Errors
@@ -472,6 +491,9 @@ impl Scenario {
         if let Some(r) = &self.ros2 {
             r.check().map_err(|e| e.within("ros2"))?;
         }
+        if let Some(r) = &self.realism {
+            r.check().map_err(|e| e.within("realism"))?;
+        }
         if let Some(s) = &self.security {
             let robots: Vec<&str> = self.robots.iter().map(|r| r.id.as_str()).collect();
             s.check(&robots).map_err(|e| e.within("security"))?;
@@ -607,6 +629,40 @@ algorithm = "isahs"
         Scenario::from_toml(text, "test.toml")
             .unwrap_err()
             .to_string()
+    }
+
+    #[test]
+    fn realism_is_off_unless_asked_and_its_preset_is_scaled_to_the_units() {
+        let s = Scenario::from_toml(BASE, "test.toml").expect("valid");
+        assert!(!s.realism().any());
+        // r1 has radius 0 here: the units are taken as metres (0.3 / 0.3).
+        let typical = Scenario::from_toml(
+            &format!("{BASE}[realism]\npreset = \"typical\"\nslip = 0.1\n"),
+            "test.toml",
+        )
+        .expect("valid");
+        let v = typical.realism();
+        assert_eq!((v.latency, v.motor_lag, v.slip), (0.1, 0.1, 0.1));
+        assert!((v.localisation_sigma - 0.03).abs() < 1e-12);
+        let big = BASE.replace("speed = 2.0", "speed = 2.0\nradius = 1.5");
+        let scaled = Scenario::from_toml(
+            &format!("{big}[realism]\npreset = \"typical\"\n"),
+            "test.toml",
+        )
+        .expect("valid");
+        assert!((scaled.realism().localisation_sigma - 0.15).abs() < 1e-12);
+        for (bad, field) in [
+            ("[realism]\nslip = 0.7\n", "realism.slip"),
+            ("[realism]\nlatency = -1.0\n", "realism.latency"),
+            ("[realism]\npreset = \"harsh\"\n", "harsh"),
+            (
+                "[realism]\nunits_per_metre = 0.0\n",
+                "realism.units_per_metre",
+            ),
+        ] {
+            let e = err(&format!("{BASE}{bad}"));
+            assert!(e.contains(field), "{field}: {e}");
+        }
     }
 
     #[test]

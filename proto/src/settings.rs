@@ -619,3 +619,169 @@ pub enum Ros2Cmd {
     /// `geometry_msgs/msg/TwistStamped` (Nav2's default since Jazzy).
     TwistStamped,
 }
+
+/// The world's imperfections in the simulator (`[realism]`): every field off (0) by default;
+/// `preset = "typical"` fills the ones not given. Lengths are in the scenario's units:
+/// `units_per_metre` turns the preset's metres into them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Realism {
+    /// A set of values for the fields not given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<RealismPreset>,
+    /// Seconds between a command's stamp and the moment the base starts to follow it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency: Option<f64>,
+    /// Time constant (s) of the motors' first-order lag behind the twist the base's limits
+    /// allow.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motor_lag: Option<f64>,
+    /// Mean fraction of the linear speed lost to the wheels' slip (it varies, between none and
+    /// twice the mean); the base's odometry does not see it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slip: Option<f64>,
+    /// Odometry error per unit driven (σ, a fraction), growing until a localisation fix.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drift_per_metre: Option<f64>,
+    /// Odometry heading error per radian turned (σ, a fraction).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drift_per_radian: Option<f64>,
+    /// Seconds between localisation fixes, which reset the odometry's drift (0: never).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fix_every: Option<f64>,
+    /// σ (units) of the localisation error on the reported pose: a random walk that wanders
+    /// about the true pose (pulled back with a 2 s time constant).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub localisation_sigma: Option<f64>,
+    /// Scenario units per metre, for the preset's lengths (default: 1 on a map, which is in
+    /// metres; else the largest robot radius over 0.3, a typical robot's radius in metres).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units_per_metre: Option<f64>,
+    /// Seed of the slip, the drift and the localisation error.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+}
+
+/// The presets of `[realism]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RealismPreset {
+    /// 0.1 s latency, 0.1 s motor lag, 5 % slip, odometry drift of 2 % per metre and per
+    /// radian fixed every second, 3 cm localisation σ.
+    Typical,
+}
+
+impl RealismPreset {
+    /// Its name in a scenario and on a command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RealismPreset::Typical => "typical",
+        }
+    }
+
+    /// The `[realism]` of a scenario with this preset applied: the preset of the scenario's
+    /// table replaced, its own values kept (a preset alone without one).
+    pub fn apply(self, realism: &mut Option<Realism>) {
+        realism.get_or_insert_with(Realism::typical).preset = Some(self);
+    }
+}
+
+impl std::str::FromStr for RealismPreset {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<RealismPreset, String> {
+        match s {
+            "typical" => Ok(RealismPreset::Typical),
+            _ => Err(format!("unknown realism preset `{s}` (typical)")),
+        }
+    }
+}
+
+/// The values of a `[realism]`, resolved: the preset filled in and scaled.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RealismValues {
+    /// Seconds.
+    pub latency: f64,
+    /// Seconds.
+    pub motor_lag: f64,
+    /// Mean fraction lost.
+    pub slip: f64,
+    /// σ per unit driven.
+    pub drift_per_metre: f64,
+    /// σ per radian turned.
+    pub drift_per_radian: f64,
+    /// Seconds (0: never).
+    pub fix_every: f64,
+    /// Units.
+    pub localisation_sigma: f64,
+}
+
+impl RealismValues {
+    /// Whether anything is imperfect.
+    pub fn any(&self) -> bool {
+        *self != RealismValues::default()
+    }
+}
+
+impl Realism {
+    /// The preset "typical" alone.
+    pub fn typical() -> Realism {
+        Realism {
+            preset: Some(RealismPreset::Typical),
+            seed: default_seed(),
+            ..Realism::default()
+        }
+    }
+
+    /// The values, given `units_per_metre` unless the table says it.
+    pub fn values(&self, units_per_metre: f64) -> RealismValues {
+        let scale = self.units_per_metre.unwrap_or(units_per_metre);
+        let preset = match self.preset {
+            Some(RealismPreset::Typical) => RealismValues {
+                latency: 0.1,
+                motor_lag: 0.1,
+                slip: 0.05,
+                drift_per_metre: 0.02,
+                drift_per_radian: 0.02,
+                fix_every: 1.0,
+                localisation_sigma: 0.03 * scale,
+            },
+            None => RealismValues::default(),
+        };
+        RealismValues {
+            latency: self.latency.unwrap_or(preset.latency),
+            motor_lag: self.motor_lag.unwrap_or(preset.motor_lag),
+            slip: self.slip.unwrap_or(preset.slip),
+            drift_per_metre: self.drift_per_metre.unwrap_or(preset.drift_per_metre),
+            drift_per_radian: self.drift_per_radian.unwrap_or(preset.drift_per_radian),
+            fix_every: self.fix_every.unwrap_or(preset.fix_every),
+            localisation_sigma: self.localisation_sigma.unwrap_or(preset.localisation_sigma),
+        }
+    }
+
+    pub(crate) fn check(&self) -> Result<(), Invalid> {
+        for (name, v) in [
+            ("latency", self.latency),
+            ("motor_lag", self.motor_lag),
+            ("drift_per_metre", self.drift_per_metre),
+            ("drift_per_radian", self.drift_per_radian),
+            ("fix_every", self.fix_every),
+            ("localisation_sigma", self.localisation_sigma),
+        ] {
+            if let Some(v) = v {
+                validate::non_negative(name, v)?;
+            }
+        }
+        if let Some(s) = self.slip {
+            validate::ensure((0.0..0.5).contains(&s), "slip", || {
+                format!("must be in [0, 0.5), got {s}")
+            })?;
+        }
+        if let Some(u) = self.units_per_metre {
+            validate::ensure(u.is_finite() && u > 0.0, "units_per_metre", || {
+                format!("must be > 0, got {u}")
+            })?;
+        }
+        Ok(())
+    }
+}

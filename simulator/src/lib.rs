@@ -9,10 +9,13 @@
 //! # Layout
 //! - [`world`]: the rapier2d world and its contacts.
 //! - [`sensor`]: simulated detections (noise, dropout, optional ids), seeded.
+//! - [`realism`]: a base's imperfections (`[realism]`): latency, motor lag, slip, odometry
+//!   drift, localisation error. No I/O.
 //! - [`barrier`]: the lockstep barrier: who a tick waits for, who went silent. No I/O.
 //! - [`service`]: the process on the bus: the tick loop, what a tick publishes and waits for.
 
 pub mod barrier;
+pub mod realism;
 pub mod sensor;
 pub mod service;
 pub mod world;

@@ -2,6 +2,7 @@
 //!
 //! ```text
 //! simulator --scenario scenarios/dynamic.toml [--until 60] [--wait-agents 30] [--resume-from F]
+//!     [--realism typical]
 //! ```
 //!
 //! It publishes detections on `fleet/<ns>/detections/sim`, ground truth on `fleet/<ns>/truth`
@@ -41,6 +42,10 @@ struct Cli {
     /// simulator): the world at the tick after the snapshot's.
     #[arg(long)]
     resume_from: Option<PathBuf>,
+    /// Apply this `[realism]` preset (`typical`) over the scenario's: latency, motor lag,
+    /// slip, odometry drift and localisation error.
+    #[arg(long)]
+    realism: Option<proto::settings::RealismPreset>,
     /// The detection source's name.
     #[arg(long, default_value = "sim")]
     source: String,
@@ -49,7 +54,10 @@ struct Cli {
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
-    let scenario = Scenario::load(&cli.scenario)?;
+    let mut scenario = Scenario::load(&cli.scenario)?;
+    if let Some(preset) = cli.realism {
+        preset.apply(&mut scenario.realism);
+    }
     let mut config = SimConfig::new(scenario);
     config.source = cli.source;
     config.until = cli.until;

@@ -11,6 +11,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::sync::mpsc;
 
+use crate::realism::RealBase;
 use map::motion::{self, Limits, Pose, Twist};
 use map::{Obstacle, ObstacleShape};
 use proto::Scenario;
@@ -47,8 +48,14 @@ struct RobotBody {
     twist: Twist,
     limits: Limits,
     cmd_timeout: f64,
-    /// The latest command and its stamp.
+    /// The latest command acting and its stamp.
     cmd: Option<(f64, Twist)>,
+    /// The stamp of the newest command taken (with latency it may not act yet).
+    newest: f64,
+    /// Its imperfections (`[realism]`), if any.
+    real: Option<RealBase>,
+    /// The pose it reports: its true pose, or the imperfect base's estimate.
+    reported: Pose,
     /// Commands beyond its limits (top speed, turn rate, sideways, or its dynamic window).
     clamped: u64,
 }
@@ -127,6 +134,8 @@ impl SimWorld {
         let (force_tx, _) = mpsc::channel();
         let (tear_tx, _) = mpsc::channel();
         let mut robots = BTreeMap::new();
+        let realism = scenario.realism();
+        let seed = scenario.realism.as_ref().map_or(0, |r| r.seed);
         // A ROS 2 robot is real (or in its own simulator): its odometry comes from its base.
         for r in scenario.robots.iter().filter(|r| r.base == Base::Fleet) {
             let pose = Pose {
@@ -152,6 +161,11 @@ impl SimWorld {
                     limits: r.limits(),
                     cmd_timeout: r.cmd_timeout,
                     cmd: None,
+                    newest: f64::NEG_INFINITY,
+                    real: realism
+                        .any()
+                        .then(|| RealBase::new(realism, pose, seed ^ (robots.len() as u64 + 1))),
+                    reported: pose,
                     clamped: 0,
                 },
             );
@@ -220,6 +234,15 @@ impl SimWorld {
             (r.pose, r.twist) = motion::step(odom.pose(), odom.twist(), cmd, &r.limits, step);
             r.cmd = None;
         }
+        // A restarted base's imperfections start afresh where it is.
+        let realism = self.scenario.realism();
+        for (i, r) in self.robots.values_mut().enumerate() {
+            r.reported = r.pose;
+            if r.real.is_some() {
+                let seed = self.scenario.realism.as_ref().map_or(0, |x| x.seed) ^ (i as u64 + 1);
+                r.real = Some(RealBase::new(realism, r.pose, seed.wrapping_add(tick)));
+            }
+        }
         for r in self.robots.values() {
             if let Some(body) = self.physics.bodies.get_mut(r.body) {
                 body.set_position(iso(r.pose), true);
@@ -258,12 +281,13 @@ impl SimWorld {
             .map(|(id, r)| (id.as_str(), [r.pose.x, r.pose.y]))
     }
 
-    /// Every robot's odometry now, in id order: its true pose and twist.
+    /// Every robot's odometry now, in id order: the pose it reports (its true pose, unless
+    /// `[realism]` makes it an estimate) and its wheels' twist.
     pub fn odometry(&self) -> Vec<Odometry> {
         let now = self.time();
         self.robots
             .iter()
-            .map(|(id, r)| Odometry::new(id, now, r.pose, r.twist))
+            .map(|(id, r)| Odometry::new(id, now, r.reported, r.twist))
             .collect()
     }
 
@@ -277,12 +301,10 @@ impl SimWorld {
         let Some(r) = self.robots.get_mut(&cmd.robot) else {
             return Err(format!("robot `{}` is not in the scenario", cmd.robot));
         };
-        if r.cmd.is_some_and(|(stamp, _)| cmd.stamp < stamp) {
+        if cmd.stamp < r.newest {
             return Err(format!(
                 "a command stamped {} after one stamped {} for robot `{}`",
-                cmd.stamp,
-                r.cmd.map_or(0.0, |c| c.0),
-                cmd.robot
+                cmd.stamp, r.newest, cmd.robot
             ));
         }
         let twist = cmd.twist();
@@ -290,7 +312,11 @@ impl SimWorld {
         if beyond {
             r.clamped += 1;
         }
-        r.cmd = Some((cmd.stamp, twist));
+        r.newest = cmd.stamp;
+        match &mut r.real {
+            Some(real) => real.command(cmd.stamp, twist),
+            None => r.cmd = Some((cmd.stamp, twist)),
+        }
         Ok(beyond)
     }
 
@@ -314,11 +340,23 @@ impl SimWorld {
             .map(|(id, r)| (id.clone(), [r.pose.x, r.pose.y]))
             .collect();
         for r in self.robots.values_mut() {
+            if let Some(acting) = r.real.as_mut().and_then(|real| real.acting(now)) {
+                r.cmd = Some(acting);
+            }
             let cmd = r
                 .cmd
                 .filter(|(stamp, _)| *stamp >= now - r.cmd_timeout - 1e-9)
                 .map(|(_, twist)| twist);
-            (r.pose, r.twist) = motion::step(r.pose, r.twist, cmd, &r.limits, self.step);
+            (r.pose, r.twist, r.reported) = match &mut r.real {
+                Some(real) => {
+                    let (pose, twist) = real.step(r.pose, r.twist, cmd, &r.limits, self.step);
+                    (pose, twist, real.reported(pose, next, self.step))
+                }
+                None => {
+                    let (pose, twist) = motion::step(r.pose, r.twist, cmd, &r.limits, self.step);
+                    (pose, twist, pose)
+                }
+            };
             if let Some(body) = self.physics.bodies.get_mut(r.body) {
                 body.set_next_kinematic_position(iso(r.pose));
             }

@@ -36,6 +36,9 @@ pub struct NavOptions {
     pub map_params: crate::bench::generate::MapParams,
     /// Where the scenarios and runs go.
     pub out: PathBuf,
+    /// A `[realism]` preset for every run ([`LaunchConfig::realism`]); its groups are named
+    /// `<group>+<preset>`.
+    pub realism: Option<proto::settings::RealismPreset>,
 }
 
 /// One run of the navigation bench.
@@ -172,7 +175,12 @@ pub async fn navigation(
         launch.out = Some(dir.clone());
         launch.robots_per_agent = options.per_agent.max(1);
         launch.progress = false;
+        launch.realism = options.realism;
         let r = run(launch, shutdown.child_token()).await?.report;
+        let group = match options.realism {
+            Some(preset) => format!("{group}+{}", preset.as_str()),
+            None => group,
+        };
         let mut run = nav_run(group, name, &scenario, &r);
         run.grid_touches = grid_touches(&scenario, &dir);
         each(&run);

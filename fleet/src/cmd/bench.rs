@@ -181,6 +181,10 @@ pub(crate) struct NavArgs {
     /// keep d_c from them): a robot that has arrived must step aside.
     #[arg(long)]
     movers_over_goals: bool,
+    /// The world's imperfections in the simulator (`typical`): every group's rows are then
+    /// named `<group>+typical`.
+    #[arg(long)]
+    realism: Option<proto::settings::RealismPreset>,
     /// Print the summary and every run as JSON instead of the table.
     #[arg(long)]
     json: bool,
@@ -211,6 +215,7 @@ pub(crate) fn nav(args: NavArgs) -> Result<ExitCode> {
             ..fleet::bench::generate::MapParams::default()
         },
         out: args.out.clone(),
+        realism: args.realism,
     };
     let total = options.episodes
         + options.circles.len()

@@ -74,6 +74,11 @@ pub(crate) struct RunArgs {
     /// robots take goals (`fleet goal`) and the dispatcher tasks (`fleet task`) at run time.
     #[arg(long)]
     serve: bool,
+    /// The world's imperfections in the simulator, over the scenario's `[realism]`: `typical`
+    /// (0.1 s command latency, 0.1 s motor lag, 5 % slip, odometry drift, 3 cm localisation
+    /// error).
+    #[arg(long)]
+    realism: Option<proto::settings::RealismPreset>,
 }
 
 pub(crate) fn run(args: RunArgs) -> Result<ExitCode> {
@@ -96,6 +101,7 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode> {
     options.foxglove = args.foxglove;
     options.wait_for_viewer = args.wait_for_viewer;
     options.serve = args.serve;
+    options.realism = args.realism;
     let runtime = cli::runtime_for(transport::config::may_use_tls(
         options.tls.as_ref(),
         &options.listen,

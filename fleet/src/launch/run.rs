@@ -94,6 +94,8 @@ pub struct LaunchConfig {
     pub wait_for_viewer: bool,
     /// Run until stopped, taking goals and tasks (`[run] until = "stopped"`).
     pub serve: bool,
+    /// A `[realism]` preset over the scenario's, in the simulator.
+    pub realism: Option<proto::settings::RealismPreset>,
 }
 
 impl LaunchConfig {
@@ -120,6 +122,7 @@ impl LaunchConfig {
             foxglove: None,
             wait_for_viewer: false,
             serve: false,
+            realism: None,
         }
     }
 }
@@ -255,6 +258,9 @@ impl Prepared {
         }
         if options.serve {
             scenario.run.until = proto::settings::Until::Stopped;
+        }
+        if let Some(preset) = options.realism {
+            preset.apply(&mut scenario.realism);
         }
         if scenario.robots.is_empty() {
             return Err(FleetError::NoRobots(options.scenario.clone()));
@@ -532,7 +538,11 @@ async fn start(
         let clock = LiveClock::start(bus, scenario.clock.step, shutdown).await?;
         Ok(Started::Running(Some(clock)))
     } else {
-        children.spawn(&ChildSpec::simulator(&file, scenario.run.limit()))?;
+        children.spawn(&ChildSpec::simulator(
+            &file,
+            scenario.run.limit(),
+            options.realism,
+        ))?;
         Ok(Started::Running(None))
     }
 }

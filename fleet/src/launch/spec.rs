@@ -6,6 +6,7 @@
 //! the launcher, which is the host's router: it listens nowhere.
 
 use proto::Scenario;
+use proto::settings::RealismPreset;
 
 /// The binaries a run needs.
 pub const BINARIES: [&str; 4] = ["planner", "obstacle-tracker", "robot-agent", "simulator"];
@@ -83,8 +84,13 @@ impl ChildSpec {
     }
 
     /// The simulator, which waits for every agent and stops a second past the time limit
-    /// (never, with an infinite one: a run until it is stopped).
-    pub fn simulator(scenario_file: &str, time_limit: f64) -> ChildSpec {
+    /// (never, with an infinite one: a run until it is stopped), with a `[realism]` preset
+    /// over the scenario's if given.
+    pub fn simulator(
+        scenario_file: &str,
+        time_limit: f64,
+        realism: Option<RealismPreset>,
+    ) -> ChildSpec {
         let mut args: Vec<String> = vec![
             "--scenario".into(),
             scenario_file.into(),
@@ -93,6 +99,9 @@ impl ChildSpec {
         ];
         if time_limit.is_finite() {
             args.extend(["--until".into(), format!("{}", time_limit + 1.0)]);
+        }
+        if let Some(preset) = realism {
+            args.extend(["--realism".into(), preset.as_str().into()]);
         }
         ChildSpec {
             name: "simulator".into(),
@@ -208,12 +217,12 @@ mod tests {
         );
         assert_eq!(shm_peers(2), transport::DEFAULT_SHM_PEERS);
         assert_eq!(
-            ChildSpec::simulator("s.toml", 300.0).args[5],
+            ChildSpec::simulator("s.toml", 300.0, None).args[5],
             "301",
             "a second past the limit"
         );
         assert!(
-            !ChildSpec::simulator("s.toml", f64::INFINITY)
+            !ChildSpec::simulator("s.toml", f64::INFINITY, None)
                 .args
                 .contains(&"--until".to_owned()),
             "no limit until it is stopped"
