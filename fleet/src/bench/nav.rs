@@ -66,6 +66,9 @@ pub struct NavRun {
     pub length_ratios: Vec<f64>,
     /// The smallest distance from a robot's boundary to a static obstacle (absent without).
     pub min_clearance: Option<f64>,
+    /// The smallest clearance to a static obstacle as a fraction of the robot's declared
+    /// clearance (or of its plan's, where that is smaller), over the robots.
+    pub clearance_kept: Option<f64>,
     /// Replans.
     pub replans: usize,
     /// Robots whose odometry kept their limits (speed, acceleration, braking, turn rate).
@@ -231,6 +234,7 @@ fn nav_run(group: String, name: String, scenario: &proto::Scenario, r: &crate::R
             .iter()
             .filter_map(|x| x.min_clearance_driven)
             .reduce(f64::min),
+        clearance_kept: clearance_kept(scenario, r),
         replans: r.robots.iter().map(|x| x.replans).sum(),
         limits_kept: r
             .robots
@@ -253,6 +257,22 @@ fn nav_run(group: String, name: String, scenario: &proto::Scenario, r: &crate::R
     }
 }
 
+/// The smallest clearance driven over what each robot was to keep: its declared clearance,
+/// or its plan's where that is smaller (a passage narrower than the declared one); robots
+/// with nothing to keep are left out.
+fn clearance_kept(scenario: &proto::Scenario, r: &crate::Report) -> Option<f64> {
+    r.robots
+        .iter()
+        .filter_map(|x| {
+            let declared = scenario.robot(&x.id)?.clearance_in(scenario);
+            let owed = x
+                .min_clearance_planned
+                .map_or(declared, |p| p.min(declared));
+            (owed > 1e-9).then_some(x.min_clearance_driven? / owed)
+        })
+        .reduce(f64::min)
+}
+
 /// One group's line of the navigation table.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct NavSummary {
@@ -272,6 +292,8 @@ pub struct NavSummary {
     pub length_ratio: Option<f64>,
     /// The smallest clearance to a static obstacle.
     pub min_clearance: Option<f64>,
+    /// The smallest clearance kept as a fraction of what was to be kept ([`NavRun`]'s).
+    pub clearance_kept: Option<f64>,
     /// Robots that kept their kinematic limits, all runs.
     pub limits_kept: usize,
     /// The largest turn rate and acceleration (or braking) driven, all runs.
@@ -309,6 +331,7 @@ pub fn nav_summary(runs: &[NavRun]) -> Vec<NavSummary> {
                 time_ratio: mean(rs.iter().flat_map(|r| r.time_ratios.clone()).collect()),
                 length_ratio: mean(rs.iter().flat_map(|r| r.length_ratios.clone()).collect()),
                 min_clearance: rs.iter().filter_map(|r| r.min_clearance).reduce(f64::min),
+                clearance_kept: rs.iter().filter_map(|r| r.clearance_kept).reduce(f64::min),
                 limits_kept: rs.iter().map(|r| r.limits_kept).sum(),
                 peaks: [
                     rs.iter().map(|r| r.max_yaw_rate).fold(0.0, f64::max),
@@ -327,13 +350,13 @@ pub fn nav_summary(runs: &[NavRun]) -> Vec<NavSummary> {
 /// The navigation table, Markdown.
 pub fn nav_table(summary: &[NavSummary]) -> String {
     let mut t = String::from(
-        "| scenario | runs | robots | arrived | contacts static/mover/robot | time / straight | driven / planned | min clearance | limits kept (peak rad/s, units/s²) | wall / fleet |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| scenario | runs | robots | arrived | contacts static/mover/robot | time / straight | driven / planned | min clearance (of declared) | limits kept (peak rad/s, units/s²) | wall / fleet |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let opt = |x: Option<f64>, digits: usize| x.map_or("-".to_owned(), |v| format!("{v:.digits$}"));
     for s in summary {
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {:.1} % | {}/{}/{} | {} | {} | {} | {}/{} ({:.2}, {:.1}) | {:.3} |",
+            "| {} | {} | {} | {:.1} % | {}/{}/{} | {} | {} | {} ({}) | {}/{} ({:.2}, {:.1}) | {:.3} |",
             s.group,
             s.runs,
             s.robots,
@@ -344,6 +367,7 @@ pub fn nav_table(summary: &[NavSummary]) -> String {
             opt(s.time_ratio, 2),
             opt(s.length_ratio, 2),
             opt(s.min_clearance, 2),
+            opt(s.clearance_kept, 2),
             s.limits_kept,
             s.robots,
             s.peaks[0],
