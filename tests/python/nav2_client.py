@@ -10,7 +10,7 @@ fleet. Against robot ROBOT of a running fleet it
 - checks that every reply's attachment carries its request's sequence number and the client's
   GID;
 - first, sends bad requests, which must not take the server down: without an attachment,
-  with bytes that are not CDR, on a key with a wrong type hash (no answer to any of them, as
+  with a malformed (3-byte) one, with bytes that are not CDR, on a key with a wrong type hash (no answer to any of them, as
   from rmw_zenoh), a pose with NaN and one in frame `odom` (rejected: `accepted` false).
 
     python nav2_client.py --connect ENDPOINT --namespace /r1 --goals 'x,y;x,y;x,y' \
@@ -168,11 +168,12 @@ def bad_requests(client, seen):
         client.ts.types[service + "_Request"](goal_id=client.uuid(), goal=goal),
         service + "_Request"))
     wrong_hash = key[:-64] + "0" * 64
-    for what, k, payload, with_attachment in [
-            ("no attachment", key, good, False),
-            ("not CDR", key, b"\x00\x01\x00\x00garbage", True),
-            ("a wrong type hash", wrong_hash, good, True)]:
-        got = client.answers(k, payload, client.attachment()[1] if with_attachment else None)
+    for what, k, payload, attachment in [
+            ("no attachment", key, good, None),
+            ("a malformed attachment", key, good, b"\x01\x02\x03"),
+            ("not CDR", key, b"\x00\x01\x00\x00garbage", client.attachment()[1]),
+            ("a wrong type hash", wrong_hash, good, client.attachment()[1])]:
+        got = client.answers(k, payload, attachment)
         seen.append({"bad": what, "answers": got})
         if got:
             client.problems.append(f"a request with {what} got {got} answers")
