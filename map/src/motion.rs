@@ -273,6 +273,21 @@ pub fn step(
     (integrate(pose, twist, dt), twist)
 }
 
+/// Motors that lag: the twist after `dt` of a first-order lag of time constant `tau` from
+/// `current` towards `target` (each component closes `1 − e^(−dt/τ)` of its gap); `target`
+/// itself when `tau` is 0.
+pub fn lag(current: Twist, target: Twist, dt: f64, tau: f64) -> Twist {
+    if tau <= 0.0 {
+        return target;
+    }
+    let k = 1.0 - (-dt / tau).exp();
+    Twist {
+        forward: current.forward + k * (target.forward - current.forward),
+        left: current.left + k * (target.left - current.left),
+        angular: current.angular + k * (target.angular - current.angular),
+    }
+}
+
 /// `a` in (-π, π].
 pub fn wrap(a: f64) -> f64 {
     let r = a.rem_euclid(std::f64::consts::TAU);

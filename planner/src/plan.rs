@@ -15,8 +15,10 @@
 //!
 //! [`plan_with_clearance`] keeps a margin from the static obstacles beyond the robot's radius:
 //! it plans on the obstacles inflated by radius + clearance, and where start and goal are not
-//! connected at that margin (a narrow gap, a start close to a wall), on a smaller one
-//! ([`clearance_ladder`]), down to the radius alone. The plan's `min_clearance` says which.
+//! connected at that margin (a narrow gap, a start close to a wall), on the largest smaller one
+//! that connects them ([`widest_margin`]: the passage's middle, as a costmap's inflation
+//! would steer through it, not a taut line against its corner), down to the radius alone.
+//! The plan's `min_clearance` says which.
 
 use std::time::Instant;
 
@@ -117,25 +119,53 @@ pub fn plan(
     plan_on(world, start, goal, request, None)
 }
 
-/// The margins [`plan_with_clearance`] tries, largest first: `clearance`, its half, its
-/// quarter, and 0.
-pub fn clearance_ladder(clearance: f64) -> Vec<f64> {
+/// How many halvings [`widest_margin`] takes between 0 and the clearance asked: the margin
+/// it finds is within 1/32 of the clearance of the widest that connects start and goal.
+const MARGIN_HALVINGS: usize = 5;
+
+/// The largest margin in `[0, clearance]` at which `plan_at` finds a plan, with that plan:
+/// `clearance` itself when it does there, else the widest found by halving the interval
+/// [`MARGIN_HALVINGS`] times (a passage connects start and goal at every margin below its
+/// own, so the test is monotone). `None` when none above 0 was found; 0 itself is the
+/// caller's to try.
+///
+/// # Errors
+/// The first of `plan_at`'s.
+pub fn widest_margin<T>(
+    clearance: f64,
+    mut plan_at: impl FnMut(f64) -> Result<Option<T>, Error>,
+) -> Result<Option<(f64, T)>, Error> {
     let c = if clearance.is_finite() {
         clearance.max(0.0)
     } else {
         0.0
     };
     if c == 0.0 {
-        return vec![0.0];
+        return Ok(None);
     }
-    vec![c, c * 0.5, c * 0.25, 0.0]
+    if let Some(found) = plan_at(c)? {
+        return Ok(Some((c, found)));
+    }
+    let (mut lo, mut hi) = (0.0, c);
+    let mut best = None;
+    for _ in 0..MARGIN_HALVINGS {
+        let mid = 0.5 * (lo + hi);
+        match plan_at(mid)? {
+            Some(found) => {
+                best = Some((mid, found));
+                lo = mid;
+            }
+            None => hi = mid,
+        }
+    }
+    Ok(best)
 }
 
 /// Plans from `start` to `goal` keeping `clearance` from the static obstacles beyond the
 /// robot's radius where the map allows. `world_for(m)` is the map with the obstacles inflated
-/// by the radius + `m`. Each margin of [`clearance_ladder`] is tried, largest first: the first
-/// at which start and goal are free and the visibility graph connects them is planned on. The
-/// plan's `min_clearance` is the margin used; at 0 this is [`plan`] on the radius alone.
+/// by the radius + `m`. It plans at the widest margin ([`widest_margin`]) at which start and
+/// goal are free and the visibility graph connects them. The plan's `min_clearance` is the
+/// margin used; at 0 this is [`plan`] on the radius alone.
 ///
 /// # Errors
 /// Those of [`plan`], for the map inflated by the radius alone.
@@ -149,15 +179,12 @@ pub fn plan_with_clearance(
     let started = Instant::now();
     let base = world_for(0.0);
     if base.grid().is_some() {
-        return grid_ladder(&world_for, &base, clearance, start, goal, request);
+        return grid_widest(&world_for, &base, clearance, start, goal, request);
     }
-    for margin in clearance_ladder(clearance) {
-        if margin == 0.0 {
-            break;
-        }
+    let widest = widest_margin(clearance, |margin| {
         let world = world_for(margin);
         if world.place(start) != Placement::Free || world.place(goal) != Placement::Free {
-            continue;
+            return Ok(None);
         }
         let graph = visibility::shortest_path(
             &world,
@@ -173,12 +200,13 @@ pub fn plan_with_clearance(
                 elapsed: started.elapsed(),
             });
         }
-        let Some(graph) = graph else { continue };
-        let mut planned = plan_on(&world, start, goal, request, Some(graph))?;
-        if planned.plan.feasible {
-            planned.plan.min_clearance = Some(margin);
-            return Ok(planned);
-        }
+        let Some(graph) = graph else { return Ok(None) };
+        let planned = plan_on(&world, start, goal, request, Some(graph))?;
+        Ok(planned.plan.feasible.then_some(planned))
+    })?;
+    if let Some((margin, mut planned)) = widest {
+        planned.plan.min_clearance = Some(margin);
+        return Ok(planned);
     }
     let mut planned = plan(&base, start, goal, request)?;
     planned.plan.min_clearance = Some(0.0);
@@ -354,12 +382,12 @@ fn shortest_candidate(
     })
 }
 
-/// [`plan_with_clearance`] on a map's grid. At each margin of the ladder, the lattice's nodes
+/// [`plan_with_clearance`] on a map's grid. At each margin tried, the lattice's nodes
 /// keep radius + margin from the cells' centres, as a costmap inflated by that much would
 /// (and at least the grid's [`grid::slack`]), and the path is pulled and tightened in the
 /// world inflated by that less the slack, never less than the radius: the plan's
-/// `min_clearance` is what it keeps from every blocked cell's box.
-fn grid_ladder(
+/// `min_clearance` is what it keeps from every blocked cell's box ([`path_keeps`]).
+fn grid_widest(
     world_for: &impl Fn(f64) -> CollisionWorld,
     base: &CollisionWorld,
     clearance: f64,
@@ -379,27 +407,41 @@ fn grid_ladder(
         }
     }
     let grid = base.grid().map(|(g, _)| g);
-    for margin in clearance_ladder(clearance) {
-        let Some(grid) = grid else { break };
-        let slack = grid::slack(grid, radius + margin);
-        let kept = (margin - slack).max(0.0);
-        let world = world_for(kept);
-        let need = radius + kept + slack;
-        let found = grid::shortest_path(&world, need, start, goal, request.deadline);
-        if optim::passed(request.deadline) {
-            return Err(Error::DeadlineExceeded {
-                elapsed: started.elapsed(),
-            });
-        }
-        if let Some(found) = found {
-            let mut planned = grid_plan(&world, &found, request, started);
-            planned.plan.min_clearance = Some(kept);
+    if let Some(grid) = grid {
+        let widest = widest_margin(clearance, |margin| {
+            let slack = grid::slack(grid, radius + margin);
+            let kept = (margin - slack).max(0.0);
+            let world = world_for(kept);
+            let need = radius + kept + slack;
+            let found = grid::shortest_path(&world, need, start, goal, request.deadline);
+            if optim::passed(request.deadline) {
+                return Err(Error::DeadlineExceeded {
+                    elapsed: started.elapsed(),
+                });
+            }
+            Ok(found.map(|found| (kept, grid_plan(&world, &found, request, started))))
+        })?;
+        if let Some((margin, (kept, mut planned))) = widest {
+            planned.plan.min_clearance = Some(path_keeps(base, &planned.plan, kept, margin));
             return Ok(planned);
         }
     }
     let mut planned = grid_plan(base, &[start, goal], request, started);
     planned.plan.min_clearance = Some(0.0);
     Ok(planned)
+}
+
+/// What a plan on a grid keeps from every blocked cell's box beyond the radius: at least
+/// `kept` (what its tightening was allowed), as much as its path really keeps, at most the
+/// `margin` it was searched at.
+fn path_keeps(base: &CollisionWorld, plan: &Plan, kept: f64, margin: f64) -> f64 {
+    let path: Vec<Vector> = plan.waypoints.iter().copied().map(map::to_vector).collect();
+    let along = base.path_clearance(&path) - base.radius();
+    if along.is_finite() {
+        along.clamp(kept, margin.max(kept))
+    } else {
+        margin
+    }
 }
 
 /// The plan on a map's grid: `found` (the grid search's path) tightened, no optimizer run.

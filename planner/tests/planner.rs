@@ -325,14 +325,22 @@ fn the_clearance_is_kept_where_the_gap_allows_it() {
 
 #[test]
 fn a_narrower_gap_gets_a_smaller_margin_and_says_so() {
-    // A gap of 3: at clearance 1 the robot needs 3 (touching counts), at 0.5 it needs 2.
+    // A gap of 3: at clearance 1 the robot needs 3 (touching counts); any margin under 1
+    // passes, and the plan takes the widest the halvings find (1 - 1/32), through the
+    // gap's middle.
     let s = gap_world(3.0);
     let p = with_clearance(&s, 1.0);
     assert!(p.feasible, "{p:?}");
-    assert_eq!(p.min_clearance, Some(0.5), "the ladder's next step");
-    assert!(path_clearance(&s, &p) >= 0.5 - 1e-6);
-    // A gap of 1.2 leaves only the radius: 0.
+    assert_eq!(p.min_clearance, Some(0.96875), "the widest margin found");
+    assert!(path_clearance(&s, &p) >= 0.96875 - 1e-6);
+    // A gap of 1.2 leaves 0.1 beyond the radius on each side: 3/32 of it.
     let s = gap_world(1.2);
+    let p = with_clearance(&s, 1.0);
+    assert!(p.feasible);
+    assert_eq!(p.min_clearance, Some(0.09375));
+    assert!(path_clearance(&s, &p) >= 0.09375 - 1e-6);
+    // A gap of 1.02: under 1/32 to spare, the radius alone.
+    let s = gap_world(1.02);
     let p = with_clearance(&s, 1.0);
     assert!(p.feasible);
     assert_eq!(p.min_clearance, Some(0.0));
@@ -345,14 +353,14 @@ fn a_narrower_gap_gets_a_smaller_margin_and_says_so() {
 #[test]
 fn a_start_close_to_a_wall_falls_back_instead_of_failing() {
     // The start 0.9 from the wall (boundary 0.4 from it): free for the radius, not at
-    // clearance 1 or 0.5; the plan keeps 0.25.
+    // clearance 1 or 0.5; the plan keeps the widest margin under 0.4 the halvings find.
     let text = "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
          [[obstacles]]\nshape = \"polygon\"\npoints = [[40.0, 40.0], [60.0, 40.0], [60.0, 60.0], [40.0, 60.0]]\n\
          [[robots]]\nid = \"r\"\nstart = [39.1, 50.0]\ngoal = [10.0, 90.0]\nradius = 0.5\n";
     let s = Scenario::from_toml(text, "wall.toml").expect("valid");
     let p = with_clearance(&s, 1.0);
     assert!(p.feasible);
-    assert_eq!(p.min_clearance, Some(0.25));
+    assert_eq!(p.min_clearance, Some(0.375));
 }
 
 /// On Nav2's depot map (a SLAM map): random connected pairs are planned feasibly, never touch

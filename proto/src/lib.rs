@@ -44,6 +44,6 @@ pub mod validate;
 
 pub use map::{Obstacle, Point};
 pub use moving::MovingObstacle;
-pub use scenario::{Robot, Scenario, ScenarioError, World};
+pub use scenario::{BaseModel, Robot, Scenario, ScenarioError, World};
 pub use settings::{Algorithm, PlannerSettings};
 pub use validate::Invalid;

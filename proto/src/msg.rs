@@ -637,6 +637,10 @@ pub struct Odometry {
     pub linear: Point,
     /// Turn rate, rad/s counter-clockwise.
     pub angular: f64,
+    /// σ (units) of the position's error, as the base's localisation estimates it (a ROS 2
+    /// odometry's covariance); 0: exact, or not known.
+    #[serde(default)]
+    pub pose_sigma: f64,
 }
 message!(Odometry, "Odometry", Odometry::check_values);
 
@@ -650,7 +654,15 @@ impl Odometry {
             pose: [pose.x, pose.y, pose.heading],
             linear: [twist.forward, twist.left],
             angular: twist.angular,
+            pose_sigma: 0.0,
         }
+    }
+
+    /// The same, its position's error of σ `sigma` (units).
+    #[must_use]
+    pub fn with_sigma(mut self, sigma: f64) -> Odometry {
+        self.pose_sigma = sigma;
+        self
     }
 
     /// Its pose.
@@ -677,6 +689,7 @@ impl Odometry {
         })?;
         validate::all_finite([("stamp", self.stamp), ("angular", self.angular)])?;
         validate::finite("pose", &self.pose)?;
+        validate::non_negative("pose_sigma", self.pose_sigma)?;
         validate::finite("linear", &self.linear)
     }
 }
@@ -713,6 +726,16 @@ pub struct TruthObstacle {
     pub radius: f64,
 }
 
+/// A robot where it really is, when that is not where it says it is (ground truth under
+/// `[realism]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct TruthRobot {
+    /// The robot's id.
+    pub id: String,
+    /// Its true position `[x, y]`.
+    pub position: Point,
+}
+
 /// A contact between a robot and another body, found by the physics engine.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Contact {
@@ -741,6 +764,10 @@ pub struct GroundTruth {
     pub obstacles: Vec<TruthObstacle>,
     /// The contacts that began since the previous ground truth.
     pub contacts: Vec<Contact>,
+    /// The robots' true positions, in id order, when `[realism]` makes the poses they report
+    /// estimates; empty when they report their true poses.
+    #[serde(default)]
+    pub robots: Vec<TruthRobot>,
 }
 message!(GroundTruth, "GroundTruth", GroundTruth::check_values);
 
@@ -753,6 +780,9 @@ impl GroundTruth {
         })?;
         validate::each("contacts", &self.contacts, |c| {
             validate::finite("position", &c.position)
+        })?;
+        validate::each("robots", &self.robots, |r| {
+            validate::finite("position", &r.position)
         })
     }
 }

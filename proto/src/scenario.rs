@@ -281,6 +281,18 @@ pub struct Robot {
     /// What a ROS 2 robot takes on `cmd_vel`: `twist` (default) or `twist_stamped`.
     #[serde(default)]
     pub ros2_cmd: Ros2Cmd,
+    /// Seconds between a velocity command and its effect on the base, as the agent is told
+    /// it: it drives from where the robot will be then. Default 0, or `[realism]`'s.
+    #[serde(default)]
+    pub latency: Option<f64>,
+    /// The time constant (s) of its motors' first-order lag, as the agent is told it.
+    /// Default 0, or `[realism]`'s.
+    #[serde(default)]
+    pub motor_lag: Option<f64>,
+    /// σ (units) of the error of the pose the robot reports, when its odometry does not say
+    /// (a covariance): its margins grow by twice the larger of the two. Default 0.
+    #[serde(default)]
+    pub pose_sigma: Option<f64>,
 }
 
 pub use map::motion::{DEFAULT_YAW_ACCEL, DEFAULT_YAW_RATE};
@@ -323,6 +335,29 @@ impl Robot {
     pub fn clearance_in(&self, scenario: &Scenario) -> f64 {
         self.clearance.unwrap_or(scenario.planner.clearance)
     }
+
+    /// What its agent is told of its base: command latency and motor lag (its own, else
+    /// those `[realism]` gives the simulated base, as a robot's configuration would say what
+    /// its base does), and the σ of its pose when its odometry does not report one.
+    pub fn base_model(&self, scenario: &Scenario) -> BaseModel {
+        let real = scenario.realism();
+        BaseModel {
+            latency: self.latency.unwrap_or(real.latency),
+            motor_lag: self.motor_lag.unwrap_or(real.motor_lag),
+            pose_sigma: self.pose_sigma.unwrap_or(0.0),
+        }
+    }
+}
+
+/// What an agent knows of its robot's base beyond its limits ([`Robot::base_model`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BaseModel {
+    /// Seconds from a command to its effect.
+    pub latency: f64,
+    /// Time constant (s) of the motors' first-order lag.
+    pub motor_lag: f64,
+    /// σ (units) of the reported pose, when the odometry does not say.
+    pub pose_sigma: f64,
 }
 
 fn default_speed() -> f64 {
@@ -595,6 +630,15 @@ impl Robot {
             }
         }
         validate::positive("cmd_timeout", self.cmd_timeout)?;
+        for (field, v) in [
+            ("latency", self.latency),
+            ("motor_lag", self.motor_lag),
+            ("pose_sigma", self.pose_sigma),
+        ] {
+            if let Some(v) = v {
+                validate::non_negative(field, v)?;
+            }
+        }
         validate::finite("start", &self.start)?;
         match &self.given_goal {
             Some(goal) => validate::finite("goal", goal),

@@ -28,8 +28,13 @@
 //! The robot keeps its `clearance` from static obstacles where it can: the path is planned
 //! with it (or the smaller margin the plan says, `min_clearance`), the step along the path and
 //! Morphin's arcs are checked against the obstacles inflated by radius + that margin first,
-//! and only when nothing is free there against the radius alone. It never drives into an
-//! obstacle inflated by its radius.
+//! then by radius + half of it. Half the margin is a promise: escapes, braking and making way
+//! may spend the other half, never more ([`Driver::floor`]: every command is driven only when
+//! the robot can still brake to a stop keeping it), and a robot that starts closer (or is
+//! put closer) never comes closer than it is. The braking distance at its speed counts as
+//! part of the margin ahead. The promise grows with the error of its pose (twice the σ its
+//! odometry reports or it is told), and when it is told its base's latency it decides from
+//! where the base will be when the command acts ([`Driver::observe_pose_with`]).
 //!
 //! # Other robots
 //! Robots are not unknown obstacles: each sees the others' states, and they avoid each other
@@ -70,11 +75,19 @@ use map::motion::{self, Kinematics, Limits, Pose, Twist};
 use map::to_vector;
 use parry2d_f64::math::Vector;
 use proto::msg::{Odometry, PROTOCOL_VERSION, RobotMode, RobotState};
-use proto::{Point, Robot, Scenario};
+use proto::{BaseModel, Point, Robot, Scenario};
+use std::collections::VecDeque;
 
 use crate::morphin::{Arc, Morphin, Motion, Mover, Steer, Threat, assess};
 use crate::movers::{Around, Peer};
 use crate::orca::{self, HalfPlane, Neighbour};
+
+/// The share of its first path's margin from static obstacles a robot promises to keep:
+/// half, and a twentieth for the distance between the points its checks look at.
+pub const PROMISE: f64 = 0.55;
+
+/// The most commands kept for predicting where the base will be ([`Driver::predict`]).
+const MAX_PENDING: usize = 64;
 
 /// Headings of the escape fan, all round.
 const ESCAPE_ARCS: usize = 24;
@@ -136,6 +149,9 @@ pub struct Driver {
     map: CollisionWorld,
     /// The margin beyond the radius kept from static obstacles where possible: the path's.
     keep: f64,
+    /// The margin of the first path to its goal, of which it promises [`PROMISE`]: a replan
+    /// from beside a wall (whose margin its start limits) promises no less.
+    promised: Option<f64>,
     /// The clearance asked for.
     clearance: f64,
     settings: DriverSettings,
@@ -182,6 +198,15 @@ pub struct Driver {
     command: Option<Twist>,
     /// The fleet time of its latest odometry, if any came.
     odometry_stamp: Option<f64>,
+    /// What it is told of its base: latency, motor lag, the σ of its pose.
+    base: BaseModel,
+    /// The σ of its position its latest odometry reported.
+    reported_sigma: f64,
+    /// The commands it sent that may not act yet: (fleet time, command, how long it held).
+    pending: VecDeque<(f64, Twist, f64)>,
+    /// Where its latest odometry put it and how it moved (its `position` is where it will
+    /// be when the next command acts).
+    measured: (Pose, Twist),
 }
 
 impl Driver {
@@ -199,6 +224,7 @@ impl Driver {
             morphin: Morphin::new(scenario.morphin.clone()),
             map: scenario.collision_world(robot.radius),
             keep: clearance,
+            promised: None,
             clearance,
             settings,
             path: Vec::new(),
@@ -227,6 +253,17 @@ impl Driver {
             may_reverse: false,
             command: None,
             odometry_stamp: None,
+            base: robot.base_model(scenario),
+            reported_sigma: 0.0,
+            pending: VecDeque::new(),
+            measured: (
+                Pose {
+                    x: start.x,
+                    y: start.y,
+                    heading: 0.0,
+                },
+                Twist::ZERO,
+            ),
         }
     }
 
@@ -262,20 +299,89 @@ impl Driver {
     /// Takes the robot's odometry: where it is and how it moves. The distance driven grows by
     /// the way from the last pose.
     pub fn observe(&mut self, odometry: &Odometry) {
-        self.observe_pose(odometry.stamp, odometry.pose(), odometry.twist());
+        self.observe_pose_with(
+            odometry.stamp,
+            odometry.pose(),
+            odometry.twist(),
+            odometry.pose_sigma,
+        );
     }
 
-    /// [`Driver::observe`] of a pose and twist at fleet time `stamp`.
-    pub fn observe_pose(&mut self, stamp: f64, pose: Pose, twist: Twist) {
-        let p = Vector::new(pose.x, pose.y);
+    /// [`Driver::observe`] of a pose and twist at fleet time `stamp`; the σ of the pose is
+    /// what the odometry reports.
+    pub fn observe_pose_with(&mut self, stamp: f64, pose: Pose, twist: Twist, sigma: f64) {
+        self.reported_sigma = if sigma.is_finite() {
+            sigma.max(0.0)
+        } else {
+            0.0
+        };
         if self.odometry_stamp.is_some() {
-            self.driven += (p - self.position).length();
+            self.driven += (pose.x - self.measured.0.x).hypot(pose.y - self.measured.0.y);
         }
-        self.position = p;
+        self.measured = (pose, twist);
+        let (pose, twist) = self.predict(stamp, pose, twist);
+        self.position = Vector::new(pose.x, pose.y);
         self.heading = pose.heading;
         self.twist = twist;
         self.velocity = to_vector(twist.world(pose.heading));
         self.odometry_stamp = Some(stamp);
+    }
+
+    /// [`Driver::observe_pose_with`], no σ reported.
+    pub fn observe_pose(&mut self, stamp: f64, pose: Pose, twist: Twist) {
+        self.observe_pose_with(stamp, pose, twist, 0.0);
+    }
+
+    /// Where its base will be, and how it will move, when the next command acts: `latency`
+    /// seconds after `stamp`, the pose and twist measured at `stamp` driven on by the
+    /// commands sent in those last `latency` seconds (which do not act yet), each reached
+    /// within its limits and through the motors' first-order lag. Without latency, as
+    /// measured.
+    fn predict(&mut self, stamp: f64, pose: Pose, twist: Twist) -> (Pose, Twist) {
+        let latency = self.base.latency;
+        while self
+            .pending
+            .front()
+            .is_some_and(|&(t, _, _)| t < stamp - latency - 1e-9)
+        {
+            self.pending.pop_front();
+        }
+        if latency <= 0.0 {
+            return (pose, twist);
+        }
+        let (mut pose, mut twist, mut left) = (pose, twist, latency);
+        for &(_, cmd, held) in &self.pending {
+            let span = held.min(left);
+            if span <= 1e-12 {
+                break;
+            }
+            let allowed = self.limits.reach(twist, cmd, span);
+            twist = motion::lag(twist, allowed, span, self.base.motor_lag);
+            pose = motion::integrate(pose, twist, span);
+            left -= span;
+        }
+        (pose, twist)
+    }
+
+    /// What its margins grow by for the error of its pose: twice the σ its odometry reports
+    /// or it is told (the larger), at most half the path's clearance (the other half is the
+    /// promise, [`Driver::floor`]).
+    fn uncertainty(&self) -> f64 {
+        let whole = self.promised.unwrap_or(self.keep);
+        (2.0 * self.pose_sigma())
+            .min(whole - self.promise())
+            .max(0.0)
+    }
+
+    /// The margin from static obstacles it promises to keep: [`PROMISE`] of its first path's
+    /// (half, and a little for the steps between its checks).
+    fn promise(&self) -> f64 {
+        PROMISE * self.promised.unwrap_or(self.keep)
+    }
+
+    /// The σ of its position: reported by its odometry or told, the larger.
+    pub fn pose_sigma(&self) -> f64 {
+        self.base.pose_sigma.max(self.reported_sigma)
     }
 
     /// The robot's id.
@@ -373,6 +479,7 @@ impl Driver {
         self.keep = clearance
             .unwrap_or(self.clearance)
             .clamp(0.0, self.clearance);
+        self.promised.get_or_insert(self.keep);
         self.path = waypoints.iter().copied().map(to_vector).collect();
         if self.path.is_empty() {
             self.path.push(self.goal);
@@ -390,6 +497,7 @@ impl Driver {
     /// path comes after, with [`Driver::set_path`].
     pub fn set_goal(&mut self, goal: Point) {
         self.goal = to_vector(goal);
+        self.promised = None;
         self.making_way_until = f64::NEG_INFINITY;
         self.yield_until = f64::NEG_INFINITY;
         self.slow_since = None;
@@ -439,7 +547,9 @@ impl Driver {
         if let Some(end) = waypoints.last() {
             self.goal = to_vector(*end);
         }
+        self.promised = None;
         self.set_path(waypoints, clearance);
+        self.measured.0 = self.pose();
         if state.mode == RobotMode::Arrived {
             self.mode = RobotMode::Arrived;
             self.velocity = Vector::ZERO;
@@ -565,23 +675,33 @@ impl Driver {
                 cmd = self.limits.reach(self.twist, Twist::ZERO, dt);
             }
         }
+        self.pending.push_back((t, cmd, dt));
+        if self.pending.len() > MAX_PENDING {
+            self.pending.pop_front();
+        }
         (cmd, self.state(t))
     }
 
     /// Whether, driving `cmd` for `dt` and then braking at `max_decel` (straight on, the
-    /// braking distance v² / 2·max_decel), the robot keeps off every static obstacle.
+    /// braking distance v² / 2·max_decel, and v·τ more for motors that lag with time
+    /// constant τ), the robot keeps its [`Driver::floor`] from every static obstacle: the
+    /// braking distance at its speed is part of the margin ahead.
     fn can_stop_after(&self, cmd: Twist, dt: f64) -> bool {
         let next = motion::integrate(self.pose(), cmd, dt);
         let at = Vector::new(next.x, next.y);
         let [vx, vy] = cmd.world(next.heading);
         let v = Vector::new(vx, vy);
         let speed = v.length();
+        // Motors that lag (time constant τ) brake later: about v·τ farther.
+        let braking =
+            speed * speed / (2.0 * self.limits.max_decel.max(1e-9)) + speed * self.base.motor_lag;
         let stop = if speed > 1e-9 {
-            at + v / speed * (speed * speed / (2.0 * self.limits.max_decel.max(1e-9)))
+            at + v / speed * braking
         } else {
             at
         };
-        self.map.segment_free(self.position, at) && self.map.segment_free(at, stop)
+        let floor = self.floor();
+        self.map.segment_clear(self.position, at, floor) && self.map.segment_clear(at, stop, floor)
     }
 
     /// At its goal, a robot still steps out of a mover's way, and out of the way of robots
@@ -927,24 +1047,38 @@ impl Driver {
         }
     }
 
-    /// The margins tried from static obstacles, largest first: the path's clearance, its
-    /// half, its quarter, the margin the robot has where it is (no closer than now), none.
-    fn margins(&self) -> [f64; 5] {
-        let level = self.level();
-        let mut m = [self.keep, self.keep * 0.5, self.keep * 0.25, level, 0.0];
-        m.sort_by(|a, b| b.total_cmp(a));
-        m
+    /// The margins tried from static obstacles, largest first: the path's clearance, the
+    /// [`Driver::promise`] (and the [`Driver::uncertainty`] of its pose), and the
+    /// [`Driver::floor`] when that is less.
+    fn margins(&self) -> [f64; 3] {
+        let promise = (self.promise() + self.uncertainty()).min(self.keep);
+        [self.keep, promise, self.floor().min(promise)]
+    }
+
+    /// The least margin from static obstacles it ever keeps, the promise of its clearance:
+    /// half the path's (escapes, braking and making way may spend the other half, not more),
+    /// grown by the [`Driver::uncertainty`] of its pose, so that it holds where the robot
+    /// really is; or, when it is closer already (it started there, or was put there), the
+    /// margin it has where it is: never closer than that.
+    fn floor(&self) -> f64 {
+        (self.promise() + self.uncertainty()).min(self.margin_here())
     }
 
     /// The margin beyond its radius the robot has where it is, up to the path's clearance:
     /// to the nearest static obstacle and to the bounds, a hair less (so that a step that
     /// keeps it is free).
     fn level(&self) -> f64 {
+        self.margin_here().min(self.keep)
+    }
+
+    /// The margin beyond its radius the robot has where it is, to the nearest static
+    /// obstacle and to the bounds, a hair less.
+    fn margin_here(&self) -> f64 {
         let (lo, hi) = self.map.free_bounds();
         let p = self.position;
         let bounds = (p.x - lo.x).min(hi.x - p.x).min(p.y - lo.y).min(hi.y - p.y);
         let obstacles = self.map.clearance(p) - self.radius;
-        (obstacles.min(bounds) - 1e-6).clamp(0.0, self.keep)
+        (obstacles.min(bounds) - 1e-6).max(0.0)
     }
 
     /// The tracks with their radii grown by this robot's radius and the margin.
@@ -979,7 +1113,9 @@ impl Driver {
             .robots
             .iter()
             .partition(|p| p.mode == RobotMode::Arrived);
-        let radius = self.radius + self.tracking_error(dt);
+        // Its pose's error counts as body: each robot adds its own.
+        let radius =
+            self.radius + self.tracking_error(dt) + (2.0 * self.pose_sigma()).min(self.radius);
         let planes = |peers: Vec<&Peer>, horizon: f64| {
             let neighbours: Vec<Neighbour> = peers.into_iter().map(neighbour).collect();
             orca::half_planes(
@@ -1417,6 +1553,7 @@ pub fn simulate_tick(
         driver.odometry_stamp = Some(t);
     }
     let (cmd, _) = driver.step(t, dt, around, fresh);
+    // A command acts at once here: a driver told of no latency.
     let (pose, twist) = motion::step(driver.pose(), driver.twist, Some(cmd), &driver.limits, dt);
     driver.observe_pose(t + dt, pose, twist);
     driver.state(t + dt)
@@ -1491,6 +1628,11 @@ speed = 2.0
         }
         assert!(d.arrived());
         let expected = 2.0 * (40.0f64.hypot(20.0));
+        assert_eq!(
+            d.pose(),
+            d.measured.0,
+            "no latency: it is where it is measured"
+        );
         // Key points are taken within a step of reach, so a corner is cut by a little.
         assert!((d.driven() - expected).abs() < 1.0, "{}", d.driven());
         // Speeding up, turning at the corner and braking onto the goal take a little time.
@@ -2348,5 +2490,69 @@ speed = 2.0
         );
         assert!((drivers[0].position() - Vector::new(52.0, 50.0)).length() < 0.5);
         assert!(closest > 0.0, "they touched: {closest}");
+    }
+
+    #[test]
+    fn a_robot_told_its_latency_decides_from_where_its_base_will_be() {
+        let text = OPEN.replace("speed = 2.0\n", "speed = 2.0\nlatency = 0.2\n");
+        let s = Scenario::from_toml(&text, "open.toml").expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        let ahead = Twist {
+            forward: 1.0,
+            left: 0.0,
+            angular: 0.0,
+        };
+        let at = |x: f64| Pose {
+            x,
+            y: 50.0,
+            heading: 0.0,
+        };
+        d.observe_pose(0.0, at(10.0), ahead);
+        assert_eq!(
+            d.position(),
+            Vector::new(10.0, 50.0),
+            "nothing sent: where it is"
+        );
+        // Sent at 0.1, 0.2 and 0.3: at 0.4 the first acts already, the other two do not.
+        for t in [0.1, 0.2, 0.3] {
+            d.pending.push_back((t, ahead, 0.1));
+        }
+        d.observe_pose(0.4, at(10.3), ahead);
+        assert!((d.position().x - 10.5).abs() < 1e-9, "{:?}", d.position());
+        assert_eq!(d.pending.len(), 2, "the one that acts is dropped");
+        assert!((d.driven() - 0.3).abs() < 1e-9, "driven as measured");
+        // A stop sent at 0.4 and 0.5: it brakes within its limits (8 units/s²), from 1 to
+        // 0.2 over the first 0.1 s (0.02 on), to 0 over the next.
+        for t in [0.4, 0.5] {
+            d.pending.push_back((t, Twist::ZERO, 0.1));
+        }
+        d.observe_pose(0.6, at(10.6), ahead);
+        assert!((d.position().x - 10.62).abs() < 1e-9, "{:?}", d.position());
+        assert_eq!(d.twist(), Twist::ZERO, "it will be standing");
+    }
+
+    #[test]
+    fn its_margins_grow_with_the_error_its_pose_reports() {
+        let (_, mut d) = open();
+        d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
+        let still = |d: &mut Driver, sigma: f64| {
+            d.observe_pose_with(0.0, d.pose(), Twist::ZERO, sigma);
+            (d.floor(), d.margins())
+        };
+        // Clearance 1 (the fleet's default), 10 from the bounds: the promise is a little
+        // over half.
+        assert_eq!(still(&mut d, 0.0), (0.55, [1.0, 0.55, 0.55]));
+        // σ 0.1: twice it on top of the promise.
+        let (floor, margins) = still(&mut d, 0.1);
+        assert!((floor - 0.75).abs() < 1e-12 && (margins[1] - 0.75).abs() < 1e-12);
+        // However wrong the pose, no more than the whole clearance; NaN counts as no σ.
+        assert!((still(&mut d, 3.0).0 - 1.0).abs() < 1e-12);
+        assert_eq!(still(&mut d, f64::NAN).0, 0.55);
+        // Told a σ: the larger of the two.
+        let text = OPEN.replace("speed = 2.0\n", "speed = 2.0\npose_sigma = 0.2\n");
+        let s = Scenario::from_toml(&text, "open.toml").expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
+        assert!((still(&mut d, 0.1).0 - 0.95).abs() < 1e-12);
     }
 }

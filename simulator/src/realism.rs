@@ -47,6 +47,8 @@ pub struct RealBase {
     error: [f64; 3],
     /// When the last fix was.
     fixed_at: f64,
+    /// Wheel travel since the last fix, and the variance its drift added.
+    since_fix: (f64, f64),
     rng: Pcg64Mcg,
 }
 
@@ -65,6 +67,7 @@ impl RealBase {
             odometry: pose,
             error: [0.0; 3],
             fixed_at: 0.0,
+            since_fix: (0.0, 0.0),
             rng: Pcg64Mcg::seed_from_u64(seed),
         }
     }
@@ -100,16 +103,7 @@ impl RealBase {
         dt: f64,
     ) -> (Pose, Twist) {
         let allowed = limits.reach(current, cmd.unwrap_or(Twist::ZERO), dt);
-        let twist = if self.values.motor_lag > 0.0 {
-            let k = 1.0 - (-dt / self.values.motor_lag).exp();
-            Twist {
-                forward: current.forward + k * (allowed.forward - current.forward),
-                left: current.left + k * (allowed.left - current.left),
-                angular: current.angular + k * (allowed.angular - current.angular),
-            }
-        } else {
-            allowed
-        };
+        let twist = motion::lag(current, allowed, dt, self.values.motor_lag);
         self.wander_slip(dt);
         let moved = Twist {
             forward: twist.forward * (1.0 - self.slip),
@@ -138,6 +132,8 @@ impl RealBase {
         let driven = twist.speed() * dt;
         let turned = twist.angular.abs() * dt;
         let v = self.values;
+        self.since_fix.0 += driven;
+        self.since_fix.1 += (v.drift_per_metre * driven).powi(2);
         if v.drift_per_metre > 0.0 && driven > 0.0 {
             odo.x += v.drift_per_metre * driven * gauss(&mut self.rng);
             odo.y += v.drift_per_metre * driven * gauss(&mut self.rng);
@@ -149,6 +145,15 @@ impl RealBase {
         self.odometry = odo;
     }
 
+    /// The σ of the reported position's error as a localisation would state it: the
+    /// localisation σ, the odometry's drift since the last fix, and the slip's mean over the
+    /// wheel travel since then (the odometry counts the wheels).
+    pub fn position_sigma(&self) -> f64 {
+        let v = self.values;
+        let (travel, drift) = self.since_fix;
+        (v.localisation_sigma.powi(2) + drift + (v.slip * travel).powi(2)).sqrt()
+    }
+
     /// The pose the robot reports at `now`, its true pose being `truth`: the odometry's
     /// (put back on the truth at a fix) plus the localisation error, moved on by `dt`.
     pub fn reported(&mut self, truth: Pose, now: f64, dt: f64) -> Pose {
@@ -156,6 +161,7 @@ impl RealBase {
         if v.fix_every > 0.0 && now - self.fixed_at >= v.fix_every - 1e-9 {
             self.odometry = truth;
             self.fixed_at = now;
+            self.since_fix = (0.0, 0.0);
         }
         if v.localisation_sigma > 0.0 {
             let k = (dt / LOCALISATION_TAU).min(1.0);

@@ -200,6 +200,7 @@ impl Outputs {
                 stamp: now,
                 obstacles,
                 contacts: world.take_contacts(),
+                robots: world.true_robots(),
             })
             .await?;
         self.publish_odometry(world).await?;

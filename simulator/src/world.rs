@@ -15,7 +15,7 @@ use crate::realism::RealBase;
 use map::motion::{self, Limits, Pose, Twist};
 use map::{Obstacle, ObstacleShape};
 use proto::Scenario;
-use proto::msg::{Contact, Odometry, RobotState, TruthObstacle, VelocityCommand};
+use proto::msg::{Contact, Odometry, RobotState, TruthObstacle, TruthRobot, VelocityCommand};
 use proto::settings::Base;
 use rapier2d_f64::prelude::*;
 
@@ -281,13 +281,32 @@ impl SimWorld {
             .map(|(id, r)| (id.as_str(), [r.pose.x, r.pose.y]))
     }
 
+    /// The robots' true positions, in id order, when any of them reports an estimate
+    /// (`[realism]`); empty when every robot reports its true pose.
+    pub fn true_robots(&self) -> Vec<TruthRobot> {
+        if self.robots.values().all(|r| r.real.is_none()) {
+            return Vec::new();
+        }
+        self.robots
+            .iter()
+            .map(|(id, r)| TruthRobot {
+                id: id.clone(),
+                position: [r.pose.x, r.pose.y],
+            })
+            .collect()
+    }
+
     /// Every robot's odometry now, in id order: the pose it reports (its true pose, unless
-    /// `[realism]` makes it an estimate) and its wheels' twist.
+    /// `[realism]` makes it an estimate, with the σ its localisation would state) and its
+    /// wheels' twist.
     pub fn odometry(&self) -> Vec<Odometry> {
         let now = self.time();
         self.robots
             .iter()
-            .map(|(id, r)| Odometry::new(id, now, r.reported, r.twist))
+            .map(|(id, r)| {
+                let sigma = r.real.as_ref().map_or(0.0, RealBase::position_sigma);
+                Odometry::new(id, now, r.reported, r.twist).with_sigma(sigma)
+            })
             .collect()
     }
 
@@ -470,6 +489,39 @@ step = 0.1
             "t.toml",
         )
         .expect("valid")
+    }
+
+    #[test]
+    fn under_realism_the_truth_has_the_robots_and_the_odometry_its_sigma() {
+        let mut exact = SimWorld::new(&scenario());
+        assert!(
+            exact.true_robots().is_empty(),
+            "they report their true poses"
+        );
+        assert_eq!(exact.odometry()[0].pose_sigma, 0.0);
+        let mut s = scenario();
+        proto::settings::RealismPreset::Typical.apply(&mut s.realism);
+        let mut w = SimWorld::new(&s);
+        for _ in 0..5 {
+            let cmd = forward(&w, 5.0);
+            w.command(&cmd).expect("known robot");
+            exact.command(&cmd).expect("known robot");
+            w.step();
+            exact.step();
+        }
+        let truth = w.true_robots();
+        assert_eq!(truth.len(), 1);
+        let odom = &w.odometry()[0];
+        let (dx, dy) = (
+            odom.pose[0] - truth[0].position[0],
+            odom.pose[1] - truth[0].position[1],
+        );
+        assert!(dx != 0.0 || dy != 0.0, "the reported pose is an estimate");
+        // Radius 1 robot: 1 / 0.3 units per metre, 3 cm of localisation σ, and the slip
+        // over the travel since the last fix.
+        let sigma = 0.03 / 0.3;
+        assert!(odom.pose_sigma >= sigma - 1e-9, "{}", odom.pose_sigma);
+        assert!(odom.pose_sigma < sigma + 0.05 * 10.0, "{}", odom.pose_sigma);
     }
 
     fn forward(w: &SimWorld, v: f64) -> VelocityCommand {

@@ -80,6 +80,7 @@ fn type_hashes_and_cdr_bytes_are_those_of_rosbags() {
         pose: [21.0, 100.5, 0.6],
         linear: [0.8, 0.0],
         angular: 0.2,
+        pose_sigma: 0.0,
     };
     let mut odom = convert::odometry_to_ros(&odometry, Ros2Frame::Odom, origin);
     odom.pose.covariance.0[0] = 0.01;

@@ -29,9 +29,11 @@ pub struct NavOptions {
     pub scale: Vec<usize>,
     /// Robots per agent process.
     pub per_agent: usize,
-    /// Maps made by robots (map_server YAML): one episode each, seed `seed`
-    /// ([`crate::bench::generate::on_map`]).
+    /// Maps made by robots (map_server YAML): `map_episodes` episodes each, seeds `seed`,
+    /// `seed + 1`, ... ([`crate::bench::generate::on_map`]).
     pub maps: Vec<PathBuf>,
+    /// Episodes on each map.
+    pub map_episodes: usize,
     /// The robots of the map episodes.
     pub map_params: crate::bench::generate::MapParams,
     /// Where the scenarios and runs go.
@@ -158,11 +160,14 @@ pub async fn navigation(
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
         let n = options.map_params.robots;
-        jobs.push((
-            format!("map-{stem}-{n}"),
-            format!("map-{stem}-{n}-{}", options.seed),
-            generate::on_map(m, options.seed, &options.map_params)?,
-        ));
+        for k in 0..options.map_episodes.max(1) as u64 {
+            let seed = options.seed + k;
+            jobs.push((
+                format!("map-{stem}-{n}"),
+                format!("map-{stem}-{n}-{seed}"),
+                generate::on_map(m, seed, &options.map_params)?,
+            ));
+        }
     }
     let mut runs = Vec::new();
     for (group, name, toml) in jobs {

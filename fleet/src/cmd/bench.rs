@@ -170,10 +170,14 @@ pub(crate) struct NavArgs {
     /// Robots per agent process.
     #[arg(long, default_value_t = 8)]
     robots_per_agent: usize,
-    /// Maps made by robots (map_server YAML, repeatable): one episode each of --robots robots
-    /// (radius 0.3, clearance 0.2, 1 m/s) on random connected pairs, seed --seed.
+    /// Maps made by robots (map_server YAML, repeatable): --map-episodes episodes each of
+    /// --robots robots (radius 0.3, clearance 0.2, 1 m/s) on random connected pairs, seeds
+    /// --seed, --seed + 1, ...
     #[arg(long)]
     map: Vec<PathBuf>,
+    /// Episodes on each --map.
+    #[arg(long, default_value_t = 1)]
+    map_episodes: usize,
     /// Robots of each --map episode.
     #[arg(long, default_value_t = 8)]
     robots: usize,
@@ -210,6 +214,7 @@ pub(crate) fn nav(args: NavArgs) -> Result<ExitCode> {
         scale: args.scale.into_iter().filter(|n| *n > 0).collect(),
         per_agent: args.robots_per_agent.max(1),
         maps: args.map.clone(),
+        map_episodes: args.map_episodes.max(1),
         map_params: fleet::bench::generate::MapParams {
             robots: args.robots,
             ..fleet::bench::generate::MapParams::default()
@@ -221,7 +226,7 @@ pub(crate) fn nav(args: NavArgs) -> Result<ExitCode> {
         + options.circles.len()
         + options.doorways.len()
         + options.scale.len()
-        + options.maps.len();
+        + options.maps.len() * options.map_episodes;
     let runtime = cli::runtime()?;
     let mut done = 0;
     let runs = runtime.block_on(async {

@@ -31,7 +31,8 @@ pub struct RobotReport {
     /// global path (absent without static obstacles or a path).
     pub min_clearance_planned: Option<f64>,
     /// The smallest distance from the robot's boundary to a static obstacle over the states
-    /// it reported (absent without static obstacles).
+    /// it reported, or over its true positions when the simulator's ground truth has them
+    /// (`[realism]`: the reported poses are estimates); absent without static obstacles.
     pub min_clearance_driven: Option<f64>,
     /// What its base did, from its odometry: top speed, acceleration, braking, turn rate and
     /// whether they kept to its limits (absent when no odometry came).

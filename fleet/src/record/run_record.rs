@@ -44,6 +44,9 @@ struct Track {
     /// time, and needs no path to begin with).
     has_goal: bool,
     min_clearance: f64,
+    /// The same on its true positions, when the simulator's ground truth has them
+    /// (`[realism]`: the poses it reports are estimates); infinite without.
+    min_clearance_true: f64,
     motion: crate::record::driven::DrivenTrack,
 }
 
@@ -111,6 +114,7 @@ impl RunRecord {
                     paths: Vec::new(),
                     trajectory: Vec::new(),
                     min_clearance: f64::INFINITY,
+                    min_clearance_true: f64::INFINITY,
                 };
                 ((*id).to_owned(), track)
             })
@@ -237,6 +241,18 @@ impl RunRecord {
         self.contacts.extend_from_slice(contacts);
     }
 
+    /// The robots' true positions (ground truth under `[realism]`): their clearance from the
+    /// static obstacles as it really is.
+    fn true_positions(&mut self, robots: &[proto::msg::TruthRobot]) {
+        for r in robots {
+            if let Some(&i) = self.index.get(&r.id) {
+                let track = &mut self.robots[i].1;
+                let c = self.statics.clearance(map::to_vector(r.position)) - track.radius;
+                track.min_clearance_true = track.min_clearance_true.min(c);
+            }
+        }
+    }
+
     /// Notes the fleet time of a clock tick.
     fn tick(&mut self, stamp: f64) {
         self.first_tick.get_or_insert(stamp);
@@ -335,7 +351,9 @@ impl RunRecord {
                 planned_length: t.paths.first().map_or(0.0, |p| p.length),
                 min_clearance_planned: planned
                     .and_then(|p| finite(self.statics.path_clearance(&p) - radius)),
-                min_clearance_driven: finite(t.min_clearance),
+                // As it really was where the simulator says (`[realism]`), else as reported.
+                min_clearance_driven: finite(t.min_clearance_true)
+                    .or_else(|| finite(t.min_clearance)),
                 driven: t.motion.driven(),
             });
             if t.paths.is_empty() && t.has_goal {
@@ -409,7 +427,10 @@ impl EventSink for RunRecord {
         match event {
             Event::State(s) => self.state(s),
             Event::Path(p) => self.path(p),
-            Event::Truth(t) => self.contacts(&t.contacts),
+            Event::Truth(t) => {
+                self.contacts(&t.contacts);
+                self.true_positions(&t.robots);
+            }
             Event::Tick(c) => self.tick(c.stamp),
             Event::Odometry(o) => {
                 if let Some(&i) = self.index.get(&o.robot) {

@@ -69,7 +69,20 @@ pub fn odometry_from_ros(
         pose: [pose.x, pose.y, pose.heading],
         linear: [t.linear.x, t.linear.y],
         angular: t.angular.z,
+        pose_sigma: position_sigma(&m.pose.covariance),
     })
+}
+
+/// The σ of a pose's position from its covariance (row-major 6×6, x and y first): the
+/// square root of the larger of the x and y variances; 0 when they are not finite numbers
+/// ≥ 0 (many bases send zeros, or −1 for "unknown").
+pub fn position_sigma(c: &msgs::Covariance) -> f64 {
+    let (xx, yy) = (c.0[0], c.0[7]);
+    if xx.is_finite() && yy.is_finite() && xx >= 0.0 && yy >= 0.0 {
+        xx.max(yy).sqrt()
+    } else {
+        0.0
+    }
 }
 
 /// The ROS 2 odometry a base in `frame` would send for `o` (what a stand-in robot and the
@@ -97,7 +110,12 @@ pub fn odometry_to_ros(o: &Odometry, frame: Ros2Frame, origin: Pose) -> msgs::Od
         child_frame_id: BASE_FRAME.into(),
         pose: msgs::PoseWithCovariance {
             pose: pose(x, y, h),
-            covariance: msgs::Covariance::default(),
+            covariance: {
+                let mut c = msgs::Covariance::default();
+                let v = o.pose_sigma * o.pose_sigma;
+                (c.0[0], c.0[7]) = (v, v);
+                c
+            },
         },
         twist: msgs::TwistWithCovariance {
             twist: twist(o.linear, o.angular),
@@ -350,6 +368,23 @@ mod tests {
         // In the map frame it is taken as it is.
         let map = odometry_to_ros(&fleet, Ros2Frame::Map, origin);
         assert_eq!(map.pose.pose.position.y, 101.0);
+    }
+
+    #[test]
+    fn the_pose_covariance_becomes_the_position_sigma_and_back() {
+        let fleet = Odometry::new("r1", 1.0, Pose::default(), Twist::default()).with_sigma(0.03);
+        let ros = odometry_to_ros(&fleet, Ros2Frame::Map, Pose::default());
+        assert!((ros.pose.covariance.0[0] - 0.0009).abs() < 1e-12);
+        let back = odometry_from_ros("r1", &ros, Ros2Frame::Map, Pose::default()).expect("valid");
+        assert!((back.pose_sigma - 0.03).abs() < 1e-12);
+        // The larger of x and y; "unknown" (−1) or NaN is no σ.
+        let mut m = ros.clone();
+        m.pose.covariance.0[7] = 0.04;
+        assert!((position_sigma(&m.pose.covariance) - 0.2).abs() < 1e-12);
+        for bad in [-1.0, f64::NAN, f64::INFINITY] {
+            m.pose.covariance.0[0] = bad;
+            assert_eq!(position_sigma(&m.pose.covariance), 0.0);
+        }
     }
 
     #[test]
