@@ -498,4 +498,40 @@ mod tests {
         });
         assert!(!record.accepts(&after) && !record.accepts(&tick(0.3)));
     }
+
+    #[test]
+    fn under_realism_the_clearance_is_measured_where_the_robot_really_was() {
+        let scenario = Scenario::from_toml(
+            "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n[[obstacles]]\nshape = \"polygon\"\npoints = [[50.0, 0.0], [60.0, 0.0], [60.0, 40.0], [50.0, 40.0]]\n[[robots]]\nid = \"r1\"\nstart = [10.0, 50.0]\ngoal = [90.0, 50.0]\nradius = 1.0\n",
+            "t.toml",
+        )
+        .expect("valid");
+        let report = |truth: bool| {
+            let mut record = RunRecord::new(&scenario, Path::new("/nonexistent"));
+            // It says it is 10 above the obstacle; it really was 2 above it.
+            let state = Event::State(RobotState::at("r1", 0.1, [55.0, 50.0]));
+            record.event(&state).expect("taken");
+            let robots = if truth {
+                vec![proto::msg::TruthRobot {
+                    id: "r1".into(),
+                    position: [55.0, 42.0],
+                }]
+            } else {
+                Vec::new()
+            };
+            let truth = Event::Truth(proto::msg::GroundTruth {
+                version: PROTOCOL_VERSION,
+                tick: 1,
+                stamp: 0.1,
+                obstacles: Vec::new(),
+                contacts: Vec::new(),
+                robots,
+            });
+            record.event(&truth).expect("taken");
+            let r = record.report("t.toml", "ns", Ending::Completed, 0.0, Vec::new());
+            r.robots[0].min_clearance_driven.expect("an obstacle")
+        };
+        assert!((report(false) - 9.0).abs() < 1e-9, "as reported");
+        assert!((report(true) - 1.0).abs() < 1e-9, "as it really was");
+    }
 }
