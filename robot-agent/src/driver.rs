@@ -86,6 +86,9 @@ use crate::orca::{self, HalfPlane, Neighbour};
 /// half, and a twentieth for the distance between the points its checks look at.
 pub const PROMISE: f64 = 0.55;
 
+/// The tick a motion all round is judged over for the promise when no tick is at hand.
+const TICK: f64 = 0.1;
+
 /// The most commands kept for predicting where the base will be ([`Driver::predict`]).
 const MAX_PENDING: usize = 64;
 
@@ -688,9 +691,13 @@ impl Driver {
     /// braking distance at its speed is part of the margin ahead.
     fn can_stop_after(&self, cmd: Twist, dt: f64) -> bool {
         let next = motion::integrate(self.pose(), cmd, dt);
-        let at = Vector::new(next.x, next.y);
         let [vx, vy] = cmd.world(next.heading);
-        let v = Vector::new(vx, vy);
+        self.stops_clear(Vector::new(next.x, next.y), Vector::new(vx, vy))
+    }
+
+    /// Whether going straight to `at` and braking there from velocity `v` keeps the
+    /// [`Driver::floor`] from every static obstacle.
+    fn stops_clear(&self, at: Vector, v: Vector) -> bool {
         let speed = v.length();
         // Motors that lag (time constant τ) brake later: about v·τ farther.
         let braking =
@@ -702,6 +709,13 @@ impl Driver {
         };
         let floor = self.floor();
         self.map.segment_clear(self.position, at, floor) && self.map.segment_clear(at, stop, floor)
+    }
+
+    /// Whether driving `v` for a tick and braking after keeps the [`Driver::floor`]: what a
+    /// motion chosen over a longer horizon (an escape, a step out of the way, judged against
+    /// the radius alone) must keep at once.
+    fn promise_kept(&self, v: Vector, dt: f64) -> bool {
+        self.stops_clear(self.position + v * dt, v)
     }
 
     /// At its goal, a robot still steps out of a mover's way, and out of the way of robots
@@ -982,7 +996,8 @@ impl Driver {
         let step = self.position + velocity * dt;
         // Within the clearance already (a start by a wall, pushed by a robot): on, as long as
         // the step comes no closer than the level it is at.
-        let step_free = self.map.segment_clear(self.position, step, self.level());
+        let step_free = self.map.segment_clear(self.position, step, self.level())
+            && self.promise_kept(velocity, dt);
         match threat {
             Threat::Clear | Threat::EarlyWarning if step_free => {
                 self.drive_velocity(velocity, dt);
@@ -1402,7 +1417,7 @@ impl Driver {
                 tracks,
                 &self.map,
                 0.0,
-                |s: &Steer| admit(s.velocity_at(0.0)),
+                |s: &Steer| admit(s.velocity_at(0.0)) && self.promise_kept(s.velocity_at(0.0), dt),
             ) {
                 self.advance(arc.heading, arc.speed * dt, dt);
                 self.arc = Some(arc.end);
@@ -1431,7 +1446,7 @@ impl Driver {
                 let arc = self
                     .morphin
                     .evaluate_steer(&motion, &steer, target, tracks, &self.map, 0.0);
-                if arc.score.is_finite() {
+                if arc.score.is_finite() && self.promise_kept(steer.velocity_at(0.0), TICK) {
                     let v = violation(steer.velocity_at(0.0));
                     least = Some(least.map_or(v, |l: f64| l.min(v)));
                 }
@@ -1478,7 +1493,8 @@ impl Driver {
                     let free = admit(v)
                         && self
                             .map
-                            .segment_free(self.position, self.position + v * horizon);
+                            .segment_free(self.position, self.position + v * horizon)
+                        && self.promise_kept(v, TICK);
                     free.then_some(v)
                 })
             })
