@@ -92,6 +92,15 @@ const TICK: f64 = 0.1;
 /// The most commands kept for predicting where the base will be ([`Driver::predict`]).
 const MAX_PENDING: usize = 64;
 
+/// Below this share of its top speed a base counts as stopped (it may reverse).
+const STOPPED: f64 = 0.02;
+
+/// The step (s) of the roll-out a command is checked by ([`Driver::can_stop_after`]).
+const ROLLOUT_STEP: f64 = 0.05;
+
+/// The most steps of a roll-out (a stop from any speed a robot is given takes fewer).
+const ROLLOUT_MAX: usize = 200;
+
 /// Headings of the escape fan, all round.
 const ESCAPE_ARCS: usize = 24;
 
@@ -207,6 +216,11 @@ pub struct Driver {
     reported_sigma: f64,
     /// The commands it sent that may not act yet: (fleet time, command, how long it held).
     pending: VecDeque<(f64, Twist, f64)>,
+    /// The last command sent: a base whose motors lag is braked from it, not from the twist
+    /// it has reached ([`Driver::brake`]).
+    last_command: Twist,
+    /// The command acting when its latest odometry was measured (the base's setpoint then).
+    acting: Twist,
     /// Where its latest odometry put it and how it moved (its `position` is where it will
     /// be when the next command acts).
     measured: (Pose, Twist),
@@ -259,6 +273,8 @@ impl Driver {
             base: robot.base_model(scenario),
             reported_sigma: 0.0,
             pending: VecDeque::new(),
+            last_command: Twist::ZERO,
+            acting: Twist::ZERO,
             measured: (
                 Pose {
                     x: start.x,
@@ -347,23 +363,39 @@ impl Driver {
             .front()
             .is_some_and(|&(t, _, _)| t < stamp - latency - 1e-9)
         {
-            self.pending.pop_front();
+            if let Some((_, cmd, _)) = self.pending.pop_front() {
+                self.acting = cmd;
+            }
         }
         if latency <= 0.0 {
             return (pose, twist);
         }
         let (mut pose, mut twist, mut left) = (pose, twist, latency);
+        let mut setpoint = self.acting;
         for &(_, cmd, held) in &self.pending {
             let span = held.min(left);
             if span <= 1e-12 {
                 break;
             }
-            let allowed = self.limits.reach(twist, cmd, span);
-            twist = motion::lag(twist, allowed, span, self.base.motor_lag);
+            setpoint = self
+                .limits
+                .reach(self.ramp_from(setpoint, twist), cmd, span);
+            twist = motion::lag(twist, setpoint, span, self.base.motor_lag);
             pose = motion::integrate(pose, twist, span);
             left -= span;
         }
         (pose, twist)
+    }
+
+    /// What a base's controller ramps a command from: with motors that lag, its setpoint
+    /// (`setpoint`, the commands it was sent), which the motors follow late; else the twist
+    /// it has (`twist`).
+    fn ramp_from(&self, setpoint: Twist, twist: Twist) -> Twist {
+        if self.base.motor_lag > 0.0 {
+            setpoint
+        } else {
+            twist
+        }
     }
 
     /// What its margins grow by for the error of its pose: twice the σ its odometry reports
@@ -653,31 +685,25 @@ impl Driver {
         self.decide(t, dt, around, fresh);
         let reverse =
             self.may_reverse && matches!(self.mode, RobotMode::Avoiding | RobotMode::Yielding);
+        let from = self.ramp_from(self.last_command, self.twist);
         let mut cmd = match self.command {
-            Some(arc) => self.limits.reach(self.twist, arc, dt),
-            None => crate::control::track(
-                &self.limits,
-                self.heading,
-                self.twist,
-                self.wanted,
-                reverse,
-                dt,
-            ),
+            Some(arc) => self.limits.reach(from, arc, dt),
+            None => {
+                crate::control::track(&self.limits, self.heading, from, self.wanted, reverse, dt)
+            }
         };
+        cmd = self.no_reversal_under_way(cmd, from, dt);
         // Never into a static obstacle: the command is driven only when, after its tick, the
         // base can still brake to a stop without touching one; else it brakes now, still
         // turning as it was told (a disc turning where it stands sweeps nothing new), so that
         // a base whose way out lies off its heading turns towards it instead of waiting.
         if !self.can_stop_after(cmd, dt) {
-            let turn = Twist {
-                angular: cmd.angular,
-                ..Twist::ZERO
-            };
-            cmd = self.limits.reach(self.twist, turn, dt);
+            cmd = self.brake(cmd.angular, dt);
             if !self.can_stop_after(cmd, dt) {
-                cmd = self.limits.reach(self.twist, Twist::ZERO, dt);
+                cmd = self.brake(0.0, dt);
             }
         }
+        self.last_command = cmd;
         self.pending.push_back((t, cmd, dt));
         if self.pending.len() > MAX_PENDING {
             self.pending.pop_front();
@@ -685,14 +711,79 @@ impl Driver {
         (cmd, self.state(t))
     }
 
-    /// Whether, driving `cmd` for `dt` and then braking at `max_decel` (straight on, the
-    /// braking distance v² / 2·max_decel, and v·τ more for motors that lag with time
-    /// constant τ), the robot keeps its [`Driver::floor`] from every static obstacle: the
-    /// braking distance at its speed is part of the margin ahead.
+    /// With motors that lag, `cmd` (ramped from `from`) asks for no way against the one the
+    /// base still moves: it first brakes to a stop. A lagging base told to reverse crosses
+    /// zero at the pace it was braking at, its speed rising the other way up to twice as
+    /// fast as its acceleration allows.
+    fn no_reversal_under_way(&self, cmd: Twist, from: Twist, dt: f64) -> Twist {
+        let moving = self.twist.forward.hypot(self.twist.left);
+        let against = cmd.forward * self.twist.forward + cmd.left * self.twist.left < 0.0;
+        if self.base.motor_lag <= 0.0 || !against || moving <= STOPPED * self.limits.speed {
+            return cmd;
+        }
+        let stop = Twist {
+            angular: cmd.angular,
+            ..Twist::ZERO
+        };
+        self.limits.reach(from, stop, dt)
+    }
+
+    /// A command that brakes at `max_decel` and asks for the turn rate `angular`: from the
+    /// twist the base has reached or from the last command, whichever is slower. Motors that
+    /// lag are behind their commands: braked from the twist they reached, every command
+    /// would ask for little less than they do, and they would slow at a fraction of their
+    /// limit; from a command that a blocked base never reached, it would speed up.
+    fn brake(&self, angular: f64, dt: f64) -> Twist {
+        let wanted = Twist {
+            angular,
+            ..Twist::ZERO
+        };
+        let reached = self.limits.reach(self.twist, wanted, dt);
+        let commanded = self.limits.reach(self.last_command, wanted, dt);
+        let speed = |t: Twist| t.forward.hypot(t.left);
+        if speed(commanded) < speed(reached) {
+            commanded
+        } else {
+            reached
+        }
+    }
+
+    /// Whether, driving `cmd` for `dt` and then braking to a stop, the robot keeps its
+    /// [`Driver::floor`] from every static obstacle: the braking distance at its speed is
+    /// part of the margin ahead. The base is rolled out as it will move, not along a straight
+    /// line: from its (predicted) pose and twist, through its motors' first-order lag towards
+    /// `cmd`, then asked for a stop within its limits (speed falling at `max_decel`, turn
+    /// rate at `max_yaw_accel`), so that a base turning round an obstacle, which curves on
+    /// while it brakes, is judged on the arc it will sweep.
     fn can_stop_after(&self, cmd: Twist, dt: f64) -> bool {
-        let next = motion::integrate(self.pose(), cmd, dt);
-        let [vx, vy] = cmd.world(next.heading);
-        self.stops_clear(Vector::new(next.x, next.y), Vector::new(vx, vy))
+        let floor = self.floor();
+        let tau = self.base.motor_lag;
+        let (mut pose, mut twist, mut asked) = (self.pose(), self.twist, cmd);
+        let mut from = self.position;
+        let h = ROLLOUT_STEP;
+        let brake_time = self
+            .twist
+            .forward
+            .abs()
+            .max(self.twist.left.abs())
+            .max(cmd.forward.abs())
+            / self.limits.max_decel.max(1e-9);
+        let steps = ((dt + brake_time + 4.0 * tau) / h)
+            .ceil()
+            .min(ROLLOUT_MAX as f64) as usize;
+        for k in 0..steps.max(1) {
+            if k as f64 * h >= dt - 1e-9 {
+                asked = self.limits.reach(asked, Twist::ZERO, h);
+            }
+            twist = motion::lag(twist, asked, h, tau);
+            pose = motion::integrate(pose, twist, h);
+            let to = Vector::new(pose.x, pose.y);
+            if !self.map.segment_clear(from, to, floor) {
+                return false;
+            }
+            from = to;
+        }
+        true
     }
 
     /// Whether going straight to `at` and braking there from velocity `v` keeps the

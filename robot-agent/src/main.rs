@@ -1,7 +1,7 @@
 //! `robot-agent`: drives one robot of a scenario (or several, with `--robots`).
 //!
 //! ```text
-//! robot-agent --scenario F [--robots r1,r2] [--realtime] [--namespace NS] [--connect ...]
+//! robot-agent --scenario F [--robots r1,r2] [--realtime] [--realism typical] [--namespace NS] [--connect ...]
 //! ```
 //!
 //! Gets the robot's global path from the planner service, then answers the fleet clock with
@@ -36,6 +36,10 @@ struct Cli {
     /// The clock is real time (live trackers, no simulator): never wait for a tick's inputs.
     #[arg(long)]
     realtime: bool,
+    /// The `[realism]` preset the simulator applies over the scenario's (`typical`): the
+    /// agent is told its base's latency and motor lag from it, as the simulator's base has.
+    #[arg(long)]
+    realism: Option<proto::settings::RealismPreset>,
     /// Tracks older than this many seconds of fleet time are stale: the robot stops.
     #[arg(long, default_value_t = 0.5, value_parser = cli::positive)]
     stale_after: f64,
@@ -54,7 +58,10 @@ struct Cli {
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
-    let scenario = Scenario::load(&cli.scenario)?;
+    let mut scenario = Scenario::load(&cli.scenario)?;
+    if let Some(preset) = cli.realism {
+        preset.apply(&mut scenario.realism);
+    }
     let robots = if cli.robots.is_empty() {
         match scenario.robots.as_slice() {
             [only] => vec![only.id.clone()],

@@ -4,9 +4,10 @@
 //!
 //! - **Latency**: a command acts `latency` seconds after its stamp; until then the base
 //!   follows the one before.
-//! - **Motor lag**: the twist the motors reach follows the one the base's limits allow with a
-//!   first-order lag of time constant `motor_lag`: each step closes `1 − e^(−dt/τ)` of the
-//!   gap.
+//! - **Motor lag**: the base's controller ramps its setpoint towards the command within its
+//!   limits (from the setpoint, as ros2_control's diff_drive_controller limits speed), and the
+//!   motors follow the setpoint with a first-order lag of time constant `motor_lag`: each step
+//!   closes `1 − e^(−dt/τ)` of the gap. Braking thus runs at the base's limit, `τ` late.
 //! - **Slip**: the base moves `1 − s` of the linear speed its wheels turn at, `s` varying
 //!   (a random walk between none and twice the mean `slip`, redrawn about once a second);
 //!   its odometry counts the wheels, so it believes it went farther.
@@ -39,6 +40,8 @@ pub struct RealBase {
     values: RealismValues,
     /// Commands waiting for their latency: (when they act, stamp, twist).
     waiting: VecDeque<(f64, f64, Twist)>,
+    /// The controller's setpoint, ramped within the limits; the motors lag behind it.
+    setpoint: Twist,
     /// The slip's current fraction.
     slip: f64,
     /// The odometry's pose (drifting since the last fix).
@@ -63,6 +66,7 @@ impl RealBase {
         RealBase {
             values,
             waiting: VecDeque::new(),
+            setpoint: Twist::ZERO,
             slip: values.slip,
             odometry: pose,
             error: [0.0; 3],
@@ -102,8 +106,13 @@ impl RealBase {
         limits: &Limits,
         dt: f64,
     ) -> (Pose, Twist) {
-        let allowed = limits.reach(current, cmd.unwrap_or(Twist::ZERO), dt);
-        let twist = motion::lag(current, allowed, dt, self.values.motor_lag);
+        let from = if self.values.motor_lag > 0.0 {
+            self.setpoint
+        } else {
+            current
+        };
+        self.setpoint = limits.reach(from, cmd.unwrap_or(Twist::ZERO), dt);
+        let twist = motion::lag(current, self.setpoint, dt, self.values.motor_lag);
         self.wander_slip(dt);
         let moved = Twist {
             forward: twist.forward * (1.0 - self.slip),
@@ -242,6 +251,39 @@ mod tests {
         let want = 1.0 - (-1.0_f64).exp();
         assert!((twist.forward - want).abs() < 0.01, "{twist:?}");
         assert!(pose.x > 0.0 && pose.x < 0.1 * 0.5, "{pose:?}");
+    }
+
+    #[test]
+    fn lagging_motors_brake_at_the_limit_a_time_constant_late() {
+        let tau = 0.1;
+        let mut b = RealBase::new(
+            RealismValues {
+                motor_lag: tau,
+                ..values()
+            },
+            Pose::default(),
+            1,
+        );
+        let limits = limits();
+        let (mut pose, mut twist) = (Pose::default(), Twist::ZERO);
+        for _ in 0..300 {
+            (pose, twist) = b.step(pose, twist, Some(ahead(1.0)), &limits, 0.01);
+        }
+        assert!((twist.forward - 1.0).abs() < 1e-3, "{twist:?}");
+        let from = pose.x;
+        for _ in 0..300 {
+            (pose, twist) = b.step(pose, twist, None, &limits, 0.01);
+        }
+        // The setpoint ramps down at max_decel; the motors follow it τ late: the stop takes
+        // v² / 2·max_decel and about v·τ more, not the far longer way of a lag braked from
+        // the speed it reached.
+        let stop = pose.x - from;
+        let ramp = 1.0 / (2.0 * limits.max_decel);
+        assert!(twist.forward.abs() < 1e-3, "{twist:?}");
+        assert!(
+            stop > ramp && stop < ramp + 1.1 * tau,
+            "stop {stop}, ramp {ramp}"
+        );
     }
 
     #[test]

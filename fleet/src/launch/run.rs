@@ -531,7 +531,14 @@ async fn start(
         }
     }
     let local = &prepared.local;
-    for agent in ChildSpec::agents(&file, local, options.robots_per_agent, options.no_sim) {
+    let agents = ChildSpec::agents(
+        &file,
+        local,
+        options.robots_per_agent,
+        options.no_sim,
+        options.realism,
+    );
+    for agent in agents {
         children.spawn(&agent)?;
     }
     if options.no_sim {

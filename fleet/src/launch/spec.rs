@@ -54,7 +54,12 @@ impl ChildSpec {
     }
 
     /// One agent process for the robots `group`; on a live clock it never waits for inputs.
-    pub fn agent(scenario_file: &str, group: &[String], realtime: bool) -> ChildSpec {
+    pub fn agent(
+        scenario_file: &str,
+        group: &[String],
+        realtime: bool,
+        realism: Option<RealismPreset>,
+    ) -> ChildSpec {
         let mut args = vec![
             "--scenario".to_owned(),
             scenario_file.to_owned(),
@@ -63,6 +68,9 @@ impl ChildSpec {
         ];
         if realtime {
             args.push("--realtime".into());
+        }
+        if let Some(preset) = realism {
+            args.extend(["--realism".into(), preset.as_str().into()]);
         }
         ChildSpec {
             name: format!("agent-{}", group.join("-")),
@@ -77,9 +85,10 @@ impl ChildSpec {
         ids: &[String],
         per_agent: usize,
         realtime: bool,
+        realism: Option<RealismPreset>,
     ) -> Vec<ChildSpec> {
         ids.chunks(per_agent.max(1))
-            .map(|group| ChildSpec::agent(scenario_file, group, realtime))
+            .map(|group| ChildSpec::agent(scenario_file, group, realtime, realism))
             .collect()
     }
 
@@ -231,12 +240,25 @@ mod tests {
 
     #[test]
     fn robots_are_grouped_into_agent_processes() {
-        let agents = ChildSpec::agents("s.toml", &ids(&scenario()), 2, false);
+        let agents = ChildSpec::agents("s.toml", &ids(&scenario()), 2, false, None);
         let names: Vec<&str> = agents.iter().map(|a| a.name.as_str()).collect();
         assert_eq!(names, ["agent-a-b", "agent-c"]);
         assert_eq!(agents[0].args[3], "a,b");
-        let live = ChildSpec::agents("s.toml", &ids(&scenario()), 0, true);
+        let live = ChildSpec::agents("s.toml", &ids(&scenario()), 0, true, None);
         assert_eq!(live.len(), 3);
         assert_eq!(live[0].args.last().map(String::as_str), Some("--realtime"));
+        // Agents are told the preset the simulator's bases have.
+        let real = ChildSpec::agents(
+            "s.toml",
+            &ids(&scenario()),
+            2,
+            false,
+            Some(RealismPreset::Typical),
+        );
+        assert!(
+            real[0]
+                .args
+                .ends_with(&["--realism".to_owned(), "typical".to_owned()])
+        );
     }
 }
