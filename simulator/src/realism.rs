@@ -200,6 +200,18 @@ mod tests {
         Limits::typical(Kinematics::Unicycle, 1.0)
     }
 
+    /// A base whose only imperfection is motors lagging with time constant `tau`.
+    fn lagging(tau: f64) -> RealBase {
+        RealBase::new(
+            RealismValues {
+                motor_lag: tau,
+                ..values()
+            },
+            Pose::default(),
+            1,
+        )
+    }
+
     fn ahead(speed: f64) -> Twist {
         Twist {
             forward: speed,
@@ -228,14 +240,7 @@ mod tests {
     #[test]
     fn the_motors_lag_with_their_time_constant() {
         let tau = 0.1;
-        let mut b = RealBase::new(
-            RealismValues {
-                motor_lag: tau,
-                ..values()
-            },
-            Pose::default(),
-            1,
-        );
+        let mut b = lagging(tau);
         // Limits that allow the step at once: the lag alone shapes the response.
         let free = Limits {
             max_accel: 1e6,
@@ -256,14 +261,7 @@ mod tests {
     #[test]
     fn lagging_motors_brake_at_the_limit_a_time_constant_late() {
         let tau = 0.1;
-        let mut b = RealBase::new(
-            RealismValues {
-                motor_lag: tau,
-                ..values()
-            },
-            Pose::default(),
-            1,
-        );
+        let mut b = lagging(tau);
         let limits = limits();
         let (mut pose, mut twist) = (Pose::default(), Twist::ZERO);
         for _ in 0..300 {
