@@ -86,6 +86,14 @@ use crate::orca::{self, HalfPlane, Neighbour};
 /// half, and a twentieth for the distance between the points its checks look at.
 pub const PROMISE: f64 = 0.55;
 
+/// How many σ of its pose's error a robot wants between where it believes it is and its
+/// promise before it drives at full speed ([`Driver::regulated`]).
+const REGULATE_SIGMAS: f64 = 3.0;
+
+/// The least share of its speed a robot slows to for the error of its pose (above the
+/// quarter under which the deadlock breaker counts it as making no progress).
+const REGULATED_MIN: f64 = 0.35;
+
 /// The tick a motion all round is judged over for the promise when no tick is at hand.
 const TICK: f64 = 0.1;
 
@@ -94,6 +102,19 @@ const MAX_PENDING: usize = 64;
 
 /// Below this share of its top speed a base counts as stopped (it may reverse).
 const STOPPED: f64 = 0.02;
+
+/// An arc at `scale` of its speed: the same curvature, forward and turn rate scaled (a turn
+/// where it stands is left as it is: it moves the robot nowhere).
+fn scaled(arc: Twist, scale: f64) -> Twist {
+    if arc.forward.hypot(arc.left) <= 1e-9 {
+        return arc;
+    }
+    Twist {
+        forward: arc.forward * scale,
+        left: arc.left * scale,
+        angular: arc.angular * scale,
+    }
+}
 
 /// The step (s) of the roll-out a command is checked by ([`Driver::can_stop_after`]).
 const ROLLOUT_STEP: f64 = 0.05;
@@ -686,11 +707,17 @@ impl Driver {
         let reverse =
             self.may_reverse && matches!(self.mode, RobotMode::Avoiding | RobotMode::Yielding);
         let from = self.ramp_from(self.last_command, self.twist);
+        let scale = self.regulated();
         let mut cmd = match self.command {
-            Some(arc) => self.limits.reach(from, arc, dt),
-            None => {
-                crate::control::track(&self.limits, self.heading, from, self.wanted, reverse, dt)
-            }
+            Some(arc) => self.limits.reach(from, scaled(arc, scale), dt),
+            None => crate::control::track(
+                &self.limits,
+                self.heading,
+                from,
+                self.wanted * scale,
+                reverse,
+                dt,
+            ),
         };
         cmd = self.no_reversal_under_way(cmd, from, dt);
         // Never into a static obstacle: the command is driven only when, after its tick, the
@@ -709,6 +736,28 @@ impl Driver {
             self.pending.pop_front();
         }
         (cmd, self.state(t))
+    }
+
+    /// The share of its speed the robot drives at for the error of its pose: all of it while
+    /// [`REGULATE_SIGMAS`] σ fit between the margin where it believes it is and its promise,
+    /// less as they do not (down to [`REGULATED_MIN`]), as Nav2's regulated pure pursuit
+    /// slows by obstacles. Odometry's error grows with the way driven between localisation
+    /// fixes (slip, drift) and a prediction's with speed: a robot that is slower where the
+    /// margin is tight is where it believes, and a fix moves it less.
+    fn regulated(&self) -> f64 {
+        let sigma = self.pose_sigma();
+        if sigma <= 0.0 {
+            return 1.0;
+        }
+        // Where it is and where it will be within the second ahead, at full speed along its
+        // heading: it slows before the tight spot, not in it.
+        let ahead = Vector::new(self.heading.cos(), self.heading.sin()) * self.speed;
+        let tightest = [0.5, 1.0]
+            .into_iter()
+            .map(|s| self.margin_at(self.position + ahead * s))
+            .fold(self.margin_here(), f64::min);
+        let room = tightest - self.promise();
+        (room / (REGULATE_SIGMAS * sigma)).clamp(REGULATED_MIN, 1.0)
     }
 
     /// With motors that lag, `cmd` (ramped from `from`) asks for no way against the one the
@@ -1180,8 +1229,12 @@ impl Driver {
     /// The margin beyond its radius the robot has where it is, to the nearest static
     /// obstacle and to the bounds, a hair less.
     fn margin_here(&self) -> f64 {
+        self.margin_at(self.position)
+    }
+
+    /// The margin beyond its radius the robot would have at `p`, as [`Driver::margin_here`].
+    fn margin_at(&self, p: Vector) -> f64 {
         let (lo, hi) = self.map.free_bounds();
-        let p = self.position;
         let bounds = (p.x - lo.x).min(hi.x - p.x).min(p.y - lo.y).min(hi.y - p.y);
         let obstacles = self.map.clearance(p) - self.radius;
         (obstacles.min(bounds) - 1e-6).max(0.0)
@@ -2661,5 +2714,46 @@ speed = 2.0
         let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
         d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
         assert!((still(&mut d, 0.1).0 - 0.95).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_uncertain_robot_slows_where_its_margin_is_tight() {
+        let text = OPEN.replace("speed = 2.0\n", "speed = 2.0\npose_sigma = 0.1\n");
+        let s = Scenario::from_toml(&text, "open.toml").expect("valid");
+        let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
+        d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
+        assert_eq!(d.regulated(), 1.0, "in the open, full speed");
+        let by_the_bounds = |d: &mut Driver, gap: f64, heading: f64| {
+            let y = d.radius + gap;
+            d.observe_pose(
+                0.0,
+                Pose {
+                    x: 50.0,
+                    y,
+                    heading,
+                },
+                Twist::ZERO,
+            );
+            d.regulated()
+        };
+        // Along the bounds 0.7 beyond its radius: 0.15 over its promise of 0.55, for 3σ of
+        // 0.3: half its speed.
+        assert!((by_the_bounds(&mut d, 0.7, 0.0) - 0.5).abs() < 1e-4);
+        // Heading for them from 1.5 away at 2 units/s: slowest before it gets there.
+        let towards = -std::f64::consts::FRAC_PI_2;
+        assert_eq!(by_the_bounds(&mut d, 1.5, towards), REGULATED_MIN);
+        // The command it drives is slowed with it (the ramp from standstill aside).
+        d.set_path(&[[50.0, d.radius + 0.7], [90.0, d.radius + 0.7]], None);
+        by_the_bounds(&mut d, 0.7, 0.0);
+        let mut fastest: f64 = 0.0;
+        for k in 0..40 {
+            let state = simulate_tick(&mut d, k as f64 * 0.1, 0.1, &Around::default(), true);
+            fastest = fastest.max(state.velocity[0].hypot(state.velocity[1]));
+        }
+        assert!(fastest > 0.5 && fastest <= 1.0 + 1e-6, "{fastest}");
+        // Told of no error, nothing is slowed.
+        let (_, mut exact) = open();
+        exact.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
+        assert_eq!(by_the_bounds(&mut exact, 1.5, towards), 1.0);
     }
 }
