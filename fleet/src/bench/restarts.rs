@@ -18,6 +18,7 @@ use rand::{RngExt, SeedableRng};
 use tokio_util::sync::CancellationToken;
 
 use crate::launch::run::{LaunchConfig, run};
+use crate::launch::spec::ChildSpec;
 use crate::{Ending, FleetError};
 
 /// The TOML of `n` robots crossing a field in lanes, through four moving obstacles. The field
@@ -89,10 +90,7 @@ fn victims(n: usize, per_agent: usize) -> Vec<String> {
         "tracker".to_owned(),
         "simulator".to_owned(),
     ];
-    v.extend(
-        ids.chunks(per_agent.max(1))
-            .map(|g| format!("agent-{}", g.join("-"))),
-    );
+    v.extend(ids.chunks(per_agent.max(1)).map(ChildSpec::agent_name));
     v
 }
 
@@ -240,7 +238,7 @@ mod tests {
         assert_eq!(s.robots[1].start, [180.0, 27.0]);
         let v = victims(24, 4);
         assert_eq!(v.len(), 3 + 6);
-        assert_eq!(v[3], "agent-r1-r2-r3-r4");
+        assert_eq!(v[3], "agent-r1..r4");
         let big = proto::Scenario::from_toml(&lanes(40), "lanes.toml").expect("valid");
         assert_eq!(big.robots.len(), 40);
     }

@@ -17,7 +17,7 @@ pub const DISPATCHER: &str = "dispatcher";
 /// One child: its name in logs and reports, its binary and its own arguments.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ChildSpec {
-    /// The child's name (`planner`, `tracker`, `agent-r1-r2`, `simulator`).
+    /// The child's name (`planner`, `tracker`, `agent-r1`, `agent-r1..r4`, `simulator`).
     pub name: String,
     /// The binary it runs.
     pub binary: &'static str,
@@ -73,9 +73,20 @@ impl ChildSpec {
             args.extend(["--realism".into(), preset.as_str().into()]);
         }
         ChildSpec {
-            name: format!("agent-{}", group.join("-")),
+            name: ChildSpec::agent_name(group),
             binary: "robot-agent",
             args,
+        }
+    }
+
+    /// The name of the agent of the robots `group`: `agent-r1` for one, `agent-r1..r50` (its
+    /// first and last) for more, so that a log file's name does not grow with the robots
+    /// an agent drives.
+    pub fn agent_name(group: &[String]) -> String {
+        match group {
+            [] => "agent".to_owned(),
+            [one] => format!("agent-{one}"),
+            [first, .., last] => format!("agent-{first}..{last}"),
         }
     }
 
@@ -242,7 +253,9 @@ mod tests {
     fn robots_are_grouped_into_agent_processes() {
         let agents = ChildSpec::agents("s.toml", &ids(&scenario()), 2, false, None);
         let names: Vec<&str> = agents.iter().map(|a| a.name.as_str()).collect();
-        assert_eq!(names, ["agent-a-b", "agent-c"]);
+        assert_eq!(names, ["agent-a..b", "agent-c"]);
+        let many: Vec<String> = (1..=1000).map(|i| format!("r{i}")).collect();
+        assert_eq!(ChildSpec::agent_name(&many[..50]), "agent-r1..r50");
         assert_eq!(agents[0].args[3], "a,b");
         let live = ChildSpec::agents("s.toml", &ids(&scenario()), 0, true, None);
         assert_eq!(live.len(), 3);
