@@ -103,19 +103,6 @@ const MAX_PENDING: usize = 64;
 /// Below this share of its top speed a base counts as stopped (it may reverse).
 const STOPPED: f64 = 0.02;
 
-/// An arc at `scale` of its speed: the same curvature, forward and turn rate scaled (a turn
-/// where it stands is left as it is: it moves the robot nowhere).
-fn scaled(arc: Twist, scale: f64) -> Twist {
-    if arc.forward.hypot(arc.left) <= 1e-9 {
-        return arc;
-    }
-    Twist {
-        forward: arc.forward * scale,
-        left: arc.left * scale,
-        angular: arc.angular * scale,
-    }
-}
-
 /// The step (s) of the roll-out a command is checked by ([`Driver::can_stop_after`]).
 const ROLLOUT_STEP: f64 = 0.05;
 
@@ -707,17 +694,11 @@ impl Driver {
         let reverse =
             self.may_reverse && matches!(self.mode, RobotMode::Avoiding | RobotMode::Yielding);
         let from = self.ramp_from(self.last_command, self.twist);
-        let scale = self.regulated();
         let mut cmd = match self.command {
-            Some(arc) => self.limits.reach(from, scaled(arc, scale), dt),
-            None => crate::control::track(
-                &self.limits,
-                self.heading,
-                from,
-                self.wanted * scale,
-                reverse,
-                dt,
-            ),
+            Some(arc) => self.limits.reach(from, arc, dt),
+            None => {
+                crate::control::track(&self.limits, self.heading, from, self.wanted, reverse, dt)
+            }
         };
         cmd = self.no_reversal_under_way(cmd, from, dt);
         // Never into a static obstacle: the command is driven only when, after its tick, the
@@ -738,20 +719,23 @@ impl Driver {
         (cmd, self.state(t))
     }
 
-    /// The share of its speed the robot drives at for the error of its pose: all of it while
+    /// The share of its speed the robot cruises at along `dir` (a unit vector: the way to its
+    /// key point) for the error of its pose: all of it while
     /// [`REGULATE_SIGMAS`] σ fit between the margin where it believes it is and its promise,
     /// less as they do not (down to [`REGULATED_MIN`]), as Nav2's regulated pure pursuit
     /// slows by obstacles. Odometry's error grows with the way driven between localisation
     /// fixes (slip, drift) and a prediction's with speed: a robot that is slower where the
-    /// margin is tight is where it believes, and a fix moves it less.
-    fn regulated(&self) -> f64 {
+    /// margin is tight is where it believes, and a fix moves it less. Only the cruise is
+    /// slowed: an escape, an arc or a yield was chosen at its speed for what it avoids (a
+    /// slowed escape left a robot rocking by a wall for good).
+    fn regulated(&self, dir: Vector) -> f64 {
         let sigma = self.pose_sigma();
         if sigma <= 0.0 {
             return 1.0;
         }
         // Where it is and where it will be within the second ahead, at full speed along its
-        // heading: it slows before the tight spot, not in it.
-        let ahead = Vector::new(self.heading.cos(), self.heading.sin()) * self.speed;
+        // way `dir`: it slows before the tight spot, not in it.
+        let ahead = dir * self.speed;
         let tightest = [0.5, 1.0]
             .into_iter()
             .map(|s| self.margin_at(self.position + ahead * s))
@@ -1128,7 +1112,8 @@ impl Driver {
             Vector::new(self.heading.cos(), self.heading.sin())
         };
         let yielding = self.yield_velocity(t, dir, around);
-        let preferred = yielding.unwrap_or(dir * (step_len / dt.max(1e-9)));
+        let cruise = step_len / dt.max(1e-9) * self.regulated(dir);
+        let preferred = yielding.unwrap_or(dir * cruise);
         self.intent = Some(preferred);
         let planes = self.robot_planes(dt, around);
         let velocity = orca::solve(&planes, preferred, self.speed);
@@ -2722,9 +2707,11 @@ speed = 2.0
         let s = Scenario::from_toml(&text, "open.toml").expect("valid");
         let mut d = Driver::new(&s.robots[0], &s, DriverSettings::default());
         d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
-        assert_eq!(d.regulated(), 1.0, "in the open, full speed");
-        let by_the_bounds = |d: &mut Driver, gap: f64, heading: f64| {
+        let along = Vector::new(1.0, 0.0);
+        assert_eq!(d.regulated(along), 1.0, "in the open, full speed");
+        let by_the_bounds = |d: &mut Driver, gap: f64, dir: Vector| {
             let y = d.radius + gap;
+            let heading = dir.y.atan2(dir.x);
             d.observe_pose(
                 0.0,
                 Pose {
@@ -2734,17 +2721,17 @@ speed = 2.0
                 },
                 Twist::ZERO,
             );
-            d.regulated()
+            d.regulated(dir)
         };
         // Along the bounds 0.7 beyond its radius: 0.15 over its promise of 0.55, for 3σ of
         // 0.3: half its speed.
-        assert!((by_the_bounds(&mut d, 0.7, 0.0) - 0.5).abs() < 1e-4);
-        // Heading for them from 1.5 away at 2 units/s: slowest before it gets there.
-        let towards = -std::f64::consts::FRAC_PI_2;
+        assert!((by_the_bounds(&mut d, 0.7, along) - 0.5).abs() < 1e-4);
+        // On its way to them from 1.5 away at 2 units/s: slowest before it gets there.
+        let towards = Vector::new(0.0, -1.0);
         assert_eq!(by_the_bounds(&mut d, 1.5, towards), REGULATED_MIN);
-        // The command it drives is slowed with it (the ramp from standstill aside).
+        // It cruises that slowly along them.
         d.set_path(&[[50.0, d.radius + 0.7], [90.0, d.radius + 0.7]], None);
-        by_the_bounds(&mut d, 0.7, 0.0);
+        by_the_bounds(&mut d, 0.7, along);
         let mut fastest: f64 = 0.0;
         for k in 0..40 {
             let state = simulate_tick(&mut d, k as f64 * 0.1, 0.1, &Around::default(), true);
