@@ -1112,8 +1112,8 @@ impl Driver {
             Vector::new(self.heading.cos(), self.heading.sin())
         };
         let yielding = self.yield_velocity(t, dir, around);
-        let cruise = step_len / dt.max(1e-9) * self.regulated(dir);
-        let preferred = yielding.unwrap_or(dir * cruise);
+        let preferred =
+            yielding.unwrap_or_else(|| dir * (step_len / dt.max(1e-9) * self.regulated(dir)));
         self.intent = Some(preferred);
         let planes = self.robot_planes(dt, around);
         let velocity = orca::solve(&planes, preferred, self.speed);
