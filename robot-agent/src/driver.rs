@@ -78,6 +78,7 @@ use proto::msg::{Odometry, PROTOCOL_VERSION, RobotMode, RobotState};
 use proto::{BaseModel, Point, Robot, Scenario};
 use std::collections::VecDeque;
 
+use crate::lanes::{LANE_HOLD, Lane};
 use crate::morphin::{Arc, Morphin, Motion, Mover, Steer, Threat, assess};
 use crate::movers::{Around, Peer};
 use crate::orca::{self, HalfPlane, Neighbour};
@@ -124,6 +125,10 @@ const ROCKING: f64 = 0.05;
 
 /// How much closer to its target key point a robot must get to count as making progress.
 pub const PROGRESS: f64 = 1.0;
+
+/// Seconds without [`PROGRESS`] among robots under way before it plans round them
+/// ([`Driver::wants_replan`]).
+pub const KNOT_AFTER: f64 = 15.0;
 
 /// What a driver needs besides the scenario's `[morphin]` table.
 #[derive(Clone, Debug, PartialEq)]
@@ -197,6 +202,8 @@ pub struct Driver {
     rocking_from: Vector,
     /// Yielding until this fleet time.
     yield_until: f64,
+    /// Keeping to its right until this fleet time ([`crate::lanes`]).
+    right_until: f64,
     /// Arrived, but out of its goal to make way for robots under way, until this fleet time.
     making_way_until: f64,
     /// No progress since this fleet time: `(since, target, best)`, the target key point and
@@ -269,6 +276,7 @@ impl Driver {
             rocking_since: None,
             rocking_from: Vector::ZERO,
             yield_until: f64::NEG_INFINITY,
+            right_until: f64::NEG_INFINITY,
             making_way_until: f64::NEG_INFINITY,
             stall: None,
             driven: 0.0,
@@ -488,11 +496,40 @@ impl Driver {
     /// of an obstacle that the arcs can avoid but not pass. Not among other robots under way:
     /// they are no static obstacles to plan around, and they make way (ORCA and the deadlock
     /// breaker). Robots that have arrived do not: a replan goes round them.
+    ///
+    /// Among robots, after [`KNOT_AFTER`] seconds without progress: a knot of robots that
+    /// make way for each other without getting anywhere (at a rack's corner, in a gap crossed
+    /// both ways) is planned round, as a blockage, with [`Driver::knot`].
     pub fn wants_replan(&self, t: f64) -> bool {
-        !self.crowded
-            && self
-                .stall
-                .is_some_and(|(since, _, _)| t - since >= self.settings.replan_after - 1e-9)
+        let after = if self.crowded {
+            KNOT_AFTER
+        } else {
+            self.settings.replan_after
+        };
+        self.stall
+            .is_some_and(|(since, _, _)| t - since >= after - 1e-9)
+    }
+
+    /// The robots of a knot it is caught in, to plan round: when it is crowded, those under
+    /// way within its rolling window and in sight that move at less than a quarter of its
+    /// speed; none otherwise.
+    pub fn knot(&self, around: &Around) -> Vec<Mover> {
+        if !self.crowded {
+            return Vec::new();
+        }
+        let window = self.morphin.settings().window_radius;
+        around
+            .robots
+            .iter()
+            .filter(|p| {
+                p.under_way()
+                    && p.mover.velocity.length() < 0.25 * self.speed
+                    && (p.mover.position - self.position).length() - p.mover.radius
+                        <= window + self.radius
+                    && self.map.in_sight(self.position, p.mover.position)
+            })
+            .map(|p| p.mover)
+            .collect()
     }
 
     /// A replan at fleet time `t` did not help: wait another `replan_after` before the next.
@@ -1106,8 +1143,9 @@ impl Driver {
             // Towards the goal: no faster than it can brake to a stop on it.
             step_len = step_len.min((2.0 * self.limits.max_decel * to_target.length()).sqrt() * dt);
         }
-        let dir = if to_target.length() > 0.0 {
-            to_target / to_target.length()
+        let aim = self.keep_right(t, target, around) - self.position;
+        let dir = if aim.length() > 0.0 {
+            aim / aim.length()
         } else {
             Vector::new(self.heading.cos(), self.heading.sin())
         };
@@ -1144,6 +1182,38 @@ impl Driver {
             _ => self.avoid(t, dt, target, &tracks, &planes, velocity),
         }
         self.note_slowness(t);
+    }
+
+    /// The lane rule ([`crate::lanes`]): the point to head for instead of `target`, beside it
+    /// on the right while robots come towards it and for [`LANE_HOLD`] seconds after; not
+    /// within two seconds of travel of its goal, where it must arrive.
+    fn keep_right(&mut self, t: f64, target: Vector, around: &Around) -> Vector {
+        let to_target = target - self.position;
+        if to_target.length() <= 1e-9
+            || (self.goal - self.position).length() <= LANE_HOLD * self.speed
+        {
+            return target;
+        }
+        let lane = Lane {
+            position: self.position,
+            dir: to_target / to_target.length(),
+            radius: self.radius,
+            look: self.settings.robot_horizon * self.speed,
+            separation: self.settings.separation,
+            speed: self.speed,
+        };
+        if lane.oncoming(&around.robots, |q| self.map.in_sight(self.position, q)) {
+            self.right_until = t + LANE_HOLD;
+        }
+        if t >= self.right_until {
+            return target;
+        }
+        let keep = self.keep.min(self.level());
+        lane.aim(target, |from, to| {
+            self.margin_at(from) >= keep
+                && self.margin_at(to) >= keep
+                && self.map.segment_clear(self.position, to, keep)
+        })
     }
 
     /// Whether it gets anywhere: slow (under a quarter of its speed, wanting no more), or
@@ -1276,6 +1346,19 @@ impl Driver {
             standing,
             self.settings.robot_horizon.min(STANDING_HORIZON),
         ));
+        // And never closer to any of them than it can stop from, should it stop at once.
+        let braking = orca::Braking {
+            decel: self.limits.max_decel,
+            reaction: 2.0 * dt + self.base.motor_lag,
+        };
+        let body = self.radius + (2.0 * self.pose_sigma()).min(self.radius);
+        all.extend(around.robots.iter().filter_map(|p| {
+            let b = Neighbour {
+                radius: p.mover.radius,
+                ..neighbour(p)
+            };
+            orca::braking_plane(self.position, body, &b, braking, self.speed)
+        }));
         all
     }
 
@@ -2185,6 +2268,39 @@ speed = 2.0
         d.set_path(&[[68.0, 38.0], [50.0, 36.0], [20.0, 30.0]], None);
         simulate_tick(&mut d, 0.0, s.clock.step, &around, true);
         assert!(d.crowded);
+    }
+
+    #[test]
+    fn a_robot_caught_in_a_knot_plans_round_the_slow_robots_of_it() {
+        let (_, mut d) = open();
+        d.set_path(&[[10.0, 50.0], [90.0, 50.0]], None);
+        d.position = Vector::new(10.0, 50.0);
+        let peer = |x: f64, y: f64, v: f64, mode: RobotMode| Peer {
+            id: format!("p{x}"),
+            mover: Mover {
+                position: Vector::new(x, y),
+                velocity: Vector::new(v, 0.0),
+                radius: 0.5,
+            },
+            mode,
+            to_goal: 30.0,
+            intent: None,
+        };
+        let around = peers(vec![
+            peer(11.5, 50.0, 0.05, RobotMode::Avoiding),
+            peer(10.0, 51.5, 0.0, RobotMode::Yielding),
+            peer(8.5, 50.0, 1.5, RobotMode::Following),
+            peer(10.0, 48.5, 0.0, RobotMode::Arrived),
+        ]);
+        d.crowded = true;
+        d.stall = Some((0.0, 1, 80.0));
+        assert!(!d.wants_replan(KNOT_AFTER - 1.0));
+        assert!(d.wants_replan(KNOT_AFTER));
+        let knot = d.knot(&around);
+        let at: Vec<[f64; 2]> = knot.iter().map(|m| [m.position.x, m.position.y]).collect();
+        assert_eq!(at, vec![[11.5, 50.0], [10.0, 51.5]]);
+        d.crowded = false;
+        assert!(d.knot(&around).is_empty());
     }
 
     #[test]

@@ -11,6 +11,7 @@
 //!   avoidance, slowing and stopping, when to replan. No I/O.
 //! - [`inputs`]: the inputs of a tick (tracks, the other robots' states) and the lockstep
 //!   barrier that waits for them. No I/O.
+//! - [`lanes`]: the lane rule: robots that meet head on keep to their right. No I/O.
 //! - [`movers`]: every robot and fresh track where it is at a tick. No I/O.
 //! - [`mission`]: a robot's goal given at run time: its places, legs and status. No I/O.
 //! - [`goals`]: the goal, cancel and status queryables and the status publications.
@@ -28,6 +29,7 @@ pub mod driver;
 pub(crate) mod goals;
 pub mod idle;
 pub mod inputs;
+pub mod lanes;
 pub mod mission;
 pub mod morphin;
 pub mod movers;

@@ -125,6 +125,52 @@ pub fn half_planes(
     planes
 }
 
+/// How fast a robot can stop: its deceleration and the seconds before it starts braking.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Braking {
+    /// Its deceleration (units/s²), the neighbour's too.
+    pub decel: f64,
+    /// Seconds from a neighbour's change to its own braking: the lag of the neighbour's state,
+    /// the tick before a command acts and the base's latency.
+    pub reaction: f64,
+}
+
+/// The half-plane of the velocities from which a robot at `position` with body `radius` still
+/// stops short of neighbour `b` (`b.radius` its body, without the separation) if `b` brakes
+/// now as hard as it can: with `n` the unit vector towards `b`, `d` the gap between the
+/// bodies and `s_b = max(v_B · n, 0)² / 2a` the way `b` itself still goes along `n`, the
+/// closing speed `u = v · n` keeps `u·T + u²/2a ≤ d + s_b` (T the reaction), as a driver keeps
+/// a stopping distance from the car ahead. ORCA's horizon bounds the relative velocity, not
+/// this: a robot following one closely at the same speed has nothing to avoid until the one
+/// ahead stops. `None` when the bound is above `max_speed` (it binds nothing).
+pub fn braking_plane(
+    position: Vector,
+    radius: f64,
+    b: &Neighbour,
+    braking: Braking,
+    max_speed: f64,
+) -> Option<HalfPlane> {
+    let rel_p = b.position - position;
+    let dist = rel_p.length();
+    if dist < EPS {
+        return None;
+    }
+    let n = rel_p / dist;
+    let a = braking.decel.max(EPS);
+    let t = braking.reaction.max(0.0);
+    let ahead = b.velocity.dot(n).max(0.0);
+    let room = dist - radius - b.radius + ahead * ahead / (2.0 * a);
+    let u = if room <= 0.0 {
+        0.0
+    } else {
+        a * (-t + (t * t + 2.0 * room / a).sqrt())
+    };
+    (u < max_speed).then(|| HalfPlane {
+        point: n * u,
+        direction: Vector::new(-n.y, n.x),
+    })
+}
+
 /// The velocity within `planes` and `max_speed` closest to `preferred`; when no velocity
 /// satisfies every half-plane, the one whose worst violation is least.
 pub fn solve(planes: &[HalfPlane], preferred: Vector, max_speed: f64) -> Vector {
@@ -254,6 +300,33 @@ fn program3(planes: &[HalfPlane], begin: usize, radius: f64, mut v: Vector) -> V
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_robot_behind_another_keeps_the_distance_it_needs_to_stop() {
+        let braking = Braking {
+            decel: 4.0,
+            reaction: 0.2,
+        };
+        let ahead = |gap: f64, v: f64| Neighbour {
+            position: Vector::new(0.6 + gap, 0.0),
+            velocity: Vector::new(v, 0.0),
+            radius: 0.3,
+            share: 0.5,
+        };
+        let bound = |gap: f64, v: f64| {
+            braking_plane(Vector::ZERO, 0.3, &ahead(gap, v), braking, 1.0).map(|p| p.point.x)
+        };
+        // Far enough, or the one ahead fast enough: no bound under its speed.
+        assert_eq!(bound(1.0, 0.0), None);
+        assert_eq!(bound(0.3, 1.0), None);
+        // 0.2 ahead of one that stands: u·0.2 + u²/8 = 0.2 gives u ≈ 0.70.
+        let u = bound(0.2, 0.0).unwrap();
+        assert!((u * 0.2 + u * u / 8.0 - 0.2).abs() < 1e-9 && u > 0.69 && u < 0.71);
+        // Touching: it may not close at all; it may still back off or pass sideways.
+        let plane = braking_plane(Vector::ZERO, 0.3, &ahead(0.0, 0.0), braking, 1.0).unwrap();
+        assert!(plane.violation(Vector::new(0.1, 0.0)) > 0.0);
+        assert!(plane.violation(Vector::new(-0.1, 0.5)) <= 0.0);
+    }
 
     fn v(x: f64, y: f64) -> Vector {
         Vector::new(x, y)

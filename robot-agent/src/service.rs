@@ -523,17 +523,19 @@ async fn drive(
 ) -> Result<RobotState, AgentError> {
     let id = h.driver.id().to_owned();
     let around = movers.around(&id, h.driver.position(), h.driver.reach());
-    // `wants_replan` is false among robots under way: they make way, they are no obstacles
-    // to plan around. The tracked movers near it are, and so are the robots that arrived.
+    // Robots under way are no obstacles to plan around (they make way) unless they knot
+    // round it (`Driver::knot`). The tracked movers near it are, and so are the robots that
+    // arrived.
     if movers.fresh && h.driver.wants_replan(t) {
         stats.replans.fetch_add(1, Ordering::Relaxed);
         info!(robot = %id, stamp = t, "blocked; asking for a new path");
-        let arrived: Vec<_> = around
+        let mut arrived: Vec<_> = around
             .robots
             .iter()
             .filter(|p| p.mode == proto::msg::RobotMode::Arrived)
             .map(|p| p.mover)
             .collect();
+        arrived.extend(h.driver.knot(&around));
         let obstacles = replan_obstacles(&config.scenario, &h.driver, &around.tracks, &arrived);
         match client.plan(&h.driver, obstacles, config.input_wait()).await {
             Ok(Some(plan)) if plan.feasible => {

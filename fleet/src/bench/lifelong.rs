@@ -11,7 +11,7 @@
 //! throughput; each completed task's time (assigned to succeeded) over its shortest possible
 //! time (the grid way from its robot through its places, over the robot's speed), mean and
 //! 95th percentile; **stalls** (a robot with an open goal that gained less than 0.5 m of its
-//! way in 60 s of fleet time); contacts; the smallest clearance; wall over fleet time.
+//! way in 60 s of fleet time, along the path it has: a replan rebases it); contacts; the smallest clearance; wall over fleet time.
 //! `--kill` kills one child with SIGKILL once, halfway.
 
 use std::collections::{BTreeMap, HashMap};
@@ -226,32 +226,65 @@ impl Places {
     }
 }
 
-/// Each robot's way gained over the stall window.
+/// Each robot's way gained over the stall window, along the path it has: a new path (a
+/// replan round a knot, say) makes its way left jump by more than it could have driven back
+/// since its status before, and the window goes on from the new path's way, so that a robot
+/// driving a detour gains what it drives and one replanning on the spot gains nothing.
 #[derive(Default)]
 struct Stalls {
-    windows: HashMap<String, (String, f64, f64)>,
+    windows: HashMap<String, Window>,
+    /// Each robot's speed (a robot not in it backs up at most [`STALL_GAIN`] a second).
+    speeds: HashMap<String, f64>,
     count: usize,
 }
 
+/// One robot's stall window: its goal, when the window began and the way left then (rebased
+/// on a new path), and its latest status's stamp and way left.
+struct Window {
+    goal: String,
+    since: f64,
+    left: f64,
+    last: (f64, f64),
+}
+
 impl Stalls {
+    fn new(s: &proto::Scenario) -> Stalls {
+        Stalls {
+            speeds: s.robots.iter().map(|r| (r.id.clone(), r.speed)).collect(),
+            ..Stalls::default()
+        }
+    }
+
     fn take(&mut self, s: &GoalStatus) {
         let Some(id) = s.id.clone().filter(|_| !s.state.is_final()) else {
             self.windows.remove(&s.robot);
             return;
         };
+        let speed = self.speeds.get(&s.robot).copied().unwrap_or(STALL_GAIN);
+        let now = (s.stamp, s.distance_remaining);
         match self.windows.get_mut(&s.robot) {
-            Some((goal, since, left)) if *goal == id => {
-                if s.stamp - *since >= STALL_WINDOW {
-                    if *left - s.distance_remaining < STALL_GAIN {
+            Some(w) if w.goal == id => {
+                let backed = speed * (s.stamp - w.last.0).max(0.0) + STALL_GAIN;
+                if s.distance_remaining - w.last.1 > backed {
+                    w.left += s.distance_remaining - w.last.1;
+                }
+                w.last = now;
+                if s.stamp - w.since >= STALL_WINDOW {
+                    if w.left - s.distance_remaining < STALL_GAIN {
                         self.count += 1;
                         warn!(robot = %s.robot, goal = %id, stamp = s.stamp, left = s.distance_remaining, "stalled");
                     }
-                    (*since, *left) = (s.stamp, s.distance_remaining);
+                    (w.since, w.left) = now;
                 }
             }
             _ => {
-                self.windows
-                    .insert(s.robot.clone(), (id, s.stamp, s.distance_remaining));
+                let w = Window {
+                    goal: id,
+                    since: s.stamp,
+                    left: s.distance_remaining,
+                    last: now,
+                };
+                self.windows.insert(s.robot.clone(), w);
             }
         }
     }
@@ -430,7 +463,7 @@ async fn drive(
         statuses: bus.subscribe(&keys.all_goal_statuses(), 65_536).await?,
         clock: bus.subscribe(&keys.clock(), 65_536).await?,
         now: 0.0,
-        stalls: Stalls::default(),
+        stalls: Stalls::new(s),
         ended: HashMap::new(),
         tasks: bus.subscribe(&keys.all_task_statuses(), 65_536).await?,
         first: HashMap::new(),
@@ -652,4 +685,52 @@ pub fn lifelong_table(m: &Lifelong) -> String {
         out += &format!("  failed ({n}): {reason}\n");
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proto::mission::GoalState;
+    use proto::msg::RobotMode;
+
+    fn status(stamp: f64, left: f64) -> GoalStatus {
+        GoalStatus {
+            version: proto::msg::PROTOCOL_VERSION,
+            robot: "r1".into(),
+            stamp,
+            id: Some("g".into()),
+            state: GoalState::Executing,
+            reason: None,
+            goal: Some([0.0, 0.0]),
+            waypoints: Vec::new(),
+            distance_remaining: left,
+            time_remaining: left,
+            eta: stamp + left,
+            position: [0.0, 0.0],
+            mode: RobotMode::Avoiding,
+        }
+    }
+
+    /// The stalls counted over 61 s of statuses, one a second, the way left `left(t)`.
+    fn stalls(left: impl Fn(f64) -> f64) -> usize {
+        let mut s = Stalls::default();
+        s.speeds.insert("r1".into(), 1.0);
+        for t in 0..=61 {
+            s.take(&status(f64::from(t), left(f64::from(t))));
+        }
+        s.count
+    }
+
+    #[test]
+    fn a_stall_is_no_gain_along_the_path_it_has() {
+        // Standing, or rocking on the spot: stalled.
+        assert_eq!(stalls(|_| 10.0), 1);
+        assert_eq!(stalls(|t| 10.0 + 0.2 * (t % 2.0)), 1);
+        // Driving on: not.
+        assert_eq!(stalls(|t| 70.0 - t), 0);
+        // A replan at 20 s onto a detour 20 longer, driven at half speed: not stalled.
+        assert_eq!(stalls(|t| if t < 20.0 { 10.0 } else { 50.0 - 0.5 * t }), 0);
+        // A replan that leaves it where it was: stalled all the same.
+        assert_eq!(stalls(|t| if t < 20.0 { 10.0 } else { 30.0 }), 1);
+    }
 }
