@@ -130,6 +130,10 @@ pub const PROGRESS: f64 = 1.0;
 /// ([`Driver::wants_replan`]).
 pub const KNOT_AFTER: f64 = 15.0;
 
+/// Under this fraction of its speed a robot is slow: stuck, when it wants no more
+/// ([`Driver::stuck`]); part of a knot, when it is another ([`Driver::knot`]).
+const SLOW: f64 = 0.25;
+
 /// What a driver needs besides the scenario's `[morphin]` table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DriverSettings {
@@ -511,25 +515,29 @@ impl Driver {
     }
 
     /// The robots of a knot it is caught in, to plan round: when it is crowded, those under
-    /// way within its rolling window and in sight that move at less than a quarter of its
+    /// way within its rolling window and in sight that move at less than [`SLOW`] of its
     /// speed; none otherwise.
     pub fn knot(&self, around: &Around) -> Vec<Mover> {
         if !self.crowded {
             return Vec::new();
         }
-        let window = self.morphin.settings().window_radius;
         around
             .robots
             .iter()
             .filter(|p| {
                 p.under_way()
-                    && p.mover.velocity.length() < 0.25 * self.speed
-                    && (p.mover.position - self.position).length() - p.mover.radius
-                        <= window + self.radius
+                    && p.mover.velocity.length() < SLOW * self.speed
+                    && self.in_window(p)
                     && self.map.in_sight(self.position, p.mover.position)
             })
             .map(|p| p.mover)
             .collect()
+    }
+
+    /// Whether robot `p`'s body reaches into its rolling window.
+    fn in_window(&self, p: &Peer) -> bool {
+        let window = self.morphin.settings().window_radius;
+        (p.mover.position - self.position).length() - p.mover.radius <= window + self.radius
     }
 
     /// A replan at fleet time `t` did not help: wait another `replan_after` before the next.
@@ -1121,17 +1129,15 @@ impl Driver {
             return;
         }
         self.rejoin();
-        let window = self.morphin.settings().window_radius;
         // A robot at its goal makes no way: it counts as an obstacle to plan round. A robot
         // cut off from its path by a wall (pushed round a rack's end while making room, say)
         // is blocked by the map, not by robots: it plans again however crowded it is.
         let cut_off = !self.map.segment_free(self.position, self.path[self.target]);
         self.crowded = !cut_off
-            && around.robots.iter().any(|p| {
-                p.mode != RobotMode::Arrived
-                    && (p.mover.position - self.position).length() - p.mover.radius
-                        <= window + self.radius
-            });
+            && around
+                .robots
+                .iter()
+                .any(|p| p.mode != RobotMode::Arrived && self.in_window(p));
         if self.last_step(t, dt, around) {
             return;
         }
@@ -1220,7 +1226,7 @@ impl Driver {
     /// rocking (staying near one place, however fast it wants to go: face to face with
     /// another in an aisle, a robot swings between two escapes every tick).
     fn note_slowness(&mut self, t: f64) {
-        if self.velocity.length().max(self.wanted.length()) < 0.25 * self.speed {
+        if self.velocity.length().max(self.wanted.length()) < SLOW * self.speed {
             self.slow_since.get_or_insert(t);
         } else {
             self.slow_since = None;
@@ -1373,7 +1379,6 @@ impl Driver {
             return None;
         }
         let mine = ((self.goal - self.position).length(), self.id.as_str());
-        let window = self.morphin.settings().window_radius;
         let mut away = Vector::ZERO;
         let mut any = false;
         for p in &around.robots {
@@ -1382,7 +1387,7 @@ impl Driver {
             // them face to face would otherwise wait for each other for good.
             // Nor is a robot behind a wall in its way (a robot in the next aisle, closer to
             // its goal, would make it back off from its own for nothing).
-            if gap.length() - p.mover.radius > window + self.radius
+            if !self.in_window(p)
                 || !p.under_way()
                 || !self.map.in_sight(self.position, p.mover.position)
             {
