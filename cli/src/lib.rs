@@ -15,6 +15,8 @@ use proto::keys::Role;
 use tokio_util::sync::CancellationToken;
 use transport::{Bus, TransportConfig, ZenohMode, harness};
 
+pub mod tracks;
+
 /// Transport flags.
 #[derive(Clone, Debug, clap::Args)]
 pub struct TransportArgs {

@@ -560,6 +560,37 @@ async fn drive(
 }
 
 /// Every robot's radius and goal (the scenario's, until their goal statuses say otherwise).
+/// The robots of `scenario` that other processes drive.
+fn peers_of(scenario: &Scenario, hosted: &HashSet<&str>) -> Vec<String> {
+    scenario
+        .robots
+        .iter()
+        .map(|r| r.id.clone())
+        .filter(|id| !hosted.contains(id.as_str()))
+        .collect()
+}
+
+/// After a tick's drive: the hosted robots' goals and the goals the others published go into
+/// `fleet` (the deadlock breaker's priority), and the `states` published are inputs of the
+/// next tick, as every process sees them.
+fn after_drive(
+    hosted: &[Hosted],
+    states: Vec<RobotState>,
+    fleet: &mut FleetInfo<'_>,
+    subs: &mut Subscriptions,
+    ticks: &mut Ticks,
+) {
+    for h in hosted {
+        if let Some(entry) = fleet.get_mut(h.driver.id()) {
+            entry.1 = h.driver.goal();
+        }
+    }
+    subs.take_goals(fleet);
+    for state in states {
+        ticks.inputs.take(Input::Peer(state));
+    }
+}
+
 fn fleet_info(scenario: &Scenario) -> FleetInfo<'_> {
     scenario
         .robots
@@ -693,12 +724,7 @@ pub async fn run(
         return Err(AgentError::UnknownRobot(id.clone()));
     }
     let hosted_ids: HashSet<&str> = config.robots.iter().map(String::as_str).collect();
-    let peer_ids: Vec<String> = scenario
-        .robots
-        .iter()
-        .map(|r| r.id.clone())
-        .filter(|id| !hosted_ids.contains(id.as_str()))
-        .collect();
+    let peer_ids = peers_of(scenario, &hosted_ids);
     // Inputs first, so that nothing published after our announcement is missed.
     let mut subs = Subscriptions::open(&bus, &peer_ids, &config.robots).await?;
     let bridges_stop = CancellationToken::new();
@@ -761,17 +787,7 @@ pub async fn run(
             scenario.morphin.horizon,
         );
         let states = drive_all(&mut hosted, t, dt, &movers, &ticks.inputs, &config, &cx).await?;
-        // The others see these robots' goals (the deadlock breaker's priority) as they are.
-        for h in &hosted {
-            if let Some(entry) = fleet.get_mut(h.driver.id()) {
-                entry.1 = h.driver.goal();
-            }
-        }
-        subs.take_goals(&mut fleet);
-        // The hosted robots are seen at the next tick as every process sees them.
-        for state in states {
-            ticks.inputs.take(Input::Peer(state));
-        }
+        after_drive(&hosted, states, &mut fleet, &mut subs, &mut ticks);
         stats.ticks.fetch_add(1, Ordering::Relaxed);
     }
     stop_robots(&hosted, ticks.last_tick.unwrap_or(0.0)).await;

@@ -461,6 +461,30 @@ impl Inputs {
     }
 }
 
+/// The world of `config`'s scenario: at its start, or where the snapshot it resumes left it.
+fn world_of(config: &SimConfig) -> Result<SimWorld, SimError> {
+    let scenario = &config.scenario;
+    let mut world = SimWorld::new(scenario);
+    if let Some(snapshot) = &config.resume {
+        let (tick, stamp) = snapshot.next_tick(scenario.clock.step);
+        world
+            .resume(
+                tick,
+                &snapshot.odometry,
+                &snapshot.commands,
+                &snapshot.states,
+            )
+            .map_err(SimError::Resume)?;
+        info!(
+            tick,
+            stamp,
+            robots = snapshot.states.len(),
+            "resuming the world of a run under way"
+        );
+    }
+    Ok(world)
+}
+
 /// Runs the simulator until `until`, shutdown, or the bus closes.
 ///
 /// # Errors
@@ -491,24 +515,7 @@ pub async fn run(
     {
         return Ok(());
     }
-    let mut world = SimWorld::new(scenario);
-    if let Some(snapshot) = &config.resume {
-        let (tick, stamp) = snapshot.next_tick(scenario.clock.step);
-        world
-            .resume(
-                tick,
-                &snapshot.odometry,
-                &snapshot.commands,
-                &snapshot.states,
-            )
-            .map_err(SimError::Resume)?;
-        info!(
-            tick,
-            stamp,
-            robots = snapshot.states.len(),
-            "resuming the world of a run under way"
-        );
-    }
+    let mut world = world_of(&config)?;
     let first_tick = world.tick();
     let mut sensor = Sensor::new(&scenario.sensors);
     let step = scenario.clock.step;

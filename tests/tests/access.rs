@@ -511,11 +511,20 @@ async fn each_role_publishes_and_reads_what_the_table_says() {
         assert!(Instant::now() < until, "the planner's queryable never came");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    let asked = answers(&agent).await;
-    assert!(
-        asked.contains(&"planner".to_owned()),
-        "an agent asks the planner: {asked:?}"
-    );
+    // The router tells each session of the planner's queryable in its own time: the agent
+    // asks until its query reaches the planner, within a deadline.
+    let until = Instant::now() + Duration::from_secs(30);
+    loop {
+        let asked = answers(&agent).await;
+        if asked.contains(&"planner".to_owned()) {
+            break;
+        }
+        assert!(
+            Instant::now() < until,
+            "an agent asks the planner: {asked:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
     let asked = answers(&viewer).await;
     assert!(asked.is_empty(), "a viewer may not ask: {asked:?}");
     for bus in [trusted, viewer, planner, agent] {

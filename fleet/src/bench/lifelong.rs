@@ -216,9 +216,7 @@ impl Places {
                 self.rng.random_range(self.lo.x..self.hi.x),
                 self.rng.random_range(self.lo.y..self.hi.y),
             ];
-            if self.world.point_free(map::to_vector(p))
-                && self.ways.between(self.anchor, p).is_some()
-            {
+            if self.world.point_free(map::to_vector(p)) && self.ways.connected(self.anchor, p) {
                 return p;
             }
         }

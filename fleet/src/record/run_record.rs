@@ -309,6 +309,40 @@ impl RunRecord {
             .collect()
     }
 
+    /// What went wrong with robot `id` (`t`): no global path, no odometry, limits not kept.
+    fn robot_problems(
+        &self,
+        id: &str,
+        t: &Track,
+        problems: &mut Vec<String>,
+        warnings: &mut Vec<String>,
+    ) {
+        if t.paths.is_empty() && t.has_goal {
+            problems.push(format!("robot {id} never got a global path"));
+        }
+        match t.motion.driven() {
+            None => problems.push(format!(
+                "robot {id}: no odometry came from its base (its position is not known)"
+            )),
+            // A simulated base past its limits is a fault of the fleet's own; a real one
+            // (a real-time clock) may be the base's timing: said, with the figures.
+            Some(d) if !d.limits_kept => {
+                let text = format!(
+                    "robot {id} drove beyond its limits (by more than {:.0} %, rates over {} s): {}",
+                    driven::TOLERANCE * 100.0,
+                    driven::WINDOW,
+                    d.excess(t.motion.limits())
+                );
+                if self.scenario.clock.mode == proto::settings::ClockMode::Realtime {
+                    warnings.push(text);
+                } else {
+                    problems.push(text);
+                }
+            }
+            Some(_) => {}
+        }
+    }
+
     /// The report of the run so far.
     pub fn report(
         &self,
@@ -356,30 +390,7 @@ impl RunRecord {
                     .or_else(|| finite(t.min_clearance)),
                 driven: t.motion.driven(),
             });
-            if t.paths.is_empty() && t.has_goal {
-                problems.push(format!("robot {id} never got a global path"));
-            }
-            match t.motion.driven() {
-                None => problems.push(format!(
-                    "robot {id}: no odometry came from its base (its position is not known)"
-                )),
-                // A simulated base past its limits is a fault of the fleet's own; a real one
-                // (a real-time clock) may be the base's timing: said, with the figures.
-                Some(d) if !d.limits_kept => {
-                    let text = format!(
-                        "robot {id} drove beyond its limits (by more than {:.0} %, rates over {} s): {}",
-                        driven::TOLERANCE * 100.0,
-                        driven::WINDOW,
-                        d.excess(t.motion.limits())
-                    );
-                    if self.scenario.clock.mode == proto::settings::ClockMode::Realtime {
-                        warnings.push(text);
-                    } else {
-                        problems.push(text);
-                    }
-                }
-                Some(_) => {}
-            }
+            self.robot_problems(id, t, &mut problems, &mut warnings);
         }
         let firsts: BTreeMap<&str, &Plan> = self
             .robots
