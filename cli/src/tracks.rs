@@ -25,6 +25,19 @@ pub struct Publish {
     pub id: String,
 }
 
+/// How `listen` listens.
+#[derive(Clone, Debug)]
+pub struct Listen {
+    /// Stop after this many batches.
+    pub count: u64,
+    /// Stop after this long.
+    pub timeout: Duration,
+    /// Print each whole batch (the TrackBatch JSON) instead of the latency line.
+    pub full: bool,
+    /// This process's id in its liveliness token.
+    pub id: String,
+}
+
 /// Publishes track batches on the bus's tracks key as `how` says, until done or `shutdown`.
 ///
 /// # Errors
@@ -66,22 +79,23 @@ pub async fn publish(bus: &Bus, how: Publish, shutdown: &CancellationToken) -> R
     Ok(())
 }
 
-/// Prints each track batch received, up to `count` or for `timeout`, as a JSON line: the whole
-/// batch when `full`, else its stamp, whether it came through shared memory, its track count
-/// and its latency in microseconds.
+/// Prints each track batch received, up to `how.count` or for `how.timeout`, as a JSON line:
+/// the whole batch when `how.full`, else its stamp, whether it came through shared memory,
+/// its track count and its latency in microseconds.
 ///
 /// # Errors
 /// The bus fails.
-pub async fn listen(
-    bus: &Bus,
-    id: &str,
-    (count, timeout, full): (u64, Duration, bool),
-    shutdown: &CancellationToken,
-) -> Result<()> {
+pub async fn listen(bus: &Bus, how: Listen, shutdown: &CancellationToken) -> Result<()> {
+    let Listen {
+        count,
+        timeout,
+        full,
+        id,
+    } = how;
     let mut subscriber = bus
         .hot_subscriber::<TrackBatch>(&bus.keys().tracks())
         .await?;
-    let _token = bus.announce(Role::Client, id).await?;
+    let _token = bus.announce(Role::Client, &id).await?;
     let until = tokio::time::Instant::now() + timeout;
     let mut n = 0;
     while n < count {

@@ -559,7 +559,6 @@ async fn drive(
     Ok(state)
 }
 
-/// Every robot's radius and goal (the scenario's, until their goal statuses say otherwise).
 /// The robots of `scenario` that other processes drive.
 fn peers_of(scenario: &Scenario, hosted: &HashSet<&str>) -> Vec<String> {
     scenario
@@ -591,6 +590,7 @@ fn after_drive(
     }
 }
 
+/// Every robot's radius and goal (the scenario's, until their goal statuses say otherwise).
 fn fleet_info(scenario: &Scenario) -> FleetInfo<'_> {
     scenario
         .robots

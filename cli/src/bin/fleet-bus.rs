@@ -107,8 +107,13 @@ async fn run(cli: Cli) -> Result<()> {
             timeout,
             full,
         } => {
-            let timeout = Duration::from_secs_f64(timeout.max(0.0));
-            tracks::listen(&bus, &cli.id, (count, timeout, full), &shutdown).await?;
+            let how = tracks::Listen {
+                count,
+                timeout: Duration::from_secs_f64(timeout.max(0.0)),
+                full,
+                id: cli.id,
+            };
+            tracks::listen(&bus, how, &shutdown).await?;
         }
     }
     bus.close().await;
