@@ -21,12 +21,12 @@ use proto::mission::{CancelRequest, GoalAccepted, GoalRequest, GoalStatus, Statu
 use proto::msg::{ErrorCode, PROTOCOL_VERSION, Plan, PlanError};
 use proto::scenario::PlaceError;
 use tracing::{info, warn};
-use transport::{Bus, Call, MessagePublisher, Service, TransportError};
+use transport::{Bus, Call, Service, TransportError};
 
 use crate::AgentError;
+use crate::hosted::{AgentStats, Hosted};
 use crate::mission::{Leg, Next};
 use crate::plan_client::{Around, PlanClient};
-use crate::service::{AgentStats, Hosted};
 
 /// How long the planner may take for the legs of one goal before it is refused.
 const PLAN_PATIENCE: Duration = Duration::from_secs(10);
@@ -316,19 +316,4 @@ async fn publish_status(h: &mut Hosted, t: f64) -> Result<(), AgentError> {
     h.mission.published();
     h.status_at = t;
     Ok(())
-}
-
-/// The publisher of robot `id`'s goal status.
-pub(crate) async fn status_publisher(
-    bus: &Bus,
-    id: &str,
-) -> Result<MessagePublisher<GoalStatus>, AgentError> {
-    let key = bus
-        .keys()
-        .robot_goal_status(id)
-        .map_err(TransportError::from)?;
-    // JSON whatever the bus's encoding: any client reads it.
-    Ok(bus
-        .publisher_in(&key, proto::codec::WireEncoding::Json)
-        .await?)
 }

@@ -15,6 +15,8 @@
 //! - [`movers`]: every robot and fresh track where it is at a tick. No I/O.
 //! - [`mission`]: a robot's goal given at run time: its places, legs and status. No I/O.
 //! - [`goals`]: the goal, cancel and status queryables and the status publications.
+//! - [`hosted`]: one robot of the process: its driver, its publishers, its mission; the
+//!   process's counters.
 //! - [`navigate`]: Nav2's `navigate_to_pose` action for one robot as the fleet's goals: its
 //!   goals' statuses, results, cancels and feedback. No I/O.
 //! - [`navigate_server`]: that action in rmw_zenoh's format, on the fleet's goal keys.
@@ -27,6 +29,7 @@
 pub mod control;
 pub mod driver;
 pub(crate) mod goals;
+pub(crate) mod hosted;
 pub mod idle;
 pub mod inputs;
 pub mod lanes;
@@ -41,7 +44,8 @@ pub mod ros2_base;
 pub mod service;
 
 pub use driver::{Driver, DriverSettings, drive_without_avoiding};
-pub use service::{AgentConfig, AgentStats, run};
+pub use hosted::AgentStats;
+pub use service::{AgentConfig, run};
 
 use std::time::Duration;
 

@@ -32,33 +32,32 @@
 
 use std::collections::HashSet;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use map::motion::Twist;
 use proto::Scenario;
 use proto::keys::Role;
 use proto::mission::{GoalState, GoalStatus};
-use proto::msg::{Clock, Odometry, Plan, RobotState, TrackBatch, VelocityCommand};
+use proto::msg::{Clock, Odometry, RobotState, TrackBatch, VelocityCommand};
 use proto::settings::ClockMode;
 use proto::snapshot::Snapshot;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
-use transport::{
-    AliveWatch, Bus, FanIn, HotPublisher, Inbox, Incoming, MessagePublisher, TransportError,
-};
+use transport::{AliveWatch, Bus, FanIn, Inbox, Incoming, TransportError};
 
 use crate::AgentError;
 use crate::driver::{Driver, DriverSettings};
 use crate::goals::{self, GoalServices};
-use crate::idle::{self, Idle};
+use crate::hosted::{AgentStats, Hosted};
+use crate::idle;
 use crate::inputs::{Barrier, Input, Inputs};
 use crate::mission::Mission;
 use crate::movers::{FleetInfo, TickMovers};
-use crate::navigate_server::{self, NavStats};
+use crate::navigate_server;
 use crate::plan_client::{Around, PlanClient, replan_obstacles};
-use crate::ros2_base::{self, BridgeStats};
+use crate::ros2_base;
 
 /// What an agent runs.
 #[derive(Clone, Debug)]
@@ -103,70 +102,6 @@ impl AgentConfig {
     /// scenario's `agent_timeout`.
     fn input_wait(&self) -> Duration {
         Duration::from_secs_f64(self.scenario.clock.agent_timeout * 0.5)
-    }
-}
-
-/// Counters of a run, readable while it goes.
-#[derive(Debug, Default)]
-pub struct AgentStats {
-    /// Clock ticks answered.
-    pub ticks: AtomicU64,
-    /// Plans received (first paths and replans).
-    pub plans: AtomicU64,
-    /// Replans asked for.
-    pub replans: AtomicU64,
-    /// Samples refused: undecodable, wrong version, non-finite values.
-    pub malformed: AtomicU64,
-    /// Robot-ticks driven on stale tracks (the robot stopped).
-    pub stale: AtomicU64,
-    /// Tick inputs given up after the wait (tracks, another robot's state, odometry).
-    pub late_inputs: AtomicU64,
-    /// Robot-ticks with stale odometry or none (the robot got a zero command, or none).
-    pub no_odometry: AtomicU64,
-    /// The ROS 2 robots' bridges.
-    pub ros2: Arc<BridgeStats>,
-    /// What the `navigate_to_pose` servers counted.
-    pub navigate: Arc<NavStats>,
-    /// Goals accepted at run time.
-    pub goals: AtomicU64,
-    /// Goal, cancel and status requests refused (undecodable, bad values, unknown robot,
-    /// unreachable, ...).
-    pub bad_requests: AtomicU64,
-}
-
-/// One robot of this process.
-pub(crate) struct Hosted {
-    pub(crate) driver: Driver,
-    state: HotPublisher<RobotState>,
-    pub(crate) path: MessagePublisher<Plan>,
-    cmd: MessagePublisher<VelocityCommand>,
-    /// Whether the lack of odometry has been logged.
-    told_no_odometry: bool,
-    /// Its goal at run time, and how it goes.
-    pub(crate) mission: Mission,
-    /// Where its goal status goes.
-    pub(crate) status: MessagePublisher<GoalStatus>,
-    /// The fleet time its status was last published.
-    pub(crate) status_at: f64,
-    /// When, without work, it last looked at where it stands.
-    idle: Idle,
-}
-
-impl Hosted {
-    /// Robot `driver` with its publishers, its mission as `mission`.
-    async fn open(bus: &Bus, driver: Driver, mission: Mission) -> Result<Hosted, AgentError> {
-        let id = driver.id().to_owned();
-        Ok(Hosted {
-            state: hot_state(bus, &id).await?,
-            path: path_publisher(bus, &id).await?,
-            cmd: cmd_publisher(bus, &id).await?,
-            status: crate::goals::status_publisher(bus, &id).await?,
-            told_no_odometry: false,
-            mission,
-            status_at: f64::NEG_INFINITY,
-            idle: Idle::default(),
-            driver,
-        })
     }
 }
 
@@ -447,27 +382,6 @@ async fn host(
         hosted.push(h);
     }
     Ok(Some(hosted))
-}
-
-/// The publisher of robot `id`'s states.
-async fn hot_state(bus: &Bus, id: &str) -> Result<HotPublisher<RobotState>, AgentError> {
-    let key = bus.keys().robot_state(id).map_err(TransportError::from)?;
-    Ok(bus.hot_publisher(&key).await?)
-}
-
-/// The publisher of robot `id`'s velocity commands.
-async fn cmd_publisher(
-    bus: &Bus,
-    id: &str,
-) -> Result<MessagePublisher<VelocityCommand>, AgentError> {
-    let key = bus.keys().robot_cmd(id).map_err(TransportError::from)?;
-    Ok(bus.publisher(&key).await?)
-}
-
-/// The publisher of robot `id`'s paths.
-async fn path_publisher(bus: &Bus, id: &str) -> Result<MessagePublisher<Plan>, AgentError> {
-    let key = bus.keys().robot_path(id).map_err(TransportError::from)?;
-    Ok(bus.publisher(&key).await?)
 }
 
 /// Where hosted robot `h` is at tick `t`, from `inputs`: `false` when its odometry has not

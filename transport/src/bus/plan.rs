@@ -11,7 +11,7 @@
 
 use std::time::Duration;
 
-use proto::codec::{self, CodecError, WireEncoding};
+use proto::codec::{self, WireEncoding};
 use proto::msg::{ErrorCode, Plan, PlanError, PlanLimits, PlanRequest};
 use zenoh::query::{Query, Queryable};
 
@@ -155,17 +155,6 @@ impl PlanServer {
             .undeclare()
             .await
             .map_err(zenoh_err("undeclaring the queryable"))
-    }
-}
-
-/// The error code of a request that could not be decoded.
-pub fn code_of(e: &CodecError) -> ErrorCode {
-    match e {
-        CodecError::UnsupportedEncoding(_) => ErrorCode::UnsupportedEncoding,
-        CodecError::UnsupportedVersion { .. } => ErrorCode::UnsupportedVersion,
-        CodecError::Malformed { .. } | CodecError::Invalid { .. } | CodecError::Encode { .. } => {
-            ErrorCode::InvalidRequest
-        }
     }
 }
 

@@ -16,7 +16,6 @@ use proto::codec::{self, CodecError, WireEncoding};
 use proto::msg::{ErrorCode, Message, PlanError};
 use zenoh::query::{Query, Queryable};
 
-use crate::bus::plan::code_of;
 use crate::wire;
 use crate::{Bus, TransportError, zenoh_err};
 
@@ -374,5 +373,16 @@ impl Call {
             .encoding(wire::encoding(self.encoding))
             .await
             .map_err(zenoh_err("error reply"))
+    }
+}
+
+/// The error code of a request that could not be decoded.
+pub fn code_of(e: &CodecError) -> ErrorCode {
+    match e {
+        CodecError::UnsupportedEncoding(_) => ErrorCode::UnsupportedEncoding,
+        CodecError::UnsupportedVersion { .. } => ErrorCode::UnsupportedVersion,
+        CodecError::Malformed { .. } | CodecError::Invalid { .. } | CodecError::Encode { .. } => {
+            ErrorCode::InvalidRequest
+        }
     }
 }
