@@ -25,17 +25,11 @@ const STEP: Duration = Duration::from_secs(240);
 
 const CALL: Duration = Duration::from_secs(60);
 
+/// The serving two-robot world (`scenarios/two-robots-serving.toml`), copied into `dir`.
 fn scenario(dir: &TempDir) -> PathBuf {
     let file = dir.0.join("missions.toml");
-    std::fs::write(
-        &file,
-        "[world]\nbounds = [0.0, 0.0, 40.0, 40.0]\n\
-         [[obstacles]]\nshape = \"polygon\"\npoints = [[19.5, 0.0], [20.5, 0.0], [20.5, 30.0], [19.5, 30.0]]\n\
-         [run]\nuntil = \"stopped\"\n\
-         [[robots]]\nid = \"a\"\nstart = [17.0, 5.0]\nspeed = 2.0\nradius = 0.5\n\
-         [[robots]]\nid = \"b\"\nstart = [34.0, 22.0]\nspeed = 2.0\nradius = 0.5\n",
-    )
-    .expect("scenario written");
+    let shipped = tests::workspace_root().join("scenarios/two-robots-serving.toml");
+    std::fs::copy(shipped, &file).expect("scenario copied");
     file
 }
 
