@@ -342,11 +342,11 @@ fn named_paths(code: &[&str], module: &[String], children: &BTreeSet<String>) ->
         } else if let Some((_, text)) = statement.as_mut() {
             text.push_str(l);
         }
-        if l.ends_with(';') {
-            if let Some((true, tree)) = statement.take() {
-                expand(tree.trim_end_matches(';'), &[], &mut paths);
-            }
-            statement = None;
+        // A statement's last line ends it, whether it was read (a `use`) or not (a re-export).
+        if l.ends_with(';')
+            && let Some((true, tree)) = statement.take()
+        {
+            expand(tree.trim_end_matches(';'), &[], &mut paths);
         }
     }
     for word in ["crate::", "super::", "self::"] {
@@ -415,31 +415,20 @@ fn absolute(
     module: &[String],
     children: &BTreeSet<String>,
 ) -> Option<Vec<String>> {
-    let first = path.first()?.as_str();
-    let root: Vec<String> = module
-        .iter()
-        .take(usize::from(module.first().is_some_and(|m| m == "main")))
-        .cloned()
-        .collect();
-    let mut out = match first {
-        "crate" => root,
-        "self" => module.to_vec(),
+    let binary = module.first().is_some_and(|m| m == "main");
+    let (mut base, skip) = match path.first()?.as_str() {
+        "crate" if binary => (vec!["main".to_owned()], 1),
+        "crate" => (Vec::new(), 1),
+        "self" => (module.to_vec(), 1),
         "super" => {
             let ups = path.iter().take_while(|s| *s == "super").count();
-            let keep = module.len().checked_sub(ups)?;
-            let mut base = module[..keep].to_vec();
-            base.extend(path[ups..].iter().cloned());
-            return Some(base);
+            (module[..module.len().checked_sub(ups)?].to_vec(), ups)
         }
-        name if children.contains(name) => {
-            let mut base = module.to_vec();
-            base.extend(path);
-            return Some(base);
-        }
+        name if children.contains(name) => (module.to_vec(), 0),
         _ => return None,
     };
-    out.extend(path.into_iter().skip(1));
-    Some(out)
+    base.extend(path.into_iter().skip(skip));
+    Some(base)
 }
 
 /// The file of the module `path` names: the longest prefix of it that is a module file.
