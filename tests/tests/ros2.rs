@@ -258,9 +258,13 @@ fn a_ros2_robot_speaking_only_rmw_zenoh_is_driven_to_its_goal() {
         assert!(num(&seen["robot_markers"]) >= 1.0, "{seen}");
         assert!(num(&seen["track_markers"]) >= 1.0, "{seen}");
         assert_eq!(seen["token_errors"], json!([]), "{seen}");
-        // Where the stand-in ended, in its odom frame: 24 units ahead of its start.
-        let x = num(&seen["last_pose"][0]);
-        assert!((x - 24.0).abs() < 0.5, "{seen}");
+        // Where the stand-in ended, in its odom frame: 24 units ahead of its start, within
+        // the agent's arrival tolerance (0.5) plus what it covers at 6 m/s between the last
+        // command and the stop reaching it on a loaded machine in real time (up to its 0.5 s
+        // watchdog, braking included): the check is where it was driven, not how fast a stop
+        // travels.
+        let (x, y) = (num(&seen["last_pose"][0]), num(&seen["last_pose"][1]));
+        assert!((x - 24.0).abs() < 2.0 && y.abs() < 0.5, "{seen}");
         check_tokens(&seen["tokens"], stamped);
         // The agent dropped and counted the four bad samples, and went on.
         let log = std::fs::read_to_string(out.join("logs/agent-r1.log")).expect("agent log");
