@@ -7,7 +7,9 @@
 //! 1. finds the exact shortest path of the visibility graph ([`crate::visibility`]), which exists
 //!    whenever any collision-free path does (up to the graph's corner margin);
 //! 2. runs `restarts` independent optimizer runs spread over the cores, half of them with the
-//!    graph's path (encoded as key points, when it is representable) in the harmony memory;
+//!    graph's path (encoded as key points, when it is representable) in the harmony memory,
+//!    each on an eighteenth of the budget T when the graph found a path (they polish it: measured,
+//!    the whole T bought no shorter plan) and on all of it when it did not;
 //! 3. tightens every collision-free candidate (shortcuts, then corner cutting) and returns the
 //!    shortest, saying which stage produced it ([`Method`]).
 //!
@@ -234,9 +236,9 @@ fn plan_on(
         (s.weights[0], s.weights[1]),
     );
     let params = Params::paper(s.algorithm);
-    let run_one = |seed: u64, initial: &[Vec<f64>]| {
+    let run_one = |seed: u64, initial: &[Vec<f64>], iterations: usize| {
         let opts = RunSetup {
-            iterations: s.iterations,
+            iterations,
             population: s.population,
             seed,
             curve_stride: request.curve_stride,
@@ -255,7 +257,7 @@ fn plan_on(
         })
     };
     if request.mode == PlanMode::Raw {
-        let best = run_one(request.seed, &[]);
+        let best = run_one(request.seed, &[], s.iterations);
         if let Some(e) = expired() {
             return Err(e);
         }
@@ -286,11 +288,12 @@ fn plan_on(
         .and_then(|p| model.encode(p))
         .into_iter()
         .collect();
+    let iterations = restart_iterations(s.iterations, s.population, graph.is_some());
     let runs: Vec<RunResult> = (0..s.restarts as u64)
         .into_par_iter()
         .map(|i| {
             let initial: &[Vec<f64>] = if i % 2 == 0 { &seed_vector } else { &[] };
-            run_one(derive_seed(request.seed, i), initial)
+            run_one(derive_seed(request.seed, i), initial, iterations)
         })
         .collect();
     if let Some(e) = expired() {
@@ -305,6 +308,27 @@ fn plan_on(
         Some((method, path)) => finish(best, method, path),
         None => finish(best, Method::Infeasible, model.waypoints(&best.best)),
     })
+}
+
+/// How much of the optimizer's budget T each restart of a complete plan is given when the
+/// visibility graph has found a path: the restarts then polish it (half of them start from
+/// it) and look for a shorter way round, and the tightening does the rest.
+///
+/// Measured before this budget was cut (docs/performance.md, `planner plan` on env1–env3,
+/// 40 random worlds and a 100-robot scale world, 220 plans): the tightened plan at T/18 was
+/// the length of the plan at T in every case (to 10⁻⁵), in a fifth of the time; at T/150 too.
+/// Where the graph found nothing the optimizer is all there is: the restarts get the whole T.
+const POLISH_SHARE: usize = 18;
+
+/// Iterations of each restart of a complete plan: T, or T / [`POLISH_SHARE`] (at least the
+/// population, which the harmony family needs to fill its memory) when the graph found a
+/// path.
+fn restart_iterations(iterations: usize, population: usize, graph_found: bool) -> usize {
+    if graph_found {
+        (iterations / POLISH_SHARE).max(population).min(iterations)
+    } else {
+        iterations
+    }
 }
 
 /// Whether start and goal are free in `world`.

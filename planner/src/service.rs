@@ -26,7 +26,7 @@ use proto::{PlannerSettings, Scenario};
 use tokio::sync::Semaphore;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
-use tracing::{info, warn};
+use tracing::{debug, info, warn};
 use transport::{Bus, MessagePublisher, PlanCall, PlanServer, TransportError};
 
 use crate::plan::{self, PlanMode, PlanOptions};
@@ -53,10 +53,17 @@ pub struct ServiceConfig {
     pub id: String,
 }
 
+/// Requests that may wait for each worker before `overloaded` is answered. A complete plan
+/// takes a few milliseconds, so a full queue is a fraction of a second of waiting, far less
+/// than the 30 s an agent waits; robots that replan together (a fleet of hundreds) wait in it
+/// rather than back off while the workers idle (`planner bench service --clients 200`: 43
+/// plans per second with a queue of 4 per worker, all of the service's speed with this one).
+pub const QUEUE_PER_WORKER: usize = 64;
+
 impl ServiceConfig {
-    /// Defaults for `scenario`: one worker per core, a queue of 4 per worker, budgets up to
-    /// 100 000 iterations, [`PlanLimits::default`], 10 s of planning per request (a robot
-    /// agent waits 30 s for its plan).
+    /// Defaults for `scenario`: one worker per core, a queue of [`QUEUE_PER_WORKER`] per
+    /// worker, budgets up to 100 000 iterations, [`PlanLimits::default`], 10 s of planning
+    /// per request (a robot agent waits 30 s for its plan).
     pub fn new(scenario: Scenario) -> Self {
         let workers = std::thread::available_parallelism()
             .map(|n| n.get())
@@ -64,7 +71,7 @@ impl ServiceConfig {
         ServiceConfig {
             scenario,
             workers,
-            queue: 4 * workers,
+            queue: QUEUE_PER_WORKER * workers,
             max_iterations: 100_000,
             limits: PlanLimits::default(),
             deadline: DEFAULT_DEADLINE,
@@ -320,7 +327,13 @@ async fn reject(
     if error.error == ErrorCode::Overloaded {
         stats.overloaded.fetch_add(1, Ordering::Relaxed);
     }
-    warn!(code = %error.error, cause = %error.message, "plan request rejected");
+    if error.error == ErrorCode::Overloaded {
+        // Back-pressure, not a fault: many robots replanning at once meet it every second,
+        // and the count is in the service's stats.
+        debug!(cause = %error.message, "plan request answered overloaded");
+    } else {
+        warn!(code = %error.error, cause = %error.message, "plan request rejected");
+    }
     if let Err(e) = call.reject(error).await {
         warn!(cause = %e, "cannot send an error reply");
     }

@@ -94,9 +94,38 @@ fn plans_are_reproducible_from_the_seed() {
         let b = go(&world, &request(&s, quick(), 7, mode)).expect("plan");
         assert_eq!(a.waypoints, b.waypoints);
         assert_eq!(a.cost, b.cost);
-        let c = go(&world, &request(&s, quick(), 8, mode)).expect("plan");
-        assert_ne!(a.cost, c.cost, "another seed explores differently");
+        if mode == PlanMode::Raw {
+            // A complete plan polishes the graph's path when there is one: its best is that
+            // path's, whatever the seed of the restarts.
+            let c = go(&world, &request(&s, quick(), 8, mode)).expect("plan");
+            assert_ne!(a.cost, c.cost, "another seed explores differently");
+        }
     }
+}
+
+#[test]
+fn a_complete_plan_polishes_the_graphs_path_on_a_share_of_the_budget() {
+    let s = scenario("env2");
+    let world = s.collision_world(0.0);
+    let raw = go(&world, &request(&s, quick(), 3, PlanMode::Raw)).expect("plan");
+    assert_eq!(
+        raw.iterations, 3000,
+        "the paper's optimizer runs its whole T"
+    );
+    let complete = go(&world, &request(&s, quick(), 3, PlanMode::Complete)).expect("plan");
+    // The graph found a path: each restart runs T / 18, and the plan is no longer than the
+    // graph's path tightened.
+    assert_eq!(complete.iterations, 3000 / 18);
+    let graph = planner::visibility::shortest_path(
+        &world,
+        map::to_vector(s.robots[0].start),
+        map::to_vector(s.robots[0].goal()),
+        Default::default(),
+    )
+    .expect("a path");
+    let tightened = planner::visibility::tighten(&world, &graph);
+    assert!(complete.length <= planner::path::PathModel::length(&tightened) + 1e-9);
+    assert!(complete.feasible && complete.length < raw.length);
 }
 
 #[test]

@@ -1,5 +1,5 @@
-//! `planner bench`: the paper's tables (functions, paths) and the complete planner on a map
-//! made by a robot.
+//! `planner bench`: the paper's tables (functions, paths), the complete planner on a map
+//! made by a robot, and the service under load ([`super::bench_service`]).
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -16,6 +16,7 @@ use proto::{Algorithm, Scenario};
 pub(crate) fn bench(command: BenchCommand) -> Result<ExitCode> {
     match command {
         BenchCommand::Map(args) => map(args),
+        BenchCommand::Service(args) => super::bench_service::service(args),
         BenchCommand::Functions { common } => functions(&common),
         BenchCommand::Paths {
             scenarios,
@@ -51,6 +52,9 @@ pub(crate) enum BenchCommand {
     /// and each path checked against the grid (touches a blocked cell? longer than 8-connected
     /// grid A*?).
     Map(MapArgs),
+    /// The planner service under load: plans per second and round trips with many requests
+    /// in flight at once (the service in this process, on a unix socket).
+    Service(super::bench_service::ServiceArgs),
 }
 
 #[derive(Args)]

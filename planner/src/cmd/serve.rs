@@ -15,7 +15,7 @@ pub(crate) struct ServeArgs {
     /// Planning threads (default: the cores).
     #[arg(long)]
     workers: Option<usize>,
-    /// Requests that may wait for a worker before `overloaded` is answered (default: 4 per
+    /// Requests that may wait for a worker before `overloaded` is answered (default: 64 per
     /// worker).
     #[arg(long)]
     queue: Option<usize>,
