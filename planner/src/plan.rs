@@ -8,7 +8,7 @@
 //!    whenever any collision-free path does (up to the graph's corner margin);
 //! 2. runs `restarts` independent optimizer runs spread over the cores, half of them with the
 //!    graph's path (encoded as key points, when it is representable) in the harmony memory,
-//!    each on an eighteenth of the budget T when the graph found a path (they polish it: measured,
+//!    each on a thirty-sixth of the budget T when the graph found a path (they polish it: measured,
 //!    the whole T bought no shorter plan) and on all of it when it did not;
 //! 3. tightens every collision-free candidate (shortcuts, then corner cutting) and returns the
 //!    shortest, saying which stage produced it ([`Method`]).
@@ -315,10 +315,10 @@ fn plan_on(
 /// it) and look for a shorter way round, and the tightening does the rest.
 ///
 /// Measured before this budget was cut (docs/performance.md, `planner plan` on env1–env3,
-/// 40 random worlds and a 100-robot scale world, 220 plans): the tightened plan at T/18 was
-/// the length of the plan at T in every case (to 10⁻⁵), in a fifth of the time; at T/150 too.
+/// 40 random worlds and a 100-robot scale world, 220 plans): the tightened plan at T/36 was
+/// the length of the plan at T in every case (to 10⁻⁵), in a sixth of the time; at T/150 too.
 /// Where the graph found nothing the optimizer is all there is: the restarts get the whole T.
-const POLISH_SHARE: usize = 18;
+const POLISH_SHARE: usize = 36;
 
 /// Iterations of each restart of a complete plan: T, or T / [`POLISH_SHARE`] (at least the
 /// population, which the harmony family needs to fill its memory) when the graph found a

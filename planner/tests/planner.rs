@@ -113,9 +113,9 @@ fn a_complete_plan_polishes_the_graphs_path_on_a_share_of_the_budget() {
         "the paper's optimizer runs its whole T"
     );
     let complete = go(&world, &request(&s, quick(), 3, PlanMode::Complete)).expect("plan");
-    // The graph found a path: each restart runs T / 18, and the plan is no longer than the
+    // The graph found a path: each restart runs T / 36, and the plan is no longer than the
     // graph's path tightened.
-    assert_eq!(complete.iterations, 3000 / 18);
+    assert_eq!(complete.iterations, 3000 / 36);
     let graph = planner::visibility::shortest_path(
         &world,
         map::to_vector(s.robots[0].start),
