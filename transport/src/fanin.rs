@@ -130,12 +130,28 @@ impl<T: Send + 'static> FanIn<T> {
         wrap: fn(RobotState) -> T,
         use_shm: bool,
     ) -> Result<(), TransportError> {
-        let keys: &Keys = bus.keys();
+        let all: &Keys = bus.keys();
         let keys = ids
             .into_iter()
-            .map(|id| keys.robot_state(id))
+            .map(|id| all.robot_state(id))
             .collect::<Result<Vec<_>, _>>()?;
-        self.hot_streams(bus, &keys, wrap, use_shm).await
+        let refused = Arc::new(AtomicU64::new(0));
+        self.refused.push(refused.clone());
+        let sink = self.sink(wrap);
+        self.direct.push(
+            bus.hot_many_into(&keys, &all.all_robot_states(), use_shm, sink, refused)
+                .await?,
+        );
+        Ok(())
+    }
+
+    /// The channel as the sink of one kind of hot stream, each message wrapped by `wrap`.
+    fn sink<M: HotMessage>(&self, wrap: fn(M) -> T) -> Arc<dyn Sink<M>> {
+        Arc::new(Wrapped {
+            tx: self.tx.clone(),
+            wrap,
+            stopped: self.stopped.clone(),
+        })
     }
 
     /// Forwards every message of the hot stream on `key` (shared memory for an exact key on
@@ -175,11 +191,7 @@ impl<T: Send + 'static> FanIn<T> {
     ) -> Result<(), TransportError> {
         let refused = Arc::new(AtomicU64::new(0));
         self.refused.push(refused.clone());
-        let sink: Arc<dyn Sink<M>> = Arc::new(Wrapped {
-            tx: self.tx.clone(),
-            wrap,
-            stopped: self.stopped.clone(),
-        });
+        let sink = self.sink(wrap);
         for key in keys {
             self.direct.push(
                 bus.hot_into(key, use_shm, sink.clone(), refused.clone())

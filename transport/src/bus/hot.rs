@@ -11,6 +11,7 @@
 //! seen twice, and a process with iceoryx2 off (`--no-shm`) on the same host still gets
 //! everything through zenoh.
 
+use std::collections::HashSet;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -267,30 +268,86 @@ impl Bus {
         refused: Arc<AtomicU64>,
     ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
         let exact = !key.contains('*');
-        let shm = self.shm().filter(|_| exact && use_shm);
-        let local_shm = shm.is_some();
-        if let Some(shm) = shm {
-            let subscriber = shm
-                .pubsub::<M::Sample>(key)?
-                .subscriber_builder()
-                .create()
-                .map_err(|e| shm_err("subscriber")(format!("{e:?}")))?;
-            shm.read(Stream {
-                event: event_of(key),
-                drain: Box::new(ShmDrain::<M> {
-                    subscriber,
-                    sink: sink.clone(),
-                    refused: refused.clone(),
-                    key: key.to_owned(),
-                }),
-            })?;
+        let local_shm = exact && use_shm && self.shm().is_some();
+        if local_shm {
+            self.shm_into(key, &sink, &refused)?;
         }
+        self.zenoh_into(key, None, local_shm, sink, refused).await
+    }
+
+    /// [`Bus::hot_into`] for many exact `keys` at once: an iceoryx2 subscriber for each (when
+    /// `use_shm`), and one zenoh subscriber on `wildcard` (which must match them all) that
+    /// keeps the samples of `keys` only. A zenoh session matches every sample it receives
+    /// against each of its subscribers, so one per robot cost an agent N² matches a tick.
+    pub(crate) async fn hot_many_into<M: HotMessage>(
+        &self,
+        keys: &[String],
+        wildcard: &str,
+        use_shm: bool,
+        sink: Arc<dyn Sink<M>>,
+        refused: Arc<AtomicU64>,
+    ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
+        let local_shm = use_shm && self.shm().is_some();
+        if local_shm {
+            for key in keys {
+                self.shm_into(key, &sink, &refused)?;
+            }
+        }
+        let wanted: HashSet<String> = keys.iter().cloned().collect();
+        self.zenoh_into(wildcard, Some(wanted), local_shm, sink, refused)
+            .await
+    }
+
+    /// The iceoryx2 half of a hot stream on the exact `key`: a subscriber drained by the
+    /// process's reader thread into `sink`.
+    fn shm_into<M: HotMessage>(
+        &self,
+        key: &str,
+        sink: &Arc<dyn Sink<M>>,
+        refused: &Arc<AtomicU64>,
+    ) -> Result<(), TransportError> {
+        let Some(shm) = self.shm() else {
+            return Ok(());
+        };
+        let subscriber = shm
+            .pubsub::<M::Sample>(key)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| shm_err("subscriber")(format!("{e:?}")))?;
+        shm.read(Stream {
+            event: event_of(key),
+            drain: Box::new(ShmDrain::<M> {
+                subscriber,
+                sink: sink.clone(),
+                refused: refused.clone(),
+                key: key.to_owned(),
+            }),
+        })
+    }
+
+    /// The zenoh half of a hot stream: the samples on `key` (of the keys `only`, when given)
+    /// into `sink`, but those of this host that went through shared memory when `local_shm`
+    /// (the iceoryx2 half delivers them).
+    async fn zenoh_into<M: HotMessage>(
+        &self,
+        key: &str,
+        only: Option<HashSet<String>>,
+        local_shm: bool,
+        sink: Arc<dyn Sink<M>>,
+        refused: Arc<AtomicU64>,
+    ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
         let host = host_id();
         self.session()
             .declare_subscriber(key.to_owned())
             .callback(move |sample| {
                 if local_shm && parse_attachment(sample.attachment()) == Some((host, true)) {
                     return; // delivered zero-copy
+                }
+                if only
+                    .as_ref()
+                    .is_some_and(|only| !only.contains(sample.key_expr().as_str()))
+                {
+                    return;
                 }
                 match wire::decode_marked::<M>(&sample.payload().to_bytes(), sample.encoding()) {
                     Ok((message, _)) => sink.deliver(Received {
