@@ -588,3 +588,27 @@ async fn a_service_on_a_map_plans_on_the_grid_and_round_extra_obstacles() {
         assert!(d > 0.5 + r1.radius, "{s:?} passes {d} from the mover");
     }
 }
+
+/// `planner bench service` as docs/performance.md shows it, with fewer requests: every one is
+/// answered with a plan, and the figures are printed.
+#[test]
+fn the_service_bench_answers_every_request_it_sends() {
+    let scenario = workspace_root().join("scenarios/env2.toml");
+    let out = Command::new(binary("planner", "planner"))
+        .args(["bench", "service", "--clients", "8", "--requests", "40"])
+        .arg("--scenario")
+        .arg(&scenario)
+        .output()
+        .expect("planner bench service runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("40 plans answered of 40 requests, 8 in flight at once"),
+        "{text}"
+    );
+    assert!(text.contains("plans per second; round trip p50"), "{text}");
+}
