@@ -51,6 +51,14 @@ impl Stats {
     }
 }
 
+/// The `q` quantile (0..=1) of `sorted` by the nearest rank; NaN when it is empty.
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    sorted
+        .get(((sorted.len() as f64 - 1.0) * q).round() as usize)
+        .copied()
+        .unwrap_or(f64::NAN)
+}
+
 /// The optimizer parameters of an experiment: the paper's, with a choice of ISAHS's eq. (12).
 pub fn params_for(algorithm: Algorithm, isahs: &IsahsParams) -> Params {
     match algorithm {

@@ -165,7 +165,7 @@ impl<T: Send + 'static> FanIn<T> {
         key: &str,
         wrap: fn(M) -> T,
     ) -> Result<(), TransportError> {
-        self.hot_streams(bus, &[key.to_owned()], wrap, true).await
+        self.hot_stream(bus, key, wrap, true).await
     }
 
     /// As [`FanIn::add_hot_stream`], through zenoh alone ([`Bus::hot_observer`]).
@@ -178,26 +178,22 @@ impl<T: Send + 'static> FanIn<T> {
         key: &str,
         wrap: fn(M) -> T,
     ) -> Result<(), TransportError> {
-        self.hot_streams(bus, &[key.to_owned()], wrap, false).await
+        self.hot_stream(bus, key, wrap, false).await
     }
 
-    /// Delivers the hot streams on `keys` straight into the channel, from both halves.
-    async fn hot_streams<M: HotMessage>(
+    /// Delivers the hot stream on `key` straight into the channel, from both halves.
+    async fn hot_stream<M: HotMessage>(
         &mut self,
         bus: &Bus,
-        keys: &[String],
+        key: &str,
         wrap: fn(M) -> T,
         use_shm: bool,
     ) -> Result<(), TransportError> {
         let refused = Arc::new(AtomicU64::new(0));
         self.refused.push(refused.clone());
         let sink = self.sink(wrap);
-        for key in keys {
-            self.direct.push(
-                bus.hot_into(key, use_shm, sink.clone(), refused.clone())
-                    .await?,
-            );
-        }
+        self.direct
+            .push(bus.hot_into(key, use_shm, sink, refused).await?);
         Ok(())
     }
 }

@@ -108,11 +108,7 @@ fn map(args: MapArgs) -> Result<ExitCode> {
     let rows = experiments::bench_map(&cfg, &scenario)?;
     let mut ms: Vec<f64> = rows.iter().map(|r| r.ms).collect();
     ms.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        ms.get(((ms.len() as f64 - 1.0) * q).round() as usize)
-            .copied()
-            .unwrap_or(f64::NAN)
-    };
+    let at = |q: f64| experiments::quantile(&ms, q);
     let ratios: Vec<f64> = rows
         .iter()
         .filter(|r| r.feasible)

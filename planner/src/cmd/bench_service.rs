@@ -5,8 +5,8 @@
 //! agent process driving many robots is, with `--clients` requests in flight at once. Each
 //! request is a complete plan between a seeded random pair of free places of the scenario's
 //! world (its first robot's radius and clearance). A request answered `overloaded` (the
-//! service's queue was full) is sent again after a backoff, as a robot agent does. Prints plans per second of
-//! wall time, the round trip's p50 and p99, and the replies by code.
+//! service's queue was full) is sent again after a backoff, as a robot agent does. Prints
+//! plans per second of wall time, the round trip's p50 and p99, and the replies by code.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -104,9 +104,8 @@ async fn drive(
     scenario: Scenario,
     pairs: Vec<([f64; 2], [f64; 2])>,
 ) -> Result<(Tally, Duration)> {
-    let dir = std::env::temp_dir().join(format!("planner-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let endpoint = format!("unixsock-stream/{}", dir.join("plan.sock").display());
+    let dir = TempDir::new()?;
+    let endpoint = format!("unixsock-stream/{}", dir.0.join("plan.sock").display());
     let ns = format!("plan-bench-{}", std::process::id());
     let mut server = TransportConfig::new(&ns);
     server.listen = vec![endpoint.clone()];
@@ -158,9 +157,25 @@ async fn drive(
     let wall = began.elapsed();
     shutdown.cancel();
     let _ = served.await;
-    let _ = std::fs::remove_dir_all(&dir);
     let tally = std::mem::take(&mut *tally.lock().await);
     Ok((tally, wall))
+}
+
+/// The folder of the service's socket, removed however the bench ends.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new() -> std::io::Result<TempDir> {
+        let dir = std::env::temp_dir().join(format!("planner-bench-{}", std::process::id()));
+        std::fs::create_dir_all(&dir)?;
+        Ok(TempDir(dir))
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 /// The first wait before a request answered `overloaded` is sent again; it doubles up to
@@ -208,9 +223,7 @@ fn report(args: &ServiceArgs, (tally, wall): &(Tally, Duration)) {
     let at = |v: &[f64], q: f64| {
         let mut v = v.to_vec();
         v.sort_by(f64::total_cmp);
-        v.get(((v.len() as f64 - 1.0) * q).round() as usize)
-            .copied()
-            .unwrap_or(f64::NAN)
+        planner::experiments::quantile(&v, q)
     };
     let secs = wall.as_secs_f64();
     println!(
