@@ -40,6 +40,11 @@ pub struct TransportArgs {
     /// its children from the scenario.
     #[arg(long, default_value_t = transport::DEFAULT_SHM_PEERS)]
     pub shm_peers: usize,
+    /// The most robots of one process whose states go through shared memory (sizes the
+    /// state board's buffers); every process of a fleet gives the same number. The launcher
+    /// sets it for its children from `--robots-per-agent`.
+    #[arg(long, default_value_t = transport::DEFAULT_SHM_BURST)]
+    pub shm_burst: usize,
     /// Encoding of what this process sends.
     #[arg(long, default_value = "bincode")]
     pub encoding: WireEncoding,
@@ -63,6 +68,7 @@ impl From<&TransportArgs> for TransportConfig {
             zenoh_config: a.config.clone(),
             shm: !a.no_shm,
             shm_peers: a.shm_peers,
+            shm_burst: a.shm_burst,
             encoding: a.encoding,
             mode: a.mode,
             tls: a.tls.as_deref().map(transport::TlsIdentity::at),

@@ -87,8 +87,7 @@ impl Hosted {
 
 /// The publisher of robot `id`'s states.
 async fn hot_state(bus: &Bus, id: &str) -> Result<HotPublisher<RobotState>, AgentError> {
-    let key = bus.keys().robot_state(id).map_err(TransportError::from)?;
-    Ok(bus.hot_publisher(&key).await?)
+    Ok(bus.robot_state_publisher(id).await?)
 }
 
 /// The publisher of robot `id`'s velocity commands.

@@ -33,7 +33,7 @@ impl ClockGate {
             .await
             .expect("clock subscriber");
         let state = bus
-            .hot_publisher::<RobotState>(&keys.robot_state(robot).expect("key"))
+            .robot_state_publisher(robot)
             .await
             .expect("state publisher");
         let token = bus.announce(Role::Agent, robot).await.expect("token");

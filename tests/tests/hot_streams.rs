@@ -213,8 +213,10 @@ async fn a_publisher_with_its_own_shared_memory_is_heard_through_zenoh() {
 }
 
 /// The states of many robots published in held bursts, as an agent publishes those of its
-/// robots each tick, reach another process's fan-in through shared memory: every state once,
-/// none lost while its wake-up waited for the end of the burst.
+/// robots each tick, reach another process's fan-in through the state board: every state once,
+/// none lost while its wake-up waited for the end of the burst. A process with more robots
+/// than its `shm_burst` sends the rest through zenoh, and a reader of one robot's own key gets
+/// its states through zenoh: each state still once.
 #[tokio::test(flavor = "multi_thread")]
 async fn held_bursts_of_robot_states_arrive_whole_and_once() {
     use proto::msg::RobotState;
@@ -226,23 +228,27 @@ async fn held_bursts_of_robot_states_arrive_whole_and_once() {
     let mut config = TransportConfig::new(&ns);
     config.connect = hub.config().listen.clone();
     config.mode = Some(ZenohMode::Client);
+    config.shm_burst = 8;
     let agent = Bus::open(config, Role::Agent).await.expect("agent bus");
     assert!(hub.shm_enabled() && agent.shm_enabled());
 
     let ids: Vec<String> = (0..12).map(|i| format!("r{i}")).collect();
+    let id_refs: Vec<&str> = ids.iter().map(String::as_str).collect();
     let mut fan = FanIn::new(1024);
-    fan.add_robot_states(&hub, ids.iter().map(String::as_str), |s: RobotState| s)
+    fan.add_robot_states(&hub, id_refs.iter().copied(), |s: RobotState| s)
         .await
         .expect("subscribed");
+    let mut board = hub
+        .robot_states_subscriber(&id_refs)
+        .await
+        .expect("board subscriber");
+    let mut one = hub
+        .hot_subscriber::<RobotState>(&hub.keys().robot_state("r0").expect("key"))
+        .await
+        .expect("one robot's subscriber");
     let mut publishers = Vec::new();
     for id in &ids {
-        let key = agent.keys().robot_state(id).expect("key");
-        publishers.push(
-            agent
-                .hot_publisher::<RobotState>(&key)
-                .await
-                .expect("publisher"),
-        );
+        publishers.push(agent.robot_state_publisher(id).await.expect("publisher"));
     }
     const TICKS: usize = 5;
     for tick in 1..=TICKS {
@@ -264,10 +270,37 @@ async fn held_bursts_of_robot_states_arrive_whole_and_once() {
             .entry((s.robot, (s.stamp * 10.0).round() as u64))
             .or_default() += 1;
     }
-    while let Ok(Some(s)) = tokio::time::timeout(Duration::from_millis(300), fan.recv()).await {
+    let mut ways: BTreeMap<(String, u64), Vec<bool>> = BTreeMap::new();
+    while ways.len() < ids.len() * TICKS {
+        let r = tokio::time::timeout_at(until, board.recv())
+            .await
+            .expect("every state in time")
+            .expect("open");
+        ways.entry((r.message.robot, (r.message.stamp * 10.0).round() as u64))
+            .or_default()
+            .push(r.via_shm);
+    }
+    let mut mine = Vec::new();
+    while mine.len() < TICKS {
+        let r = tokio::time::timeout_at(until, one.recv())
+            .await
+            .expect("r0's states in time")
+            .expect("open");
+        mine.push((r.message.stamp, r.via_shm));
+    }
+    let quiet = Duration::from_millis(300);
+    while let Ok(Some(s)) = tokio::time::timeout(quiet, fan.recv()).await {
         *seen
             .entry((s.robot, (s.stamp * 10.0).round() as u64))
             .or_default() += 1;
+    }
+    while let Ok(Some(r)) = tokio::time::timeout(quiet, board.recv()).await {
+        ways.entry((r.message.robot, (r.message.stamp * 10.0).round() as u64))
+            .or_default()
+            .push(r.via_shm);
+    }
+    while let Ok(Some(r)) = tokio::time::timeout(quiet, one.recv()).await {
+        mine.push((r.message.stamp, r.via_shm));
     }
     assert_eq!(seen.len(), ids.len() * TICKS);
     assert!(
@@ -275,7 +308,14 @@ async fn held_bursts_of_robot_states_arrive_whole_and_once() {
         "a state came twice: {seen:?}"
     );
     assert_eq!(fan.refused(), 0);
-    drop(fan);
+    // The first 8 robots took the agent's seats on the board; r8..r11 went through zenoh.
+    for ((robot, _), via) in &ways {
+        let seated = robot[1..].parse::<usize>().expect("rN") < 8;
+        assert_eq!(via, &[seated], "{robot}: {via:?}");
+    }
+    assert_eq!(mine.len(), TICKS, "r0's own key: {mine:?}");
+    assert!(mine.iter().all(|(_, via_shm)| !via_shm), "{mine:?}");
+    drop((fan, board, one));
     drop(publishers);
     agent.close().await;
     hub.close().await;

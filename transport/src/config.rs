@@ -69,6 +69,9 @@ impl std::str::FromStr for ZenohMode {
 /// on one host.
 pub const DEFAULT_SHM_PEERS: usize = 32;
 
+/// [`TransportConfig::shm_burst`] when nobody says.
+pub const DEFAULT_SHM_BURST: usize = 16;
+
 /// How to reach the rest of the fleet.
 #[derive(Clone, Debug)]
 pub struct TransportConfig {
@@ -87,6 +90,11 @@ pub struct TransportConfig {
     /// (the launcher passes its own `--shm-peers` to its children); [`DEFAULT_SHM_PEERS`] when
     /// nobody says.
     pub shm_peers: usize,
+    /// The most robots of one process whose states go through shared memory: it sizes the
+    /// buffers of the state board (the launcher passes the most robots it gives one agent
+    /// process, `--shm-burst`); the states of more go through zenoh. [`DEFAULT_SHM_BURST`]
+    /// when nobody says.
+    pub shm_burst: usize,
     /// The encoding of what this process publishes.
     pub encoding: WireEncoding,
     /// The zenoh mode; `None`: the file's, or peer without a file.
@@ -167,6 +175,7 @@ impl TransportConfig {
             zenoh_config: None,
             shm: true,
             shm_peers: DEFAULT_SHM_PEERS,
+            shm_burst: DEFAULT_SHM_BURST,
             encoding: WireEncoding::Bincode,
             mode: None,
             tls: None,

@@ -10,7 +10,6 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use proto::keys::Keys;
 use proto::msg::RobotState;
 use tokio::sync::mpsc;
 use tokio::task::JoinSet;
@@ -130,18 +129,12 @@ impl<T: Send + 'static> FanIn<T> {
         wrap: fn(RobotState) -> T,
         use_shm: bool,
     ) -> Result<(), TransportError> {
-        let all: &Keys = bus.keys();
-        let keys = ids
-            .into_iter()
-            .map(|id| all.robot_state(id))
-            .collect::<Result<Vec<_>, _>>()?;
+        let ids: Vec<&str> = ids.into_iter().collect();
         let refused = Arc::new(AtomicU64::new(0));
         self.refused.push(refused.clone());
         let sink = self.sink(wrap);
-        self.direct.push(
-            bus.hot_many_into(&keys, &all.all_robot_states(), use_shm, sink, refused)
-                .await?,
-        );
+        self.direct
+            .push(bus.robot_states_into(&ids, use_shm, sink, refused).await?);
         Ok(())
     }
 

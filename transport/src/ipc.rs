@@ -13,3 +13,10 @@ pub(crate) type S = ipc_threadsafe::Service;
 pub(crate) fn shm_err(what: &'static str) -> impl Fn(String) -> TransportError {
     move |reason| TransportError::Shm { what, reason }
 }
+
+/// FNV-1a of `bytes`: the ids of hosts, streams and wake-up events.
+pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x100_0000_01b3)
+    })
+}

@@ -41,7 +41,9 @@ pub use bus::stream::{
     AliveWatch, Inbox, Incoming, Liveliness, MessagePublisher, Queue, RawInbox, RawPublisher,
     RawSample, key_matches,
 };
-pub use config::{DEFAULT_ENDPOINT, DEFAULT_SHM_PEERS, TlsIdentity, TransportConfig, ZenohMode};
+pub use config::{
+    DEFAULT_ENDPOINT, DEFAULT_SHM_BURST, DEFAULT_SHM_PEERS, TlsIdentity, TransportConfig, ZenohMode,
+};
 pub use fanin::FanIn;
 pub use shm::HotMessage;
 /// A liveliness token: what it announces lasts while it lives.

@@ -6,10 +6,11 @@
 //! Ctrl-C) and after removing the resources of dead nodes (a process killed with SIGKILL
 //! leaves them behind).
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use iceoryx2::node::NodeView;
+use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use proto::msg::{Message, PROTOCOL_VERSION, RobotMode, RobotState, Track, TrackBatch};
@@ -18,7 +19,7 @@ use zenoh::bytes::ZBytes;
 
 use crate::TransportError;
 use crate::bus::wake::{self, Reader, Stream, Waker};
-use crate::ipc::{S, shm_err};
+use crate::ipc::{S, fnv1a, shm_err};
 
 /// The most tracks one shared-memory sample holds; larger batches go through zenoh only.
 pub const MAX_TRACKS: usize = 256;
@@ -51,9 +52,12 @@ fn domain_id(machine: &str, dirs: &[&std::path::Path]) -> u64 {
             text.push_str(&format!(" {}:{}:{}", dir.display(), m.dev(), m.ino()));
         }
     }
-    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
-    })
+    fnv1a(text.as_bytes())
+}
+
+/// The id of the iceoryx2 service `name` in a zenoh copy's attachment ([`attachment`]).
+pub(crate) fn stream_id(name: &str) -> u64 {
+    fnv1a(name.as_bytes())
 }
 
 /// One track in shared memory.
@@ -272,8 +276,28 @@ pub struct Shm {
     node: Node<S>,
     /// Processes that may share one service: its subscribers and listeners.
     peers: usize,
+    /// The most robots of one process whose states go through the state board.
+    burst: usize,
     /// The name of the wake service.
     wake: String,
+    /// The name of the state board, the one service of every robot state of the namespace.
+    board: String,
+    /// This process's one publisher on the state board, made on first use, and the robots
+    /// publishing through it now.
+    board_publisher: Mutex<Option<BoardPublisher>>,
+    board_users: Arc<AtomicUsize>,
+}
+
+/// The process's publisher on the state board.
+pub(crate) type BoardPublisher = Arc<Publisher<S, RobotStateSample, ()>>;
+
+/// A robot's place on its process's state board publisher; dropping it frees the place.
+pub(crate) struct BoardSeat(Arc<AtomicUsize>);
+
+impl Drop for BoardSeat {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::Relaxed);
+    }
 }
 
 impl std::fmt::Debug for Shm {
@@ -289,16 +313,17 @@ impl Shm {
     /// # Errors
     /// [`TransportError::Shm`] when iceoryx2 cannot create a node (no /dev/shm, say).
     pub fn open() -> Result<Shm, TransportError> {
-        Shm::with_peers(crate::DEFAULT_SHM_PEERS)
+        Shm::with_peers(crate::DEFAULT_SHM_PEERS, crate::DEFAULT_SHM_BURST)
     }
 
-    /// Creates the node for services shared by at most `peers` processes of this host (every
-    /// process of a fleet gives the same number: a service keeps the limits of the process
-    /// that created it, and refuses one that asks for more).
+    /// Creates the node for services shared by at most `peers` processes of this host, with
+    /// up to `burst` robots of one process on the state board (every process of a fleet gives
+    /// the same numbers: a service keeps the limits of the process that created it, and
+    /// refuses one that asks for more).
     ///
     /// # Errors
     /// [`TransportError::Shm`] when iceoryx2 cannot create a node (no /dev/shm, say).
-    pub fn with_peers(peers: usize) -> Result<Shm, TransportError> {
+    pub fn with_peers(peers: usize, burst: usize) -> Result<Shm, TransportError> {
         set_log_level(LogLevel::Error);
         let node = NodeBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -311,7 +336,11 @@ impl Shm {
             waker: Mutex::new(None),
             node,
             peers: peers.max(1),
+            burst: burst.max(1),
             wake: "fleet/shm-wake".to_owned(),
+            board: "fleet/shm-states".to_owned(),
+            board_publisher: Mutex::new(None),
+            board_users: Arc::new(AtomicUsize::new(0)),
         })
     }
 
@@ -319,7 +348,62 @@ impl Shm {
     /// (`fleet/<ns>`), so that fleets side by side do not wake each other.
     pub(crate) fn in_namespace(mut self, root: &str) -> Shm {
         self.wake = format!("{root}/shm-wake");
+        self.board = format!("{root}/shm-states");
         self
+    }
+
+    /// The name of the state board.
+    pub(crate) fn board_name(&self) -> &str {
+        &self.board
+    }
+
+    /// The state board: one service for the states of every robot of the namespace on this
+    /// host, with one publisher per process (each sample says its robot) and one subscriber
+    /// per reader that keeps the robots it wants. A service per robot, read by every agent,
+    /// made N × A connections and mappings; the board makes A × A. Each connection buffers 16
+    /// samples per robot of its publisher, as a robot's own service did.
+    pub(crate) fn board(&self) -> Result<PortFactoryPubSub<RobotStateSample>, TransportError> {
+        let name = ServiceName::new(&self.board)
+            .map_err(|e| shm_err("service name")(format!("{}: {e:?}", self.board)))?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<RobotStateSample>()
+            .max_publishers(self.peers + MAX_PUBLISHERS)
+            .max_subscribers(self.peers)
+            .max_nodes(self.peers + MAX_PUBLISHERS)
+            .subscriber_max_buffer_size(16 * self.burst)
+            .history_size(0)
+            .open_or_create()
+            .map_err(|e| shm_err("state board")(format!("{}: {e:?}", self.board)))
+    }
+
+    /// A seat for one more robot on this process's state board publisher (made on first use);
+    /// `None` when the process already publishes `burst` robots through it (the others go
+    /// through zenoh alone: a connection's buffer holds no more).
+    pub(crate) fn board_seat(&self) -> Result<Option<(BoardPublisher, BoardSeat)>, TransportError> {
+        let mut publisher = self
+            .board_publisher
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
+        if self.board_users.load(Ordering::Relaxed) >= self.burst {
+            return Ok(None);
+        }
+        let p = match publisher.as_ref() {
+            Some(p) => p.clone(),
+            None => {
+                let p = Arc::new(
+                    self.board()?
+                        .publisher_builder()
+                        .max_loaned_samples(4)
+                        .create()
+                        .map_err(|e| shm_err("board publisher")(format!("{e:?}")))?,
+                );
+                *publisher = Some(p.clone());
+                p
+            }
+        };
+        self.board_users.fetch_add(1, Ordering::Relaxed);
+        Ok(Some((p, BoardSeat(self.board_users.clone()))))
     }
 
     /// The wake service: every process of the namespace has at most one notifier and one
@@ -399,20 +483,25 @@ pub(crate) type PortFactoryPubSub<T> =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>;
 pub(crate) type PortFactoryEvent = iceoryx2::service::port_factory::event::PortFactory<S>;
 
-/// The attachment of a hot zenoh sample: host id, 1 if also sent through shared memory.
-pub(crate) fn attachment(host: u64, via_shm: bool) -> ZBytes {
+/// The attachment of a hot zenoh sample: host id, 1 if also sent through shared memory, and
+/// the id of the iceoryx2 service it went to ([`stream_id`]). A subscriber drops the zenoh copy
+/// only when it reads that very service on that host.
+pub(crate) fn attachment(host: u64, via_shm: bool, stream: u64) -> ZBytes {
     let mut bytes = host.to_le_bytes().to_vec();
     bytes.push(u8::from(via_shm));
+    bytes.extend_from_slice(&stream.to_le_bytes());
     ZBytes::from(bytes)
 }
 
-pub(crate) fn parse_attachment(a: Option<&ZBytes>) -> Option<(u64, bool)> {
+/// `(host, via_shm, stream)` of an attachment made by [`attachment`].
+pub(crate) fn parse_attachment(a: Option<&ZBytes>) -> Option<(u64, bool, u64)> {
     let bytes = a?.to_bytes();
-    if bytes.len() != 9 {
+    if bytes.len() != 17 {
         return None;
     }
     let host = u64::from_le_bytes(bytes[..8].try_into().ok()?);
-    Some((host, bytes[8] == 1))
+    let stream = u64::from_le_bytes(bytes[9..].try_into().ok()?);
+    Some((host, bytes[8] == 1, stream))
 }
 
 /// Reads the next valid sample of `subscriber`: samples of another protocol version,
@@ -546,12 +635,12 @@ mod tests {
     #[test]
     fn attachments_round_trip() {
         assert_eq!(
-            parse_attachment(Some(&attachment(42, true))),
-            Some((42, true))
+            parse_attachment(Some(&attachment(42, true, 9))),
+            Some((42, true, 9))
         );
         assert_eq!(
-            parse_attachment(Some(&attachment(7, false))),
-            Some((7, false))
+            parse_attachment(Some(&attachment(7, false, u64::MAX))),
+            Some((7, false, u64::MAX))
         );
         assert_eq!(parse_attachment(Some(&ZBytes::from(vec![1u8, 2]))), None);
         assert_eq!(parse_attachment(None), None);

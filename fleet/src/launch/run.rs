@@ -230,6 +230,8 @@ struct Prepared {
     local: Vec<String>,
     /// The size of the hot streams' iceoryx2 services ([`crate::launch::spec::shm_peers`]).
     shm_peers: usize,
+    /// The robots of one process on the state board ([`crate::launch::spec::shm_burst`]).
+    shm_burst: usize,
 }
 
 /// The robots of `scenario` not in `external` (`["all"]`: none), in scenario order.
@@ -286,6 +288,7 @@ impl Prepared {
         let agents = local.len().div_ceil(options.robots_per_agent.max(1));
         Ok(Prepared {
             shm_peers: crate::launch::spec::shm_peers(agents),
+            shm_burst: crate::launch::spec::shm_burst(options.robots_per_agent.max(1)),
             scenario,
             namespace,
             dir,
@@ -794,7 +797,7 @@ fn supervisor(
         &prepared.namespace,
         &prepared.endpoint(),
         &options.encoding.to_string(),
-        (!options.no_shm).then_some(prepared.shm_peers),
+        (!options.no_shm).then_some((prepared.shm_peers, prepared.shm_burst)),
     );
     Supervisor::new(
         &prepared.bin_dir,

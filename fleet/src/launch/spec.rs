@@ -158,13 +158,21 @@ pub fn shm_peers(agents: usize) -> usize {
     (agents + 4 + 8).max(transport::DEFAULT_SHM_PEERS)
 }
 
+/// The robots of one process the state board makes room for, for `robots_per_agent`: never
+/// fewer than [`transport::DEFAULT_SHM_BURST`], so that a process started by hand with the
+/// default joins the board.
+pub fn shm_burst(robots_per_agent: usize) -> usize {
+    robots_per_agent.max(transport::DEFAULT_SHM_BURST)
+}
+
 /// The arguments every child of a run gets: it is a client of the launcher at `endpoint`, and
-/// its shared memory is off (`shm_peers` `None`) or sized for that many processes.
+/// its shared memory is off (`shm` `None`) or sized for `(peers, burst)`: that many processes
+/// ([`shm_peers`]), that many robots in one ([`shm_burst`]).
 pub fn common_args(
     namespace: &str,
     endpoint: &str,
     encoding: &str,
-    shm_peers: Option<usize>,
+    shm: Option<(usize, usize)>,
 ) -> Vec<String> {
     let mut common = vec![
         "--namespace".to_owned(),
@@ -176,9 +184,14 @@ pub fn common_args(
         "--encoding".to_owned(),
         encoding.to_owned(),
     ];
-    match shm_peers {
+    match shm {
         None => common.push("--no-shm".into()),
-        Some(n) => common.extend(["--shm-peers".to_owned(), n.to_string()]),
+        Some((peers, burst)) => common.extend([
+            "--shm-peers".to_owned(),
+            peers.to_string(),
+            "--shm-burst".to_owned(),
+            burst.to_string(),
+        ]),
     }
     common
 }
@@ -229,10 +242,10 @@ mod tests {
             ["--measurement-std", "0.5"]
         );
         assert!(ChildSpec::tracker(&s, false).args.is_empty());
-        let shm = common_args("ns", "e", "json", Some(shm_peers(100)));
+        let shm = common_args("ns", "e", "json", Some((shm_peers(100), shm_burst(50))));
         assert_eq!(
-            shm[shm.len() - 2..],
-            ["--shm-peers", "112"],
+            shm[shm.len() - 4..],
+            ["--shm-peers", "112", "--shm-burst", "50"],
             "100 agents and more"
         );
         assert_eq!(shm_peers(2), transport::DEFAULT_SHM_PEERS);

@@ -1,12 +1,14 @@
 //! Hot streams between processes on one host: iceoryx2 zero-copy shared memory beside zenoh.
 //!
 //! A [`HotPublisher`] writes each message twice: into an iceoryx2 publish-subscribe service
-//! (a `#[repr(C)]` sample, service name = the key expression) for subscribers on this host,
+//! (a `#[repr(C)]` sample, service name = the key expression; for robot states the namespace's
+//! one *state board*, `fleet/<ns>/shm-states`) for subscribers on this host,
 //! woken through the namespace's one event service (one reader thread per process), and
 //! onto zenoh for everybody else, with an attachment that says who sent it: the sender's *host*
-//! (see [`host_id`]) and whether it also went through shared memory. A [`HotSubscriber`] reads
+//! (see [`host_id`]), whether it also went through shared memory, and which service. A
+//! [`HotSubscriber`] reads
 //! iceoryx2 samples and zenoh samples and drops a zenoh sample when it came from its own host
-//! *and* was also sent through shared memory *and* it reads shared memory itself: that sample
+//! *and* was also sent through a shared-memory service *that it reads itself*: that sample
 //! already arrived, or will, zero-copy. Every other zenoh sample is delivered. So no sample is
 //! seen twice, and a process with iceoryx2 off (`--no-shm`) on the same host still gets
 //! everything through zenoh.
@@ -18,22 +20,30 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use proto::codec::{self, WireEncoding};
+use proto::msg::RobotState;
 use tokio::sync::mpsc;
 use tracing::{debug, warn};
 
 use crate::bus::wake::{Drain, Stream, Waker, event_of};
 use crate::ipc::{S, shm_err};
-use crate::shm::{HotMessage, attachment, host_id, parse_attachment, receive};
+use crate::shm::{
+    BoardSeat, HotMessage, PortFactoryPubSub, attachment, host_id, parse_attachment, receive,
+    stream_id,
+};
 use crate::wire;
 use crate::{Bus, TransportError, zenoh_err};
 
-/// The iceoryx2 side of a [`HotPublisher`]: the publisher, the process's notifier that wakes
-/// readers, and the stream's event id.
-type ShmPublisher<M> = (
-    Publisher<S, <M as HotMessage>::Sample, ()>,
-    Arc<Waker>,
-    usize,
-);
+/// The iceoryx2 side of a [`HotPublisher`]: the publisher (its own, or its process's one on
+/// the state board), the process's notifier that wakes readers, the stream's event id and
+/// the service's id for the attachment.
+struct ShmPublisher<M: HotMessage> {
+    publisher: Arc<Publisher<S, M::Sample, ()>>,
+    waker: Arc<Waker>,
+    event: usize,
+    stream: u64,
+    /// Its robot's seat on the state board, freed when it goes.
+    _seat: Option<BoardSeat>,
+}
 
 /// Publishes one hot stream: iceoryx2 for this host, zenoh for the rest.
 pub struct HotPublisher<M: HotMessage> {
@@ -51,12 +61,12 @@ impl<M: HotMessage> HotPublisher<M> {
     /// out through zenoh.
     pub async fn publish(&self, message: &M) -> Result<(), TransportError> {
         let mut via_shm = false;
-        if let (Some((publisher, waker, event)), Some(sample)) = (&self.shm, message.to_sample()) {
-            match publisher.loan_uninit() {
+        if let (Some(shm), Some(sample)) = (&self.shm, message.to_sample()) {
+            match shm.publisher.loan_uninit() {
                 Ok(slot) => match slot.write_payload(sample).send() {
                     Ok(_) => {
                         via_shm = true;
-                        waker.wake(*event);
+                        shm.waker.wake(shm.event);
                     }
                     Err(e) => warn!(cause = ?e, "iceoryx2 send failed; zenoh only"),
                 },
@@ -67,7 +77,11 @@ impl<M: HotMessage> HotPublisher<M> {
         self.zenoh
             .put(payload)
             .encoding(wire::encoding(self.encoding))
-            .attachment(attachment(self.host, via_shm))
+            .attachment(attachment(
+                self.host,
+                via_shm,
+                self.shm.as_ref().map_or(0, |s| s.stream),
+            ))
             .await
             .map_err(zenoh_err("put"))
     }
@@ -116,6 +130,24 @@ impl<M: HotMessage> HotSubscriber<M> {
     /// shared with the readers.
     pub fn refused(&self) -> Arc<AtomicU64> {
         self.refused.clone()
+    }
+
+    /// A subscriber whose halves `start` makes, given the sink of its channel and its
+    /// refusal counter.
+    async fn made_by<F>(
+        start: impl FnOnce(Arc<dyn Sink<M>>, Arc<AtomicU64>) -> F,
+    ) -> Result<Self, TransportError>
+    where
+        F: std::future::Future<Output = Result<zenoh::pubsub::Subscriber<()>, TransportError>>,
+    {
+        let (tx, rx) = mpsc::channel::<Received<M>>(1024);
+        let refused = Arc::new(AtomicU64::new(0));
+        let zenoh = start(Arc::new(tx), refused.clone()).await?;
+        Ok(HotSubscriber {
+            rx,
+            refused,
+            _zenoh: zenoh,
+        })
     }
 }
 
@@ -176,10 +208,56 @@ impl Bus {
                     .max_loaned_samples(4)
                     .create()
                     .map_err(|e| shm_err("publisher")(format!("{e:?}")))?;
-                Some((publisher, shm.waker()?, event_of(key)))
+                Some(ShmPublisher {
+                    publisher: Arc::new(publisher),
+                    waker: shm.waker()?,
+                    event: event_of(key),
+                    stream: stream_id(key),
+                    _seat: None,
+                })
             }
             None => None,
         };
+        self.hot_publisher_with(key, shm).await
+    }
+
+    /// The publisher of robot `id`'s states: zenoh on `robots/<id>/state`, and this host
+    /// through the state board (`fleet/<ns>/shm-states`), one iceoryx2 publisher per
+    /// process for all its robots.
+    ///
+    /// # Errors
+    /// A bad id, zenoh or iceoryx2 failures.
+    pub async fn robot_state_publisher(
+        &self,
+        id: &str,
+    ) -> Result<HotPublisher<RobotState>, TransportError> {
+        let key = self.keys().robot_state(id)?;
+        let shm = match self.shm().map(|shm| (shm, shm.board_seat())) {
+            Some((shm, Ok(Some((publisher, seat))))) => Some(ShmPublisher {
+                publisher,
+                waker: shm.waker()?,
+                event: event_of(shm.board_name()),
+                stream: stream_id(shm.board_name()),
+                _seat: Some(seat),
+            }),
+            Some((_, Ok(None))) => {
+                warn!(robot = %id, "more robots in this process than --shm-burst: its states go through zenoh only");
+                None
+            }
+            Some((_, Err(e))) => {
+                warn!(robot = %id, cause = %e, "no state board (another --shm-burst?): its states go through zenoh only");
+                None
+            }
+            None => None,
+        };
+        self.hot_publisher_with(&key, shm).await
+    }
+
+    async fn hot_publisher_with<M: HotMessage>(
+        &self,
+        key: &str,
+        shm: Option<ShmPublisher<M>>,
+    ) -> Result<HotPublisher<M>, TransportError> {
         let zenoh = self
             .session()
             .declare_publisher(key.to_owned())
@@ -239,21 +317,25 @@ impl Bus {
         self.hot_subscriber_on(key, false).await
     }
 
+    /// A subscriber of the states of the robots `ids`: this host's through the state board,
+    /// the others' through zenoh, each state once.
+    ///
+    /// # Errors
+    /// A bad robot id, zenoh or iceoryx2 failures.
+    pub async fn robot_states_subscriber(
+        &self,
+        ids: &[&str],
+    ) -> Result<HotSubscriber<RobotState>, TransportError> {
+        HotSubscriber::made_by(|sink, refused| self.robot_states_into(ids, true, sink, refused))
+            .await
+    }
+
     async fn hot_subscriber_on<M: HotMessage>(
         &self,
         key: &str,
         use_shm: bool,
     ) -> Result<HotSubscriber<M>, TransportError> {
-        let (tx, rx) = mpsc::channel::<Received<M>>(1024);
-        let refused = Arc::new(AtomicU64::new(0));
-        let zenoh = self
-            .hot_into(key, use_shm, Arc::new(tx), refused.clone())
-            .await?;
-        Ok(HotSubscriber {
-            rx,
-            refused,
-            _zenoh: zenoh,
-        })
+        HotSubscriber::made_by(|sink, refused| self.hot_into(key, use_shm, sink, refused)).await
     }
 
     /// Delivers the hot stream on `key` into `sink` from both sides (shared memory only when
@@ -268,71 +350,87 @@ impl Bus {
         refused: Arc<AtomicU64>,
     ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
         let exact = !key.contains('*');
-        let local_shm = exact && use_shm && self.shm().is_some();
-        if local_shm {
-            self.shm_into(key, &sink, &refused)?;
-        }
-        self.zenoh_into(key, None, local_shm, sink, refused).await
+        let local = match self.shm() {
+            Some(shm) if exact && use_shm => {
+                let service = shm.pubsub::<M::Sample>(key)?;
+                self.shm_into(service, key, None, &sink, &refused)?;
+                Some(stream_id(key))
+            }
+            _ => None,
+        };
+        self.zenoh_into(key, None, local, sink, refused).await
     }
 
-    /// [`Bus::hot_into`] for many exact `keys` at once: an iceoryx2 subscriber for each (when
-    /// `use_shm`), and one zenoh subscriber on `wildcard` (which must match them all) that
-    /// keeps the samples of `keys` only. A zenoh session matches every sample it receives
-    /// against each of its subscribers, so one per robot cost an agent N² matches a tick.
-    pub(crate) async fn hot_many_into<M: HotMessage>(
+    /// The states of the robots `ids` into `sink`, each once: this host's from the state
+    /// board (when `use_shm`), the rest through one zenoh subscriber on every robot's state
+    /// (a zenoh session matches every sample it receives against each of its subscribers, so
+    /// one per robot cost an agent N² matches a tick), both keeping the robots of `ids` only.
+    pub(crate) async fn robot_states_into(
         &self,
-        keys: &[String],
-        wildcard: &str,
+        ids: &[&str],
         use_shm: bool,
-        sink: Arc<dyn Sink<M>>,
+        sink: Arc<dyn Sink<RobotState>>,
         refused: Arc<AtomicU64>,
     ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
-        let local_shm = use_shm && self.shm().is_some();
-        if local_shm {
-            for key in keys {
-                self.shm_into(key, &sink, &refused)?;
+        let keys = ids
+            .iter()
+            .map(|id| self.keys().robot_state(id))
+            .collect::<Result<HashSet<_>, _>>()?;
+        let local = match self.shm().map(|shm| (shm, shm.board())) {
+            Some((shm, Ok(board))) if use_shm => {
+                let wanted: HashSet<String> = ids.iter().map(|id| (*id).to_owned()).collect();
+                let keep: Keep<RobotState> = Box::new(move |s| wanted.contains(&s.robot));
+                self.shm_into(board, shm.board_name(), Some(keep), &sink, &refused)?;
+                Some(stream_id(shm.board_name()))
             }
-        }
-        let wanted: HashSet<String> = keys.iter().cloned().collect();
-        self.zenoh_into(wildcard, Some(wanted), local_shm, sink, refused)
+            Some((_, Err(e))) if use_shm => {
+                warn!(cause = %e, "no state board (another --shm-burst?): robot states through zenoh only");
+                None
+            }
+            _ => None,
+        };
+        let all = self.keys().all_robot_states();
+        self.zenoh_into(&all, Some(keys), local, sink, refused)
             .await
     }
 
-    /// The iceoryx2 half of a hot stream on the exact `key`: a subscriber drained by the
-    /// process's reader thread into `sink`.
+    /// The iceoryx2 half of a hot stream: a subscriber of `service` (named `name`) drained by
+    /// the process's reader thread into `sink`, keeping what `keep` keeps.
     fn shm_into<M: HotMessage>(
         &self,
-        key: &str,
+        service: PortFactoryPubSub<M::Sample>,
+        name: &str,
+        keep: Option<Keep<M>>,
         sink: &Arc<dyn Sink<M>>,
         refused: &Arc<AtomicU64>,
     ) -> Result<(), TransportError> {
         let Some(shm) = self.shm() else {
             return Ok(());
         };
-        let subscriber = shm
-            .pubsub::<M::Sample>(key)?
+        let subscriber = service
             .subscriber_builder()
             .create()
             .map_err(|e| shm_err("subscriber")(format!("{e:?}")))?;
         shm.read(Stream {
-            event: event_of(key),
+            event: event_of(name),
             drain: Box::new(ShmDrain::<M> {
                 subscriber,
                 sink: sink.clone(),
                 refused: refused.clone(),
-                key: key.to_owned(),
+                key: name.to_owned(),
+                keep,
             }),
         })
     }
 
     /// The zenoh half of a hot stream: the samples on `key` (of the keys `only`, when given)
-    /// into `sink`, but those of this host that went through shared memory when `local_shm`
-    /// (the iceoryx2 half delivers them).
+    /// into `sink`, but those of this host that went through the shared-memory service whose
+    /// id is `local` (read by the iceoryx2 half, which delivers them).
     async fn zenoh_into<M: HotMessage>(
         &self,
         key: &str,
         only: Option<HashSet<String>>,
-        local_shm: bool,
+        local: Option<u64>,
         sink: Arc<dyn Sink<M>>,
         refused: Arc<AtomicU64>,
     ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
@@ -340,7 +438,9 @@ impl Bus {
         self.session()
             .declare_subscriber(key.to_owned())
             .callback(move |sample| {
-                if local_shm && parse_attachment(sample.attachment()) == Some((host, true)) {
+                if local.is_some_and(|id| {
+                    parse_attachment(sample.attachment()) == Some((host, true, id))
+                }) {
                     return; // delivered zero-copy
                 }
                 if only
@@ -364,6 +464,10 @@ impl Bus {
             .map_err(zenoh_err("subscriber"))
     }
 }
+
+/// What a shared-memory reader keeps of a service that carries more than it wants (the state
+/// board: every robot's).
+type Keep<M> = Box<dyn Fn(&M) -> bool + Send>;
 
 /// Where the messages of a hot stream go, from both sides.
 pub(crate) trait Sink<M>: Send + Sync + 'static {
@@ -391,6 +495,7 @@ struct ShmDrain<M: HotMessage> {
     sink: Arc<dyn Sink<M>>,
     refused: Arc<AtomicU64>,
     key: String,
+    keep: Option<Keep<M>>,
 }
 
 impl<M: HotMessage> Drain for ShmDrain<M> {
@@ -399,6 +504,9 @@ impl<M: HotMessage> Drain for ShmDrain<M> {
             return false;
         }
         while let Some(message) = receive::<M>(&self.subscriber, &self.key, &self.refused) {
+            if self.keep.as_ref().is_some_and(|keep| !keep(&message)) {
+                continue;
+            }
             self.sink.deliver(Received {
                 message,
                 via_shm: true,

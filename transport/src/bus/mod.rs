@@ -54,7 +54,7 @@ impl Bus {
             .map_err(|e| TransportError::Open(e.to_string()))?;
         debug!(namespace = %config.namespace, zid = %session.zid(), "zenoh session open");
         let shm = if config.shm {
-            match Shm::with_peers(config.shm_peers) {
+            match Shm::with_peers(config.shm_peers, config.shm_burst) {
                 Ok(shm) => Some(shm.in_namespace(keys.root())),
                 Err(e) => {
                     tracing::warn!(cause = %e, "iceoryx2 unavailable: hot streams go through zenoh only");

@@ -42,10 +42,7 @@ pub(crate) const FULL_SWEEP: Duration = Duration::from_millis(500);
 
 /// The event id of the hot stream on `key`: FNV-1a of the key, modulo [`EVENT_IDS`].
 pub(crate) fn event_of(key: &str) -> usize {
-    let hash = key.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
-    });
-    (hash % EVENT_IDS as u64) as usize
+    (crate::ipc::fnv1a(key.as_bytes()) % EVENT_IDS as u64) as usize
 }
 
 /// The notifier of a process: wakes the readers of a stream, now or when the holds end.
