@@ -206,12 +206,16 @@ pub fn plan_with_clearance(
         let planned = plan_on(&world, start, goal, request, Some(graph))?;
         Ok(planned.plan.feasible.then_some(planned))
     })?;
+    // The time of the whole plan: the margins tried and their graphs too.
+    let elapsed = |p: &mut Planned| p.plan.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
     if let Some((margin, mut planned)) = widest {
         planned.plan.min_clearance = Some(margin);
+        elapsed(&mut planned);
         return Ok(planned);
     }
     let mut planned = plan(&base, start, goal, request)?;
     planned.plan.min_clearance = Some(0.0);
+    elapsed(&mut planned);
     Ok(planned)
 }
 
