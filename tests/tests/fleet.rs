@@ -353,6 +353,11 @@ fn children_stop_by_themselves_when_the_launcher_is_killed() {
         std::thread::sleep(Duration::from_millis(50));
     }
     assert_nothing_left(&out);
+    // The launcher had no chance to remove its socket (a next launcher in the namespace
+    // would): the test does.
+    let socket = std::env::temp_dir().join(format!("fleet-{ns}.sock"));
+    let _ = std::fs::remove_file(&socket);
+    let _ = std::fs::remove_file(socket.with_extension("sock.lock"));
 }
 
 #[test]
