@@ -144,6 +144,42 @@ pub(crate) fn deserialize_all<'de, D: serde::Deserializer<'de>>(
         .collect()
 }
 
+/// A moving obstacle's motion along its legs ([`MovingObstacle::motion`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Motion {
+    first: Point,
+    /// The closed sequence of segments it runs along, each with its length.
+    legs: Vec<(Point, Point, f64)>,
+    cycle: f64,
+    speed: f64,
+    phase: f64,
+}
+
+impl Motion {
+    /// Position and velocity at time `t` (seconds from the start of the run).
+    pub fn state_at(&self, t: f64) -> MotionState {
+        let still = MotionState {
+            position: self.first,
+            velocity: [0.0, 0.0],
+        };
+        if self.legs.is_empty() || self.speed <= 0.0 || self.cycle <= 0.0 || !t.is_finite() {
+            return still;
+        }
+        let mut s = ((t.max(0.0) + self.phase) * self.speed).rem_euclid(self.cycle);
+        for &(a, b, len) in &self.legs {
+            if s <= len {
+                let u = [(b[0] - a[0]) / len, (b[1] - a[1]) / len];
+                return MotionState {
+                    position: [a[0] + u[0] * s, a[1] + u[1] * s],
+                    velocity: [u[0] * self.speed, u[1] * self.speed],
+                };
+            }
+            s -= len;
+        }
+        still
+    }
+}
+
 /// Where a moving obstacle is and how fast it goes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MotionState {
@@ -168,16 +204,7 @@ impl MovingObstacle {
     /// The centre-to-boundary distance from `point` to the obstacle at time `t` (negative
     /// inside a disc, 0 inside a polygon): the measure of the paper's Table 5.
     pub fn distance_at(&self, point: Point, t: f64) -> f64 {
-        let at = self.state_at(t).position;
-        match &self.shape {
-            Obstacle::Polygon { .. } => self
-                .shape
-                .at(at)
-                .shape()
-                .map(|shape| shape.distance_to_point(to_vector(point)))
-                .unwrap_or_else(|| (point[0] - at[0]).hypot(point[1] - at[1])),
-            Obstacle::Circle { radius, .. } => (point[0] - at[0]).hypot(point[1] - at[1]) - radius,
-        }
+        self.distance_with(&self.motion(), point, t)
     }
 
     /// The closed sequence of segments the obstacle runs along, in order.
@@ -203,32 +230,38 @@ impl MovingObstacle {
     /// Position and velocity at time `t` (seconds from the start of the run, when the obstacle
     /// is at its first waypoint).
     pub fn state_at(&self, t: f64) -> MotionState {
-        let first = self.path.first().copied().unwrap_or([0.0, 0.0]);
-        let legs = self.legs();
-        let cycle: f64 = legs
-            .iter()
-            .map(|(a, b)| (b[0] - a[0]).hypot(b[1] - a[1]))
-            .sum();
-        let still = MotionState {
-            position: first,
-            velocity: [0.0, 0.0],
-        };
-        if legs.is_empty() || self.speed <= 0.0 || cycle <= 0.0 || !t.is_finite() {
-            return still;
+        self.motion().state_at(t)
+    }
+
+    /// Its motion with the legs worked out once: for evaluating it many times (every robot
+    /// state of a run against every obstacle).
+    pub fn motion(&self) -> Motion {
+        let legs: Vec<(Point, Point, f64)> = self
+            .legs()
+            .into_iter()
+            .map(|(a, b)| (a, b, (b[0] - a[0]).hypot(b[1] - a[1])))
+            .collect();
+        Motion {
+            first: self.path.first().copied().unwrap_or([0.0, 0.0]),
+            cycle: legs.iter().map(|l| l.2).sum(),
+            legs,
+            speed: self.speed,
+            phase: self.phase,
         }
-        let mut s = ((t.max(0.0) + self.phase) * self.speed).rem_euclid(cycle);
-        for (a, b) in &legs {
-            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
-            if s <= len {
-                let u = [(b[0] - a[0]) / len, (b[1] - a[1]) / len];
-                return MotionState {
-                    position: [a[0] + u[0] * s, a[1] + u[1] * s],
-                    velocity: [u[0] * self.speed, u[1] * self.speed],
-                };
-            }
-            s -= len;
+    }
+
+    /// [`MovingObstacle::distance_at`] with its [`Motion`] worked out already.
+    pub fn distance_with(&self, motion: &Motion, point: Point, t: f64) -> f64 {
+        let at = motion.state_at(t).position;
+        match &self.shape {
+            Obstacle::Polygon { .. } => self
+                .shape
+                .at(at)
+                .shape()
+                .map(|shape| shape.distance_to_point(to_vector(point)))
+                .unwrap_or_else(|| (point[0] - at[0]).hypot(point[1] - at[1])),
+            Obstacle::Circle { radius, .. } => (point[0] - at[0]).hypot(point[1] - at[1]) - radius,
         }
-        still
     }
 
     /// Checks the fields; the error names the field of the entry.

@@ -26,6 +26,7 @@ pub fn initial_paths(scenario: &Scenario, firsts: &BTreeMap<&str, &Plan>, limit:
         min_distance: BTreeMap::new(),
         robots: BTreeMap::new(),
     };
+    let motions: Vec<_> = scenario.moving.iter().map(|m| m.motion()).collect();
     for (id, first) in firsts {
         let Some(robot) = scenario.robot(id) else {
             continue;
@@ -39,8 +40,8 @@ pub fn initial_paths(scenario: &Scenario, firsts: &BTreeMap<&str, &Plan>, limit:
         );
         let mut min = BTreeMap::new();
         for (stamp, p) in &driven {
-            for m in &scenario.moving {
-                min_into(&mut min, &m.id, m.distance_at(*p, *stamp));
+            for (m, motion) in scenario.moving.iter().zip(&motions) {
+                min_into(&mut min, &m.id, m.distance_with(motion, *p, *stamp));
             }
         }
         for (m, d) in &min {

@@ -69,6 +69,8 @@ pub struct RunRecord {
     first_tick: Option<f64>,
     /// The static obstacles, not inflated: the robots' clearance.
     statics: map::CollisionWorld,
+    /// The moving obstacles' motions, worked out once (every state is measured against each).
+    motions: Vec<proto::moving::Motion>,
     /// The run goes on until it is stopped: arriving ends nothing.
     serves: bool,
 }
@@ -130,6 +132,7 @@ impl RunRecord {
             robots,
             arrived: 0,
             statics: scenario.collision_world(0.0),
+            motions: scenario.moving.iter().map(|m| m.motion()).collect(),
             by_stamp: BTreeMap::new(),
             contacts: Vec::new(),
             fleet_time: 0.0,
@@ -175,11 +178,11 @@ impl RunRecord {
             track.arrived_at = Some(s.stamp);
             self.arrived += 1;
         }
-        for m in &self.scenario.moving {
+        for (m, motion) in self.scenario.moving.iter().zip(&self.motions) {
             min_into(
                 &mut track.min_distance,
                 &m.id,
-                m.distance_at(s.position, s.stamp - origin),
+                m.distance_with(motion, s.position, s.stamp - origin),
             );
         }
         track.min_clearance = track
