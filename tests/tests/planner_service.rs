@@ -405,7 +405,7 @@ async fn a_request_past_the_limits_gets_too_large_and_a_slow_one_deadline_exceed
         "--max-vertices",
         "64",
         "--deadline",
-        "0.5",
+        "0.3",
     ];
     let _planner = serve(&ns, &ep, &limits);
     let bus = client(&ns, &ep, WireEncoding::Bincode).await;
@@ -428,10 +428,12 @@ async fn a_request_past_the_limits_gets_too_large_and_a_slow_one_deadline_exceed
         assert_eq!(code, ErrorCode::TooLarge, "{what}");
         eprintln!("{what}: too_large after {:?}", started.elapsed());
     }
-    // Within the limits but slow: 600 circles make a visibility graph of 28 800 corners (about
-    // 2.2 s of planning on a 2-core VM with no deadline).
+    // Within the limits but slow: the raw optimizer's 100 000 iterations among 600 circles
+    // (seconds of planning with no deadline; the complete planner's graph finds its way
+    // round them in a few hundred milliseconds).
     let slow = PlanRequest {
         iterations: Some(100_000),
+        raw: Some(true),
         ..with(grid_circles(600))
     };
     let started = std::time::Instant::now();
