@@ -288,7 +288,7 @@ impl Prepared {
         let agents = local.len().div_ceil(options.robots_per_agent.max(1));
         Ok(Prepared {
             shm_peers: crate::launch::spec::shm_peers(agents),
-            shm_burst: crate::launch::spec::shm_burst(options.robots_per_agent.max(1)),
+            shm_burst: crate::launch::spec::shm_burst(options.robots_per_agent),
             scenario,
             namespace,
             dir,
