@@ -186,12 +186,18 @@ pub async fn run(
     }
     stats.reloaded.store(tasks.len() as u64, Ordering::Relaxed);
     let keys = bus.keys().clone();
+    let robots = config.scenario.robots.iter().map(|r| r.id.as_str());
+    let status_keys = keys
+        .for_robots(robots, proto::keys::Keys::robot_goal_status)
+        .map_err(transport::TransportError::from)?;
     let (sent_tx, sent) = mpsc::unbounded_channel();
     let inputs = Inputs {
         submit: bus.serve(&keys.tasks(), TaskRequest::exceeds).await?,
         cancel: bus.serve(&keys.task_cancel(), |_| None).await?,
         list: bus.serve(&keys.task_list(), |_| None).await?,
-        statuses: bus.subscribe(&keys.all_goal_statuses(), 65_536).await?,
+        statuses: bus
+            .subscribe_among(&keys.all_goal_statuses(), &status_keys, 65_536)
+            .await?,
         clock: bus.subscribe(&keys.clock(), 1024).await?,
         agents: bus.watch_alive(Role::Agent).await?,
         sent,

@@ -232,6 +232,19 @@ impl Keys {
         format!("{}/robots/*/goal/status", self.root)
     }
 
+    /// The key `key_of` names for each robot of `ids` (such as [`Keys::robot_cmd`]): the exact
+    /// keys a subscriber of the matching wildcard declares to its session.
+    ///
+    /// # Errors
+    /// [`InvalidName`] for a bad robot id.
+    pub fn for_robots<'a>(
+        &self,
+        ids: impl IntoIterator<Item = &'a str>,
+        key_of: fn(&Keys, &str) -> Result<String, InvalidName>,
+    ) -> Result<Vec<String>, InvalidName> {
+        ids.into_iter().map(|id| key_of(self, id)).collect()
+    }
+
     /// The robot id in a key `fleet/<ns>/robots/<id>/...`, if it is one.
     pub fn robot_of<'k>(&self, key: &'k str) -> Option<&'k str> {
         let rest = key.strip_prefix(&self.root)?.strip_prefix("/robots/")?;

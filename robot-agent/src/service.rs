@@ -37,7 +37,7 @@ use std::time::Duration;
 
 use map::motion::Twist;
 use proto::Scenario;
-use proto::keys::Role;
+use proto::keys::{Keys, Role};
 use proto::mission::{GoalState, GoalStatus};
 use proto::msg::{Clock, Odometry, RobotState, TrackBatch, VelocityCommand};
 use proto::settings::ClockMode;
@@ -134,12 +134,18 @@ impl Subscriptions {
             .add_robot_states(bus, peer_ids.iter().map(String::as_str), Input::Peer)
             .await?;
         debug!(peers = peer_ids.len(), "agent subscribed");
+        let every = peer_ids.iter().chain(hosted).map(String::as_str);
+        let statuses = keys
+            .for_robots(every, Keys::robot_goal_status)
+            .map_err(TransportError::from)?;
         Ok(Subscriptions {
             inputs,
             clock: bus.subscribe::<Clock>(&keys.clock(), 4096).await?,
             agents_alive: bus.watch_alive(Role::Agent).await?,
             trackers_alive: bus.watch_alive(Role::Tracker).await?,
-            goals: bus.subscribe(&keys.all_goal_statuses(), 4096).await?,
+            goals: bus
+                .subscribe_among(&keys.all_goal_statuses(), &statuses, 4096)
+                .await?,
         })
     }
 

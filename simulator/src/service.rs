@@ -497,8 +497,13 @@ pub async fn run(
 ) -> Result<(), SimError> {
     let scenario = &config.scenario;
     let mut outputs = Outputs::open(&bus, &config.source, scenario).await?;
+    let keys = bus.keys();
+    let ids = scenario.robots.iter().map(|r| r.id.as_str());
+    let cmd_keys = keys
+        .for_robots(ids, proto::keys::Keys::robot_cmd)
+        .map_err(transport::TransportError::from)?;
     let commands = bus
-        .subscribe::<VelocityCommand>(&bus.keys().all_robot_cmds(), 4096)
+        .subscribe_among::<VelocityCommand>(&keys.all_robot_cmds(), &cmd_keys, 4096)
         .await?;
     let mut inputs = Inputs {
         commands,

@@ -26,7 +26,7 @@ pub struct FanIn<T> {
     readers: JoinSet<()>,
     /// The zenoh halves of the hot streams delivered straight into `tx`, with no task between;
     /// their shared-memory halves stop with `stopped`.
-    direct: Vec<zenoh::pubsub::Subscriber<()>>,
+    direct: Vec<crate::bus::hot::ZenohHalf>,
     stopped: Arc<AtomicBool>,
     /// The refusal counters of the hot subscriptions.
     refused: Vec<Arc<AtomicU64>>,

@@ -457,8 +457,14 @@ async fn drive(
     let keys = bus.keys().clone();
     bus.wait_for(Role::Dispatcher, Duration::from_secs(300))
         .await?;
+    let robots = s.robots.iter().map(|r| r.id.as_str());
+    let status_keys = keys
+        .for_robots(robots, proto::keys::Keys::robot_goal_status)
+        .map_err(transport::TransportError::from)?;
     let mut follow = Follow {
-        statuses: bus.subscribe(&keys.all_goal_statuses(), 65_536).await?,
+        statuses: bus
+            .subscribe_among(&keys.all_goal_statuses(), &status_keys, 65_536)
+            .await?,
         clock: bus.subscribe(&keys.clock(), 65_536).await?,
         now: 0.0,
         stalls: Stalls::new(s),

@@ -28,13 +28,13 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use indicatif::{ProgressBar, ProgressStyle};
 use proto::Scenario;
 use proto::codec::WireEncoding;
-use proto::keys::Role;
+use proto::keys::{Keys, Role};
 use proto::mission::GoalStatus;
 use proto::msg::{Clock, GroundTruth, Odometry, Plan, TrackBatch, VelocityCommand};
 use proto::settings::RestartPolicy;
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
-use transport::{Bus, FanIn, Incoming, TransportConfig, ZenohMode};
+use transport::{Bus, FanIn, Incoming, TransportConfig, TransportError, ZenohMode};
 
 use crate::FleetError;
 use crate::launch::clock::LiveClock;
@@ -324,16 +324,17 @@ async fn open_bus(prepared: &Prepared, options: &LaunchConfig) -> Result<Bus, Fl
 /// tracks when children may be restarted (a restarted tracker or agent resumes them).
 async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetError> {
     let keys = bus.keys();
+    let ids = || scenario.robots.iter().map(|r| r.id.as_str());
+    let each = |key_of| keys.for_robots(ids(), key_of).map_err(TransportError::from);
     let mut heard_on = FanIn::new(65_536);
     heard_on
         // Through zenoh: the launcher is in no barrier and may fall behind on a loaded host,
         // and a recorder must see every state.
-        .observe_robot_states(bus, scenario.robots.iter().map(|r| r.id.as_str()), |s| {
-            Heard::Event(Event::State(s))
-        })
+        .observe_robot_states(bus, ids(), |s| Heard::Event(Event::State(s)))
         .await?;
     heard_on.add_inbox(
-        bus.subscribe::<Plan>(&keys.all_robot_paths(), 1024).await?,
+        bus.subscribe_among::<Plan>(&keys.all_robot_paths(), &each(Keys::robot_path)?, 1024)
+            .await?,
         |i| heard(i, Event::Path),
     );
     heard_on.add_inbox(
@@ -344,13 +345,17 @@ async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetErr
         heard(i, Event::Tick)
     });
     heard_on.add_inbox(
-        bus.subscribe::<Odometry>(&keys.all_robot_odom(), 65_536)
+        bus.subscribe_among::<Odometry>(&keys.all_robot_odom(), &each(Keys::robot_odom)?, 65_536)
             .await?,
         |i| heard(i, Event::Odometry),
     );
     heard_on.add_inbox(
-        bus.subscribe::<VelocityCommand>(&keys.all_robot_cmds(), 65_536)
-            .await?,
+        bus.subscribe_among::<VelocityCommand>(
+            &keys.all_robot_cmds(),
+            &each(Keys::robot_cmd)?,
+            65_536,
+        )
+        .await?,
         Heard::Command,
     );
     if scenario.run.restart == RestartPolicy::OnFailure {
@@ -359,8 +364,12 @@ async fn listen(bus: &Bus, scenario: &Scenario) -> Result<FanIn<Heard>, FleetErr
             .await?;
         // A restarted agent goes on with its robots' goals.
         heard_on.add_inbox(
-            bus.subscribe::<GoalStatus>(&keys.all_goal_statuses(), 65_536)
-                .await?,
+            bus.subscribe_among::<GoalStatus>(
+                &keys.all_goal_statuses(),
+                &each(Keys::robot_goal_status)?,
+                65_536,
+            )
+            .await?,
             |i| match i {
                 Incoming::Message { message, .. } => Heard::Goal(message),
                 Incoming::Malformed { key, error } => Heard::Malformed(format!("{key}: {error}")),

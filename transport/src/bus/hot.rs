@@ -108,7 +108,14 @@ impl Drop for WakeHold {
 pub struct HotSubscriber<M: HotMessage> {
     rx: mpsc::Receiver<Received<M>>,
     refused: Arc<AtomicU64>,
-    _zenoh: zenoh::pubsub::Subscriber<()>,
+    _zenoh: ZenohHalf,
+}
+
+/// The zenoh half of a hot stream: its subscriber, and the exact keys it reads declared to
+/// the session (see [`Bus::declare_keys`]), both let go when it is dropped.
+pub(crate) struct ZenohHalf {
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+    _keys: Vec<zenoh::key_expr::KeyExpr<'static>>,
 }
 
 /// A message and the way it came.
@@ -138,7 +145,7 @@ impl<M: HotMessage> HotSubscriber<M> {
         start: impl FnOnce(Arc<dyn Sink<M>>, Arc<AtomicU64>) -> F,
     ) -> Result<Self, TransportError>
     where
-        F: std::future::Future<Output = Result<zenoh::pubsub::Subscriber<()>, TransportError>>,
+        F: std::future::Future<Output = Result<ZenohHalf, TransportError>>,
     {
         let (tx, rx) = mpsc::channel::<Received<M>>(1024);
         let refused = Arc::new(AtomicU64::new(0));
@@ -348,7 +355,7 @@ impl Bus {
         use_shm: bool,
         sink: Arc<dyn Sink<M>>,
         refused: Arc<AtomicU64>,
-    ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
+    ) -> Result<ZenohHalf, TransportError> {
         let exact = !key.contains('*');
         let local = match self.shm() {
             Some(shm) if exact && use_shm => {
@@ -358,7 +365,11 @@ impl Bus {
             }
             _ => None,
         };
-        self.zenoh_into(key, None, local, sink, refused).await
+        let subscriber = self.zenoh_into(key, None, local, sink, refused).await?;
+        Ok(ZenohHalf {
+            _subscriber: subscriber,
+            _keys: Vec::new(),
+        })
     }
 
     /// The states of the robots `ids` into `sink`, each once: this host's from the state
@@ -371,7 +382,7 @@ impl Bus {
         use_shm: bool,
         sink: Arc<dyn Sink<RobotState>>,
         refused: Arc<AtomicU64>,
-    ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
+    ) -> Result<ZenohHalf, TransportError> {
         let keys = ids
             .iter()
             .map(|id| self.keys().robot_state(id))
@@ -389,9 +400,15 @@ impl Bus {
             }
             _ => None,
         };
+        let declared = self.declare_keys(keys.iter().map(String::as_str)).await?;
         let all = self.keys().all_robot_states();
-        self.zenoh_into(&all, Some(keys), local, sink, refused)
-            .await
+        let subscriber = self
+            .zenoh_into(&all, Some(keys), local, sink, refused)
+            .await?;
+        Ok(ZenohHalf {
+            _subscriber: subscriber,
+            _keys: declared,
+        })
     }
 
     /// The iceoryx2 half of a hot stream: a subscriber of `service` (named `name`) drained by

@@ -109,6 +109,7 @@ pub struct Queue<T> {
     rx: mpsc::Receiver<T>,
     overflow: Arc<AtomicU64>,
     _subscriber: zenoh::pubsub::Subscriber<()>,
+    _keys: Vec<zenoh::key_expr::KeyExpr<'static>>,
 }
 
 /// The receiving end of [`Bus::subscribe`].
@@ -293,7 +294,50 @@ impl Bus {
             rx,
             overflow,
             _subscriber: subscriber,
+            _keys: Vec::new(),
         })
+    }
+
+    /// Declares each of the exact `keys` to the session, for a subscriber that reads them
+    /// through a wildcard: the router then names each sample of them by the declaration's
+    /// number, and the session routes it along a route it worked out once. Undeclared, a
+    /// sample's key is matched against every key the session knows on each arrival (a
+    /// simulator reading the commands of N robots, each also a key of its own states, made
+    /// N² key comparisons a tick). The declarations last as long as what is returned.
+    ///
+    /// # Errors
+    /// A key that is not a valid key expression, or a zenoh failure.
+    pub async fn declare_keys<'a>(
+        &self,
+        keys: impl IntoIterator<Item = &'a str>,
+    ) -> Result<Vec<zenoh::key_expr::KeyExpr<'static>>, TransportError> {
+        let mut declared = Vec::new();
+        for key in keys {
+            declared.push(
+                self.session()
+                    .declare_keyexpr(key.to_owned())
+                    .await
+                    .map_err(zenoh_err("key declaration"))?,
+            );
+        }
+        Ok(declared)
+    }
+
+    /// As [`Bus::subscribe`] on the wildcard `key`, with the exact keys `among` that it will
+    /// carry declared (see [`Bus::declare_keys`]): cheaper per sample when they are many.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn subscribe_among<M: Message + Send + 'static>(
+        &self,
+        key: &str,
+        among: &[String],
+        capacity: usize,
+    ) -> Result<Inbox<M>, TransportError> {
+        let keys = self.declare_keys(among.iter().map(String::as_str)).await?;
+        let mut inbox = self.subscribe::<M>(key, capacity).await?;
+        inbox._keys = keys;
+        Ok(inbox)
     }
 
     /// Watches the liveliness tokens of `role`: first an [`Liveliness::Up`] for each process
