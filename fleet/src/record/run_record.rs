@@ -14,7 +14,7 @@ use proto::{Point, Scenario};
 
 use crate::FleetError;
 use crate::record::driven;
-use crate::record::initial::{self, min_into};
+use crate::record::initial;
 use crate::record::report::{Ending, Report, RobotReport};
 use crate::record::sink::{Event, EventSink};
 
@@ -25,7 +25,9 @@ struct Track {
     last: Option<RobotState>,
     length: f64,
     arrived_at: Option<f64>,
-    min_distance: BTreeMap<String, f64>,
+    /// The smallest distance to each moving obstacle, by index (the scenario's order);
+    /// infinite until its first state.
+    min_distance: Vec<f64>,
     /// The smallest distance to each robot, by index ([`RunRecord::robots`]); infinite for a
     /// robot never met at an equal stamp.
     min_robot: Vec<f64>,
@@ -111,7 +113,7 @@ impl RunRecord {
                     last: None,
                     length: 0.0,
                     arrived_at: None,
-                    min_distance: BTreeMap::new(),
+                    min_distance: vec![f64::INFINITY; scenario.moving.len()],
                     min_robot: vec![f64::INFINITY; radii.len()],
                     paths: Vec::new(),
                     trajectory: Vec::new(),
@@ -178,12 +180,9 @@ impl RunRecord {
             track.arrived_at = Some(s.stamp);
             self.arrived += 1;
         }
-        for (m, motion) in self.scenario.moving.iter().zip(&self.motions) {
-            min_into(
-                &mut track.min_distance,
-                &m.id,
-                m.distance_with(motion, s.position, s.stamp - origin),
-            );
+        let movers = self.scenario.moving.iter().zip(&self.motions);
+        for ((m, motion), min) in movers.zip(&mut track.min_distance) {
+            *min = min.min(m.distance_with(motion, s.position, s.stamp - origin));
         }
         track.min_clearance = track
             .min_clearance
@@ -375,7 +374,14 @@ impl RunRecord {
                     .or(t.last.as_ref().map(|l| l.stamp))
                     .map_or(0.0, |a| a - origin),
                 length: t.length,
-                min_distance: t.min_distance.clone(),
+                min_distance: self
+                    .scenario
+                    .moving
+                    .iter()
+                    .zip(&t.min_distance)
+                    .filter(|(_, d)| **d != f64::INFINITY)
+                    .map(|(m, d)| (m.id.clone(), *d))
+                    .collect(),
                 min_robot_distance: self
                     .robots
                     .iter()
