@@ -50,6 +50,15 @@ struct Cli {
     /// agent): each robot goes on from its last state, on its last path.
     #[arg(long)]
     resume_from: Option<std::path::PathBuf>,
+    /// The other robots' agents are on this host and publish on its state board (as a
+    /// launcher's agents do): read their states there alone, not through zenoh as well; a
+    /// robot whose state does not come in time is then read through zenoh.
+    #[arg(long)]
+    peers_on_board: bool,
+    /// A robot driven from elsewhere (another host, or an agent the launcher does not start),
+    /// whose states come through zenoh even with `--peers-on-board`; repeatable.
+    #[arg(long)]
+    zenoh_peer: Vec<String>,
     /// Wall seconds to keep trying to get the first path.
     #[arg(long, default_value_t = 120.0, value_parser = cli::positive)]
     plan_patience: f64,
@@ -86,6 +95,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
     config.stale_after = cli.stale_after;
     config.driver.replan_after = cli.replan_after;
     config.plan_patience = std::time::Duration::from_secs_f64(cli.plan_patience);
+    config.peers_on_board = cli.peers_on_board;
+    config.zenoh_peers = cli.zenoh_peer;
     config.resume = cli
         .resume_from
         .as_deref()

@@ -80,6 +80,11 @@ pub struct AgentConfig {
     /// its last state on its last path, and the others' states and the tracks are the first
     /// inputs.
     pub resume: Option<Snapshot>,
+    /// The other robots publish on this host's state board: read them there alone (but
+    /// [`AgentConfig::zenoh_peers`]), and through zenoh a robot whose state did not come.
+    pub peers_on_board: bool,
+    /// Robots whose states come through zenoh even with [`AgentConfig::peers_on_board`].
+    pub zenoh_peers: Vec<String>,
 }
 
 impl AgentConfig {
@@ -95,6 +100,8 @@ impl AgentConfig {
             plan_timeout: Duration::from_secs(30),
             plan_patience: Duration::from_secs(120),
             resume: None,
+            peers_on_board: false,
+            zenoh_peers: Vec::new(),
         }
     }
 
@@ -114,13 +121,21 @@ struct Subscriptions {
     trackers_alive: AliveWatch,
     /// The robots' goal statuses: where the others go.
     goals: Inbox<GoalStatus>,
+    /// With `--peers-on-board`: the bus, and the peers read through zenoh (those driven
+    /// elsewhere, and any whose state did not come in time from the board).
+    board_only: Option<(Arc<Bus>, HashSet<String>)>,
 }
 
 impl Subscriptions {
     /// Subscribes to the tracks, the states of the robots `peer_ids` hosted elsewhere, the
     /// odometry of the robots `hosted` here, the clock and the liveliness of agents and
     /// trackers.
-    async fn open(bus: &Bus, peer_ids: &[String], hosted: &[String]) -> Result<Self, AgentError> {
+    async fn open(
+        bus: &Arc<Bus>,
+        peer_ids: &[String],
+        config: &AgentConfig,
+    ) -> Result<Self, AgentError> {
+        let hosted = &config.robots;
         let keys = bus.keys();
         let mut inputs = FanIn::new(4096);
         for id in hosted {
@@ -130,9 +145,25 @@ impl Subscriptions {
         inputs
             .add_hot_stream::<TrackBatch>(bus, &keys.tracks(), Input::Tracks)
             .await?;
-        inputs
-            .add_robot_states(bus, peer_ids.iter().map(String::as_str), Input::Peer)
-            .await?;
+        let board_only = if config.peers_on_board {
+            let through_zenoh: HashSet<String> = config.zenoh_peers.iter().cloned().collect();
+            let on_board = peer_ids.iter().filter(|id| !through_zenoh.contains(*id));
+            inputs
+                .add_board_robot_states(bus, on_board.map(String::as_str), Input::Peer)
+                .await?;
+            for id in &through_zenoh {
+                let key = keys.robot_state(id).map_err(TransportError::from)?;
+                inputs
+                    .observe_hot_stream::<RobotState>(bus, &key, Input::Peer)
+                    .await?;
+            }
+            Some((bus.clone(), through_zenoh))
+        } else {
+            inputs
+                .add_robot_states(bus, peer_ids.iter().map(String::as_str), Input::Peer)
+                .await?;
+            None
+        };
         debug!(peers = peer_ids.len(), "agent subscribed");
         let every = peer_ids.iter().chain(hosted).map(String::as_str);
         let statuses = keys
@@ -146,6 +177,7 @@ impl Subscriptions {
             goals: bus
                 .subscribe_among(&keys.all_goal_statuses(), &statuses, 4096)
                 .await?,
+            board_only,
         })
     }
 
@@ -193,6 +225,32 @@ impl Subscriptions {
                 input = self.inputs.recv() => state.inputs.take(input?),
                 change = self.agents_alive.recv() => state.barrier.follow_agents(change?),
                 change = self.trackers_alive.recv() => state.barrier.follow_trackers(change?),
+            }
+        }
+    }
+
+    /// With `--peers-on-board`, reads robot `id`'s states through zenoh from now on (its
+    /// state did not come from the board: its agent may be elsewhere, or without a seat on
+    /// the board).
+    async fn read_through_zenoh(&mut self, id: &str) {
+        let Some((bus, through_zenoh)) = &mut self.board_only else {
+            return;
+        };
+        if !through_zenoh.insert(id.to_owned()) {
+            return;
+        }
+        let subscribed = match bus.keys().robot_state(id) {
+            Ok(key) => {
+                self.inputs
+                    .observe_hot_stream::<RobotState>(bus, &key, Input::Peer)
+                    .await
+            }
+            Err(e) => Err(TransportError::from(e)),
+        };
+        match subscribed {
+            Ok(()) => info!(robot = %id, "reading this robot's states through zenoh as well"),
+            Err(e) => {
+                warn!(robot = %id, cause = %e, "cannot read this robot's states through zenoh")
             }
         }
     }
@@ -246,6 +304,7 @@ impl Subscriptions {
                     for id in &missing.peers {
                         stats.late_inputs.fetch_add(1, Ordering::Relaxed);
                         warn!(robot = %id, stamp = t, "no state of this robot for the tick in time; not waiting for it until it reports");
+                        self.read_through_zenoh(id).await;
                     }
                     for id in &missing.odometry {
                         stats.late_inputs.fetch_add(1, Ordering::Relaxed);
@@ -646,7 +705,7 @@ pub async fn run(
     let hosted_ids: HashSet<&str> = config.robots.iter().map(String::as_str).collect();
     let peer_ids = peers_of(scenario, &hosted_ids);
     // Inputs first, so that nothing published after our announcement is missed.
-    let mut subs = Subscriptions::open(&bus, &peer_ids, &config.robots).await?;
+    let mut subs = Subscriptions::open(&bus, &peer_ids, &config).await?;
     let bridges_stop = CancellationToken::new();
     let bridges = start_ros2(&bus, scenario, &hosted_ids, &bridges_stop, &stats).await?;
     let client = PlanClient::new(&bus, config.plan_timeout, &shutdown);

@@ -13,6 +13,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use proto::msg::RobotState;
 use tokio::sync::mpsc;
 use tokio::task::JoinSet;
+use tracing::warn;
 
 use crate::bus::hot::{Received, Sink};
 use crate::bus::stream::{Inbox, Incoming};
@@ -105,6 +106,31 @@ impl<T: Send + 'static> FanIn<T> {
         ids: impl IntoIterator<Item = &'a str>,
         wrap: fn(RobotState) -> T,
     ) -> Result<(), TransportError> {
+        self.robot_states(bus, ids, wrap, true).await
+    }
+
+    /// The states of the robots `ids` from this host's state board alone, for a reader that
+    /// knows their publishers are on this host with shared memory (the agents one launcher
+    /// starts): with no zenoh subscription the router sends it none of the zenoh copies,
+    /// which it would only drop. Without a board to read, through both sides as
+    /// [`FanIn::add_robot_states`], with a warning.
+    ///
+    /// # Errors
+    /// A bad robot id, or a subscription that cannot be made.
+    pub async fn add_board_robot_states<'a>(
+        &mut self,
+        bus: &Bus,
+        ids: impl IntoIterator<Item = &'a str>,
+        wrap: fn(RobotState) -> T,
+    ) -> Result<(), TransportError> {
+        let ids: Vec<&str> = ids.into_iter().collect();
+        let refused = Arc::new(AtomicU64::new(0));
+        let sink = self.sink(wrap);
+        if bus.board_states_into(&ids, sink, refused.clone())? {
+            self.refused.push(refused);
+            return Ok(());
+        }
+        warn!("no state board to read: the robots' states through zenoh");
         self.robot_states(bus, ids, wrap, true).await
     }
 

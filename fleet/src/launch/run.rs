@@ -543,13 +543,29 @@ async fn start(
         }
     }
     let local = &prepared.local;
-    let agents = ChildSpec::agents(
+    let mut agents = ChildSpec::agents(
         &file,
         local,
         options.robots_per_agent,
         options.no_sim,
         options.realism,
     );
+    if !options.no_shm {
+        // The agents started here publish on this host's state board: each reads the others
+        // there, and through zenoh only the robots driven from elsewhere.
+        let here: std::collections::HashSet<&str> = local.iter().map(String::as_str).collect();
+        let elsewhere = scenario
+            .robots
+            .iter()
+            .filter(|r| !here.contains(r.id.as_str()));
+        let mut args = vec!["--peers-on-board".to_owned()];
+        for r in elsewhere {
+            args.extend(["--zenoh-peer".to_owned(), r.id.clone()]);
+        }
+        for agent in &mut agents {
+            agent.args.extend(args.iter().cloned());
+        }
+    }
     for agent in agents {
         children.spawn(&agent)?;
     }

@@ -411,6 +411,33 @@ impl Bus {
         })
     }
 
+    /// The states of the robots `ids` into `sink` from this host's state board alone, for a
+    /// reader that knows their publishers are on this host with shared memory (the agents a
+    /// launcher starts): no zenoh subscription, so the router sends it none of the zenoh
+    /// copies, which it would only drop. `false` (and nothing started) when there is no
+    /// board to read: shared memory off, or a board that cannot be opened.
+    pub(crate) fn board_states_into(
+        &self,
+        ids: &[&str],
+        sink: Arc<dyn Sink<RobotState>>,
+        refused: Arc<AtomicU64>,
+    ) -> Result<bool, TransportError> {
+        let Some(shm) = self.shm() else {
+            return Ok(false);
+        };
+        let board = match shm.board() {
+            Ok(board) => board,
+            Err(e) => {
+                warn!(cause = %e, "no state board (another --shm-burst?)");
+                return Ok(false);
+            }
+        };
+        let wanted: HashSet<String> = ids.iter().map(|id| (*id).to_owned()).collect();
+        let keep: Keep<RobotState> = Box::new(move |s| wanted.contains(&s.robot));
+        self.shm_into(board, shm.board_name(), Some(keep), &sink, &refused)?;
+        Ok(true)
+    }
+
     /// The iceoryx2 half of a hot stream: a subscriber of `service` (named `name`) drained by
     /// the process's reader thread into `sink`, keeping what `keep` keeps.
     fn shm_into<M: HotMessage>(
