@@ -146,7 +146,13 @@ impl Subscriptions {
             .add_hot_stream::<TrackBatch>(bus, &keys.tracks(), Input::Tracks)
             .await?;
         let board_only = if config.peers_on_board {
-            let through_zenoh: HashSet<String> = config.zenoh_peers.iter().cloned().collect();
+            // Only other robots: one of this agent's own is never its own peer.
+            let through_zenoh: HashSet<String> = config
+                .zenoh_peers
+                .iter()
+                .filter(|id| peer_ids.contains(id))
+                .cloned()
+                .collect();
             let on_board = peer_ids.iter().filter(|id| !through_zenoh.contains(*id));
             inputs
                 .add_board_robot_states(bus, on_board.map(String::as_str), Input::Peer)
