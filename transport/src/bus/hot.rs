@@ -387,18 +387,10 @@ impl Bus {
             .iter()
             .map(|id| self.keys().robot_state(id))
             .collect::<Result<HashSet<_>, _>>()?;
-        let local = match self.shm().map(|shm| (shm, shm.board())) {
-            Some((shm, Ok(board))) if use_shm => {
-                let wanted: HashSet<String> = ids.iter().map(|id| (*id).to_owned()).collect();
-                let keep: Keep<RobotState> = Box::new(move |s| wanted.contains(&s.robot));
-                self.shm_into(board, shm.board_name(), Some(keep), &sink, &refused)?;
-                Some(stream_id(shm.board_name()))
-            }
-            Some((_, Err(e))) if use_shm => {
-                warn!(cause = %e, "no state board (another --shm-burst?): robot states through zenoh only");
-                None
-            }
-            _ => None,
+        let local = if use_shm && self.board_states_into(ids, sink.clone(), refused.clone())? {
+            self.shm().map(|shm| stream_id(shm.board_name()))
+        } else {
+            None
         };
         let declared = self.declare_keys(keys.iter().map(String::as_str)).await?;
         let all = self.keys().all_robot_states();
@@ -428,7 +420,7 @@ impl Bus {
         let board = match shm.board() {
             Ok(board) => board,
             Err(e) => {
-                warn!(cause = %e, "no state board (another --shm-burst?)");
+                warn!(cause = %e, "no state board (another --shm-burst?): robot states through zenoh only");
                 return Ok(false);
             }
         };
