@@ -222,7 +222,15 @@ impl Subscriptions {
                 _ = shutdown.cancelled() => return None,
                 request = goals.next() => return request.map(|r| Wake::Request(Box::new(r))),
                 c = self.clock.recv() => match c? {
-                    Incoming::Message { message, .. } => return Some(Wake::Tick(message)),
+                    Incoming::Message { message, .. } => {
+                        // The others' states of the tick before are on the state board,
+                        // which wakes nobody: read it now (a real-time tick waits for no one).
+                        self.inputs.pull();
+                        while let Some(input) = self.inputs.try_recv() {
+                            state.inputs.take(input);
+                        }
+                        return Some(Wake::Tick(message));
+                    }
                     Incoming::Malformed { key, error } => {
                         stats.malformed.fetch_add(1, Ordering::Relaxed);
                         warn!(%key, %error, "refused a clock sample");
@@ -280,7 +288,9 @@ impl Subscriptions {
             while let Some(change) = self.trackers_alive.try_recv() {
                 state.barrier.follow_trackers(change);
             }
-            // Everything already queued first: the states of an agent's robots come together.
+            // Everything already queued first: the states of an agent's robots come together,
+            // and the state board is read now (it wakes nobody).
+            self.inputs.pull();
             while let Some(input) = self.inputs.try_recv() {
                 state.inputs.take(input);
             }
@@ -482,13 +492,14 @@ async fn locate(
             h.told_no_odometry = true;
             warn!(robot = %id, stamp = t, odometry = odom.stamp, "odometry stale; commanding zero");
         }
-        h.cmd
-            .put(&VelocityCommand::new(&id, t, Twist::ZERO))
-            .await?;
         let mut state = h.driver.state(t);
         state.mode = proto::msg::RobotMode::Stopped;
         state.velocity = [0.0, 0.0];
+        // The state before the command (see `drive`).
         h.state.publish(&state).await?;
+        h.cmd
+            .put(&VelocityCommand::new(&id, t, Twist::ZERO))
+            .await?;
         return Ok(false);
     }
     h.told_no_odometry = false;
@@ -539,8 +550,11 @@ async fn drive(
         stats.stale.fetch_add(1, Ordering::Relaxed);
     }
     let (twist, state) = h.driver.step(t, dt, &around, movers.fresh);
-    h.cmd.put(&VelocityCommand::new(&id, t, twist)).await?;
+    // The state before the command: on the lockstep clock the world steps once the commands
+    // are in, so every state of tick t is on the state board (which wakes nobody) before the
+    // clock of t + dt reaches an agent, which then reads the board.
     h.state.publish(&state).await?;
+    h.cmd.put(&VelocityCommand::new(&id, t, twist)).await?;
     Ok(state)
 }
 

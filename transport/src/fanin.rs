@@ -6,6 +6,10 @@
 //! stream goes through a task of its own [`JoinSet`]; a hot stream (tracks, robot states) has
 //! no task: both its halves (the process's shared-memory reader and the zenoh callback) put
 //! its messages straight into the channel, which saves a task wake-up per message.
+//!
+//! Robot states on this host come from the state board, which wakes nobody: the owner of a
+//! `FanIn` calls [`FanIn::pull`] when it needs them (an agent at each tick), and the process's
+//! reader thread drains the board at its own wake-ups and sweeps.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -17,6 +21,7 @@ use tracing::warn;
 
 use crate::bus::hot::{Received, Sink};
 use crate::bus::stream::{Inbox, Incoming};
+use crate::bus::wake::Pull;
 use crate::shm::HotMessage;
 use crate::{Bus, TransportError};
 
@@ -31,6 +36,8 @@ pub struct FanIn<T> {
     stopped: Arc<AtomicBool>,
     /// The refusal counters of the hot subscriptions.
     refused: Vec<Arc<AtomicU64>>,
+    /// The state boards read, drained by [`FanIn::pull`].
+    pulls: Vec<Pull>,
 }
 
 impl<T> std::fmt::Debug for FanIn<T> {
@@ -52,6 +59,7 @@ impl<T: Send + 'static> FanIn<T> {
             direct: Vec::new(),
             stopped: Arc::new(AtomicBool::new(false)),
             refused: Vec::new(),
+            pulls: Vec::new(),
         }
     }
 
@@ -82,6 +90,15 @@ impl<T: Send + 'static> FanIn<T> {
         self.rx.try_recv().ok()
     }
 
+    /// Moves the robot states waiting on this host's state board into the channel now (the
+    /// board wakes nobody; without a call they come at the process's next shared-memory
+    /// wake-up or sweep, within 50 ms).
+    pub fn pull(&self) {
+        for pull in &self.pulls {
+            pull.now();
+        }
+    }
+
     /// Samples the hot subscriptions refused so far (undecodable, another version, bad
     /// values); the zenoh ones hand theirs over as [`Incoming::Malformed`].
     pub fn refused(&self) -> u64 {
@@ -93,6 +110,7 @@ impl<T: Send + 'static> FanIn<T> {
         self.readers.abort_all();
         self.stopped.store(true, Ordering::Relaxed);
         self.direct.clear();
+        self.pulls.clear();
     }
 
     /// Subscribes to the hot state stream of each robot of `ids` and forwards them wrapped by
@@ -126,8 +144,9 @@ impl<T: Send + 'static> FanIn<T> {
         let ids: Vec<&str> = ids.into_iter().collect();
         let refused = Arc::new(AtomicU64::new(0));
         let sink = self.sink(wrap);
-        if bus.board_states_into(&ids, sink, refused.clone())? {
+        if let Some(pull) = bus.board_states_into(&ids, sink, refused.clone())? {
             self.refused.push(refused);
+            self.pulls.push(pull);
             return Ok(());
         }
         warn!("no state board to read: the robots' states through zenoh");
@@ -159,8 +178,9 @@ impl<T: Send + 'static> FanIn<T> {
         let refused = Arc::new(AtomicU64::new(0));
         self.refused.push(refused.clone());
         let sink = self.sink(wrap);
-        self.direct
-            .push(bus.robot_states_into(&ids, use_shm, sink, refused).await?);
+        let half = bus.robot_states_into(&ids, use_shm, sink, refused).await?;
+        self.pulls.extend(half.pull.clone());
+        self.direct.push(half);
         Ok(())
     }
 

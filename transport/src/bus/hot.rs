@@ -3,7 +3,8 @@
 //! A [`HotPublisher`] writes each message twice: into an iceoryx2 publish-subscribe service
 //! (a `#[repr(C)]` sample, service name = the key expression; for robot states the namespace's
 //! one *state board*, `fleet/<ns>/shm-states`) for subscribers on this host,
-//! woken through the namespace's one event service (one reader thread per process), and
+//! woken through the namespace's one event service (one reader thread per process; the state
+//! board wakes nobody, its readers drain it when they need it: see [`crate::bus::wake`]), and
 //! onto zenoh for everybody else, with an attachment that says who sent it: the sender's *host*
 //! (see [`host_id`]), whether it also went through shared memory, and which service. A
 //! [`HotSubscriber`] reads
@@ -24,7 +25,7 @@ use proto::msg::RobotState;
 use tokio::sync::mpsc;
 use tracing::{debug, warn};
 
-use crate::bus::wake::{Drain, Stream, Waker, event_of};
+use crate::bus::wake::{Drain, Pull, Stream, Waker, event_of};
 use crate::ipc::{S, shm_err};
 use crate::shm::{
     BoardSeat, HotMessage, PortFactoryPubSub, attachment, host_id, parse_attachment, receive,
@@ -34,12 +35,12 @@ use crate::wire;
 use crate::{Bus, TransportError, zenoh_err};
 
 /// The iceoryx2 side of a [`HotPublisher`]: the publisher (its own, or its process's one on
-/// the state board), the process's notifier that wakes readers, the stream's event id and
-/// the service's id for the attachment.
+/// the state board), the process's notifier that wakes readers, the stream's event id (none
+/// on the state board, which wakes nobody) and the service's id for the attachment.
 struct ShmPublisher<M: HotMessage> {
     publisher: Arc<Publisher<S, M::Sample, ()>>,
     waker: Arc<Waker>,
-    event: usize,
+    event: Option<usize>,
     stream: u64,
     /// Its robot's seat on the state board, freed when it goes.
     _seat: Option<BoardSeat>,
@@ -66,7 +67,9 @@ impl<M: HotMessage> HotPublisher<M> {
                 Ok(slot) => match slot.write_payload(sample).send() {
                     Ok(_) => {
                         via_shm = true;
-                        shm.waker.wake(shm.event);
+                        if let Some(event) = shm.event {
+                            shm.waker.wake(event);
+                        }
                     }
                     Err(e) => warn!(cause = ?e, "iceoryx2 send failed; zenoh only"),
                 },
@@ -112,11 +115,16 @@ pub struct HotSubscriber<M: HotMessage> {
 }
 
 /// The zenoh half of a hot stream: its subscriber, and the exact keys it reads declared to
-/// the session (see [`Bus::declare_keys`]), both let go when it is dropped.
+/// the session (see [`Bus::declare_keys`]), both let go when it is dropped; and the way to
+/// drain its shared-memory half now, for the state board, which wakes nobody.
 pub(crate) struct ZenohHalf {
     _subscriber: zenoh::pubsub::Subscriber<()>,
     _keys: Vec<zenoh::key_expr::KeyExpr<'static>>,
+    pub(crate) pull: Option<Pull>,
 }
+
+/// How often a [`HotSubscriber`] of robot states looks at the state board while it waits.
+pub const BOARD_POLL: std::time::Duration = std::time::Duration::from_millis(5);
 
 /// A message and the way it came.
 #[derive(Clone, Debug)]
@@ -128,9 +136,22 @@ pub struct Received<M> {
 }
 
 impl<M: HotMessage> HotSubscriber<M> {
-    /// The next message; `None` when the subscriber is closed.
+    /// The next message; `None` when the subscriber is closed. A subscriber of robot states
+    /// looks at the state board (which wakes nobody) every [`BOARD_POLL`] while it waits.
     pub async fn recv(&mut self) -> Option<Received<M>> {
-        self.rx.recv().await
+        let Some(pull) = self._zenoh.pull.clone() else {
+            return self.rx.recv().await;
+        };
+        loop {
+            pull.now();
+            if let Ok(received) = self.rx.try_recv() {
+                return Some(received);
+            }
+            tokio::select! {
+                received = self.rx.recv() => return received,
+                _ = tokio::time::sleep(BOARD_POLL) => {}
+            }
+        }
     }
 
     /// The counter of samples refused so far (undecodable, another version, bad values),
@@ -218,7 +239,7 @@ impl Bus {
                 Some(ShmPublisher {
                     publisher: Arc::new(publisher),
                     waker: shm.waker()?,
-                    event: event_of(key),
+                    event: Some(event_of(key)),
                     stream: stream_id(key),
                     _seat: None,
                 })
@@ -243,7 +264,7 @@ impl Bus {
             Some((shm, Ok(Some((publisher, seat))))) => Some(ShmPublisher {
                 publisher,
                 waker: shm.waker()?,
-                event: event_of(shm.board_name()),
+                event: None,
                 stream: stream_id(shm.board_name()),
                 _seat: Some(seat),
             }),
@@ -360,7 +381,7 @@ impl Bus {
         let local = match self.shm() {
             Some(shm) if exact && use_shm => {
                 let service = shm.pubsub::<M::Sample>(key)?;
-                self.shm_into(service, key, None, &sink, &refused)?;
+                self.shm_into(service, key, None, &sink, &refused, false)?;
                 Some(stream_id(key))
             }
             _ => None,
@@ -369,6 +390,7 @@ impl Bus {
         Ok(ZenohHalf {
             _subscriber: subscriber,
             _keys: Vec::new(),
+            pull: None,
         })
     }
 
@@ -387,11 +409,14 @@ impl Bus {
             .iter()
             .map(|id| self.keys().robot_state(id))
             .collect::<Result<HashSet<_>, _>>()?;
-        let local = if use_shm && self.board_states_into(ids, sink.clone(), refused.clone())? {
-            self.shm().map(|shm| stream_id(shm.board_name()))
-        } else {
-            None
+        let pull = match use_shm {
+            true => self.board_states_into(ids, sink.clone(), refused.clone())?,
+            false => None,
         };
+        let local = pull
+            .as_ref()
+            .and(self.shm())
+            .map(|shm| stream_id(shm.board_name()));
         let declared = self.declare_keys(keys.iter().map(String::as_str)).await?;
         let all = self.keys().all_robot_states();
         let subscriber = self
@@ -400,38 +425,42 @@ impl Bus {
         Ok(ZenohHalf {
             _subscriber: subscriber,
             _keys: declared,
+            pull,
         })
     }
 
     /// The states of the robots `ids` into `sink` from this host's state board alone, for a
     /// reader that knows their publishers are on this host with shared memory (the agents a
     /// launcher starts): no zenoh subscription, so the router sends it none of the zenoh
-    /// copies, which it would only drop. `false` (and nothing started) when there is no
-    /// board to read: shared memory off, or a board that cannot be opened.
+    /// copies, which it would only drop. The board wakes nobody: the reader drains it with
+    /// the returned [`Pull`] when it needs the states (and the reader thread at its wake-ups
+    /// and sweeps). `None` (and nothing started) when there is no board to read: shared
+    /// memory off, or a board that cannot be opened.
     pub(crate) fn board_states_into(
         &self,
         ids: &[&str],
         sink: Arc<dyn Sink<RobotState>>,
         refused: Arc<AtomicU64>,
-    ) -> Result<bool, TransportError> {
+    ) -> Result<Option<Pull>, TransportError> {
         let Some(shm) = self.shm() else {
-            return Ok(false);
+            return Ok(None);
         };
         let board = match shm.board() {
             Ok(board) => board,
             Err(e) => {
                 warn!(cause = %e, "no state board (another --shm-burst?): robot states through zenoh only");
-                return Ok(false);
+                return Ok(None);
             }
         };
         let wanted: HashSet<String> = ids.iter().map(|id| (*id).to_owned()).collect();
         let keep: Keep<RobotState> = Box::new(move |s| wanted.contains(&s.robot));
-        self.shm_into(board, shm.board_name(), Some(keep), &sink, &refused)?;
-        Ok(true)
+        self.shm_into(board, shm.board_name(), Some(keep), &sink, &refused, true)
     }
 
     /// The iceoryx2 half of a hot stream: a subscriber of `service` (named `name`) drained by
-    /// the process's reader thread into `sink`, keeping what `keep` keeps.
+    /// the process's reader thread into `sink`, keeping what `keep` keeps. A stream `quiet`
+    /// (its publishers notify nobody) is drained at every wake-up of the reader thread and
+    /// through the returned [`Pull`].
     fn shm_into<M: HotMessage>(
         &self,
         service: PortFactoryPubSub<M::Sample>,
@@ -439,24 +468,33 @@ impl Bus {
         keep: Option<Keep<M>>,
         sink: &Arc<dyn Sink<M>>,
         refused: &Arc<AtomicU64>,
-    ) -> Result<(), TransportError> {
+        quiet: bool,
+    ) -> Result<Option<Pull>, TransportError> {
         let Some(shm) = self.shm() else {
-            return Ok(());
+            return Ok(None);
         };
         let subscriber = service
             .subscriber_builder()
             .create()
             .map_err(|e| shm_err("subscriber")(format!("{e:?}")))?;
-        shm.read(Stream {
-            event: event_of(name),
-            drain: Box::new(ShmDrain::<M> {
-                subscriber,
-                sink: sink.clone(),
-                refused: refused.clone(),
-                key: name.to_owned(),
-                keep,
-            }),
-        })
+        let drain = ShmDrain::<M> {
+            subscriber,
+            sink: sink.clone(),
+            refused: refused.clone(),
+            key: name.to_owned(),
+            keep,
+        };
+        if !quiet {
+            let event = Some(event_of(name));
+            shm.read(Stream {
+                event,
+                drain: Box::new(drain),
+            })?;
+            return Ok(None);
+        }
+        let (pull, drain) = Pull::new(drain);
+        shm.read(Stream { event: None, drain })?;
+        Ok(Some(pull))
     }
 
     /// The zenoh half of a hot stream: the samples on `key` (of the keys `only`, when given)

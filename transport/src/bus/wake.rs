@@ -15,6 +15,13 @@
 //! end. Before this, every subscription had a thread and a listener of its own: with 100 robots
 //! and 10 agents, 90 threads per agent, each woken once per robot and tick, took half of the
 //! agents' time.
+//!
+//! The state board wakes nobody: every robot's state on one service, each publish notifying
+//! every process of the host, cost a hundred single-robot agents a hundred wake-ups of each
+//! reader and tick (a third of the machine went into switching threads). Its readers drain it
+//! when they need the states ([`Pull`]: an agent at each tick, before it looks at what it
+//! still waits for), and the reader thread drains it with every other stream and at each
+//! sweep, so that a state never sits longer than a [`SWEEP`] in shared memory.
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -107,10 +114,35 @@ pub(crate) trait Drain: Send {
 
 /// A stream for the reader thread.
 pub(crate) struct Stream {
-    /// Its event id ([`event_of`]).
-    pub(crate) event: usize,
+    /// Its event id ([`event_of`]); `None` for a stream whose publishers notify nobody (the
+    /// state board), drained at every wake-up.
+    pub(crate) event: Option<usize>,
     /// Its subscriber and channel.
     pub(crate) drain: Box<dyn Drain>,
+}
+
+/// A stream its reader drains on demand ([`Pull::now`]) as well as through the reader thread:
+/// for a stream whose publishers notify nobody.
+#[derive(Clone)]
+pub(crate) struct Pull(Arc<Mutex<dyn Drain>>);
+
+impl Pull {
+    /// The stream of `drain`, and its half for the reader thread.
+    pub(crate) fn new(drain: impl Drain + 'static) -> (Pull, Box<dyn Drain>) {
+        let pull = Pull(Arc::new(Mutex::new(drain)));
+        (pull.clone(), Box::new(pull))
+    }
+
+    /// Moves every waiting sample on now; `false` once nobody reads the channel.
+    pub(crate) fn now(&self) -> bool {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).drain()
+    }
+}
+
+impl Drain for Pull {
+    fn drain(&mut self) -> bool {
+        self.now()
+    }
 }
 
 /// The reader thread of a process and the way to give it streams. Dropping it stops the thread
@@ -179,10 +211,12 @@ fn read(listener: &Listener<S>, new: &mpsc::Receiver<Stream>, stop: &AtomicBool)
         if woken.is_empty() || last_sweep.elapsed() >= FULL_SWEEP {
             last_sweep = Instant::now();
             streams.retain_mut(|s| s.drain.drain());
-        } else if !woken.is_empty() {
+        } else {
             woken.sort_unstable();
             woken.dedup();
-            streams.retain_mut(|s| woken.binary_search(&s.event).is_err() || s.drain.drain());
+            streams.retain_mut(|s| {
+                s.event.is_some_and(|e| woken.binary_search(&e).is_err()) || s.drain.drain()
+            });
         }
     }
 }
