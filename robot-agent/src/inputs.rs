@@ -63,7 +63,11 @@ impl Inputs {
                 }
             }
             Input::Peer(state) => {
-                let history = self.peers.entry(state.robot.clone()).or_default();
+                // A peer known already costs no copy of its id.
+                let history = match self.peers.get_mut(&state.robot) {
+                    Some(history) => history,
+                    None => self.peers.entry(state.robot.clone()).or_default(),
+                };
                 if history.back().is_none_or(|s| state.stamp > s.stamp) {
                     history.push_back(state);
                     if history.len() > PEER_HISTORY {

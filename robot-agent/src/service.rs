@@ -140,7 +140,9 @@ impl Subscriptions {
         let mut inputs = FanIn::new(4096);
         for id in hosted {
             let key = keys.robot_odom(id).map_err(TransportError::from)?;
-            inputs.add_inbox(bus.subscribe::<Odometry>(&key, 256).await?, Input::Odometry);
+            inputs
+                .add_subscription::<Odometry>(bus, &key, Input::Odometry)
+                .await?;
         }
         inputs
             .add_hot_stream::<TrackBatch>(bus, &keys.tracks(), Input::Tracks)

@@ -14,7 +14,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use proto::msg::RobotState;
+use proto::msg::{Message, RobotState};
 use tokio::sync::mpsc;
 use tokio::task::JoinSet;
 use tracing::warn;
@@ -38,6 +38,8 @@ pub struct FanIn<T> {
     refused: Vec<Arc<AtomicU64>>,
     /// The state boards read, drained by [`FanIn::pull`].
     pulls: Vec<Pull>,
+    /// The zenoh subscriptions delivered straight into `tx` ([`FanIn::add_subscription`]).
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
 impl<T> std::fmt::Debug for FanIn<T> {
@@ -60,6 +62,7 @@ impl<T: Send + 'static> FanIn<T> {
             stopped: Arc::new(AtomicBool::new(false)),
             refused: Vec::new(),
             pulls: Vec::new(),
+            subscribers: Vec::new(),
         }
     }
 
@@ -77,6 +80,32 @@ impl<T: Send + 'static> FanIn<T> {
                 }
             }
         });
+    }
+
+    /// Forwards every sample on `key` (wildcards allowed), well-formed or not, wrapped by
+    /// `wrap`, straight from zenoh's receiving thread into the channel: no task between, so
+    /// the owner wakes once for it. A sample that finds the channel full is dropped (and
+    /// logged).
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub async fn add_subscription<M: Message + Send + 'static>(
+        &mut self,
+        bus: &Bus,
+        key: &str,
+        wrap: fn(Incoming<M>) -> T,
+    ) -> Result<(), TransportError> {
+        let tx = self.tx.clone();
+        let stopped = self.stopped.clone();
+        let subscriber = bus
+            .subscribe_with(key, move |incoming| {
+                if !stopped.load(Ordering::Relaxed) && tx.try_send(wrap(incoming)).is_err() {
+                    warn!("fan-in full; a sample dropped");
+                }
+            })
+            .await?;
+        self.subscribers.push(subscriber);
+        Ok(())
     }
 
     /// The next item, in arrival order. It never ends while the `FanIn` lives, even with no
@@ -111,6 +140,7 @@ impl<T: Send + 'static> FanIn<T> {
         self.stopped.store(true, Ordering::Relaxed);
         self.direct.clear();
         self.pulls.clear();
+        self.subscribers.clear();
     }
 
     /// Subscribes to the hot state stream of each robot of `ids` and forwards them wrapped by

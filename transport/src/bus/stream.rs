@@ -269,6 +269,33 @@ impl Bus {
         .await
     }
 
+    /// Subscribes to `key` (wildcards allowed), handing each sample, decoded by its encoding,
+    /// to `deliver` on zenoh's receiving thread: for a reader that forwards it into a channel
+    /// of its own ([`crate::FanIn::add_subscription`]), without a task between.
+    ///
+    /// # Errors
+    /// A zenoh failure.
+    pub(crate) async fn subscribe_with<M: Message + Send + 'static>(
+        &self,
+        key: &str,
+        deliver: impl Fn(Incoming<M>) + Send + Sync + 'static,
+    ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
+        self.session()
+            .declare_subscriber(key.to_owned())
+            .callback(move |sample| {
+                let key = sample.key_expr().as_str().to_owned();
+                deliver(
+                    match wire::decode_marked::<M>(&sample.payload().to_bytes(), sample.encoding())
+                    {
+                        Ok((message, _)) => Incoming::Message { key, message },
+                        Err(error) => Incoming::Malformed { key, error },
+                    },
+                );
+            })
+            .await
+            .map_err(zenoh_err("subscriber"))
+    }
+
     /// A subscription to `key` whose samples `make` turns into the items of a [`Queue`] of
     /// `capacity`.
     pub(crate) async fn queue<T: Send + 'static>(
