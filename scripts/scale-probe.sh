@@ -31,7 +31,10 @@ while kill -0 "$pid" 2>/dev/null; do
   echo "wall ${now} s, memory +${used} MB, /dev/shm +${files} files, fleet time ${fleet:--}"
   if [[ "$fleet" =~ ^[0-9.]+$ ]]; then
     if [ -z "$clock" ]; then clock=$now; clock_fleet=$fleet; fi
-    if [ "$fleet" != "$last_fleet" ]; then last=$now; last_fleet=$fleet; fi
+    # Until the interrupt: the report written after it flushes the last states late.
+    if [ "$fleet" != "$last_fleet" ] && [ "$now" -lt "$limit" ]; then
+      last=$now; last_fleet=$fleet
+    fi
   fi
   if [ "$now" -ge "$limit" ]; then kill -INT "$pid" 2>/dev/null || true; fi
 done
