@@ -19,7 +19,8 @@ pub struct RobotReport {
     pub length: f64,
     /// Moving obstacle id → the smallest centre-to-boundary distance seen.
     pub min_distance: BTreeMap<String, f64>,
-    /// Other robot id → the smallest boundary-to-boundary distance seen.
+    /// Other robot id → the smallest boundary-to-boundary distance seen, for the robots that
+    /// came within 5 units (`run_record::NEAR_ROBOTS`) of it.
     pub min_robot_distance: BTreeMap<String, f64>,
     /// Contacts with anything, found by the simulator.
     pub collisions: usize,
@@ -86,7 +87,8 @@ pub struct Report {
     pub fleet_time: f64,
     /// Wall seconds of the run.
     pub wall_time: f64,
-    /// The smallest boundary-to-boundary distance between any two robots (absent with one).
+    /// The smallest boundary-to-boundary distance between any two robots (absent with one,
+    /// and when no two came within 5 units (`run_record::NEAR_ROBOTS`)).
     pub min_robot_distance: Option<f64>,
     /// Every robot.
     pub robots: Vec<RobotReport>,

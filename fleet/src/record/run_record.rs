@@ -5,6 +5,12 @@
 //! robot's centre to the obstacle's boundary, with the obstacle where the scenario's motion
 //! model puts it at the state's stamp ([`proto::MovingObstacle::distance_at`]), so
 //! they do not depend on the tracker's estimates.
+//!
+//! Robots are measured against each other at equal stamps, and only the pairs that come
+//! within [`NEAR_ROBOTS`] of each other (boundary to boundary): each state is compared with
+//! the states of its stamp in the neighbouring cells of a grid, not with every robot's, so a
+//! thousand robots cost the record their neighbours, not their N² pairs, and the report names
+//! the robots each one came near.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -28,9 +34,9 @@ struct Track {
     /// The smallest distance to each moving obstacle, by index (the scenario's order);
     /// infinite until its first state.
     min_distance: Vec<f64>,
-    /// The smallest distance to each robot, by index ([`RunRecord::robots`]); infinite for a
-    /// robot never met at an equal stamp.
-    min_robot: Vec<f64>,
+    /// The smallest distance to each robot that came within [`NEAR_ROBOTS`], by index
+    /// ([`RunRecord::robots`]).
+    min_robot: BTreeMap<usize, f64>,
     /// The first path and the latest ones (at most [`KEPT_PATHS`]).
     paths: Vec<Plan>,
     /// How many paths came.
@@ -60,7 +66,10 @@ pub struct RunRecord {
     robots: Vec<(String, Track)>,
     index: HashMap<String, usize>,
     /// The positions of the robots (by index) that have reported a stamp, until all have.
-    by_stamp: BTreeMap<i64, Vec<(usize, Point)>>,
+    by_stamp: BTreeMap<i64, StampGrid>,
+    /// The side of a cell of [`StampGrid`]: two robots farther apart than this, centre to
+    /// centre, are farther than [`NEAR_ROBOTS`] apart.
+    pair_cell: f64,
     arrived: usize,
     contacts: Vec<Contact>,
     fleet_time: f64,
@@ -85,6 +94,41 @@ const KEPT_POSITIONS: usize = 40_000;
 
 fn key(stamp: f64) -> i64 {
     (stamp * 1e6).round() as i64
+}
+
+/// Two robots closer than this, boundary to boundary, at an equal stamp are a pair the report
+/// names (`min_robot_distance`); farther ones are not measured.
+pub const NEAR_ROBOTS: f64 = 5.0;
+
+/// The robots that reported one stamp, by grid cell.
+#[derive(Debug, Default)]
+struct StampGrid {
+    cells: HashMap<(i64, i64), Vec<(usize, Point)>>,
+    count: usize,
+}
+
+impl StampGrid {
+    /// The cell of `p` in cells of side `side`.
+    fn cell(p: Point, side: f64) -> (i64, i64) {
+        ((p[0] / side).floor() as i64, (p[1] / side).floor() as i64)
+    }
+
+    /// The robots in the cell of `p` and the eight around it.
+    fn around(&self, p: Point, side: f64) -> impl Iterator<Item = &(usize, Point)> {
+        let (cx, cy) = StampGrid::cell(p, side);
+        (-1..=1)
+            .flat_map(move |dx| (-1..=1).map(move |dy| (cx + dx, cy + dy)))
+            .filter_map(|c| self.cells.get(&c))
+            .flatten()
+    }
+
+    fn insert(&mut self, i: usize, p: Point, side: f64) {
+        self.cells
+            .entry(StampGrid::cell(p, side))
+            .or_default()
+            .push((i, p));
+        self.count += 1;
+    }
 }
 
 impl RunRecord {
@@ -114,7 +158,7 @@ impl RunRecord {
                     length: 0.0,
                     arrived_at: None,
                     min_distance: vec![f64::INFINITY; scenario.moving.len()],
-                    min_robot: vec![f64::INFINITY; radii.len()],
+                    min_robot: BTreeMap::new(),
                     paths: Vec::new(),
                     trajectory: Vec::new(),
                     min_clearance: f64::INFINITY,
@@ -136,6 +180,8 @@ impl RunRecord {
             statics: scenario.collision_world(0.0),
             motions: scenario.moving.iter().map(|m| m.motion()).collect(),
             by_stamp: BTreeMap::new(),
+            pair_cell: NEAR_ROBOTS
+                + 2.0 * scenario.robots.iter().map(|r| r.radius).fold(0.0, f64::max),
             contacts: Vec::new(),
             fleet_time: 0.0,
             origin: None,
@@ -203,21 +249,25 @@ impl RunRecord {
     }
 
     /// Robot to robot, at equal stamps: robot `i`'s state `s` against those of the robots that
-    /// reported the same stamp before it.
+    /// reported the same stamp before it near it (within [`NEAR_ROBOTS`]).
     fn robot_distances(&mut self, i: usize, s: &RobotState) {
         let k = key(s.stamp);
+        let side = self.pair_cell;
         let at = self.by_stamp.entry(k).or_default();
         let me = self.robots[i].1.radius;
-        for &(j, p) in at.iter() {
+        for &(j, p) in at.around(s.position, side) {
             let d =
                 (p[0] - s.position[0]).hypot(p[1] - s.position[1]) - me - self.robots[j].1.radius;
-            let mine = &mut self.robots[i].1.min_robot[j];
-            *mine = mine.min(d);
-            let theirs = &mut self.robots[j].1.min_robot[i];
-            *theirs = theirs.min(d);
+            if d >= NEAR_ROBOTS {
+                continue;
+            }
+            for (a, b) in [(i, j), (j, i)] {
+                let min = self.robots[a].1.min_robot.entry(b).or_insert(d);
+                *min = min.min(d);
+            }
         }
-        at.push((i, s.position));
-        if at.len() == self.robots.len() {
+        at.insert(i, s.position, side);
+        if at.count == self.robots.len() {
             self.by_stamp.retain(|&stamp, _| stamp > k);
         }
         // Bound the memory when a robot has stopped reporting.
@@ -382,12 +432,10 @@ impl RunRecord {
                     .filter(|(_, d)| **d != f64::INFINITY)
                     .map(|(m, d)| (m.id.clone(), *d))
                     .collect(),
-                min_robot_distance: self
-                    .robots
+                min_robot_distance: t
+                    .min_robot
                     .iter()
-                    .zip(&t.min_robot)
-                    .filter(|(_, d)| d.is_finite())
-                    .map(|((other, _), d)| (other.clone(), *d))
+                    .map(|(&j, &d)| (self.robots[j].0.clone(), d))
                     .collect(),
                 collisions,
                 replans: t.path_count.saturating_sub(1),
@@ -553,5 +601,38 @@ mod tests {
         };
         assert!((report(false) - 9.0).abs() < 1e-9, "as reported");
         assert!((report(true) - 1.0).abs() < 1e-9, "as it really was");
+    }
+
+    #[test]
+    fn robots_are_measured_against_the_robots_near_them_at_equal_stamps() {
+        let robot = |id: &str, x: f64| {
+            format!(
+                "[[robots]]\nid = \"{id}\"\nstart = [{x}, 50.0]\ngoal = [{x}, 90.0]\nradius = 1.0\n"
+            )
+        };
+        // r1 and r2 come within 1 of each other, across a cell's edge; r3 stays far.
+        let toml = format!(
+            "[world]\nbounds = [-100.0, 0.0, 100.0, 100.0]\n{}{}{}",
+            robot("r1", -4.0),
+            robot("r2", 4.0),
+            robot("r3", 60.0)
+        );
+        let scenario = Scenario::from_toml(&toml, "t.toml").expect("valid");
+        let mut record = RunRecord::new(&scenario, Path::new("/nonexistent"));
+        for (stamp, gap) in [(0.1, 8.0), (0.2, 3.0), (0.3, 6.0)] {
+            for (id, x) in [("r1", -gap / 2.0), ("r2", gap / 2.0), ("r3", 60.0)] {
+                let state = Event::State(RobotState::at(id, stamp, [x, 50.0]));
+                record.event(&state).expect("taken");
+            }
+        }
+        // A state of another stamp is no pair.
+        let late = Event::State(RobotState::at("r3", 0.4, [1.0, 50.0]));
+        record.event(&late).expect("taken");
+        let r = record.report("t.toml", "ns", Ending::Completed, 0.0, Vec::new());
+        let near = |i: usize| r.robots[i].min_robot_distance.clone();
+        assert_eq!(near(0).len(), 1, "{:?}", near(0));
+        assert!((near(0)["r2"] - 1.0).abs() < 1e-9 && (near(1)["r1"] - 1.0).abs() < 1e-9);
+        assert!(near(2).is_empty(), "r3 never came near: {:?}", near(2));
+        assert!((r.min_robot_distance.expect("a pair") - 1.0).abs() < 1e-9);
     }
 }
