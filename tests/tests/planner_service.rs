@@ -10,7 +10,7 @@ use proto::codec::WireEncoding;
 use proto::keys::Role;
 use proto::msg::{ErrorCode, Plan, PlanError, PlanRequest};
 use tests::{Child, TempDir, binary, unique_namespace, workspace_root};
-use transport::{Bus, PlanCallError, TransportConfig};
+use transport::{Bus, Liveliness, PlanCallError, TransportConfig};
 use zenoh::bytes::Encoding;
 
 const DEADLINE: Duration = Duration::from_secs(30);
@@ -477,27 +477,22 @@ async fn a_killed_service_is_found_again_after_a_restart() {
         ]);
         Child::spawn(cmd)
     };
+    // Followed by its liveliness changes: a query of who is alive can come back empty on a
+    // loaded machine while the dead token is still there.
+    let mut watch = bus.watch_alive(Role::Planner).await.expect("watch");
+    let mut next = async || {
+        tokio::time::timeout(DEADLINE, watch.recv())
+            .await
+            .expect("a liveliness change in time")
+            .expect("open")
+    };
     let mut first = start("first");
-    assert_eq!(
-        bus.wait_for(Role::Planner, DEADLINE).await.expect("alive"),
-        vec!["first".to_owned()]
-    );
+    assert_eq!(next().await, Liveliness::Up("first".into()));
     first.kill();
     // The token disappears with the process.
-    let until = std::time::Instant::now() + DEADLINE;
-    while !bus.alive(Role::Planner).await.expect("query").is_empty() {
-        assert!(
-            std::time::Instant::now() < until,
-            "the dead service's token stayed"
-        );
-    }
+    assert_eq!(next().await, Liveliness::Down("first".into()));
     let _second = start("second");
-    assert_eq!(
-        bus.wait_for(Role::Planner, DEADLINE)
-            .await
-            .expect("alive again"),
-        vec!["second".to_owned()]
-    );
+    assert_eq!(next().await, Liveliness::Up("second".into()));
     assert!(
         bus.request_plan(&request(), DEADLINE)
             .await
