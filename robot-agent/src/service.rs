@@ -227,10 +227,7 @@ impl Subscriptions {
                     Incoming::Message { message, .. } => {
                         // The others' states of the tick before are on the state board,
                         // which wakes nobody: read it now (a real-time tick waits for no one).
-                        self.inputs.pull();
-                        while let Some(input) = self.inputs.try_recv() {
-                            state.inputs.take(input);
-                        }
+                        self.take_queued(&mut state.inputs);
                         return Some(Wake::Tick(message));
                     }
                     Incoming::Malformed { key, error } => {
@@ -242,6 +239,14 @@ impl Subscriptions {
                 change = self.agents_alive.recv() => state.barrier.follow_agents(change?),
                 change = self.trackers_alive.recv() => state.barrier.follow_trackers(change?),
             }
+        }
+    }
+
+    /// Reads the state board (which wakes nobody) and takes every input already queued.
+    fn take_queued(&mut self, inputs: &mut Inputs) {
+        self.inputs.pull();
+        while let Some(input) = self.inputs.try_recv() {
+            inputs.take(input);
         }
     }
 
@@ -292,10 +297,7 @@ impl Subscriptions {
             }
             // Everything already queued first: the states of an agent's robots come together,
             // and the state board is read now (it wakes nobody).
-            self.inputs.pull();
-            while let Some(input) = self.inputs.try_recv() {
-                state.inputs.take(input);
-            }
+            self.take_queued(&mut state.inputs);
             if !state.barrier.waiting(t, &state.inputs) {
                 return true;
             }

@@ -111,7 +111,7 @@ impl Drop for WakeHold {
 pub struct HotSubscriber<M: HotMessage> {
     rx: mpsc::Receiver<Received<M>>,
     refused: Arc<AtomicU64>,
-    _zenoh: ZenohHalf,
+    zenoh: ZenohHalf,
 }
 
 /// The zenoh half of a hot stream: its subscriber, and the exact keys it reads declared to
@@ -139,7 +139,7 @@ impl<M: HotMessage> HotSubscriber<M> {
     /// The next message; `None` when the subscriber is closed. A subscriber of robot states
     /// looks at the state board (which wakes nobody) every [`BOARD_POLL`] while it waits.
     pub async fn recv(&mut self) -> Option<Received<M>> {
-        let Some(pull) = self._zenoh.pull.clone() else {
+        let Some(pull) = self.zenoh.pull.clone() else {
             return self.rx.recv().await;
         };
         loop {
@@ -171,11 +171,7 @@ impl<M: HotMessage> HotSubscriber<M> {
         let (tx, rx) = mpsc::channel::<Received<M>>(1024);
         let refused = Arc::new(AtomicU64::new(0));
         let zenoh = start(Arc::new(tx), refused.clone()).await?;
-        Ok(HotSubscriber {
-            rx,
-            refused,
-            _zenoh: zenoh,
-        })
+        Ok(HotSubscriber { rx, refused, zenoh })
     }
 }
 

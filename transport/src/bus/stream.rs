@@ -103,6 +103,15 @@ pub enum Incoming<M> {
     },
 }
 
+/// A sample as a subscriber hands it on: decoded by its encoding, or why it could not be.
+fn incoming<M: Message>(sample: &zenoh::sample::Sample) -> Incoming<M> {
+    let key = sample.key_expr().as_str().to_owned();
+    match wire::decode_marked::<M>(&sample.payload().to_bytes(), sample.encoding()) {
+        Ok((message, _)) => Incoming::Message { key, message },
+        Err(error) => Incoming::Malformed { key, error },
+    }
+}
+
 /// The receiving end of a subscription: at most a capacity of items wait; past that they are
 /// dropped and counted.
 pub struct Queue<T> {
@@ -239,14 +248,7 @@ impl Bus {
         key: &str,
         capacity: usize,
     ) -> Result<Inbox<M>, TransportError> {
-        self.queue(key, capacity, |sample| {
-            let key = sample.key_expr().as_str().to_owned();
-            match wire::decode_marked::<M>(&sample.payload().to_bytes(), sample.encoding()) {
-                Ok((message, _)) => Incoming::Message { key, message },
-                Err(error) => Incoming::Malformed { key, error },
-            }
-        })
-        .await
+        self.queue(key, capacity, |sample| incoming(&sample)).await
     }
 
     /// Subscribes to every sample on `key` (wildcards allowed) as it crossed the bus, not
@@ -282,16 +284,7 @@ impl Bus {
     ) -> Result<zenoh::pubsub::Subscriber<()>, TransportError> {
         self.session()
             .declare_subscriber(key.to_owned())
-            .callback(move |sample| {
-                let key = sample.key_expr().as_str().to_owned();
-                deliver(
-                    match wire::decode_marked::<M>(&sample.payload().to_bytes(), sample.encoding())
-                    {
-                        Ok((message, _)) => Incoming::Message { key, message },
-                        Err(error) => Incoming::Malformed { key, error },
-                    },
-                );
-            })
+            .callback(move |sample| deliver(incoming(&sample)))
             .await
             .map_err(zenoh_err("subscriber"))
     }
