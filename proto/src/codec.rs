@@ -370,6 +370,7 @@ mod tests {
             radius: 0.0,
             arc: None,
             intent: None,
+            goal: None,
         };
         let bytes = encode(&s, WireEncoding::Bincode).unwrap();
         assert!(matches!(

@@ -528,6 +528,12 @@ pub struct RobotState {
     /// stopped on stale input) or the sender does not say.
     #[serde(default)]
     pub intent: Option<Point>,
+    /// Where it is going now `[x, y]`: its goal, or the next waypoint on the way to it; once
+    /// its goal is over, the place it ended at. Robots that are stuck give way to the robot
+    /// closer to where it is going (the deadlock breaker's priority). `null` when the sender
+    /// does not say (then the scenario's goal stands for it).
+    #[serde(default)]
+    pub goal: Option<Point>,
 }
 message!(RobotState, "RobotState", RobotState::check_values);
 
@@ -546,6 +552,7 @@ impl RobotState {
             radius: 0.0,
             arc: None,
             intent: None,
+            goal: None,
         }
     }
 
@@ -559,6 +566,9 @@ impl RobotState {
         validate::non_negative("radius", self.radius)?;
         if let Some(v) = &self.intent {
             validate::finite("intent", v)?;
+        }
+        if let Some(g) = &self.goal {
+            validate::finite("goal", g)?;
         }
         match &self.arc {
             Some(end) => validate::finite("arc", end),

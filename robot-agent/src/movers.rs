@@ -199,10 +199,12 @@ impl TickMovers {
         let robots: Vec<Peer> = inputs
             .peers_at(t - peer_lag)
             .map(|s| {
-                let (radius, goal) = fleet
+                let (radius, scenario_goal) = fleet
                     .get(s.robot.as_str())
                     .copied()
                     .unwrap_or((0.0, to_vector(s.position)));
+                // Where it says it is going; the scenario's goal when it does not say.
+                let goal = s.goal.map_or(scenario_goal, to_vector);
                 let age = (t - s.stamp).max(0.0);
                 let mover = peer(s, radius, age, stale_after);
                 Peer {
@@ -300,6 +302,8 @@ mod tests {
             radius: 0.0,
             arc: None,
             intent: None,
+            // Where it says it is going now (a waypoint), not the scenario's goal.
+            goal: Some([10.5, 5.0]),
         }));
         inputs.take(Input::Tracks(TrackBatch {
             version: PROTOCOL_VERSION,
@@ -338,14 +342,18 @@ mod tests {
     }
 
     #[test]
-    fn peers_and_tracks_are_moved_to_the_tick_and_robots_are_not_tracks() {
+    fn peers_and_tracks_are_moved_to_the_tick_and_robots_are_not_tracks_nor_far_from_their_goals() {
         let m = TickMovers::at(1.5, 0.0, &inputs(), &fleet(), 0.5, 3.0);
         assert!(m.fresh);
         let ids: Vec<&str> = m.robots.iter().map(|p| p.id.as_str()).collect();
         assert_eq!(ids, ["r1", "r2"], "in id order");
         assert_eq!(m.robots[1].mover.position, Vector::new(10.5, 0.0));
         assert_eq!(m.robots[1].mover.radius, 1.0);
-        assert_eq!(m.robots[1].to_goal, 20.0);
+        assert_eq!(m.robots[1].to_goal, 5.0, "to where its state says it goes");
+        assert_eq!(
+            m.robots[0].to_goal, 10.0,
+            "its state does not say: the scenario's goal"
+        );
         assert_eq!(m.tracks.len(), 1, "the track on r2 is r2");
         assert_eq!(m.tracks[0].position, Vector::new(0.0, 19.0));
         let r1 = m.around("r1", Vector::new(0.0, 0.0), 30.0);

@@ -37,8 +37,8 @@ use std::time::Duration;
 
 use map::motion::Twist;
 use proto::Scenario;
-use proto::keys::{Keys, Role};
-use proto::mission::{GoalState, GoalStatus};
+use proto::keys::Role;
+use proto::mission::GoalState;
 use proto::msg::{Clock, Odometry, RobotState, TrackBatch, VelocityCommand};
 use proto::settings::ClockMode;
 use proto::snapshot::Snapshot;
@@ -119,8 +119,6 @@ struct Subscriptions {
     clock: Inbox<Clock>,
     agents_alive: AliveWatch,
     trackers_alive: AliveWatch,
-    /// The robots' goal statuses: where the others go.
-    goals: Inbox<GoalStatus>,
     /// With `--peers-on-board`: the bus, and the peers read through zenoh (those driven
     /// elsewhere, and any whose state did not come in time from the board).
     board_only: Option<(Arc<Bus>, HashSet<String>)>,
@@ -173,41 +171,13 @@ impl Subscriptions {
             None
         };
         debug!(peers = peer_ids.len(), "agent subscribed");
-        let every = peer_ids.iter().chain(hosted).map(String::as_str);
-        let statuses = keys
-            .for_robots(every, Keys::robot_goal_status)
-            .map_err(TransportError::from)?;
         Ok(Subscriptions {
             inputs,
             clock: bus.subscribe::<Clock>(&keys.clock(), 4096).await?,
             agents_alive: bus.watch_alive(Role::Agent).await?,
             trackers_alive: bus.watch_alive(Role::Tracker).await?,
-            goals: bus
-                .subscribe_among(&keys.all_goal_statuses(), &statuses, 4096)
-                .await?,
             board_only,
         })
-    }
-
-    /// Takes the goal statuses that came: each robot's goal, for the deadlock breaker's
-    /// priority (its distance to its goal).
-    fn take_goals(&mut self, fleet: &mut FleetInfo<'_>) {
-        while let Some(incoming) = self.goals.try_recv() {
-            if let Incoming::Message { message, .. } = incoming
-                && let Some(entry) = fleet.get_mut(message.robot.as_str())
-            {
-                // Where its driver goes now: the next waypoint, else the goal (once the goal
-                // is over, the place it ended at). Never where the robot happens to be when
-                // the status comes, so that a lockstep run does not depend on when it comes.
-                let now = match message.state.is_final() {
-                    true => message.goal,
-                    false => message.waypoints.first().copied().or(message.goal),
-                };
-                if let Some(goal) = now {
-                    entry.1 = map::to_vector(goal);
-                }
-            }
-        }
     }
 
     /// The next clock tick or goal query, taking in every input and liveliness change that
@@ -572,28 +542,16 @@ fn peers_of(scenario: &Scenario, hosted: &HashSet<&str>) -> Vec<String> {
         .collect()
 }
 
-/// After a tick's drive: the hosted robots' goals and the goals the others published go into
-/// `fleet` (the deadlock breaker's priority), and the `states` published are inputs of the
-/// next tick, as every process sees them.
-fn after_drive(
-    hosted: &[Hosted],
-    states: Vec<RobotState>,
-    fleet: &mut FleetInfo<'_>,
-    subs: &mut Subscriptions,
-    ticks: &mut Ticks,
-) {
-    for h in hosted {
-        if let Some(entry) = fleet.get_mut(h.driver.id()) {
-            entry.1 = h.driver.goal();
-        }
-    }
-    subs.take_goals(fleet);
+/// After a tick's drive: the `states` published are inputs of the next tick, as every process
+/// sees them (each says where its robot is going: the deadlock breaker's priority).
+fn after_drive(states: Vec<RobotState>, ticks: &mut Ticks) {
     for state in states {
         ticks.inputs.take(Input::Peer(state));
     }
 }
 
-/// Every robot's radius and goal (the scenario's, until their goal statuses say otherwise).
+/// Every robot's radius and the scenario's goal (where a robot whose state does not say where
+/// it is going is taken to go).
 fn fleet_info(scenario: &Scenario) -> FleetInfo<'_> {
     scenario
         .robots
@@ -748,7 +706,7 @@ pub async fn run(
     // 3. The ticks.
     let step = scenario.clock.step;
     let mut ticks = Ticks::start(&config, peer_ids, &hosted_ids);
-    let mut fleet = fleet_info(scenario);
+    let fleet = fleet_info(scenario);
     let cx = goals::Context {
         bus: &bus,
         scenario,
@@ -790,7 +748,7 @@ pub async fn run(
             scenario.morphin.horizon,
         );
         let states = drive_all(&mut hosted, t, dt, &movers, &ticks.inputs, &config, &cx).await?;
-        after_drive(&hosted, states, &mut fleet, &mut subs, &mut ticks);
+        after_drive(states, &mut ticks);
         stats.ticks.fetch_add(1, Ordering::Relaxed);
     }
     stop_robots(&hosted, ticks.last_tick.unwrap_or(0.0)).await;

@@ -81,6 +81,7 @@ fn state(robot: &str) -> RobotState {
         radius: 0.5,
         arc: None,
         intent: None,
+        goal: None,
     }
 }
 

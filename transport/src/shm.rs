@@ -125,6 +125,10 @@ pub struct RobotStateSample {
     pub has_intent: u64,
     /// The velocity the robot wants (when `has_intent` is 1).
     pub intent: [f64; 2],
+    /// 1 when `goal` holds where the robot is going.
+    pub has_goal: u64,
+    /// Where the robot is going now (when `has_goal` is 1).
+    pub goal: [f64; 2],
 }
 
 /// A message with a fixed-size shared-memory form.
@@ -222,6 +226,8 @@ impl HotMessage for RobotState {
             arc: self.arc.unwrap_or_default(),
             has_intent: u64::from(self.intent.is_some()),
             intent: self.intent.unwrap_or_default(),
+            has_goal: u64::from(self.goal.is_some()),
+            goal: self.goal.unwrap_or_default(),
         })
     }
 
@@ -242,6 +248,7 @@ impl HotMessage for RobotState {
             radius: s.radius,
             arc: (s.has_arc == 1).then_some(s.arc),
             intent: (s.has_intent == 1).then_some(s.intent),
+            goal: (s.has_goal == 1).then_some(s.goal),
         })
     }
 }
@@ -610,6 +617,7 @@ mod tests {
             radius: 0.5,
             arc: Some([7.0, 1.5]),
             intent: Some([2.0, 0.5]),
+            goal: Some([9.0, -4.0]),
         };
         let sample = state.to_sample().expect("fits");
         assert_eq!(RobotState::from_sample(&sample), Some(state.clone()));

@@ -207,6 +207,7 @@ mod tests {
             radius: 0.0,
             arc: None,
             intent: None,
+            goal: None,
         };
         let odometry = |stamp: f64| {
             Event::Odometry(Odometry::new(

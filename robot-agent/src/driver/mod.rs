@@ -392,6 +392,7 @@ impl Driver {
             radius: self.radius,
             arc: self.arc.map(|v| [v.x, v.y]),
             intent: self.intent.map(|v| [v.x, v.y]),
+            goal: Some([self.goal.x, self.goal.y]),
         }
     }
 
