@@ -8,7 +8,10 @@
 # with Ctrl-C (SIGINT) after SECONDS of wall time, which writes its report. Every 5 s it prints
 # the wall time, the memory in use over what was in use before it started (`free`), the
 # files it added to /dev/shm and the fleet time reached (the last line of trajectory.csv);
-# then when the clock began and the wall time per second of fleet time after that.
+# then when the clock began, the wall time per second of fleet time after that, and the CPU
+# time the fleet's processes (every process of BIN_DIR's binaries) spent per second of fleet
+# time over the same stretch: on a machine the fleet keeps busy, the steadier figure to
+# compare builds by.
 set -euo pipefail
 bin=$1; robots=$2; per_agent=$3; limit=$4; out=${5:-$(mktemp -d)}
 mkdir -p "$out"
@@ -22,6 +25,18 @@ shm0=$(ls /dev/shm | wc -l)
 pid=$!
 start=$(date +%s)
 clock=""; clock_fleet=""; last=""; last_fleet=""
+# CPU seconds (user + system) of the processes run from BIN_DIR's binaries now.
+bin_real=$(cd "$bin" && pwd -P)
+cpu_now() {
+  local ticks=0 p exe
+  for p in /proc/[0-9]*; do
+    exe=$(readlink "$p/exe" 2>/dev/null) || continue
+    [[ "$exe" == "$bin_real"/* ]] || continue
+    ticks=$(( ticks + $(awk '{print $14 + $15}' "$p/stat" 2>/dev/null || echo 0) ))
+  done
+  python3 -c "import os; print($ticks / os.sysconf('SC_CLK_TCK'))"
+}
+cpu_clock=""; cpu_last=""
 while kill -0 "$pid" 2>/dev/null; do
   sleep 5
   now=$(( $(date +%s) - start ))
@@ -30,10 +45,10 @@ while kill -0 "$pid" 2>/dev/null; do
   fleet=$(tail -n 1 "$out/run/trajectory.csv" 2>/dev/null | cut -d, -f1 || true)
   echo "wall ${now} s, memory +${used} MB, /dev/shm +${files} files, fleet time ${fleet:--}"
   if [[ "$fleet" =~ ^[0-9.]+$ ]]; then
-    if [ -z "$clock" ]; then clock=$now; clock_fleet=$fleet; fi
+    if [ -z "$clock" ]; then clock=$now; clock_fleet=$fleet; cpu_clock=$(cpu_now); fi
     # Until the interrupt: the report written after it flushes the last states late.
     if [ "$fleet" != "$last_fleet" ] && [ "$now" -lt "$limit" ]; then
-      last=$now; last_fleet=$fleet
+      last=$now; last_fleet=$fleet; cpu_last=$(cpu_now)
     fi
   fi
   if [ "$now" -ge "$limit" ]; then kill -INT "$pid" 2>/dev/null || true; fi
@@ -43,6 +58,8 @@ if [ -n "$clock" ]; then
   echo "the clock ran by ${clock} s of wall time"
   python3 -c "import sys; w, f = float(sys.argv[1]), float(sys.argv[2]); print(f'wall / fleet after it: {w / f:.2f} ({w:.0f} s for {f:.1f} s)' if f > 0 else '')" \
     "$(( last - clock ))" "$(python3 -c "print($last_fleet - $clock_fleet)")"
+  python3 -c "import sys; c, f = float(sys.argv[1]), float(sys.argv[2]); print(f'CPU / fleet after it: {c / f:.2f} ({c:.0f} CPU s for {f:.1f} s)' if f > 0 else '')" \
+    "$(python3 -c "print($cpu_last - $cpu_clock)")" "$(python3 -c "print($last_fleet - $clock_fleet)")"
 else
   echo "the clock did not run within ${limit} s"
 fi

@@ -30,6 +30,10 @@ const SEARCH_STEP: f64 = 0.5;
 /// How far a robot looks for a place to stand.
 pub const SEARCH_RADIUS: f64 = 8.0;
 
+/// How far from a robot looking for a place to stand the others count (centre to centre):
+/// the places it tries, and the room a robot standing there takes.
+pub const LOOK: f64 = SEARCH_RADIUS + 2.0;
+
 /// How a robot of radius `radius` stands among the others.
 #[derive(Clone, Copy, Debug)]
 pub struct Standing {

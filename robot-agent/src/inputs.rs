@@ -9,6 +9,7 @@
 //! time is given up for that tick and not waited for again until it comes back. Both are
 //! plain data: the async loop in [`crate::service`] feeds them.
 
+use std::cell::Cell;
 use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 
 use proto::msg::{Odometry, RobotState, TrackBatch};
@@ -115,6 +116,11 @@ impl Inputs {
             .is_some_and(|b| b.stamp >= t - STAMP_EPS)
     }
 
+    /// Robot `id`'s newest state.
+    pub fn latest(&self, id: &str) -> Option<&RobotState> {
+        self.peers.get(id).and_then(VecDeque::back)
+    }
+
     /// Whether robot `id`'s state at `t` (or later) is in.
     pub fn peer_at(&self, id: &str, t: f64) -> bool {
         self.peers
@@ -160,12 +166,41 @@ impl Missing {
     }
 }
 
+/// How far a peer's body reaches and how fast it can go at most: what decides whether it can
+/// matter to a tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PeerBound {
+    /// Its body radius.
+    pub radius: f64,
+    /// The most it moves per second (above its cruise speed, with room to spare).
+    pub speed: f64,
+}
+
+/// Where a robot of this agent looks in a tick: everything it takes into account is within
+/// `radius` of `centre` (centre to a body's edge).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Look {
+    /// The robot's position, `[x, y]`.
+    pub centre: [f64; 2],
+    /// How far it looks, with what it may move before the tick.
+    pub radius: f64,
+}
+
 /// The lockstep tick barrier of one agent: who is alive, what was given up, when tracks are
 /// due.
 #[derive(Debug)]
 pub struct Barrier {
     /// The other robots of the fleet (not hosted here).
     peer_ids: Vec<String>,
+    /// Their bounds, in the order of `peer_ids` (none: always waited for).
+    bounds: Vec<PeerBound>,
+    /// Where this agent's robots look in the coming tick; `None`: everywhere.
+    look: Option<Vec<Look>>,
+    /// The peers (indices of `peer_ids`) the tick being handled may wait for.
+    needed: Vec<usize>,
+    /// The first of `needed` that may still be missing: the peers before it are in (a state
+    /// in stays in), so a check after each input does not scan them again.
+    cursor: Cell<usize>,
     /// Robots whose agents are alive.
     peers_up: HashSet<String>,
     /// Trackers alive.
@@ -200,6 +235,10 @@ impl Barrier {
     pub fn new(peer_ids: Vec<String>, sensors: &Sensors) -> Barrier {
         Barrier {
             peer_ids,
+            bounds: Vec::new(),
+            look: None,
+            needed: Vec::new(),
+            cursor: Cell::new(0),
             peers_up: HashSet::new(),
             trackers_up: HashSet::new(),
             late_peers: HashMap::new(),
@@ -222,6 +261,38 @@ impl Barrier {
         self
     }
 
+    /// The peers' bounds, in the order of the ids given to [`Barrier::new`]: with them a
+    /// tick waits only for the peers that may come near where its robots look.
+    pub fn with_bounds(mut self, bounds: Vec<PeerBound>) -> Barrier {
+        self.bounds = bounds;
+        self
+    }
+
+    /// Where this agent's robots look in the ticks that begin from now on.
+    pub fn look_at(&mut self, look: Vec<Look>) {
+        self.look = Some(look);
+    }
+
+    /// Whether peer `i` may be near enough to matter at tick `t`: its newest state, moved on
+    /// at its speed bound until `t`, may reach a disc looked at. The bound is a promise: a
+    /// peer that breaks it (a state faster than it) may be left out of a tick it comes into
+    /// the reach of, which then takes it from an older state, moved on at its velocity, as it
+    /// takes a peer given up.
+    fn may_matter(&self, i: usize, t: f64, inputs: &Inputs) -> bool {
+        let (Some(look), Some(bound)) = (&self.look, self.bounds.get(i)) else {
+            return true;
+        };
+        let Some(s) = inputs.latest(&self.peer_ids[i]) else {
+            return true;
+        };
+        let travel = bound.speed * (t - s.stamp).max(0.0) + bound.radius;
+        look.iter().any(|l| {
+            let d = (s.position[0] - l.centre[0]).hypot(s.position[1] - l.centre[1]);
+            // Not a number (never from a checked state) counts as near.
+            (d - travel).partial_cmp(&l.radius) != Some(std::cmp::Ordering::Greater)
+        })
+    }
+
     /// The stamp of the peers' states tick `t` waits for; `None` before the first.
     fn peer_time(&self, t: f64) -> Option<f64> {
         let tp = t - self.peer_lag;
@@ -234,6 +305,10 @@ impl Barrier {
 
     /// An agent's liveliness changed.
     pub fn follow_agents(&mut self, change: Liveliness) {
+        if matches!(change, Liveliness::Up(_)) {
+            // A peer up again may be missing before the cursor.
+            self.cursor.set(0);
+        }
         follow(&mut self.peers_up, change);
     }
 
@@ -249,9 +324,13 @@ impl Barrier {
     }
 
     /// Starts tick `t` (ticks in increasing order) with `inputs`: decides whether its tracks
-    /// are waited for.
+    /// are waited for, and which peers may be.
     pub fn begin(&mut self, t: f64, inputs: &Inputs) {
         self.ticked = true;
+        self.needed = (0..self.peer_ids.len())
+            .filter(|&i| self.may_matter(i, t, inputs))
+            .collect();
+        self.cursor.set(0);
         self.new_tracker = match self.new_tracker {
             NewTracker::Up => NewTracker::Since(inputs.batches),
             NewTracker::Since(n) if inputs.batches > n => NewTracker::No,
@@ -272,11 +351,23 @@ impl Barrier {
                 .hosted
                 .iter()
                 .any(|id| self.odometry_missing(id, t, inputs))
-            || self.peer_time(t).is_some_and(|tp| {
-                self.peer_ids
-                    .iter()
-                    .any(|id| self.peer_missing(id, tp, inputs))
-            })
+            || self
+                .peer_time(t)
+                .is_some_and(|tp| self.peers_waiting(tp, inputs))
+    }
+
+    /// Whether a peer needed is missing its state of `tp`, from the cursor on (which moves
+    /// past the peers that are in).
+    fn peers_waiting(&self, tp: f64, inputs: &Inputs) -> bool {
+        let mut k = self.cursor.get();
+        while let Some(&i) = self.needed.get(k) {
+            if self.peer_missing(&self.peer_ids[i], tp, inputs) {
+                break;
+            }
+            k += 1;
+        }
+        self.cursor.set(k);
+        k < self.needed.len()
     }
 
     fn peer_missing(&self, id: &str, t: f64, inputs: &Inputs) -> bool {
@@ -287,8 +378,9 @@ impl Barrier {
     pub fn missing(&self, t: f64, inputs: &Inputs) -> Missing {
         let peers = match self.peer_time(t) {
             Some(tp) => self
-                .peer_ids
+                .needed
                 .iter()
+                .map(|&i| &self.peer_ids[i])
                 .filter(|id| self.peer_missing(id, tp, inputs))
                 .cloned()
                 .collect(),
@@ -489,6 +581,81 @@ mod tests {
         fresh.follow_trackers(Liveliness::Up("tracker".into()));
         fresh.begin(0.0, &Inputs::default());
         assert!(missing_at(&fresh, 0.0, &Inputs::default()).tracks);
+    }
+
+    #[test]
+    fn a_tick_waits_only_for_the_peers_that_may_come_near_where_its_robots_look() {
+        let ids = ["near", "far", "old", "new", "fast"];
+        let bound = PeerBound {
+            radius: 0.5,
+            speed: 1.0,
+        };
+        let mut barrier = Barrier::new(
+            ids.iter().map(|s| (*s).to_owned()).collect(),
+            &Sensors::default(),
+        )
+        .with_odometry(0.1, Vec::new())
+        .with_bounds(vec![bound; ids.len()]);
+        for id in ids {
+            barrier.follow_agents(Liveliness::Up(id.into()));
+        }
+        let mut inputs = Inputs::default();
+        let at = |robot: &str, stamp: f64, x: f64, vx: f64| {
+            Input::Peer(RobotState {
+                velocity: [vx, 0.0],
+                ..RobotState::at(robot, stamp, [x, 0.0])
+            })
+        };
+        // A robot here at the origin looks 10 around it.
+        barrier.look_at(vec![Look {
+            centre: [0.0, 0.0],
+            radius: 10.0,
+        }]);
+        // States of the tick before the one waited for (0.9).
+        inputs.take(at("near", 0.8, 9.0, 0.0));
+        // 20 away: at most 0.2 + its radius nearer by the tick.
+        inputs.take(at("far", 0.8, 20.0, 0.0));
+        // 15 away but heard of 5 s ago: it may be anywhere within 5.5 of there by now.
+        inputs.take(at("old", -4.0, 15.0, 0.0));
+        // "new" has said nothing yet: it may be anywhere.
+        // 10.5 away: its body may reach the disc, at its bound, by the tick.
+        inputs.take(at("fast", 0.8, 10.5, -1.0));
+        barrier.begin(1.0, &inputs);
+        assert_eq!(
+            missing_at(&barrier, 1.0, &inputs).peers,
+            vec!["near", "old", "new", "fast"]
+        );
+        inputs.take(at("near", 0.9, 9.0, 0.0));
+        inputs.take(at("old", 0.9, 15.0, 0.0));
+        assert_eq!(
+            missing_at(&barrier, 1.0, &inputs).peers,
+            vec!["new", "fast"],
+            "the ones in are not waited for"
+        );
+        for id in ["new", "fast"] {
+            inputs.take(at(id, 0.9, 30.0, 0.0));
+        }
+        assert!(missing_at(&barrier, 1.0, &inputs).is_empty());
+        // Next tick: only the one near is.
+        barrier.end(&inputs);
+        barrier.begin(1.1, &inputs);
+        assert_eq!(missing_at(&barrier, 1.1, &inputs).peers, vec!["near"]);
+        inputs.take(at("near", 1.0, 9.0, 0.0));
+        assert!(missing_at(&barrier, 1.1, &inputs).is_empty());
+        // A peer that comes up again mid-tick is waited for again, the cursor past it or not.
+        barrier.follow_agents(Liveliness::Down("near".into()));
+        barrier.end(&inputs);
+        barrier.begin(1.2, &inputs);
+        assert!(missing_at(&barrier, 1.2, &inputs).is_empty(), "down");
+        barrier.follow_agents(Liveliness::Up("near".into()));
+        assert_eq!(missing_at(&barrier, 1.2, &inputs).peers, vec!["near"]);
+        // Without a place to look, everyone.
+        let mut everywhere = Barrier::new(vec!["far".into()], &Sensors::default())
+            .with_odometry(0.1, Vec::new())
+            .with_bounds(vec![bound]);
+        everywhere.follow_agents(Liveliness::Up("far".into()));
+        everywhere.begin(2.0, &inputs);
+        assert_eq!(missing_at(&everywhere, 2.0, &inputs).peers, vec!["far"]);
     }
 
     #[test]

@@ -13,6 +13,8 @@
 //!   barrier that waits for them. No I/O.
 //! - [`lanes`]: the lane rule: robots that meet head on keep to their right. No I/O.
 //! - [`movers`]: every robot and fresh track where it is at a tick. No I/O.
+//! - [`near`]: who can come near the agent's robots: the peers' speed bounds, where each
+//!   robot looks in a tick, how wide the state board is read. No I/O.
 //! - [`mission`]: a robot's goal given at run time: its places, legs and status. No I/O.
 //! - [`goals`]: the goal, cancel and status queryables and the status publications.
 //! - [`hosted`]: one robot of the process: its driver, its publishers, its mission; the
@@ -38,6 +40,7 @@ pub mod morphin;
 pub mod movers;
 pub mod navigate;
 pub mod navigate_server;
+pub mod near;
 pub mod orca;
 pub mod plan_client;
 pub mod ros2_base;

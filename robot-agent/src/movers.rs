@@ -9,6 +9,11 @@
 //! Each robot looks only at what is near it ([`TickMovers::around`]): robots and tracks sit
 //! in a uniform grid built once per tick, and a query visits the cells within reach. The work
 //! of a tick grows with the number of robots times their neighbours, not with its square.
+//!
+//! Nothing a robot decides depends on a robot farther than its [`interest`] (centre to body
+//! edge): not the robots around it, not a track dropped for being on top of a robot. The
+//! barrier ([`crate::inputs::Barrier`]) counts on it, waiting only for the robots that may be
+//! within it.
 
 use std::collections::HashMap;
 
@@ -20,6 +25,13 @@ use crate::morphin::Mover;
 
 /// A track within this distance of a robot's boundary is that robot.
 const SAME_AS_ROBOT: f64 = 1.0;
+
+/// How far from a robot whose queries reach `reach` another robot can matter to it, centre to
+/// body edge: its reach, or the room an idle robot looks round for a place to stand
+/// ([`crate::idle::LOOK`]), whichever is more.
+pub fn interest(reach: f64) -> f64 {
+    reach.max(crate::idle::LOOK)
+}
 
 /// A peer robot `age` seconds after its last state `s`. Within `stale_after` it goes on at
 /// its velocity. Past that its agent has heard nothing either (a dropped link, a silent clock)
@@ -171,6 +183,9 @@ pub struct TickMovers {
     pub robots: Vec<Peer>,
     /// The tracks, when fresh; empty when stale.
     pub tracks: Vec<Mover>,
+    /// For each track, the robots (indices of `robots`) it is on top of: a query drops it
+    /// when one of them is within its interest.
+    on_robots: Vec<Vec<u32>>,
     /// Whether the tracks are fresh (a robot on stale tracks stops).
     pub fresh: bool,
     robot_grid: Grid,
@@ -234,20 +249,22 @@ impl TickMovers {
             _ => Vec::new(),
         };
         let robot_grid = Grid::new(robots.iter().map(|p| &p.mover), 0.0);
-        let tracks: Vec<Mover> = tracks
-            .into_iter()
-            .filter(|m| {
-                robot_grid
-                    .near(m.position, SAME_AS_ROBOT)
-                    .into_iter()
-                    .map(|i| &robots[i as usize].mover)
-                    .all(|r| (r.position - m.position).length() > r.radius + SAME_AS_ROBOT)
+        let on_robots = tracks
+            .iter()
+            .map(|m| {
+                let mut on = robot_grid.near(m.position, SAME_AS_ROBOT);
+                on.retain(|&i| {
+                    let r = &robots[i as usize].mover;
+                    (r.position - m.position).length() <= r.radius + SAME_AS_ROBOT
+                });
+                on
             })
             .collect();
         let track_grid = Grid::new(tracks.iter(), lookahead);
         TickMovers {
             robots,
             tracks,
+            on_robots,
             fresh,
             robot_grid,
             track_grid,
@@ -256,18 +273,28 @@ impl TickMovers {
     }
 
     /// What robot `id` at `position` looks at: the tracks that may come within `reach` of
-    /// it over the lookahead (at their speed), and the other robots within `reach`
+    /// it over the lookahead (at their speed), but those on top of a robot within its
+    /// [`interest`] (that robot, seen by a sensor), and the other robots within `reach`
     /// (centre to boundary), both in a deterministic order.
     pub fn around(&self, id: &str, position: Vector, reach: f64) -> Around {
+        let interest = interest(reach);
+        let is_robot = |i: usize| {
+            self.on_robots[i].iter().any(|&j| {
+                let r = &self.robots[j as usize].mover;
+                (r.position - position).length() - r.radius <= interest
+            })
+        };
         let tracks = self
             .track_grid
             .near(position, reach)
             .into_iter()
-            .map(|i| self.tracks[i as usize])
-            .filter(|m| {
+            .filter(|&i| {
+                let m = &self.tracks[i as usize];
                 (m.position - position).length() - m.radius
                     <= reach + m.velocity.length() * self.lookahead
+                    && !is_robot(i as usize)
             })
+            .map(|i| self.tracks[i as usize])
             .collect();
         let robots = self
             .robot_grid
@@ -354,15 +381,21 @@ mod tests {
             m.robots[0].to_goal, 10.0,
             "its state does not say: the scenario's goal"
         );
-        assert_eq!(m.tracks.len(), 1, "the track on r2 is r2");
-        assert_eq!(m.tracks[0].position, Vector::new(0.0, 19.0));
         let r1 = m.around("r1", Vector::new(0.0, 0.0), 30.0);
         assert_eq!(
             (r1.tracks.len(), r1.robots.len()),
             (1, 1),
-            "the track and r2"
+            "the track and r2: the track on r2 is r2"
         );
+        assert_eq!(r1.tracks[0].position, Vector::new(0.0, 19.0));
         assert_eq!(r1.robots[0].id, "r2");
+        // From (-30, 0), looking 38 around: r2 is 39.5 away, beyond r1's interest (and its
+        // reach), so the track on top of it, which may come within reach in the lookahead, is
+        // a track like any other.
+        let beyond = m.around("r1", Vector::new(-30.0, 0.0), 38.0);
+        assert!(beyond.robots.is_empty());
+        let at: Vec<Vector> = beyond.tracks.iter().map(|t| t.position).collect();
+        assert_eq!(at, [Vector::new(11.5, 0.5), Vector::new(0.0, 19.0)]);
     }
 
     #[test]

@@ -45,17 +45,18 @@ use proto::snapshot::Snapshot;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
-use transport::{AliveWatch, Bus, FanIn, Inbox, Incoming, TransportError};
+use transport::{AliveWatch, Bus, FanIn, Inbox, Incoming, StateInterest, TransportError};
 
 use crate::AgentError;
 use crate::driver::{Driver, DriverSettings};
 use crate::goals::{self, GoalServices};
 use crate::hosted::{AgentStats, Hosted};
 use crate::idle;
-use crate::inputs::{Barrier, Input, Inputs};
+use crate::inputs::{Barrier, Input, Inputs, Look};
 use crate::mission::Mission;
 use crate::movers::{FleetInfo, TickMovers};
 use crate::navigate_server;
+use crate::near::{BOARD_EVERY, board_margin, bounds_of, look_of};
 use crate::plan_client::{Around, PlanClient, replan_obstacles};
 use crate::ros2_base;
 
@@ -122,6 +123,8 @@ struct Subscriptions {
     /// With `--peers-on-board`: the bus, and the peers read through zenoh (those driven
     /// elsewhere, and any whose state did not come in time from the board).
     board_only: Option<(Arc<Bus>, HashSet<String>)>,
+    /// With `--peers-on-board` on the lockstep clock: which states of the board are taken in.
+    interest: Option<Arc<StateInterest>>,
 }
 
 impl Subscriptions {
@@ -145,6 +148,8 @@ impl Subscriptions {
         inputs
             .add_hot_stream::<TrackBatch>(bus, &keys.tracks(), Input::Tracks)
             .await?;
+        let interest = (config.peers_on_board && !config.realtime)
+            .then(|| Arc::new(StateInterest::new(BOARD_EVERY)));
         let board_only = if config.peers_on_board {
             // Only other robots: one of this agent's own is never its own peer.
             let through_zenoh: HashSet<String> = config
@@ -155,7 +160,12 @@ impl Subscriptions {
                 .collect();
             let on_board = peer_ids.iter().filter(|id| !through_zenoh.contains(*id));
             inputs
-                .add_board_robot_states(bus, on_board.map(String::as_str), Input::Peer)
+                .add_board_robot_states(
+                    bus,
+                    on_board.map(String::as_str),
+                    Input::Peer,
+                    interest.clone(),
+                )
                 .await?;
             for id in &through_zenoh {
                 let key = keys.robot_state(id).map_err(TransportError::from)?;
@@ -177,6 +187,7 @@ impl Subscriptions {
             agents_alive: bus.watch_alive(Role::Agent).await?,
             trackers_alive: bus.watch_alive(Role::Tracker).await?,
             board_only,
+            interest,
         })
     }
 
@@ -321,6 +332,9 @@ struct Ticks {
     inputs: Inputs,
     barrier: Barrier,
     last_tick: Option<f64>,
+    /// How much wider than where its robots look the board's states are taken in (see
+    /// [`board_margin`]).
+    board_margin: f64,
 }
 
 impl Ticks {
@@ -328,10 +342,13 @@ impl Ticks {
     /// the start, or from the snapshot it resumes.
     fn start(config: &AgentConfig, peers: Vec<String>, hosted: &HashSet<&str>) -> Ticks {
         let scenario = &config.scenario;
+        let bounds = bounds_of(scenario, &peers);
         let mut ticks = Ticks {
             inputs: Inputs::default(),
+            board_margin: board_margin(&bounds, scenario.clock.step),
             barrier: Barrier::new(peers, &scenario.sensors)
-                .with_odometry(scenario.clock.step, config.robots.clone()),
+                .with_odometry(scenario.clock.step, config.robots.clone())
+                .with_bounds(bounds),
             last_tick: None,
         };
         if let Some(snapshot) = &config.resume {
@@ -542,6 +559,18 @@ fn peers_of(scenario: &Scenario, hosted: &HashSet<&str>) -> Vec<String> {
         .collect()
 }
 
+/// Says, before tick `t` (after one of `dt`), where the `hosted` robots look: to the barrier,
+/// which waits only for the peers that may come near, and to the board's reader, which
+/// takes in the states near there (and others now and then).
+fn look_around(hosted: &[Hosted], dt: f64, ticks: &mut Ticks, subs: &Subscriptions) {
+    let look: Vec<Look> = hosted.iter().map(|h| look_of(&h.driver, dt)).collect();
+    if let Some(interest) = &subs.interest {
+        let m = ticks.board_margin;
+        interest.look_at(look.iter().map(|l| (l.centre, l.radius + m)).collect());
+    }
+    ticks.barrier.look_at(look);
+}
+
 /// After a tick's drive: the `states` published are inputs of the next tick, as every process
 /// sees them (each says where its robot is going: the deadlock breaker's priority).
 fn after_drive(states: Vec<RobotState>, ticks: &mut Ticks) {
@@ -611,7 +640,7 @@ fn leave_passage(h: &mut Hosted, t: f64, movers: &TickMovers) {
         .iter()
         .filter(|r| r.id != d.id())
         .map(|r| r.mover.position)
-        .filter(|q| (*q - p).length() <= idle::SEARCH_RADIUS + 2.0)
+        .filter(|q| (*q - p).length() <= idle::LOOK)
         .collect();
     match idle::spot(d.map(), p, &others, &standing) {
         Some(q) => {
@@ -730,6 +759,7 @@ pub async fn run(
             continue;
         };
         if !config.realtime {
+            look_around(&hosted, dt, &mut ticks, &subs);
             ticks.barrier.begin(t, &ticks.inputs);
             if !subs
                 .wait_inputs(&mut ticks, t, config.input_wait(), &shutdown, &stats)
@@ -761,6 +791,11 @@ pub async fn run(
         subs.inputs.refused() + ticks.inputs.refused,
         Ordering::Relaxed,
     );
-    info!(ticks = stats.ticks.load(Ordering::Relaxed), "agent stopped");
+    let skipped = subs.interest.as_ref().map_or(0, |i| i.skipped());
+    info!(
+        ticks = stats.ticks.load(Ordering::Relaxed),
+        far_states_skipped = skipped,
+        "agent stopped"
+    );
     Ok(())
 }

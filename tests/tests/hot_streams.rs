@@ -320,3 +320,78 @@ async fn held_bursts_of_robot_states_arrive_whole_and_once() {
     agent.close().await;
     hub.close().await;
 }
+
+/// A reader of the state board that says where it looks takes every state near there and one
+/// state a second (of stamps) of each robot farther away, skipping the rest before decoding
+/// them; a robot that comes near is taken again at once.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_reader_of_the_board_takes_the_states_near_where_it_looks_and_now_and_then_the_rest() {
+    use proto::msg::RobotState;
+    use std::sync::Arc;
+    use transport::{FanIn, StateInterest, TransportConfig, ZenohMode};
+
+    let dir = TempDir::new("hot-interest");
+    let ns = unique_namespace("interest");
+    let hub = listening_bus(&ns, &dir.endpoint("z"), true).await;
+    let mut config = TransportConfig::new(&ns);
+    config.connect = hub.config().listen.clone();
+    config.mode = Some(ZenohMode::Client);
+    let agent = Bus::open(config, Role::Agent).await.expect("agent bus");
+    assert!(hub.shm_enabled() && agent.shm_enabled());
+    let interest = Arc::new(StateInterest::new(1.0));
+    interest.look_at(vec![([0.0, 0.0], 5.0)]);
+    let mut fan = FanIn::new(1024);
+    fan.add_board_robot_states(
+        &hub,
+        ["near", "far"],
+        |s: RobotState| s,
+        Some(interest.clone()),
+    )
+    .await
+    .expect("subscribed");
+    let near = agent
+        .robot_state_publisher("near")
+        .await
+        .expect("publisher");
+    let far = agent.robot_state_publisher("far").await.expect("publisher");
+    // Stamps 0.1 .. 2.5; "far" stands 100 away until its last state, which is near. One
+    // tick at a time, as agents publish (the board buffers a few samples per reader): "far"
+    // first, so that once "near" has come, "far" of the tick has been read too (one publisher,
+    // in order).
+    const TICKS: u32 = 25;
+    let mut got: BTreeMap<String, Vec<u32>> = BTreeMap::new();
+    let until = tokio::time::Instant::now() + DEADLINE;
+    for tick in 1..=TICKS {
+        let t = f64::from(tick) / 10.0;
+        let x = if tick == TICKS { 2.0 } else { 100.0 };
+        far.publish(&RobotState::at("far", t, [x, 0.0]))
+            .await
+            .expect("published");
+        near.publish(&RobotState::at("near", t, [1.0, 0.0]))
+            .await
+            .expect("published");
+        while got.get("near").and_then(|n| n.last()) != Some(&tick) {
+            assert!(tokio::time::Instant::now() < until, "in time: {got:?}");
+            // The board wakes nobody: read it now.
+            fan.pull();
+            if let Ok(s) = tokio::time::timeout(Duration::from_millis(50), fan.recv()).await {
+                let s = s.expect("open");
+                got.entry(s.robot)
+                    .or_default()
+                    .push((s.stamp * 10.0).round() as u32);
+            }
+        }
+    }
+    fan.pull();
+    while let Ok(Some(s)) = tokio::time::timeout(Duration::from_millis(300), fan.recv()).await {
+        got.entry(s.robot)
+            .or_default()
+            .push((s.stamp * 10.0).round() as u32);
+    }
+    assert_eq!(got["near"], (1..=TICKS).collect::<Vec<_>>());
+    assert_eq!(got["far"], [1, 11, 21, 25], "a second apart, then near");
+    assert_eq!(interest.skipped(), u64::from(TICKS) - 4);
+    drop((fan, near, far));
+    agent.close().await;
+    hub.close().await;
+}

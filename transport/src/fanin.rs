@@ -23,7 +23,7 @@ use crate::bus::hot::{Received, Sink};
 use crate::bus::stream::{Inbox, Incoming};
 use crate::bus::wake::Pull;
 use crate::shm::HotMessage;
-use crate::{Bus, TransportError};
+use crate::{Bus, StateInterest, TransportError};
 
 /// Many subscriptions read as one stream of `T`.
 pub struct FanIn<T> {
@@ -160,8 +160,9 @@ impl<T: Send + 'static> FanIn<T> {
     /// The states of the robots `ids` from this host's state board alone, for a reader that
     /// knows their publishers are on this host with shared memory (the agents one launcher
     /// starts): with no zenoh subscription the router sends it none of the zenoh copies,
-    /// which it would only drop. Without a board to read, through both sides as
-    /// [`FanIn::add_robot_states`], with a warning.
+    /// which it would only drop. With an `interest`, only the states it takes (see
+    /// [`StateInterest`]). Without a board to read, through both sides as
+    /// [`FanIn::add_robot_states`] (every state), with a warning.
     ///
     /// # Errors
     /// A bad robot id, or a subscription that cannot be made.
@@ -170,11 +171,12 @@ impl<T: Send + 'static> FanIn<T> {
         bus: &Bus,
         ids: impl IntoIterator<Item = &'a str>,
         wrap: fn(RobotState) -> T,
+        interest: Option<Arc<StateInterest>>,
     ) -> Result<(), TransportError> {
         let ids: Vec<&str> = ids.into_iter().collect();
         let refused = Arc::new(AtomicU64::new(0));
         let sink = self.sink(wrap);
-        if let Some(pull) = bus.board_states_into(&ids, sink, refused.clone())? {
+        if let Some(pull) = bus.board_states_into(&ids, sink, refused.clone(), interest)? {
             self.refused.push(refused);
             self.pulls.push(pull);
             return Ok(());

@@ -27,6 +27,7 @@ pub mod bus;
 pub mod config;
 pub mod fanin;
 pub mod harness;
+pub mod interest;
 mod ipc;
 pub mod router;
 pub mod shm;
@@ -45,6 +46,7 @@ pub use config::{
     DEFAULT_ENDPOINT, DEFAULT_SHM_BURST, DEFAULT_SHM_PEERS, TlsIdentity, TransportConfig, ZenohMode,
 };
 pub use fanin::FanIn;
+pub use interest::StateInterest;
 pub use shm::HotMessage;
 /// A liveliness token: what it announces lasts while it lives.
 pub use zenoh::liveliness::LivelinessToken;

@@ -511,17 +511,22 @@ pub(crate) fn parse_attachment(a: Option<&ZBytes>) -> Option<(u64, bool, u64)> {
     Some((host, bytes[8] == 1, stream))
 }
 
-/// Reads the next valid sample of `subscriber`: samples of another protocol version,
-/// malformed ones and ones whose values do not pass [`Message::check`] are logged, counted in
-/// `refused` and skipped. `None` when there is none now.
+/// Reads the next valid sample of `subscriber` that `keep` keeps (it looks at the raw sample,
+/// before anything is decoded): samples of another protocol version, malformed ones and ones
+/// whose values do not pass [`Message::check`] are logged, counted in `refused` and skipped.
+/// `None` when there is none now.
 pub(crate) fn receive<M: HotMessage>(
     subscriber: &Subscriber<S, M::Sample, ()>,
     key: &str,
     refused: &AtomicU64,
+    keep: impl Fn(&M::Sample) -> bool,
 ) -> Option<M> {
     loop {
         match subscriber.receive() {
             Ok(Some(sample)) => {
+                if !keep(sample.payload()) {
+                    continue;
+                }
                 let payload = *sample.payload();
                 if M::sample_version(&payload) != PROTOCOL_VERSION {
                     refused.fetch_add(1, Ordering::Relaxed);

@@ -28,11 +28,11 @@ use tracing::{debug, warn};
 use crate::bus::wake::{Drain, Pull, Stream, Waker, event_of};
 use crate::ipc::{S, shm_err};
 use crate::shm::{
-    BoardSeat, HotMessage, PortFactoryPubSub, attachment, host_id, parse_attachment, receive,
-    stream_id,
+    BoardSeat, HotMessage, PortFactoryPubSub, RobotStateSample, attachment, host_id,
+    parse_attachment, receive, stream_id,
 };
 use crate::wire;
-use crate::{Bus, TransportError, zenoh_err};
+use crate::{Bus, StateInterest, TransportError, zenoh_err};
 
 /// The iceoryx2 side of a [`HotPublisher`]: the publisher (its own, or its process's one on
 /// the state board), the process's notifier that wakes readers, the stream's event id (none
@@ -189,7 +189,7 @@ impl<M: HotMessage> HotPoller<M> {
     /// The next local sample, if one is waiting; malformed and other-version samples are
     /// logged and skipped.
     pub fn try_recv(&self) -> Option<M> {
-        receive::<M>(&self.subscriber, &self.key, &self.refused)
+        receive::<M>(&self.subscriber, &self.key, &self.refused, |_| true)
     }
 
     /// Samples refused so far (another version, malformed, bad values).
@@ -406,7 +406,7 @@ impl Bus {
             .map(|id| self.keys().robot_state(id))
             .collect::<Result<HashSet<_>, _>>()?;
         let pull = match use_shm {
-            true => self.board_states_into(ids, sink.clone(), refused.clone())?,
+            true => self.board_states_into(ids, sink.clone(), refused.clone(), None)?,
             false => None,
         };
         let local = pull
@@ -437,6 +437,7 @@ impl Bus {
         ids: &[&str],
         sink: Arc<dyn Sink<RobotState>>,
         refused: Arc<AtomicU64>,
+        interest: Option<Arc<StateInterest>>,
     ) -> Result<Option<Pull>, TransportError> {
         let Some(shm) = self.shm() else {
             return Ok(None);
@@ -449,7 +450,17 @@ impl Bus {
             }
         };
         let wanted: HashSet<String> = ids.iter().map(|id| (*id).to_owned()).collect();
-        let keep: Keep<RobotState> = Box::new(move |s| wanted.contains(&s.robot));
+        let keep: Keep<RobotState> = Box::new(move |s: &RobotStateSample| {
+            // A malformed id is kept: decoding refuses it, and counts it.
+            let id = s.robot.get(..s.robot_len as usize).map(std::str::from_utf8);
+            let Some(Ok(id)) = id else {
+                return true;
+            };
+            wanted.contains(id)
+                && interest
+                    .as_ref()
+                    .is_none_or(|i| i.takes(id, s.stamp, s.position))
+        });
         self.shm_into(board, shm.board_name(), Some(keep), &sink, &refused, true)
     }
 
@@ -536,8 +547,8 @@ impl Bus {
 }
 
 /// What a shared-memory reader keeps of a service that carries more than it wants (the state
-/// board: every robot's).
-type Keep<M> = Box<dyn Fn(&M) -> bool + Send>;
+/// board: every robot's), by the raw sample, before it is decoded.
+type Keep<M> = Box<dyn Fn(&<M as HotMessage>::Sample) -> bool + Send>;
 
 /// Where the messages of a hot stream go, from both sides.
 pub(crate) trait Sink<M>: Send + Sync + 'static {
@@ -573,10 +584,8 @@ impl<M: HotMessage> Drain for ShmDrain<M> {
         if self.sink.closed() {
             return false;
         }
-        while let Some(message) = receive::<M>(&self.subscriber, &self.key, &self.refused) {
-            if self.keep.as_ref().is_some_and(|keep| !keep(&message)) {
-                continue;
-            }
+        let keep = |s: &M::Sample| self.keep.as_ref().is_none_or(|keep| keep(s));
+        while let Some(message) = receive::<M>(&self.subscriber, &self.key, &self.refused, keep) {
             self.sink.deliver(Received {
                 message,
                 via_shm: true,
