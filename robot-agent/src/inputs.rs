@@ -15,7 +15,7 @@ use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use proto::msg::{Odometry, RobotState, TrackBatch};
 use proto::settings::{ReadingSchedule, Sensors};
 use tracing::warn;
-use transport::{Incoming, Liveliness};
+use transport::{Discs, Incoming, Liveliness};
 
 /// Stamps this close count as equal.
 const STAMP_EPS: f64 = 1e-9;
@@ -195,7 +195,7 @@ pub struct Barrier {
     /// Their bounds, in the order of `peer_ids` (none: always waited for).
     bounds: Vec<PeerBound>,
     /// Where this agent's robots look in the coming tick; `None`: everywhere.
-    look: Option<Vec<Look>>,
+    look: Option<Discs>,
     /// The peers (indices of `peer_ids`) the tick being handled may wait for.
     needed: Vec<usize>,
     /// The first of `needed` that may still be missing: the peers before it are in (a state
@@ -270,7 +270,9 @@ impl Barrier {
 
     /// Where this agent's robots look in the ticks that begin from now on.
     pub fn look_at(&mut self, look: Vec<Look>) {
-        self.look = Some(look);
+        self.look = Some(Discs::new(
+            look.into_iter().map(|l| (l.centre, l.radius)).collect(),
+        ));
     }
 
     /// Whether peer `i` may be near enough to matter at tick `t`: its newest state, moved on
@@ -285,12 +287,11 @@ impl Barrier {
         let Some(s) = inputs.latest(&self.peer_ids[i]) else {
             return true;
         };
-        let travel = bound.speed * (t - s.stamp).max(0.0) + bound.radius;
-        look.iter().any(|l| {
-            let d = (s.position[0] - l.centre[0]).hypot(s.position[1] - l.centre[1]);
-            // Not a number (never from a checked state) counts as near.
-            (d - travel).partial_cmp(&l.radius) != Some(std::cmp::Ordering::Greater)
-        })
+        // Not a number (never from a checked state) counts as near.
+        look.near(
+            s.position,
+            bound.speed * (t - s.stamp).max(0.0) + bound.radius,
+        )
     }
 
     /// The stamp of the peers' states tick `t` waits for; `None` before the first.

@@ -24,8 +24,8 @@ pub struct StateInterest {
 
 #[derive(Debug)]
 struct Inner {
-    /// Discs `(centre, radius)`; `None`: everywhere.
-    look: Option<Vec<([f64; 2], f64)>>,
+    /// Where it looks; `None`: everywhere.
+    look: Option<Discs>,
     every: f64,
     /// The stamp of the last state taken of each robot.
     taken: HashMap<String, f64>,
@@ -48,6 +48,7 @@ impl StateInterest {
     /// From now on, takes the states within `radius` of a `centre` of `discs` (and one of
     /// each robot every `every` seconds).
     pub fn look_at(&self, discs: Vec<([f64; 2], f64)>) {
+        let discs = Discs::new(discs);
         if let Ok(mut inner) = self.inner.lock() {
             inner.look = Some(discs);
         }
@@ -65,12 +66,7 @@ impl StateInterest {
             return true;
         };
         let Inner { look, every, taken } = &mut *inner;
-        let near = look.as_ref().is_none_or(|discs| {
-            discs.iter().any(|(c, r)| {
-                let d = (position[0] - c[0]).hypot(position[1] - c[1]);
-                d.partial_cmp(r) != Some(std::cmp::Ordering::Greater)
-            })
-        });
+        let near = look.as_ref().is_none_or(|discs| discs.near(position, 0.0));
         let due = match taken.get_mut(id) {
             Some(last) => {
                 // Not a number, or stamps going back (a robot resumed): taken.
@@ -92,6 +88,72 @@ impl StateInterest {
         }
         takes
     }
+}
+
+/// Discs `(centre, radius)` in a uniform grid, so that whether a point is near one of them
+/// costs the same for one disc or a hundred.
+#[derive(Clone, Debug, Default)]
+pub struct Discs {
+    discs: Vec<([f64; 2], f64)>,
+    /// The side of a cell: the largest radius (at least 1).
+    cell: f64,
+    /// The discs (indices) by the cell of their centre.
+    cells: HashMap<(i64, i64), Vec<u32>>,
+    largest: f64,
+}
+
+impl Discs {
+    /// The index of `discs`.
+    pub fn new(discs: Vec<([f64; 2], f64)>) -> Discs {
+        let largest = discs.iter().map(|d| d.1).fold(0.0_f64, f64::max);
+        let cell = if largest.is_finite() {
+            largest.max(1.0)
+        } else {
+            1.0
+        };
+        let mut cells: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
+        for (i, (c, _)) in discs.iter().enumerate() {
+            cells.entry(cell_of(*c, cell)).or_default().push(i as u32);
+        }
+        Discs {
+            discs,
+            cell,
+            cells,
+            largest,
+        }
+    }
+
+    /// Whether `p` is within a disc's radius plus `extra` of its centre. A value that is
+    /// not a number (of `p`, `extra`, or a disc) counts as near.
+    pub fn near(&self, p: [f64; 2], extra: f64) -> bool {
+        let within = |&(c, r): &([f64; 2], f64)| {
+            let d = (p[0] - c[0]).hypot(p[1] - c[1]);
+            d.partial_cmp(&(r + extra)) != Some(std::cmp::Ordering::Greater)
+        };
+        let reach = self.largest + extra;
+        if !(p[0].is_finite() && p[1].is_finite() && reach.is_finite()) {
+            return !self.discs.is_empty() || reach.is_nan();
+        }
+        let lo = cell_of([p[0] - reach, p[1] - reach], self.cell);
+        let hi = cell_of([p[0] + reach, p[1] + reach], self.cell);
+        let span = |a: i64, b: i64| b.saturating_sub(a).saturating_add(1);
+        if span(lo.0, hi.0).saturating_mul(span(lo.1, hi.1)) > self.cells.len() as i64 {
+            return self.discs.iter().any(within);
+        }
+        (lo.0..=hi.0).any(|x| {
+            (lo.1..=hi.1).any(|y| {
+                self.cells
+                    .get(&(x, y))
+                    .is_some_and(|ids| ids.iter().any(|&i| within(&self.discs[i as usize])))
+            })
+        })
+    }
+}
+
+/// The cell of `p` in a grid of `side`-wide cells (saturating: a point far away lands in an
+/// edge cell).
+fn cell_of(p: [f64; 2], side: f64) -> (i64, i64) {
+    ((p[0] / side).floor() as i64, (p[1] / side).floor() as i64)
 }
 
 #[cfg(test)]
@@ -123,5 +185,37 @@ mod tests {
         assert!(interest.takes("r3", f64::NAN, [50.0, 0.0]), "not a number");
         assert!(interest.takes("r4", 0.0, [f64::NAN, 0.0]));
         assert!(interest.takes("r4", 0.1, [f64::NAN, 0.0]));
+    }
+
+    #[test]
+    fn the_grid_of_discs_finds_what_a_scan_finds() {
+        let discs: Vec<([f64; 2], f64)> = (0..60)
+            .map(|i| {
+                let a = f64::from(i) * 0.61;
+                let r = f64::from(i);
+                (
+                    [a.cos() * r * 3.0, a.sin() * r * 3.0],
+                    2.0 + f64::from(i % 5),
+                )
+            })
+            .collect();
+        let index = Discs::new(discs.clone());
+        let mut near = 0;
+        for x in -40..40 {
+            for y in -40..40 {
+                let p = [f64::from(x) * 5.0 + 0.3, f64::from(y) * 5.0 - 0.7];
+                for extra in [0.0, 3.0, 40.0] {
+                    let scan = discs
+                        .iter()
+                        .any(|(c, r)| (p[0] - c[0]).hypot(p[1] - c[1]) <= r + extra);
+                    assert_eq!(index.near(p, extra), scan, "{p:?} {extra}");
+                    near += usize::from(scan);
+                }
+            }
+        }
+        assert!(near > 1000 && near < 3 * 6400, "{near}");
+        assert!(!Discs::new(Vec::new()).near([0.0, 0.0], 5.0));
+        assert!(index.near([f64::NAN, 0.0], 0.0));
+        assert!(index.near([0.0, 0.0], f64::INFINITY));
     }
 }

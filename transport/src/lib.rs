@@ -46,7 +46,7 @@ pub use config::{
     DEFAULT_ENDPOINT, DEFAULT_SHM_BURST, DEFAULT_SHM_PEERS, TlsIdentity, TransportConfig, ZenohMode,
 };
 pub use fanin::FanIn;
-pub use interest::StateInterest;
+pub use interest::{Discs, StateInterest};
 pub use shm::HotMessage;
 /// A liveliness token: what it announces lasts while it lives.
 pub use zenoh::liveliness::LivelinessToken;
