@@ -586,7 +586,7 @@ mod tests {
 
     #[test]
     fn a_tick_waits_only_for_the_peers_that_may_come_near_where_its_robots_look() {
-        let ids = ["near", "far", "old", "new", "fast"];
+        let ids = ["near", "far", "old", "new", "edge"];
         let bound = PeerBound {
             radius: 0.5,
             speed: 1.0,
@@ -620,20 +620,20 @@ mod tests {
         inputs.take(at("old", -4.0, 15.0, 0.0));
         // "new" has said nothing yet: it may be anywhere.
         // 10.5 away: its body may reach the disc, at its bound, by the tick.
-        inputs.take(at("fast", 0.8, 10.5, -1.0));
+        inputs.take(at("edge", 0.8, 10.5, -1.0));
         barrier.begin(1.0, &inputs);
         assert_eq!(
             missing_at(&barrier, 1.0, &inputs).peers,
-            vec!["near", "old", "new", "fast"]
+            vec!["near", "old", "new", "edge"]
         );
         inputs.take(at("near", 0.9, 9.0, 0.0));
         inputs.take(at("old", 0.9, 15.0, 0.0));
         assert_eq!(
             missing_at(&barrier, 1.0, &inputs).peers,
-            vec!["new", "fast"],
+            vec!["new", "edge"],
             "the ones in are not waited for"
         );
-        for id in ["new", "fast"] {
+        for id in ["new", "edge"] {
             inputs.take(at(id, 0.9, 30.0, 0.0));
         }
         assert!(missing_at(&barrier, 1.0, &inputs).is_empty());
