@@ -28,13 +28,21 @@ clock=""; clock_fleet=""; last=""; last_fleet=""
 # CPU seconds (user + system) of the processes run from BIN_DIR's binaries now.
 bin_real=$(cd "$bin" && pwd -P)
 cpu_now() {
-  local ticks=0 p exe
-  for p in /proc/[0-9]*; do
-    exe=$(readlink "$p/exe" 2>/dev/null) || continue
-    [[ "$exe" == "$bin_real"/* ]] || continue
-    ticks=$(( ticks + $(awk '{print $14 + $15}' "$p/stat" 2>/dev/null || echo 0) ))
-  done
-  python3 -c "import os; print($ticks / os.sysconf('SC_CLK_TCK'))"
+  # One process for the whole walk of /proc (an awk per fleet process cost 4 % of a core).
+  python3 - "$bin_real" <<'PY'
+import os, sys
+root, ticks = sys.argv[1] + "/", 0
+for pid in filter(str.isdigit, os.listdir("/proc")):
+    try:
+        if not os.readlink(f"/proc/{pid}/exe").startswith(root):
+            continue
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        ticks += int(fields[11]) + int(fields[12])
+    except OSError:
+        pass
+print(ticks / os.sysconf("SC_CLK_TCK"))
+PY
 }
 cpu_clock=""; cpu_last=""
 while kill -0 "$pid" 2>/dev/null; do
