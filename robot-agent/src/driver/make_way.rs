@@ -2,7 +2,8 @@
 //! steps out of its way, waits, and comes back.
 //!
 //! [`Driver::step_aside`] decides; [`Driver::make_way`] picks where it ends farthest from the
-//! ways of the robots it holds up ([`Driver::ways`], [`Driver::out_of_ways`]), and
+//! ways of the robots it holds up ([`Driver::ways`], [`Driver::out_of_ways`]), stepping aside,
+//! never at one of them, and never closer to any robot than it can stop from, and
 //! [`Driver::last_step`] brings it back to its goal once for `yield_after` seconds nobody is
 //! held up by it or on its way back.
 
@@ -12,6 +13,7 @@ use proto::msg::RobotMode;
 use super::Driver;
 use crate::morphin::Mover;
 use crate::movers::Around;
+use crate::orca::HalfPlane;
 
 /// Beyond the gap robots under way keep, how far out of their way a robot making way goes.
 const MAKE_WAY_SPARE: f64 = 0.15;
@@ -36,7 +38,7 @@ impl Driver {
             }
         }
         let (ids, ways) = self.ways(around, true);
-        let others = self.robot_planes(dt, &around.without(&ids));
+        let others = self.making_way_planes(dt, around, &ids);
         let clear = |v: Vector| others.iter().all(|p| p.violation(v) <= 1e-6);
         if let Some(v) = self.out_of_ways(&ways, &self.bodies(around), &clear) {
             self.drive_velocity(v, dt);
@@ -61,7 +63,7 @@ impl Driver {
         }
         // Their ways are kept out of by the two bodies and the standing gap; ORCA, which
         // would hold it in front of them, goes for the other robots only.
-        let planes = self.robot_planes(dt, &around.without(&ids));
+        let planes = self.making_way_planes(dt, around, &ids);
         let admit = |v: Vector| planes.iter().all(|p| p.violation(v) <= 1e-6);
         match self.out_of_ways(&ways, &self.bodies(around), &admit) {
             Some(v) => self.drive_velocity(v, dt),
@@ -73,6 +75,19 @@ impl Driver {
         self.mode = RobotMode::Avoiding;
         self.stall = None;
         true
+    }
+
+    /// What a robot making way for the robots `ids` keeps to: ORCA's half-planes of the
+    /// other robots, and the stopping distance from every robot, theirs too. Out of their
+    /// way it must not swerve past one of them closer than it can stop: a robot held up in
+    /// front of it brakes to a stop, and the one making way, turning at speed round it, would
+    /// drive into it (three contacts in a thousand robots, each an arrived robot that drove
+    /// into the robot it made way for as that one stopped).
+    fn making_way_planes(&self, dt: f64, around: &Around, ids: &[String]) -> Vec<HalfPlane> {
+        let mut planes = self.robot_planes(dt, &around.without(ids));
+        planes
+            .extend(self.braking_planes(dt, around.robots.iter().filter(|p| ids.contains(&p.id))));
+        planes
     }
 
     /// The robots around as they move now, each as wide as the two bodies and
@@ -159,6 +174,13 @@ impl Driver {
             if self.morphin.sweep_clearance(self.position, v, bodies) < near - 1e-9 {
                 continue;
             }
+            // Aside, never at one of them: a motion that closes in on a robot it makes way
+            // for swerves past it as it comes (their ways swapped ends farthest from them),
+            // a gap of the spare at full speed, and that robot, stopping in front of it,
+            // is driven into (three contacts in a thousand robots).
+            if ways.iter().any(|m| closes_in(self.position, v, m.position)) {
+                continue;
+            }
             // Among the motions that keep farther from their ways than standing still
             // does, the one that ends farthest from them: off their way, not ahead of
             // them on it.
@@ -234,6 +256,11 @@ impl Driver {
         }
         false
     }
+}
+
+/// Whether velocity `v` at `from` closes in on a robot at `at`.
+fn closes_in(from: Vector, v: Vector, at: Vector) -> bool {
+    v.dot(at - from) > 1e-9
 }
 
 #[cfg(test)]
@@ -389,5 +416,34 @@ mod tests {
         );
         assert!((drivers[0].position() - Vector::new(52.0, 50.0)).length() < 0.5);
         assert!(closest > 0.0, "they touched: {closest}");
+    }
+
+    #[test]
+    fn a_robot_making_way_steps_aside_not_past_the_robot_it_makes_way_for() {
+        // Robot a (2.355 m/s) comes straight at b, which has arrived, and brakes in front
+        // of it; b makes way. Swerving past a as it came (their ends swapped lie farthest
+        // from a's way), b came within 0.3 of it, and in a thousand robots such a robot,
+        // stopping, was driven into. b steps aside, and keeps the gap of robots under way.
+        let text = "[world]\nbounds = [0.0, 0.0, 100.0, 100.0]\n\
+             [[robots]]\nid = \"a\"\nstart = [53.38, 14.39]\ngoal = [27.76, 79.56]\nspeed = 2.355\nradius = 0.5\n\
+             [[robots]]\nid = \"b\"\nstart = [43.07, 40.62]\ngoal = [43.144, 40.697]\nspeed = 2.083\nradius = 0.5\n";
+        let s = Scenario::from_toml(text, "swap.toml").expect("valid");
+        let mut drivers = straight_drivers(&s);
+        let (mut t, mut closest, mut made_way) = (0.0, f64::INFINITY, false);
+        while t < 40.0 && !drivers[0].arrived() {
+            let all: Vec<Peer> = drivers.iter().map(Driver::as_peer).collect();
+            for d in drivers.iter_mut() {
+                let others = all.iter().filter(|p| p.id != d.id).cloned().collect();
+                simulate_tick(d, t, 0.1, &peers(others), true);
+            }
+            let (a, b) = (&drivers[0], &drivers[1]);
+            closest = closest.min((a.position() - b.position()).length() - 1.0);
+            made_way |= b.mode() == RobotMode::Avoiding && t < b.making_way_until;
+            t += 0.1;
+        }
+        assert!(made_way, "b never made way");
+        assert!(drivers[0].arrived(), "a went on: {:?}", drivers[0].state(t));
+        let separation = DriverSettings::default().separation;
+        assert!(closest > separation, "b came within {closest:.3} of a");
     }
 }

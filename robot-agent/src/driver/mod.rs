@@ -49,7 +49,8 @@
 //! clearance instead of the separation and over a short horizon, and a replan goes round it.
 //! When it holds up a robot under way (that robot, slower than half what it wants, wants to
 //! go through it within the horizon), it makes way: it moves to where it ends farthest from
-//! that robot's way (off it, not ahead on it) and waits, as a robot under way, until for
+//! that robot's way (off it, not ahead on it; never closing in on it, nor closer to any robot
+//! than it can stop from) and waits, as a robot under way, until for
 //! `yield_after` seconds nobody is held up by it or on its way back; then it goes back to its
 //! goal.
 //!

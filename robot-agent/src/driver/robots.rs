@@ -118,19 +118,35 @@ impl Driver {
             self.settings.robot_horizon.min(STANDING_HORIZON),
         ));
         // And never closer to any of them than it can stop from, should it stop at once.
+        all.extend(self.braking_planes(dt, &around.robots));
+        all
+    }
+
+    /// For each of `robots`, the half-plane of the velocities from which this robot still
+    /// stops short of it should it stop at once ([`orca::braking_plane`]): kept from every
+    /// robot, the ones it makes way for too.
+    pub(super) fn braking_planes<'a>(
+        &self,
+        dt: f64,
+        robots: impl IntoIterator<Item = &'a Peer>,
+    ) -> Vec<HalfPlane> {
         let braking = orca::Braking {
             decel: self.limits.max_decel,
             reaction: 2.0 * dt + self.base.motor_lag,
         };
         let body = self.radius + (2.0 * self.pose_sigma()).min(self.radius);
-        all.extend(around.robots.iter().filter_map(|p| {
-            let b = Neighbour {
-                radius: p.mover.radius,
-                ..neighbour(p)
-            };
-            orca::braking_plane(self.position, body, &b, braking, self.speed)
-        }));
-        all
+        robots
+            .into_iter()
+            .filter_map(|p| {
+                let b = Neighbour {
+                    position: p.mover.position,
+                    velocity: p.mover.velocity,
+                    radius: p.mover.radius,
+                    share: 1.0,
+                };
+                orca::braking_plane(self.position, body, &b, braking, self.speed)
+            })
+            .collect()
     }
 }
 
