@@ -149,6 +149,22 @@ def drain(inbox, goal):
             out.append((t, d))
 
 
+def settled(inbox, goal, wait=5.0):
+    """The feedback of `goal`, once its distance remaining has fallen (or `wait` seconds passed):
+    on a fast simulated clock the result can come back before the subscriber has taken the
+    feedback published before it."""
+    out = drain(inbox, goal)
+    deadline = time.time() + wait
+    while (len(out) < 2 or not out[-1][1] < out[0][1]) and time.time() < deadline:
+        try:
+            t, g, d = inbox.get(timeout=max(0.0, deadline - time.time()))
+        except queue.Empty:
+            break
+        if g == goal:
+            out.append((t, d))
+    return out
+
+
 def drain_one(inbox, goal):
     """Whether a feedback of `goal` is waiting (the others are dropped)."""
     return bool(drain(inbox, goal))
@@ -196,7 +212,7 @@ def run(client, args, seen):
         started = time.time()
         result = client.result(goal, timeout=args.deadline)
         took = time.time() - started
-        feedback = drain(inbox, bytes(goal.uuid))
+        feedback = settled(inbox, bytes(goal.uuid))
         status = STATUS.get(result.status) if result else None
         seen.append({"goal": [x, y], "status": status, "seconds": took,
                      "feedback": len(feedback),
