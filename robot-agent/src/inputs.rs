@@ -23,6 +23,11 @@ const STAMP_EPS: f64 = 1e-9;
 /// States kept per peer.
 const PEER_HISTORY: usize = 4;
 
+/// Track batches kept at most: those a robot of the fleet may be ahead of this agent by
+/// (a robot runs up to a minute of fleet time ahead of the world; batches come at most every
+/// tick).
+const MAX_BATCHES: usize = 2048;
+
 /// An input of a tick, as the fan-in of the agent's subscriptions delivers it.
 #[derive(Debug)]
 pub enum Input {
@@ -38,8 +43,10 @@ pub enum Input {
 /// they were decoded.
 #[derive(Debug, Default)]
 pub struct Inputs {
-    /// The newest track batch.
-    pub tracks: Option<TrackBatch>,
+    /// The track batches taken in, oldest first: the tracks of a tick are the newest batch
+    /// stamped at or before it ([`Inputs::tracks_of`]). Robots run on their own times, so the
+    /// tracker may already have answered ticks this agent has not reached.
+    tracks: VecDeque<TrackBatch>,
     /// Track batches taken in so far (older ones too).
     batches: u64,
     /// The latest few states of each other robot, oldest first. A quick peer may already have
@@ -59,8 +66,19 @@ impl Inputs {
         match input {
             Input::Tracks(batch) => {
                 self.batches += 1;
-                if self.tracks.as_ref().is_none_or(|t| batch.stamp >= t.stamp) {
-                    self.tracks = Some(batch);
+                match self.tracks.back() {
+                    Some(last) if batch.stamp < last.stamp => {}
+                    Some(last) if batch.stamp == last.stamp => {
+                        if let Some(last) = self.tracks.back_mut() {
+                            *last = batch;
+                        }
+                    }
+                    _ => {
+                        self.tracks.push_back(batch);
+                        if self.tracks.len() > MAX_BATCHES {
+                            self.tracks.pop_front();
+                        }
+                    }
                 }
             }
             Input::Peer(state) => {
@@ -112,8 +130,25 @@ impl Inputs {
     /// Whether the tracks of time `t` (or later) are in.
     pub fn tracks_at(&self, t: f64) -> bool {
         self.tracks
-            .as_ref()
+            .back()
             .is_some_and(|b| b.stamp >= t - STAMP_EPS)
+    }
+
+    /// The tracks of time `t`: the newest batch stamped at or before it, else the oldest (an
+    /// agent that came up late has only batches after it).
+    pub fn tracks_of(&self, t: f64) -> Option<&TrackBatch> {
+        self.tracks
+            .iter()
+            .rev()
+            .find(|b| b.stamp <= t + STAMP_EPS)
+            .or_else(|| self.tracks.front())
+    }
+
+    /// Forgets the batches older than the tracks of time `t` (ticks come in order).
+    pub fn forget_tracks_before(&mut self, t: f64) {
+        while self.tracks.get(1).is_some_and(|b| b.stamp <= t + STAMP_EPS) {
+            self.tracks.pop_front();
+        }
     }
 
     /// Robot `id`'s newest state.
@@ -140,10 +175,9 @@ impl Inputs {
         })
     }
 
-    /// Whether the tracks are fresh at `t`: at most `stale_after` seconds old.
+    /// Whether the tracks of `t` are fresh: at most `stale_after` seconds old.
     pub fn fresh_at(&self, t: f64, stale_after: f64) -> bool {
-        self.tracks
-            .as_ref()
+        self.tracks_of(t)
             .is_some_and(|b| b.stamp >= t - stale_after - STAMP_EPS)
     }
 }
@@ -174,6 +208,9 @@ pub struct PeerBound {
     pub radius: f64,
     /// The most it moves per second (above its cruise speed, with room to spare).
     pub speed: f64,
+    /// How far it looks in a tick (see [`Look`]): a pair of robots is near when either may
+    /// see the other, so that neither runs ahead of a robot it matters to.
+    pub look: f64,
 }
 
 /// Where a robot of this agent looks in a tick: everything it takes into account is within
@@ -196,6 +233,8 @@ pub struct Barrier {
     bounds: Vec<PeerBound>,
     /// Where this agent's robots look in the coming tick; `None`: everywhere.
     look: Option<Discs>,
+    /// The shortest of those looks' radii.
+    shortest_look: f64,
     /// The peers (indices of `peer_ids`) the tick being handled may wait for.
     needed: Vec<usize>,
     /// The first of `needed` that may still be missing: the peers before it are in (a state
@@ -237,6 +276,7 @@ impl Barrier {
             peer_ids,
             bounds: Vec::new(),
             look: None,
+            shortest_look: 0.0,
             needed: Vec::new(),
             cursor: Cell::new(0),
             peers_up: HashSet::new(),
@@ -270,16 +310,22 @@ impl Barrier {
 
     /// Where this agent's robots look in the ticks that begin from now on.
     pub fn look_at(&mut self, look: Vec<Look>) {
+        self.shortest_look = look.iter().map(|l| l.radius).reduce(f64::min).unwrap_or(0.0);
         self.look = Some(Discs::new(
             look.into_iter().map(|l| (l.centre, l.radius)).collect(),
         ));
     }
 
     /// Whether peer `i` may be near enough to matter at tick `t`: its newest state, moved on
-    /// at its speed bound until `t`, may reach a disc looked at. The bound is a promise: a
-    /// peer that breaks it (a state faster than it) may be left out of a tick it comes into
-    /// the reach of, which then takes it from an older state, moved on at its velocity, as it
-    /// takes a peer given up.
+    /// (or back, for a peer ahead of `t`) at its speed bound until `t`, may reach a disc looked
+    /// at, or this robot may be within the peer's own look, when that is the longer. The bound
+    /// is a promise: a peer that breaks it (a state faster than it) may be left out of a tick
+    /// it comes into the reach of, which then takes it from an older state, moved on at its
+    /// velocity, as it takes a peer given up.
+    ///
+    /// Judged alike from both sides, this keeps two robots that matter to each other within a
+    /// tick of each other, each robot on its own time: a peer ahead never needs this robot's
+    /// states of the ticks it passed, and never comes within this robot's look on them.
     fn may_matter(&self, i: usize, t: f64, inputs: &Inputs) -> bool {
         let (Some(look), Some(bound)) = (&self.look, self.bounds.get(i)) else {
             return true;
@@ -290,7 +336,9 @@ impl Barrier {
         // Not a number (never from a checked state) counts as near.
         look.near(
             s.position,
-            bound.speed * (t - s.stamp).max(0.0) + bound.radius,
+            bound.speed * (t - s.stamp).abs()
+                + bound.radius
+                + (bound.look - self.shortest_look).max(0.0),
         )
     }
 
@@ -496,9 +544,17 @@ mod tests {
         assert!(!inputs.fresh_at(0.0, 0.5));
         inputs.take(Input::Tracks(tracks(1.0)));
         inputs.take(Input::Tracks(tracks(0.5)));
-        assert_eq!(inputs.tracks.as_ref().map(|t| t.stamp), Some(1.0));
+        assert_eq!(inputs.tracks_of(1.2).map(|t| t.stamp), Some(1.0));
         assert!(inputs.fresh_at(1.5, 0.5));
         assert!(!inputs.fresh_at(1.6, 0.5));
+        // A batch ahead of the tick is not the tick's.
+        inputs.take(Input::Tracks(tracks(3.0)));
+        assert_eq!(inputs.tracks_of(1.2).map(|t| t.stamp), Some(1.0));
+        assert!(inputs.tracks_at(2.0));
+        inputs.forget_tracks_before(1.2);
+        assert_eq!(inputs.tracks_of(1.2).map(|t| t.stamp), Some(1.0));
+        inputs.forget_tracks_before(3.0);
+        assert_eq!(inputs.tracks_of(1.2).map(|t| t.stamp), Some(3.0), "only a later one is left");
     }
 
     #[test]
@@ -584,12 +640,57 @@ mod tests {
         assert!(missing_at(&fresh, 0.0, &Inputs::default()).tracks);
     }
 
+    /// Each robot on its own time: a peer far ahead is judged from where it may have been at
+    /// the tick (its speed bound, back in time), and a peer that looks farther than this
+    /// robot waits for it as far out as it looks, so this robot waits for it as far too.
+    #[test]
+    fn nearness_is_judged_alike_from_both_sides_and_for_a_peer_ahead() {
+        let ids = ["ahead", "far-ahead", "long", "short"];
+        let bound = |look: f64| PeerBound {
+            radius: 0.5,
+            speed: 1.0,
+            look,
+        };
+        let mut barrier = Barrier::new(
+            ids.iter().map(|s| (*s).to_owned()).collect(),
+            &Sensors::default(),
+        )
+        .with_odometry(0.1, Vec::new())
+        .with_bounds(vec![bound(10.0), bound(10.0), bound(30.0), bound(10.0)]);
+        for id in ids {
+            barrier.follow_agents(Liveliness::Up(id.into()));
+        }
+        barrier.look_at(vec![Look {
+            centre: [0.0, 0.0],
+            radius: 10.0,
+        }]);
+        let mut inputs = Inputs::default();
+        // At 5.0, 14 away: at tick 1.0 it may have been 4 + 0.5 nearer, within the look.
+        inputs.take(Input::Peer(RobotState::at("ahead", 5.0, [14.0, 0.0])));
+        // At 5.0, 20 away: it was 15.5 away at least.
+        inputs.take(Input::Peer(RobotState::at("far-ahead", 5.0, [20.0, 0.0])));
+        // 25 away at the tick before: beyond this robot's look, within its own.
+        inputs.take(Input::Peer(RobotState::at("long", 0.9, [25.0, 0.0])));
+        inputs.take(Input::Peer(RobotState::at("short", 0.9, [25.0, 0.0])));
+        barrier.begin(1.0, &inputs);
+        assert!(
+            !barrier.waiting(1.0, &inputs),
+            "a peer ahead has answered the tick"
+        );
+        assert_eq!(barrier.needed.len(), 2, "{:?}", barrier.needed);
+        assert_eq!(
+            barrier.needed.iter().map(|&i| ids[i]).collect::<Vec<_>>(),
+            vec!["ahead", "long"]
+        );
+    }
+
     #[test]
     fn a_tick_waits_only_for_the_peers_that_may_come_near_where_its_robots_look() {
         let ids = ["near", "far", "old", "new", "edge"];
         let bound = PeerBound {
             radius: 0.5,
             speed: 1.0,
+            look: 0.0,
         };
         let mut barrier = Barrier::new(
             ids.iter().map(|s| (*s).to_owned()).collect(),

@@ -233,7 +233,7 @@ impl TickMovers {
             .collect();
         // In the order of the robots' ids (`peers_at`), however they are spread over processes.
         let fresh = inputs.fresh_at(t, stale_after);
-        let tracks = match &inputs.tracks {
+        let tracks = match inputs.tracks_of(t) {
             Some(batch) if fresh => batch
                 .tracks
                 .iter()

@@ -4,7 +4,7 @@
 
 use proto::scenario::Scenario;
 
-use crate::driver::Driver;
+use crate::driver::{Driver, DriverSettings, reach_of};
 use crate::inputs::{Look, PeerBound};
 use crate::movers::interest;
 
@@ -18,8 +18,11 @@ const SPEED_BOUND: (f64, f64) = (1.5, 0.5);
 /// its pose's correction).
 const LOOK_SLACK: f64 = 1.0;
 
-/// The bounds of the robots `peers` (see [`PeerBound`]).
-pub fn bounds_of(scenario: &Scenario, peers: &[String]) -> Vec<PeerBound> {
+/// The bounds of the robots `peers` (see [`PeerBound`]), with how far each looks when its
+/// agent drives it with `settings`.
+pub fn bounds_of(scenario: &Scenario, peers: &[String], settings: &DriverSettings) -> Vec<PeerBound> {
+    let step = scenario.clock.step;
+    let window = scenario.morphin.window_radius;
     peers
         .iter()
         .map(|id| {
@@ -27,14 +30,21 @@ pub fn bounds_of(scenario: &Scenario, peers: &[String]) -> Vec<PeerBound> {
                 PeerBound {
                     radius: 0.0,
                     speed: f64::INFINITY,
+                    look: 0.0,
                 },
                 |r| PeerBound {
                     radius: r.radius,
                     speed: r.speed * SPEED_BOUND.0 + SPEED_BOUND.1,
+                    look: look_radius(reach_of(window, r.radius, r.speed, settings), r.speed, step),
                 },
             )
         })
         .collect()
+}
+
+/// How far a robot that reaches `reach` at cruise `speed` looks in a tick of `step`.
+fn look_radius(reach: f64, speed: f64, step: f64) -> f64 {
+    interest(reach) + speed * (step + LOOK_SLACK) + 0.5
 }
 
 /// Where hosted robot `d` looks in the tick after one of `step` (see [`Look`]): its
@@ -44,7 +54,7 @@ pub fn look_of(d: &Driver, step: f64) -> Look {
     let p = d.position();
     Look {
         centre: [p.x, p.y],
-        radius: interest(d.reach()) + d.speed() * (step + LOOK_SLACK) + 0.5,
+        radius: look_radius(d.reach(), d.speed(), step),
     }
 }
 
@@ -83,6 +93,7 @@ mod tests {
         let bound = PeerBound {
             radius: 0.5,
             speed: 2.0,
+            look: 0.0,
         };
         let margin = board_margin(&[bound], step);
         let look = Look {

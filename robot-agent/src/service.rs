@@ -5,7 +5,7 @@
 //!    path it got on `fleet/<ns>/robots/<id>/path`;
 //! 2. announces the robot with a liveliness token `fleet/<ns>/alive/agent/<id>` (the
 //!    simulator's lockstep barrier counts these);
-//! 3. answers every [`Clock`] tick `k` with the robot's [`VelocityCommand`] for `t_k`
+//! 3. answers every tick `k` with the robot's [`VelocityCommand`] for `t_k`
 //!    (`fleet/<ns>/robots/<id>/cmd`) and its [`RobotState`] at `t_k`
 //!    (`fleet/<ns>/robots/<id>/state`, through the hot path: iceoryx2 on one host), decided
 //!    by the [`Driver`] from the robot's odometry at `t_k` (`fleet/<ns>/robots/<id>/odom`,
@@ -17,10 +17,13 @@
 //! is logged once); one whose odometry is older than `stale_after` gets a zero command, and
 //! every robot gets one when the agent stops.
 //!
-//! On the lockstep clock a tick's inputs are waited for, so that a run is reproducible
+//! On the lockstep clock the agent ticks when its robots' odometry of a new tick comes (each
+//! robot runs on its own time in the simulator; the [`Clock`] is the slowest robot's), and a
+//! tick's inputs are waited for, so that a run is reproducible
 //! ([`crate::inputs::Barrier`]); an input that does not come within half the scenario's
 //! `agent_timeout` (wall time) is given up for that tick. On a real-time clock (`realtime`)
-//! nothing is waited for. The movers of a tick are [`crate::movers::TickMovers`].
+//! the agent ticks on the [`Clock`] and nothing is waited for. The movers of a tick are
+//! [`crate::movers::TickMovers`].
 //!
 //! Tracks older than `stale_after` seconds of fleet time are stale: the robots stop until
 //! fresh tracks come.
@@ -201,10 +204,16 @@ impl Subscriptions {
         stats: &AgentStats,
     ) -> Option<Wake> {
         loop {
+            if let Some(tick) = state.odometry_tick() {
+                self.take_queued(&mut state.inputs);
+                return Some(Wake::Tick(tick));
+            }
             tokio::select! {
                 _ = shutdown.cancelled() => return None,
                 request = goals.next() => return request.map(|r| Wake::Request(Box::new(r))),
                 c = self.clock.recv() => match c? {
+                    // On the lockstep clock the robots' own odometry makes the ticks.
+                    Incoming::Message { .. } if state.on_odometry.is_some() => {}
                     Incoming::Message { message, .. } => {
                         // The others' states of the tick before are on the state board,
                         // which wakes nobody: read it now (a real-time tick waits for no one).
@@ -335,6 +344,11 @@ struct Ticks {
     /// How much wider than where its robots look the board's states are taken in (see
     /// [`board_margin`]).
     board_margin: f64,
+    /// On the lockstep clock: the robots whose odometry makes the ticks, and the step. Each
+    /// robot runs on its own time in the simulator (it steps as soon as its command comes),
+    /// so the agent ticks when its robots' odometry of a new tick comes, not on the fleet's
+    /// clock, which waits for the slowest robot of the fleet.
+    on_odometry: Option<(Vec<String>, f64)>,
 }
 
 impl Ticks {
@@ -342,7 +356,7 @@ impl Ticks {
     /// the start, or from the snapshot it resumes.
     fn start(config: &AgentConfig, peers: Vec<String>, hosted: &HashSet<&str>) -> Ticks {
         let scenario = &config.scenario;
-        let bounds = bounds_of(scenario, &peers);
+        let bounds = bounds_of(scenario, &peers, &config.driver);
         let mut ticks = Ticks {
             inputs: Inputs::default(),
             board_margin: board_margin(&bounds, scenario.clock.step),
@@ -350,6 +364,7 @@ impl Ticks {
                 .with_odometry(scenario.clock.step, config.robots.clone())
                 .with_bounds(bounds),
             last_tick: None,
+            on_odometry: (!config.realtime).then(|| (config.robots.clone(), scenario.clock.step)),
         };
         if let Some(snapshot) = &config.resume {
             ticks.resume(snapshot, hosted);
@@ -373,6 +388,23 @@ impl Ticks {
         if let Some(tracks) = &snapshot.tracks {
             self.inputs.take(Input::Tracks(tracks.clone()));
         }
+    }
+
+    /// On the lockstep clock, the tick the odometry in makes: the earliest newest odometry of
+    /// a hosted robot past the last tick.
+    fn odometry_tick(&self) -> Option<Clock> {
+        let (hosted, step) = self.on_odometry.as_ref()?;
+        let stamp = hosted
+            .iter()
+            .filter_map(|id| self.inputs.odometry(id))
+            .map(|o| o.stamp)
+            .filter(|&t| self.last_tick.is_none_or(|l| t > l + 1e-9))
+            .reduce(f64::min)?;
+        Some(Clock {
+            version: proto::msg::PROTOCOL_VERSION,
+            tick: (stamp / step).round().max(0.0) as u64,
+            stamp,
+        })
     }
 
     /// The step of tick `t`, or `None` for a tick that does not move forward (ignored). On a
@@ -777,6 +809,7 @@ pub async fn run(
             config.stale_after,
             scenario.morphin.horizon,
         );
+        ticks.inputs.forget_tracks_before(t);
         let states = drive_all(&mut hosted, t, dt, &movers, &ticks.inputs, &config, &cx).await?;
         after_drive(states, &mut ticks);
         stats.ticks.fetch_add(1, Ordering::Relaxed);

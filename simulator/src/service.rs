@@ -1,26 +1,32 @@
 //! The simulator process: the world, the sensors and the fleet clock on the bus.
 //!
-//! Each tick `k` (fleet time `t_k = k · step`) the simulator publishes, in this order: the
-//! detections when a sensor reading is due (`fleet/<ns>/detections/sim`), the ground truth
-//! (`fleet/<ns>/truth`), every robot's [`Odometry`] at `t_k` (`fleet/<ns>/robots/<id>/odom`),
-//! then the [`Clock`] tick `k` (`fleet/<ns>/clock`). An agent answers a tick with the
-//! [`VelocityCommand`] of each robot it drives, stamped `t_k`
-//! (`fleet/<ns>/robots/<id>/cmd`). Then the world steps to `t_{k+1}`, each robot following
-//! its latest command within its limits ([`SimWorld::step`]):
+//! Each tick `k` of the world (fleet time `t_k = k · step`) the simulator publishes, in this
+//! order: the detections when a sensor reading is due (`fleet/<ns>/detections/sim`), the
+//! ground truth (`fleet/<ns>/truth`), the [`Odometry`] at `t_k` of the robots that stepped with
+//! the world (`fleet/<ns>/robots/<id>/odom`), then the [`Clock`] tick `k` (`fleet/<ns>/clock`).
+//! An agent answers a robot's tick with its [`VelocityCommand`], stamped with the tick's time
+//! (`fleet/<ns>/robots/<id>/cmd`), and the robot steps, following its latest command within
+//! its limits ([`SimWorld::step_robot`]):
 //!
-//! - `lockstep`: as soon as every robot in the [`Barrier`] has its command stamped `t_k` or
-//!   later; a robot silent for `agent_timeout` wall seconds is logged and dropped
-//!   from it, and rejoins with its next report. With no agent at all the clock runs free.
-//!   Under a supervisor (the launcher's `supervised` tokens) a robot whose agent died stays
-//!   in the barrier until the restarted agent answers, and no tick steps while a supervised
-//!   tracker is being restarted; when an agent comes (back) up, the tick is published again.
-//!   A restarted simulator resumes from a [`proto::snapshot::Snapshot`].
+//! - `lockstep`: each robot on its own time. A robot steps as soon as its command for its
+//!   tick comes and its odometry of the next tick goes out at once (`Sim::try_step`), up to
+//!   [`MAX_LEAD`] ahead of the world; the readings of a tick go out when the first robot
+//!   reaches it. The world (moving obstacles, contacts, truth, clock) steps once every robot in
+//!   the [`Barrier`] has stepped past its tick: robots without an agent in it step with the
+//!   world. A robot that holds the world for `agent_timeout` wall seconds is logged and
+//!   dropped from the barrier, and rejoins with its next report. With no agent at all the
+//!   clock runs free. Under a supervisor (the launcher's `supervised` tokens) a robot whose
+//!   agent died stays in the barrier until the restarted agent answers, and the world does not
+//!   step while a supervised tracker is being restarted; when an agent comes (back) up, the
+//!   latest odometry and the tick are published again. A restarted simulator resumes from a
+//!   [`proto::snapshot::Snapshot`].
 //! - `realtime` / `scaled`: on the wall clock, one tick every `step / factor` seconds,
 //!   whatever the agents do.
 //!
-//! The tick loop is [`run`]; what a tick publishes and what it waits for are two small types
-//! beside it; the world, the sensors and the barrier are plain, synchronous code.
+//! The tick loop is [`run`]; what a tick publishes, what it acts on and what it waits for are
+//! small types beside it; the world, the sensors and the barrier are plain, synchronous code.
 
+use std::collections::HashMap;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -108,6 +114,11 @@ pub struct SimStats {
     pub contacts: AtomicU64,
 }
 
+/// Seconds of fleet time a robot may run ahead of the world (the moving obstacles, the
+/// contacts, the clock) on the lockstep clock: its agent need not wait for robots far away,
+/// but the world keeps its poses since the world's tick, and this bounds them.
+pub const MAX_LEAD: f64 = 60.0;
+
 /// What a tick publishes.
 struct Outputs {
     detections: MessagePublisher<DetectionBatch>,
@@ -115,10 +126,17 @@ struct Outputs {
     clock: MessagePublisher<Clock>,
     /// Each robot's odometry publisher, in the world's robot order.
     odometry: Vec<MessagePublisher<Odometry>>,
-    /// The odometry of the current tick, as published (noise included): published again to
-    /// an agent that rejoins.
-    last_odometry: Vec<Odometry>,
-    odom_noise: Option<(Normal<f64>, Pcg64Mcg)>,
+    /// A robot's place in that order.
+    index: HashMap<String, usize>,
+    /// Each robot's latest odometry, as published (noise included): published again to an
+    /// agent that rejoins.
+    last_odometry: Vec<Option<Odometry>>,
+    /// The `[sensors] odom_noise`, with one seeded stream per robot: a robot's noise does not
+    /// depend on when the others step.
+    odom_noise: Option<(Normal<f64>, Vec<Pcg64Mcg>)>,
+    /// The last tick whose sensor reading was considered: readings go out in tick order, as
+    /// soon as the first robot reaches a tick.
+    sensed: Option<u64>,
 }
 
 impl Outputs {
@@ -132,78 +150,117 @@ impl Outputs {
             .collect();
         ids.sort_unstable();
         let mut odometry = Vec::new();
-        for id in ids {
+        for id in &ids {
             let key = keys.robot_odom(id).map_err(TransportError::from)?;
             odometry.push(bus.publisher(&key).await?);
         }
         let sensors = &scenario.sensors;
+        let seed = sensors.seed ^ 0x6f64_6f6d;
         let odom_noise = (sensors.odom_noise > 0.0)
             .then(|| Normal::new(0.0, sensors.odom_noise).ok())
             .flatten()
-            .map(|n| (n, Pcg64Mcg::seed_from_u64(sensors.seed ^ 0x6f64_6f6d)));
+            .map(|n| {
+                let streams = (0..ids.len() as u64)
+                    .map(|i| Pcg64Mcg::seed_from_u64(seed.wrapping_add(i.wrapping_mul(0x9e37_79b9_7f4a_7c15))))
+                    .collect();
+                (n, streams)
+            });
         Ok(Outputs {
             detections: bus
                 .publisher(&keys.detections(source).map_err(TransportError::from)?)
                 .await?,
             truth: bus.publisher(&keys.truth()).await?,
             clock: bus.publisher(&keys.clock()).await?,
+            index: ids
+                .iter()
+                .enumerate()
+                .map(|(i, id)| ((*id).to_owned(), i))
+                .collect(),
+            last_odometry: vec![None; odometry.len()],
             odometry,
-            last_odometry: Vec::new(),
             odom_noise,
+            sensed: None,
         })
     }
 
-    /// Publishes every robot's odometry of the current tick: the truth, plus the
+    /// Publishes robot `id`'s odometry at its own tick: the truth, plus the
     /// `[sensors] odom_noise` on the pose.
-    async fn publish_odometry(&mut self, world: &SimWorld) -> Result<(), SimError> {
-        let mut all = world.odometry();
-        if let Some((noise, rng)) = &mut self.odom_noise {
-            for o in &mut all {
-                o.pose[0] += noise.sample(rng);
-                o.pose[1] += noise.sample(rng);
-                o.pose[2] = map::motion::wrap(o.pose[2] + 0.1 * noise.sample(rng));
-            }
+    async fn publish_odometry(&mut self, world: &SimWorld, id: &str) -> Result<(), SimError> {
+        let (Some(&i), Some(mut o)) = (self.index.get(id), world.odometry_of(id)) else {
+            return Ok(());
+        };
+        if let Some((noise, streams)) = &mut self.odom_noise {
+            let rng = &mut streams[i];
+            o.pose[0] += noise.sample(rng);
+            o.pose[1] += noise.sample(rng);
+            o.pose[2] = map::motion::wrap(o.pose[2] + 0.1 * noise.sample(rng));
         }
-        self.last_odometry = all;
-        self.republish_odometry().await
+        self.odometry[i].put(&o).await?;
+        self.last_odometry[i] = Some(o);
+        Ok(())
     }
 
-    /// Publishes the odometry of the current tick again, as it was.
+    /// Publishes every robot's latest odometry again, as it was.
     async fn republish_odometry(&self) -> Result<(), SimError> {
         for (publisher, odom) in self.odometry.iter().zip(&self.last_odometry) {
-            publisher.put(odom).await?;
+            if let Some(odom) = odom {
+                publisher.put(odom).await?;
+            }
         }
         Ok(())
     }
 
-    /// Publishes the world at its current tick: the detections when a reading is due, the
-    /// ground truth with the contacts since the last tick, then the clock.
+    /// Publishes the sensor readings due up to tick `tick`, in tick order, each of the moving
+    /// obstacles where their paths put them then.
+    async fn sense_to(
+        &mut self,
+        world: &SimWorld,
+        sensor: &mut Sensor,
+        source: &str,
+        tick: u64,
+        stats: &SimStats,
+    ) -> Result<(), SimError> {
+        let from = self.sensed.map_or(0, |k| k + 1);
+        for k in from..=tick {
+            let t = k as f64 * world.step_length();
+            if sensor.due(t) {
+                let obstacles = world.truth_at(t);
+                self.detections
+                    .put(&sensor.read(source, t, &obstacles))
+                    .await?;
+                stats.readings.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        self.sensed = Some(self.sensed.map_or(tick, |k| k.max(tick)));
+        Ok(())
+    }
+
+    /// Publishes the world at its current tick: the detections due, the ground truth with the
+    /// contacts since the last tick, the odometry of the robots `stepped` with it, then the
+    /// clock.
     async fn publish(
         &mut self,
         world: &mut SimWorld,
         sensor: &mut Sensor,
         source: &str,
+        stepped: &[String],
         stats: &SimStats,
     ) -> Result<(), SimError> {
         let (tick, now) = (world.tick(), world.time());
-        let obstacles = world.truth();
-        if sensor.due(now) {
-            self.detections
-                .put(&sensor.read(source, now, &obstacles))
-                .await?;
-            stats.readings.fetch_add(1, Ordering::Relaxed);
-        }
+        self.sense_to(world, sensor, source, tick, stats).await?;
         self.truth
             .put(&GroundTruth {
                 version: PROTOCOL_VERSION,
                 tick,
                 stamp: now,
-                obstacles,
+                obstacles: world.truth(),
                 contacts: world.take_contacts(),
                 robots: world.true_robots(),
             })
             .await?;
-        self.publish_odometry(world).await?;
+        for id in stepped {
+            self.publish_odometry(world, id).await?;
+        }
         self.tick(world).await
     }
 
@@ -217,6 +274,125 @@ impl Outputs {
             })
             .await?;
         Ok(())
+    }
+}
+
+/// The world and what it publishes: what the tick loop and its waits act on.
+struct Sim {
+    world: SimWorld,
+    outputs: Outputs,
+    sensor: Sensor,
+    source: String,
+    stats: Arc<SimStats>,
+    /// On the lockstep clock each robot steps as soon as its command for its tick comes, up
+    /// to this many ticks ahead of the world; otherwise every robot steps with the world.
+    lead: Option<u64>,
+    /// Robots that answered their tick at the lead's limit: they step once the world moves.
+    held: Vec<String>,
+}
+
+impl Sim {
+    /// Steps robot `id` if it has its command for its tick and is within the lead of the
+    /// world (else holds it), and publishes its odometry and the readings it reached.
+    async fn try_step(&mut self, id: &str, barrier: &mut Barrier, began: Instant) -> Result<(), SimError> {
+        let Some(lead) = self.lead else { return Ok(()) };
+        if !self.world.answered(id) {
+            return Ok(());
+        }
+        let Some(tick) = self.world.robot_tick(id) else {
+            return Ok(());
+        };
+        if tick >= self.world.tick() + lead {
+            if !self.held.iter().any(|h| h == id) {
+                self.held.push(id.to_owned());
+            }
+            return Ok(());
+        }
+        self.world.step_robot(id);
+        let reached = tick + 1;
+        let source = self.source.clone();
+        self.outputs
+            .sense_to(&self.world, &mut self.sensor, &source, reached, &self.stats)
+            .await?;
+        self.outputs.publish_odometry(&self.world, id).await?;
+        barrier.reported(id, reached as f64 * self.world.step_length(), began);
+        Ok(())
+    }
+
+    /// Gives a robot's velocity command to the world and, on the lockstep clock, steps the
+    /// robot with it (`Sim::try_step`); reports it to the barrier of the tick that began at
+    /// `began`. A command stamped `t_k` answers tick `k`, whose step ends at `t_k + step`. A
+    /// command the world refuses is counted and logged, one beyond the robot's limits is
+    /// counted, logged and clamped.
+    async fn command(
+        &mut self,
+        barrier: &mut Barrier,
+        incoming: Incoming<VelocityCommand>,
+        began: Instant,
+    ) -> Result<(), SimError> {
+        let stats = Arc::clone(&self.stats);
+        let (key, cmd) = match incoming {
+            Incoming::Message { key, message } => (key, message),
+            Incoming::Malformed { key, error } => {
+                stats.rejected.fetch_add(1, Ordering::Relaxed);
+                warn!(%key, %error, "refused a velocity command");
+                return Ok(());
+            }
+        };
+        if proto::keys::robot_of(&key) != Some(cmd.robot.as_str()) {
+            stats.rejected.fetch_add(1, Ordering::Relaxed);
+            warn!(%key, robot = %cmd.robot, "refused a velocity command for another robot than its key's");
+            return Ok(());
+        }
+        if self.world.is_external(&cmd.robot) {
+            return Ok(());
+        }
+        match self.world.command(&cmd) {
+            Err(reason) => {
+                stats.rejected.fetch_add(1, Ordering::Relaxed);
+                warn!(%reason, "dropped a velocity command");
+                return Ok(());
+            }
+            Ok(true) => {
+                stats.clamped.fetch_add(1, Ordering::Relaxed);
+                warn!(robot = %cmd.robot, stamp = cmd.stamp, linear = ?cmd.linear, angular = cmd.angular, "a command beyond the robot's limits; clamped");
+            }
+            Ok(false) => {}
+        }
+        stats.commands.fetch_add(1, Ordering::Relaxed);
+        if self.lead.is_some() {
+            self.try_step(&cmd.robot, barrier, began).await
+        } else {
+            barrier.reported(&cmd.robot, cmd.stamp + self.world.step_length(), began);
+            Ok(())
+        }
+    }
+
+    /// Steps the robots held at the lead's limit, now that the world moved.
+    async fn release_held(&mut self, barrier: &mut Barrier, began: Instant) -> Result<(), SimError> {
+        for id in std::mem::take(&mut self.held) {
+            self.try_step(&id, barrier, began).await?;
+        }
+        Ok(())
+    }
+
+    /// Advances the world a tick (the robots still at its tick step with it) and publishes it.
+    async fn advance(&mut self) -> Result<(), SimError> {
+        let stepped = self.world.advance();
+        // The ground truth of the next tick carries them.
+        for c in self.world.pending_contacts() {
+            warn!(robot = %c.robot, other = %c.other, stamp = c.stamp, "contact");
+            self.stats.contacts.fetch_add(1, Ordering::Relaxed);
+        }
+        self.stats.ticks.fetch_add(1, Ordering::Relaxed);
+        self.publish(&stepped).await
+    }
+
+    /// Publishes the world at its tick, with the odometry of the robots `stepped` with it.
+    async fn publish(&mut self, stepped: &[String]) -> Result<(), SimError> {
+        self.outputs
+            .publish(&mut self.world, &mut self.sensor, &self.source, stepped, &self.stats)
+            .await
     }
 }
 
@@ -300,49 +476,6 @@ impl Inputs {
         }
     }
 
-    /// Gives a robot's velocity command to the world and reports it to the barrier of the
-    /// tick that began at `tick_start`: a command stamped `t_k` answers tick `k`, whose
-    /// step ends at `t_k + step`. A command the world refuses is counted and logged, one
-    /// beyond the robot's limits is counted, logged and clamped.
-    fn apply(
-        world: &mut SimWorld,
-        barrier: &mut Barrier,
-        incoming: Incoming<VelocityCommand>,
-        tick_start: Instant,
-        stats: &SimStats,
-    ) {
-        let (key, cmd) = match incoming {
-            Incoming::Message { key, message } => (key, message),
-            Incoming::Malformed { key, error } => {
-                stats.rejected.fetch_add(1, Ordering::Relaxed);
-                warn!(%key, %error, "refused a velocity command");
-                return;
-            }
-        };
-        if proto::keys::robot_of(&key) != Some(cmd.robot.as_str()) {
-            stats.rejected.fetch_add(1, Ordering::Relaxed);
-            warn!(%key, robot = %cmd.robot, "refused a velocity command for another robot than its key's");
-            return;
-        }
-        if world.is_external(&cmd.robot) {
-            return;
-        }
-        match world.command(&cmd) {
-            Err(reason) => {
-                stats.rejected.fetch_add(1, Ordering::Relaxed);
-                warn!(%reason, "dropped a velocity command");
-                return;
-            }
-            Ok(true) => {
-                stats.clamped.fetch_add(1, Ordering::Relaxed);
-                warn!(robot = %cmd.robot, stamp = cmd.stamp, linear = ?cmd.linear, angular = cmd.angular, "a command beyond the robot's limits; clamped");
-            }
-            Ok(false) => {}
-        }
-        stats.commands.fetch_add(1, Ordering::Relaxed);
-        barrier.reported(&cmd.robot, cmd.stamp + world.step_length(), tick_start);
-    }
-
     /// Waits at most `wait` for an agent of every robot; `Ok(false)` on shutdown.
     async fn wait_agents(
         &mut self,
@@ -375,17 +508,17 @@ impl Inputs {
         Ok(true)
     }
 
-    /// Applies the states that come to `world` and waits until the tick towards `next` may
-    /// step, at the `pace` of the clock.
+    /// Gives the commands that come to the world (on the lockstep clock each robot steps
+    /// with its own) and waits until the world's tick towards `next` may step, at the `pace`
+    /// of the clock.
     async fn wait(
         &mut self,
-        world: &mut SimWorld,
+        sim: &mut Sim,
         barrier: &mut Barrier,
         next: f64,
         pace: Pace,
         shutdown: &CancellationToken,
-        stats: &SimStats,
-    ) -> Waited {
+    ) -> Result<Waited, SimError> {
         let Pace {
             lockstep,
             wall_deadline,
@@ -407,15 +540,16 @@ impl Inputs {
             rejoined |= Self::follow(barrier, change);
         }
         while let Some(cmd) = self.commands.try_recv() {
-            Self::apply(world, barrier, cmd, tick_start, stats);
+            sim.command(barrier, cmd, tick_start).await?;
         }
         barrier.begin(tick_start);
+        sim.release_held(barrier, tick_start).await?;
         loop {
             if lockstep && rejoined {
-                return Waited::Rejoined;
+                return Ok(Waited::Rejoined);
             }
             if lockstep && barrier.complete(next) {
-                return Waited::Step;
+                return Ok(Waited::Step);
             }
             let wake = if lockstep {
                 // With nobody to time out, only an event ends the wait.
@@ -426,34 +560,34 @@ impl Inputs {
                 wall_deadline.unwrap_or(tick_start)
             };
             tokio::select! {
-                _ = shutdown.cancelled() => return Waited::Stop,
+                _ = shutdown.cancelled() => return Ok(Waited::Stop),
                 change = self.alive.recv() => match change {
                     Some(change) => rejoined = Self::follow(barrier, change),
-                    None => return Waited::Stop,
+                    None => return Ok(Waited::Stop),
                 },
                 change = self.supervised.recv() => match change {
                     Some(change) => Self::follow_supervisor(barrier, change),
-                    None => return Waited::Stop,
+                    None => return Ok(Waited::Stop),
                 },
                 change = self.trackers.recv() => match change {
                     Some(change) => Self::follow_tracker(barrier, change, false),
-                    None => return Waited::Stop,
+                    None => return Ok(Waited::Stop),
                 },
                 change = self.supervised_tracker.recv() => match change {
                     Some(change) => Self::follow_tracker(barrier, change, true),
-                    None => return Waited::Stop,
+                    None => return Ok(Waited::Stop),
                 },
                 cmd = self.commands.recv() => {
-                    let Some(cmd) = cmd else { return Waited::Stop };
-                    Self::apply(world, barrier, cmd, tick_start, stats);
+                    let Some(cmd) = cmd else { return Ok(Waited::Stop) };
+                    sim.command(barrier, cmd, tick_start).await?;
                 },
                 _ = tokio::time::sleep_until(wake) => {
                     if !lockstep {
-                        return Waited::Step;
+                        return Ok(Waited::Step);
                     }
                     for id in barrier.drop_late(next, Instant::now()) {
-                        stats.timeouts.fetch_add(1, Ordering::Relaxed);
-                        warn!(robot = %id, tick = world.tick(), timeout = ?barrier.timeout(), "agent silent; dropped from the lockstep barrier until it reports again");
+                        sim.stats.timeouts.fetch_add(1, Ordering::Relaxed);
+                        warn!(robot = %id, tick = sim.world.tick(), timeout = ?barrier.timeout(), "agent silent; dropped from the lockstep barrier until it reports again");
                     }
                 }
             }
@@ -496,7 +630,7 @@ pub async fn run(
     stats: Arc<SimStats>,
 ) -> Result<(), SimError> {
     let scenario = &config.scenario;
-    let mut outputs = Outputs::open(&bus, &config.source, scenario).await?;
+    let outputs = Outputs::open(&bus, &config.source, scenario).await?;
     let keys = bus.keys();
     let ids = scenario.robots.iter().map(|r| r.id.as_str());
     let cmd_keys = keys
@@ -520,22 +654,29 @@ pub async fn run(
     {
         return Ok(());
     }
-    let mut world = world_of(&config)?;
+    let world = world_of(&config)?;
     let first_tick = world.tick();
-    let mut sensor = Sensor::new(&scenario.sensors);
     let step = scenario.clock.step;
     let lockstep = scenario.clock.mode == ClockMode::Lockstep;
+    let mut sim = Sim {
+        world,
+        outputs,
+        sensor: Sensor::new(&scenario.sensors),
+        source: config.source.clone(),
+        stats,
+        lead: lockstep.then(|| (MAX_LEAD / step).ceil().max(1.0) as u64),
+        held: Vec::new(),
+    };
     let period = scenario.clock.wall_period().map(Duration::from_secs_f64);
     let started = Instant::now();
     info!(
         mode = ?scenario.clock.mode, step, moving = scenario.moving.len(),
         robots = scenario.robots.len(), "simulator running"
     );
+    let everyone: Vec<String> = sim.world.robots().map(|(id, _)| id.to_owned()).collect();
+    sim.publish(&everyone).await?;
     while !shutdown.is_cancelled() {
-        outputs
-            .publish(&mut world, &mut sensor, &config.source, &stats)
-            .await?;
-        let (tick, now) = (world.tick(), world.time());
+        let (tick, now) = (sim.world.tick(), sim.world.time());
         if config.until.is_some_and(|u| now >= u - 1e-9) {
             break;
         }
@@ -545,19 +686,12 @@ pub async fn run(
         };
         let waited = loop {
             match inputs
-                .wait(
-                    &mut world,
-                    &mut barrier,
-                    now + step,
-                    pace,
-                    &shutdown,
-                    &stats,
-                )
-                .await
+                .wait(&mut sim, &mut barrier, now + step, pace, &shutdown)
+                .await?
             {
                 Waited::Rejoined => {
-                    outputs.republish_odometry().await?;
-                    outputs.tick(&world).await?
+                    sim.outputs.republish_odometry().await?;
+                    sim.outputs.tick(&sim.world).await?
                 }
                 other => break other,
             }
@@ -565,19 +699,13 @@ pub async fn run(
         if let Waited::Stop = waited {
             break;
         }
-        world.step();
-        // The ground truth of the next tick carries them.
-        for c in world.pending_contacts() {
-            warn!(robot = %c.robot, other = %c.other, stamp = c.stamp, "contact");
-            stats.contacts.fetch_add(1, Ordering::Relaxed);
-        }
-        stats.ticks.fetch_add(1, Ordering::Relaxed);
+        sim.advance().await?;
         if lockstep && barrier.is_empty() {
             tokio::task::yield_now().await;
         }
     }
     info!(
-        ticks = world.tick(),
+        ticks = sim.world.tick(),
         robots = barrier.robots_seen(),
         "simulator stopped"
     );

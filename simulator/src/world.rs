@@ -8,7 +8,7 @@
 //! bodies (they are sensors: nothing is pushed, every overlap is reported), and each event that
 //! starts becomes a [`Contact`].
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::mpsc;
 
 use crate::realism::RealBase;
@@ -58,6 +58,38 @@ struct RobotBody {
     reported: Pose,
     /// Commands beyond its limits (top speed, turn rate, sideways, or its dynamic window).
     clamped: u64,
+    /// The tick its pose is at: the world's tick or later (see [`SimWorld::step_robot`]).
+    tick: u64,
+    /// Its true poses from the world's tick to its own, oldest first, with their ticks: the
+    /// contacts of the world's step are found where it was at that tick.
+    trail: VecDeque<(u64, Pose)>,
+}
+
+impl RobotBody {
+    /// Its true pose at world tick `tick`: the latest of its trail at or before it.
+    fn pose_at(&self, tick: u64) -> Pose {
+        self.trail
+            .iter()
+            .rev()
+            .find(|(t, _)| *t <= tick)
+            .or_else(|| self.trail.front())
+            .map_or(self.pose, |(_, p)| *p)
+    }
+
+    /// Forgets the poses before world tick `tick` (the one at or before it stays).
+    fn trim(&mut self, tick: u64) {
+        while self.trail.get(1).is_some_and(|(t, _)| *t <= tick) {
+            self.trail.pop_front();
+        }
+    }
+
+    /// Puts it at `pose` at tick `tick`, its trail begun afresh.
+    fn place(&mut self, tick: u64, pose: Pose) {
+        self.pose = pose;
+        self.tick = tick;
+        self.trail.clear();
+        self.trail.push_back((tick, pose));
+    }
 }
 
 /// The simulated world: where everything is at the current tick.
@@ -167,6 +199,8 @@ impl SimWorld {
                         .then(|| RealBase::new(realism, pose, seed ^ (robots.len() as u64 + 1))),
                     reported: pose,
                     clamped: 0,
+                    tick: 0,
+                    trail: VecDeque::from([(0, pose)]),
                 },
             );
         }
@@ -200,6 +234,9 @@ impl SimWorld {
         states: &[RobotState],
     ) -> Result<(), String> {
         self.tick = tick;
+        for r in self.robots.values_mut() {
+            r.tick = tick;
+        }
         let now = self.time();
         for (m, &handle) in self.scenario.moving.iter().zip(&self.moving) {
             if let Some(body) = self.physics.bodies.get_mut(handle) {
@@ -230,9 +267,11 @@ impl SimWorld {
                 .iter()
                 .find(|c| c.robot == odom.robot && c.stamp >= odom.stamp - 1e-9)
                 .map(VelocityCommand::twist);
-            // The snapshot's odometry is of the tick before this one.
+            // A robot goes on from one step after its latest odometry: the world's tick, or
+            // later for a robot that was ahead of the world (see `step_robot`).
             (r.pose, r.twist) = motion::step(odom.pose(), odom.twist(), cmd, &r.limits, step);
             r.cmd = None;
+            r.tick = ((odom.stamp / step).round().max(0.0) as u64 + 1).max(tick);
         }
         // A restarted base's imperfections start afresh where it is.
         let realism = self.scenario.realism();
@@ -243,7 +282,8 @@ impl SimWorld {
                 r.real = Some(RealBase::new(realism, r.pose, seed.wrapping_add(tick)));
             }
         }
-        for r in self.robots.values() {
+        for r in self.robots.values_mut() {
+            r.place(r.tick, r.pose);
             if let Some(body) = self.physics.bodies.get_mut(r.body) {
                 body.set_position(iso(r.pose), true);
             }
@@ -276,9 +316,10 @@ impl SimWorld {
 
     /// Every robot's position, in id order.
     pub fn robots(&self) -> impl Iterator<Item = (&str, [f64; 2])> {
-        self.robots
-            .iter()
-            .map(|(id, r)| (id.as_str(), [r.pose.x, r.pose.y]))
+        self.robots.iter().map(|(id, r)| {
+            let p = r.pose_at(self.tick);
+            (id.as_str(), [p.x, p.y])
+        })
     }
 
     /// The robots' true positions, in id order, when any of them reports an estimate
@@ -289,25 +330,46 @@ impl SimWorld {
         }
         self.robots
             .iter()
-            .map(|(id, r)| TruthRobot {
-                id: id.clone(),
-                position: [r.pose.x, r.pose.y],
+            .map(|(id, r)| {
+                let p = r.pose_at(self.tick);
+                TruthRobot {
+                    id: id.clone(),
+                    position: [p.x, p.y],
+                }
             })
             .collect()
     }
 
-    /// Every robot's odometry now, in id order: the pose it reports (its true pose, unless
-    /// `[realism]` makes it an estimate, with the σ its localisation would state) and its
-    /// wheels' twist.
+    /// Every robot's odometry at its own tick, in id order: the pose it reports (its true
+    /// pose, unless `[realism]` makes it an estimate, with the σ its localisation would state)
+    /// and its wheels' twist.
     pub fn odometry(&self) -> Vec<Odometry> {
-        let now = self.time();
         self.robots
             .iter()
-            .map(|(id, r)| {
-                let sigma = r.real.as_ref().map_or(0.0, RealBase::position_sigma);
-                Odometry::new(id, now, r.reported, r.twist).with_sigma(sigma)
-            })
+            .map(|(id, r)| self.odometry_of_body(id, r))
             .collect()
+    }
+
+    /// Robot `id`'s odometry at its own tick.
+    pub fn odometry_of(&self, id: &str) -> Option<Odometry> {
+        self.robots.get(id).map(|r| self.odometry_of_body(id, r))
+    }
+
+    fn odometry_of_body(&self, id: &str, r: &RobotBody) -> Odometry {
+        let sigma = r.real.as_ref().map_or(0.0, RealBase::position_sigma);
+        Odometry::new(id, r.tick as f64 * self.step, r.reported, r.twist).with_sigma(sigma)
+    }
+
+    /// Robot `id`'s own tick: the world's, or later when it has been stepped ahead of it.
+    pub fn robot_tick(&self, id: &str) -> Option<u64> {
+        self.robots.get(id).map(|r| r.tick)
+    }
+
+    /// Whether robot `id` has its command for its own tick (one stamped at it or later).
+    pub fn answered(&self, id: &str) -> bool {
+        self.robots
+            .get(id)
+            .is_some_and(|r| r.newest >= r.tick as f64 * self.step - 1e-9)
     }
 
     /// Takes a robot's velocity command (its values checked when it was decoded): the base
@@ -344,40 +406,65 @@ impl SimWorld {
         self.robots.iter().map(|(id, r)| (id.as_str(), r.clamped))
     }
 
-    /// Advances one tick: moving obstacles to where their paths put them, each robot by its
-    /// latest command within its limits (braking to a stop, the watchdog, when it has none
-    /// newer than its `cmd_timeout`); records the contacts that begin.
+    /// Steps robot `id` one tick on from its own, by its latest command within its limits
+    /// (braking to a stop, the watchdog, when it has none newer than its `cmd_timeout`);
+    /// `false` for a robot the world does not have.
+    ///
+    /// A robot's motion depends on its own pose, twist and commands only, so it may run ahead
+    /// of the world's tick (the moving obstacles, the contacts, the clock): its poses since are
+    /// kept for the world's step ([`SimWorld::advance`]).
+    pub fn step_robot(&mut self, id: &str) -> bool {
+        let step = self.step;
+        let Some(r) = self.robots.get_mut(id) else {
+            return false;
+        };
+        let (now, next) = (r.tick as f64 * step, (r.tick + 1) as f64 * step);
+        if let Some(acting) = r.real.as_mut().and_then(|real| real.acting(now)) {
+            r.cmd = Some(acting);
+        }
+        let cmd = r
+            .cmd
+            .filter(|(stamp, _)| *stamp >= now - r.cmd_timeout - 1e-9)
+            .map(|(_, twist)| twist);
+        (r.pose, r.twist, r.reported) = match &mut r.real {
+            Some(real) => {
+                let (pose, twist) = real.step(r.pose, r.twist, cmd, &r.limits, step);
+                (pose, twist, real.reported(pose, next, step))
+            }
+            None => {
+                let (pose, twist) = motion::step(r.pose, r.twist, cmd, &r.limits, step);
+                (pose, twist, pose)
+            }
+        };
+        r.tick += 1;
+        r.trail.push_back((r.tick, r.pose));
+        true
+    }
+
+    /// Advances the world one tick: every robot still at the world's tick steps first
+    /// ([`SimWorld::step_robot`]; their ids are returned, in id order), the moving obstacles
+    /// go where their paths put them, and the contacts that begin are recorded.
     ///
     /// Rapier detects contacts at the start of a step, on the poses of the current tick: a
     /// contact is stamped with that tick's time and the robot's pose then.
-    pub fn step(&mut self) {
-        let now = self.time();
-        let next = (self.tick + 1) as f64 * self.step;
-        let poses: HashMap<String, [f64; 2]> = self
+    pub fn advance(&mut self) -> Vec<String> {
+        let (tick, now) = (self.tick, self.time());
+        let next = (tick + 1) as f64 * self.step;
+        let behind: Vec<String> = self
             .robots
             .iter()
-            .map(|(id, r)| (id.clone(), [r.pose.x, r.pose.y]))
+            .filter(|(_, r)| r.tick <= tick)
+            .map(|(id, _)| id.clone())
             .collect();
-        for r in self.robots.values_mut() {
-            if let Some(acting) = r.real.as_mut().and_then(|real| real.acting(now)) {
-                r.cmd = Some(acting);
-            }
-            let cmd = r
-                .cmd
-                .filter(|(stamp, _)| *stamp >= now - r.cmd_timeout - 1e-9)
-                .map(|(_, twist)| twist);
-            (r.pose, r.twist, r.reported) = match &mut r.real {
-                Some(real) => {
-                    let (pose, twist) = real.step(r.pose, r.twist, cmd, &r.limits, self.step);
-                    (pose, twist, real.reported(pose, next, self.step))
-                }
-                None => {
-                    let (pose, twist) = motion::step(r.pose, r.twist, cmd, &r.limits, self.step);
-                    (pose, twist, pose)
-                }
-            };
+        for id in &behind {
+            self.step_robot(id);
+        }
+        let mut poses = HashMap::with_capacity(self.robots.len());
+        for (id, r) in &self.robots {
+            let p = r.pose_at(tick);
+            poses.insert(id.as_str(), [p.x, p.y]);
             if let Some(body) = self.physics.bodies.get_mut(r.body) {
-                body.set_next_kinematic_position(iso(r.pose));
+                body.set_next_kinematic_position(iso(r.pose_at(tick + 1)));
             }
         }
         for (m, &handle) in self.scenario.moving.iter().zip(&self.moving) {
@@ -386,7 +473,6 @@ impl SimWorld {
             }
         }
         self.physics.step_with_events(&(), &self.collector);
-        self.tick += 1;
         while let Ok(event) = self.events.try_recv() {
             let CollisionEvent::Started(a, b, _) = event else {
                 continue;
@@ -404,7 +490,7 @@ impl SimWorld {
                     continue;
                 }
                 let other = other.name(&self.scenario);
-                let position = poses.get(id).copied().unwrap_or([0.0; 2]);
+                let position = poses.get(id.as_str()).copied().unwrap_or([0.0; 2]);
                 self.contacts.push(Contact {
                     stamp: now,
                     robot: id.clone(),
@@ -413,6 +499,34 @@ impl SimWorld {
                 });
             }
         }
+        self.tick += 1;
+        for r in self.robots.values_mut() {
+            r.trim(self.tick);
+        }
+        behind
+    }
+
+    /// Advances the world one tick, every robot with it (see [`SimWorld::advance`]).
+    pub fn step(&mut self) {
+        self.advance();
+    }
+
+    /// The moving obstacles where their paths put them at fleet time `t` (they are scripted:
+    /// the world need not be there yet).
+    pub fn truth_at(&self, t: f64) -> Vec<TruthObstacle> {
+        self.scenario
+            .moving
+            .iter()
+            .map(|m| {
+                let state = m.state_at(t);
+                TruthObstacle {
+                    id: m.id.clone(),
+                    position: state.position,
+                    velocity: state.velocity,
+                    radius: m.bounding_radius(),
+                }
+            })
+            .collect()
     }
 
     /// The moving obstacles as they are now.
@@ -674,6 +788,53 @@ step = 0.1
         let mut ghost = RobotState::at("ghost", 1.0, [1.0, 1.0]);
         ghost.robot = "ghost".into();
         assert!(SimWorld::new(&s).resume(3, &[], &[], &[ghost]).is_err());
+    }
+
+    /// Two robots that drive into each other: one stepped ahead of the world on its own
+    /// commands, the other with the world, meet in the world's step where both were at its
+    /// tick, as when both step with the world.
+    #[test]
+    fn a_robot_run_ahead_of_the_world_meets_the_others_where_it_was_at_the_worlds_tick() {
+        let mut s = scenario();
+        let mut r2 = s.robots[0].clone();
+        r2.id = "r2".into();
+        r2.start = [16.0, 50.0];
+        r2.given_goal = Some([10.0, 50.0]);
+        s.robots.push(r2);
+        let at = |w: &SimWorld, id: &str, stamp: f64, v: f64| {
+            let mut c = forward(w, v);
+            c.robot = id.into();
+            c.stamp = stamp;
+            c
+        };
+        let run = |ahead: bool| {
+            let mut w = SimWorld::new(&s);
+            for k in 0..40 {
+                let t = f64::from(k) * 0.1;
+                if ahead && k == 0 {
+                    // r1 runs the whole way first, on its own time.
+                    for j in 0..40 {
+                        let c = at(&w, "r1", f64::from(j) * 0.1, 2.0);
+                        w.command(&c).expect("valid");
+                        assert!(w.answered("r1"));
+                        w.step_robot("r1");
+                    }
+                    assert_eq!(w.robot_tick("r1"), Some(40));
+                } else if !ahead {
+                    w.command(&at(&w, "r1", t, 2.0)).expect("valid");
+                }
+                w.command(&at(&w, "r2", t, 0.0)).expect("valid");
+                let stepped = w.advance();
+                assert_eq!(stepped.contains(&"r1".to_owned()), !ahead, "at {k}");
+            }
+            assert_eq!(w.tick(), 40);
+            (w.odometry(), w.take_contacts())
+        };
+        let (together, met) = run(false);
+        let (ahead, met_ahead) = run(true);
+        assert_eq!(together, ahead);
+        assert!(met.iter().any(|c| c.other == "robot:r2"), "{met:?}");
+        assert_eq!(met, met_ahead);
     }
 
     #[test]

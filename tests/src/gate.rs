@@ -1,15 +1,18 @@
 //! A clock gate: the test joins the lockstep barrier as a robot of its own, so that fleet time
 //! moves only as far as the test lets it.
 //!
-//! On the lockstep clock the simulator steps only when every robot whose agent is alive has
-//! answered the tick. A [`ClockGate`] announces an agent for one robot of the scenario and
-//! answers each tick with a state at a fixed position, but never past the time the test
-//! allowed ([`ClockGate::allow`]). Between two allowances fleet time stands still however long
-//! the test takes, so what a robot does in a phase of the test does not depend on how fast the
-//! machine is.
+//! On the lockstep clock each robot steps when its agent has answered its tick, and an agent
+//! answers a tick only when the robots that may come near its own have answered the tick
+//! before. A [`ClockGate`] is the agent of one robot of the scenario: it answers each tick of
+//! its robot's odometry with a zero command and a state at a fixed position (where it says it
+//! stands, near the robots the test watches), but never past the time the test allowed
+//! ([`ClockGate::allow`]). Between two allowances the fleet time of the robots near that
+//! position stands still however long the test takes, so what a robot does in a phase of the
+//! test does not depend on how fast the machine is.
 
+use map::motion::Twist;
 use proto::keys::Role;
-use proto::msg::{Clock, RobotMode, RobotState};
+use proto::msg::{Odometry, RobotMode, RobotState, VelocityCommand};
 use tokio::sync::watch;
 use transport::{Bus, Incoming};
 
@@ -24,38 +27,48 @@ pub struct ClockGate {
 
 impl ClockGate {
     /// Joins the barrier as robot `robot` (a robot of the scenario that no agent hosts),
-    /// standing at `position`; ticks are `step` apart. Nothing is answered until
-    /// [`ClockGate::allow`].
-    pub async fn join(bus: &Bus, robot: &str, position: [f64; 2], step: f64) -> ClockGate {
+    /// saying it stands at `position`. Nothing is answered until [`ClockGate::allow`].
+    pub async fn join(bus: &Bus, robot: &str, position: [f64; 2]) -> ClockGate {
         let keys = bus.keys();
-        let mut clock = bus
-            .subscribe::<Clock>(&keys.clock(), 1024)
+        let mut odometry = bus
+            .subscribe::<Odometry>(&keys.robot_odom(robot).expect("key"), 1024)
             .await
-            .expect("clock subscriber");
+            .expect("odometry subscriber");
         let state = bus
             .robot_state_publisher(robot)
             .await
             .expect("state publisher");
+        let cmd = bus
+            .publisher::<VelocityCommand>(&keys.robot_cmd(robot).expect("key"))
+            .await
+            .expect("command publisher");
         let token = bus.announce(Role::Agent, robot).await.expect("token");
         let (until, mut allowed) = watch::channel(f64::NEG_INFINITY);
         let (seen, latest) = watch::channel(f64::NEG_INFINITY);
         let robot = robot.to_owned();
         let task = tokio::spawn(async move {
             let _token = token;
-            while let Some(incoming) = clock.recv().await {
+            let mut answered = f64::NEG_INFINITY;
+            while let Some(incoming) = odometry.recv().await {
                 let Incoming::Message { message, .. } = incoming else {
                     continue;
                 };
                 let t = message.stamp;
+                if t <= answered + 1e-9 {
+                    continue;
+                }
                 seen.send_replace(t);
                 if allowed.wait_for(|&until| t <= until + 1e-9).await.is_err() {
                     return;
                 }
+                answered = t;
                 let answer = RobotState {
                     mode: RobotMode::Stopped,
-                    ..RobotState::at(&robot, t + step, position)
+                    ..RobotState::at(&robot, t, position)
                 };
-                if state.publish(&answer).await.is_err() {
+                if state.publish(&answer).await.is_err()
+                    || cmd.put(&VelocityCommand::new(&robot, t, Twist::ZERO)).await.is_err()
+                {
                     return;
                 }
             }

@@ -114,7 +114,7 @@ async fn the_robot_stops_without_fresh_tracks_and_drives_on_when_they_return() {
         .expect("the agent got its path and announced the robot");
     // The gate says it stands 6 m behind r1, within its interest: r1's agent waits only for
     // the robots that may come near its own, and so for the gate's answers.
-    let gate = ClockGate::join(&bus, "gate", [14.0, 20.0], STEP).await;
+    let gate = ClockGate::join(&bus, "gate", [14.0, 20.0]).await;
     let _sim = process("simulator", &ns, &endpoint, &["--scenario", s]);
 
     // No tracker: the robot does not move.

@@ -151,6 +151,14 @@ impl Default for DriverSettings {
     }
 }
 
+/// How far a robot of `radius` and cruise `speed` looks around it, centre to a body's edge
+/// ([`Driver::reach`]): Morphin's window (`window_radius`), or what ORCA's horizon can bring
+/// near, whichever is farther.
+pub fn reach_of(window_radius: f64, radius: f64, speed: f64, settings: &DriverSettings) -> f64 {
+    (window_radius + radius)
+        .max(2.0 * speed * settings.robot_horizon + radius + settings.separation)
+}
+
 /// One robot.
 #[derive(Clone, Debug)]
 pub struct Driver {
@@ -370,9 +378,7 @@ impl Driver {
     /// distance two robots at its speed close in ORCA's horizon, whichever is larger.
     pub fn reach(&self) -> f64 {
         let s = self.morphin.settings();
-        (s.window_radius + self.radius).max(
-            2.0 * self.speed * self.settings.robot_horizon + self.radius + self.settings.separation,
-        )
+        reach_of(s.window_radius, self.radius, self.speed, &self.settings)
     }
 
     /// Its cruise speed.
