@@ -129,9 +129,7 @@ impl Inputs {
 
     /// Whether the tracks of time `t` (or later) are in.
     pub fn tracks_at(&self, t: f64) -> bool {
-        self.tracks
-            .back()
-            .is_some_and(|b| b.stamp >= t - STAMP_EPS)
+        self.tracks.back().is_some_and(|b| b.stamp >= t - STAMP_EPS)
     }
 
     /// The tracks of time `t`: the newest batch stamped at or before it, else the oldest (an
@@ -310,7 +308,11 @@ impl Barrier {
 
     /// Where this agent's robots look in the ticks that begin from now on.
     pub fn look_at(&mut self, look: Vec<Look>) {
-        self.shortest_look = look.iter().map(|l| l.radius).reduce(f64::min).unwrap_or(0.0);
+        self.shortest_look = look
+            .iter()
+            .map(|l| l.radius)
+            .reduce(f64::min)
+            .unwrap_or(0.0);
         self.look = Some(Discs::new(
             look.into_iter().map(|l| (l.centre, l.radius)).collect(),
         ));
@@ -554,7 +556,11 @@ mod tests {
         inputs.forget_tracks_before(1.2);
         assert_eq!(inputs.tracks_of(1.2).map(|t| t.stamp), Some(1.0));
         inputs.forget_tracks_before(3.0);
-        assert_eq!(inputs.tracks_of(1.2).map(|t| t.stamp), Some(3.0), "only a later one is left");
+        assert_eq!(
+            inputs.tracks_of(1.2).map(|t| t.stamp),
+            Some(3.0),
+            "only a later one is left"
+        );
     }
 
     #[test]

@@ -20,7 +20,11 @@ const LOOK_SLACK: f64 = 1.0;
 
 /// The bounds of the robots `peers` (see [`PeerBound`]), with how far each looks when its
 /// agent drives it with `settings`.
-pub fn bounds_of(scenario: &Scenario, peers: &[String], settings: &DriverSettings) -> Vec<PeerBound> {
+pub fn bounds_of(
+    scenario: &Scenario,
+    peers: &[String],
+    settings: &DriverSettings,
+) -> Vec<PeerBound> {
     let step = scenario.clock.step;
     let window = scenario.morphin.window_radius;
     peers

@@ -210,6 +210,18 @@ impl Barrier {
             .min()
     }
 
+    /// The members (not away) that have not reported `next`, sorted.
+    pub fn late(&self, next: f64) -> Vec<String> {
+        let mut late: Vec<String> = self
+            .members
+            .iter()
+            .filter(|(id, m)| !self.away.contains(*id) && m.reported < next - STAMP_EPS)
+            .map(|(id, _)| id.clone())
+            .collect();
+        late.sort_unstable();
+        late
+    }
+
     /// Drops, at `now`, the members that have not reported `next` within the timeout; returns
     /// their ids, sorted.
     pub fn drop_late(&mut self, next: f64, now: Instant) -> Vec<String> {

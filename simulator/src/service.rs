@@ -119,6 +119,9 @@ pub struct SimStats {
 /// but the world keeps its poses since the world's tick, and this bounds them.
 pub const MAX_LEAD: f64 = 60.0;
 
+/// Wall time the world waits for a robot before its latest odometry is published again.
+const NUDGE: Duration = Duration::from_millis(500);
+
 /// What a tick publishes.
 struct Outputs {
     detections: MessagePublisher<DetectionBatch>,
@@ -161,7 +164,11 @@ impl Outputs {
             .flatten()
             .map(|n| {
                 let streams = (0..ids.len() as u64)
-                    .map(|i| Pcg64Mcg::seed_from_u64(seed.wrapping_add(i.wrapping_mul(0x9e37_79b9_7f4a_7c15))))
+                    .map(|i| {
+                        Pcg64Mcg::seed_from_u64(
+                            seed.wrapping_add(i.wrapping_mul(0x9e37_79b9_7f4a_7c15)),
+                        )
+                    })
                     .collect();
                 (n, streams)
             });
@@ -197,6 +204,17 @@ impl Outputs {
         }
         self.odometry[i].put(&o).await?;
         self.last_odometry[i] = Some(o);
+        Ok(())
+    }
+
+    /// Publishes robot `id`'s latest odometry again, as it was.
+    async fn republish_odometry_of(&self, id: &str) -> Result<(), SimError> {
+        let Some(&i) = self.index.get(id) else {
+            return Ok(());
+        };
+        if let Some(odom) = &self.last_odometry[i] {
+            self.odometry[i].put(odom).await?;
+        }
         Ok(())
     }
 
@@ -294,7 +312,12 @@ struct Sim {
 impl Sim {
     /// Steps robot `id` if it has its command for its tick and is within the lead of the
     /// world (else holds it), and publishes its odometry and the readings it reached.
-    async fn try_step(&mut self, id: &str, barrier: &mut Barrier, began: Instant) -> Result<(), SimError> {
+    async fn try_step(
+        &mut self,
+        id: &str,
+        barrier: &mut Barrier,
+        began: Instant,
+    ) -> Result<(), SimError> {
         let Some(lead) = self.lead else { return Ok(()) };
         if !self.world.answered(id) {
             return Ok(());
@@ -368,8 +391,36 @@ impl Sim {
         }
     }
 
+    /// After a wait on the wall clock: drops the members silent past the timeout, and at
+    /// `nudge` publishes again the odometry of the robots the world still waits for (an
+    /// agent that missed its robot's sample, as at a start, would wait for it until the
+    /// timeout); returns when to do that again.
+    async fn waited(
+        &mut self,
+        barrier: &mut Barrier,
+        next: f64,
+        nudge: Instant,
+    ) -> Result<Instant, SimError> {
+        let now = Instant::now();
+        for id in barrier.drop_late(next, now) {
+            self.stats.timeouts.fetch_add(1, Ordering::Relaxed);
+            warn!(robot = %id, tick = self.world.tick(), timeout = ?barrier.timeout(), "agent silent; dropped from the lockstep barrier until it reports again");
+        }
+        if now < nudge {
+            return Ok(nudge);
+        }
+        for id in barrier.late(next) {
+            self.outputs.republish_odometry_of(&id).await?;
+        }
+        Ok(now + NUDGE)
+    }
+
     /// Steps the robots held at the lead's limit, now that the world moved.
-    async fn release_held(&mut self, barrier: &mut Barrier, began: Instant) -> Result<(), SimError> {
+    async fn release_held(
+        &mut self,
+        barrier: &mut Barrier,
+        began: Instant,
+    ) -> Result<(), SimError> {
         for id in std::mem::take(&mut self.held) {
             self.try_step(&id, barrier, began).await?;
         }
@@ -391,7 +442,13 @@ impl Sim {
     /// Publishes the world at its tick, with the odometry of the robots `stepped` with it.
     async fn publish(&mut self, stepped: &[String]) -> Result<(), SimError> {
         self.outputs
-            .publish(&mut self.world, &mut self.sensor, &self.source, stepped, &self.stats)
+            .publish(
+                &mut self.world,
+                &mut self.sensor,
+                &self.source,
+                stepped,
+                &self.stats,
+            )
             .await
     }
 }
@@ -544,6 +601,7 @@ impl Inputs {
         }
         barrier.begin(tick_start);
         sim.release_held(barrier, tick_start).await?;
+        let mut nudge = tick_start + NUDGE;
         loop {
             if lockstep && rejoined {
                 return Ok(Waited::Rejoined);
@@ -581,14 +639,11 @@ impl Inputs {
                     let Some(cmd) = cmd else { return Ok(Waited::Stop) };
                     sim.command(barrier, cmd, tick_start).await?;
                 },
-                _ = tokio::time::sleep_until(wake) => {
+                _ = tokio::time::sleep_until(if lockstep { wake.min(nudge) } else { wake }) => {
                     if !lockstep {
                         return Ok(Waited::Step);
                     }
-                    for id in barrier.drop_late(next, Instant::now()) {
-                        sim.stats.timeouts.fetch_add(1, Ordering::Relaxed);
-                        warn!(robot = %id, tick = sim.world.tick(), timeout = ?barrier.timeout(), "agent silent; dropped from the lockstep barrier until it reports again");
-                    }
+                    nudge = sim.waited(barrier, next, nudge).await?;
                 }
             }
         }

@@ -67,7 +67,10 @@ impl ClockGate {
                     ..RobotState::at(&robot, t, position)
                 };
                 if state.publish(&answer).await.is_err()
-                    || cmd.put(&VelocityCommand::new(&robot, t, Twist::ZERO)).await.is_err()
+                    || cmd
+                        .put(&VelocityCommand::new(&robot, t, Twist::ZERO))
+                        .await
+                        .is_err()
                 {
                     return;
                 }

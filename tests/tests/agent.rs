@@ -115,7 +115,14 @@ async fn the_robot_stops_without_fresh_tracks_and_drives_on_when_they_return() {
     // The gate says it stands 6 m behind r1, within its interest: r1's agent waits only for
     // the robots that may come near its own, and so for the gate's answers.
     let gate = ClockGate::join(&bus, "gate", [14.0, 20.0]).await;
-    let _sim = process("simulator", &ns, &endpoint, &["--scenario", s]);
+    // Both robots' agents are up: the first tick waits for them (else the world would run
+    // free until it hears of them, and r1 with it).
+    let _sim = process(
+        "simulator",
+        &ns,
+        &endpoint,
+        &["--scenario", s, "--wait-agents", "60"],
+    );
 
     // No tracker: the robot does not move.
     let stopped = until_state(&gate, &mut states, "stopped without tracks", |m| {

@@ -8,8 +8,8 @@
 //! zenoh's lease, so the stopped process is never taken for dead.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::process::Command;
+use std::sync::Arc;
 use std::time::Duration;
 
 use proto::mission::{GoalAccepted, GoalRequest};
@@ -168,9 +168,15 @@ async fn far_robots_go_on(stamps: &mut Stamps, what: &str) -> [f64; 4] {
         "{what}: the far robots stood too: {at_stop:?} -> {now:?}"
     );
     // r1's own time stands (a state or two may have been on their way).
-    assert!(now[0] <= at_stop[0] + 0.25, "{what}: r1 {at_stop:?} -> {now:?}");
+    assert!(
+        now[0] <= at_stop[0] + 0.25,
+        "{what}: r1 {at_stop:?} -> {now:?}"
+    );
     // Its neighbour waits for it: no more than a tick or two ahead of it.
-    assert!(now[1] <= now[0] + 0.25, "{what}: r2 ran ahead of r1: {now:?}");
+    assert!(
+        now[1] <= now[0] + 0.25,
+        "{what}: r2 ran ahead of r1: {now:?}"
+    );
     now
 }
 
@@ -188,7 +194,11 @@ async fn a_stopped_agent_holds_up_only_the_robots_near_its_own() {
             s[0] >= held[0] + 1.0 && s[1] >= held[1] + 1.0
         })
         .await;
-    assert!(again, "r1 and r2 did not go on: {held:?} -> {:?}", run.stamps.newest);
+    assert!(
+        again,
+        "r1 and r2 did not go on: {held:?} -> {:?}",
+        run.stamps.newest
+    );
     run.stop();
 }
 
@@ -201,9 +211,8 @@ async fn a_stopped_planner_holds_up_only_the_robot_waiting_for_a_plan() {
     let key = run.bus.keys().robot_goal("r1").expect("key");
     let request = GoalRequest::to([100.0, 40.0], vec![]);
     let bus = run.bus.clone();
-    let answer = tokio::spawn(async move {
-        bus.call::<_, GoalAccepted>(&key, &request, DEADLINE).await
-    });
+    let answer =
+        tokio::spawn(async move { bus.call::<_, GoalAccepted>(&key, &request, DEADLINE).await });
     // Until the agent has the request (the far robots drive a little meanwhile), then as
     // with a stopped agent.
     let at = run.stamps.newest;
@@ -218,6 +227,10 @@ async fn a_stopped_planner_holds_up_only_the_robot_waiting_for_a_plan() {
         .stamps
         .until(Instant::now() + DEADLINE, |s| s[0] >= held[0] + 1.0)
         .await;
-    assert!(again, "r1 did not go on: {held:?} -> {:?}", run.stamps.newest);
+    assert!(
+        again,
+        "r1 did not go on: {held:?} -> {:?}",
+        run.stamps.newest
+    );
     run.stop();
 }

@@ -931,6 +931,7 @@ pub async fn run(
     }
     let recorded = stop_tap(recording, &mut problems).await;
     intake.stop().await;
+    sinks.record.flush();
     let mut report = sinks.record.report(
         &options.scenario.display().to_string(),
         &prepared.namespace,

@@ -20,6 +20,7 @@ use proto::{Point, Scenario};
 
 use crate::FleetError;
 use crate::record::driven;
+use crate::record::in_order::{InOrder, key};
 use crate::record::initial;
 use crate::record::report::{Ending, Report, RobotReport};
 use crate::record::sink::{Event, EventSink};
@@ -84,6 +85,11 @@ pub struct RunRecord {
     motions: Vec<proto::moving::Motion>,
     /// The run goes on until it is stopped: arriving ends nothing.
     serves: bool,
+    /// The states and odometry that came, held until every robot has reported their stamp
+    /// (robots run on their own times): they are measured in stamp order.
+    in_order: InOrder<Event>,
+    /// The stamp (its key) at which every robot had arrived: nothing later is measured.
+    done_at: Option<i64>,
 }
 
 /// The most paths kept per robot: the first and the latest.
@@ -91,10 +97,6 @@ const KEPT_PATHS: usize = 16;
 
 /// The most driven positions kept per robot before they are thinned.
 const KEPT_POSITIONS: usize = 40_000;
-
-fn key(stamp: f64) -> i64 {
-    (stamp * 1e6).round() as i64
-}
 
 /// Two robots closer than this, boundary to boundary, at an equal stamp are a pair the report
 /// names (`min_robot_distance`); farther ones are not measured.
@@ -187,6 +189,8 @@ impl RunRecord {
             origin: None,
             first_tick: None,
             serves: scenario.run.serves(),
+            in_order: InOrder::new(radii.len()),
+            done_at: None,
         }
     }
 
@@ -201,15 +205,54 @@ impl RunRecord {
                 false
             }
             Event::State(s) => self
-                .track(&s.robot)
-                .is_some_and(|t| t.last.as_ref().is_none_or(|l| s.stamp > l.stamp)),
+                .index
+                .get(&s.robot)
+                .is_some_and(|&i| s.stamp > self.in_order.newest(i)),
             _ => true,
         }
     }
 
-    /// The record of robot `id`.
-    fn track(&self, id: &str) -> Option<&Track> {
-        self.index.get(id).map(|&i| &self.robots[i].1)
+    /// Measures the states and odometry every robot has reached the stamp of, in order, up to
+    /// the stamp at which every robot had arrived.
+    fn measure_ready(&mut self) {
+        while let Some((k, event)) = self.in_order.pop() {
+            if !self.measure(k, &event) {
+                self.in_order.clear();
+                return;
+            }
+        }
+    }
+
+    /// Measures what is still held, in order (the run is over): up to the stamp at which
+    /// every robot had arrived, if they all did.
+    pub fn flush(&mut self) {
+        let held: Vec<(i64, Event)> = self.in_order.drain().collect();
+        for (k, event) in held {
+            if !self.measure(k, &event) {
+                return;
+            }
+        }
+    }
+
+    /// Measures one state or odometry sample stamped `k` (a key); `false` once past the stamp
+    /// at which every robot had arrived (not measured).
+    fn measure(&mut self, k: i64, event: &Event) -> bool {
+        if self.done_at.is_some_and(|d| k > d) {
+            return false;
+        }
+        match event {
+            Event::State(s) => self.state(s),
+            Event::Odometry(o) => {
+                if let Some(&i) = self.index.get(&o.robot) {
+                    self.robots[i].1.motion.take(o);
+                }
+            }
+            _ => {}
+        }
+        if self.done_at.is_none() && !self.serves && self.all_arrived() {
+            self.done_at = Some(k);
+        }
+        true
     }
 
     /// Records an accepted robot state.
@@ -493,7 +536,12 @@ impl RunRecord {
 impl EventSink for RunRecord {
     fn event(&mut self, event: &Event) -> Result<(), FleetError> {
         match event {
-            Event::State(s) => self.state(s),
+            Event::State(s) => {
+                if let Some(&i) = self.index.get(&s.robot) {
+                    self.in_order.push(i, s.stamp, 1, event.clone(), true);
+                    self.measure_ready();
+                }
+            }
             Event::Path(p) => self.path(p),
             Event::Truth(t) => {
                 self.contacts(&t.contacts);
@@ -502,7 +550,8 @@ impl EventSink for RunRecord {
             Event::Tick(c) => self.tick(c.stamp),
             Event::Odometry(o) => {
                 if let Some(&i) = self.index.get(&o.robot) {
-                    self.robots[i].1.motion.take(o);
+                    self.in_order.push(i, o.stamp, 0, event.clone(), false);
+                    self.measure_ready();
                 }
             }
         }
