@@ -116,6 +116,9 @@ impl AgentConfig {
     }
 }
 
+/// How often a tick that waits looks at the state board again.
+const BOARD_POLL: Duration = Duration::from_millis(1);
+
 /// What the agent listens to.
 struct Subscriptions {
     /// Tracks and the other robots' states.
@@ -305,6 +308,9 @@ impl Subscriptions {
                     Some(change) => state.barrier.follow_trackers(change),
                     None => return false,
                 },
+                // The state board wakes nobody: a peer on its own time may answer after this
+                // tick began, so the board is looked at again every moment.
+                _ = tokio::time::sleep(BOARD_POLL), if self.board_only.is_some() => {}
                 _ = tokio::time::sleep_until(deadline) => {
                     let missing = state.barrier.missing(t, &state.inputs);
                     if missing.tracks {

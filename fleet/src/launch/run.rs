@@ -931,7 +931,6 @@ pub async fn run(
     }
     let recorded = stop_tap(recording, &mut problems).await;
     intake.stop().await;
-    sinks.record.flush();
     let mut report = sinks.record.report(
         &options.scenario.display().to_string(),
         &prepared.namespace,

@@ -438,15 +438,16 @@ impl RunRecord {
         }
     }
 
-    /// The report of the run so far.
+    /// The report of the run so far, once what is still held is measured ([`RunRecord::flush`]).
     pub fn report(
-        &self,
+        &mut self,
         scenario_file: &str,
         namespace: &str,
         ending: Ending,
         wall_time: f64,
         mut problems: Vec<String>,
     ) -> Report {
+        self.flush();
         let limit = self.scenario.run.time_limit;
         let origin = self.origin.unwrap_or(0.0);
         let mut robots = Vec::new();
