@@ -7,7 +7,8 @@
 # BIN_DIR holds the release binaries (fleet, planner, robot-agent, ...). The run is stopped
 # with Ctrl-C (SIGINT) after SECONDS of wall time, which writes its report. Every 5 s it prints
 # the wall time, the memory in use over what was in use before it started (`free`), the
-# files it added to /dev/shm and the fleet time reached (the last line of trajectory.csv);
+# files it added to /dev/shm and the fleet time reached (the slowest robot's latest line of
+# trajectory.csv);
 # then when the clock began, the wall time per second of fleet time after that, and the CPU
 # time the fleet's processes (every process of BIN_DIR's binaries) spent per second of fleet
 # time over the same stretch: on a machine the fleet keeps busy, the steadier figure to
@@ -50,7 +51,11 @@ while kill -0 "$pid" 2>/dev/null; do
   now=$(( $(date +%s) - start ))
   used=$(( $(free -m | awk '/Mem:/{print $3}') - base ))
   files=$(( $(ls /dev/shm | wc -l) - shm0 ))
-  fleet=$(tail -n 1 "$out/run/trajectory.csv" 2>/dev/null | cut -d, -f1 || true)
+  # The fleet time is the slowest robot's: on the lockstep clock each robot runs on its own
+  # time, and the last line may be of a robot ahead of the others.
+  fleet=$(tail -n $(( robots * 50 )) "$out/run/trajectory.csv" 2>/dev/null |
+    awk -F, '$1 ~ /^[0-9.]+$/ { if (!($2 in t) || $1 > t[$2]) t[$2] = $1 }
+      END { n = 0; for (r in t) { if (n == 0 || t[r] < m) m = t[r]; n++ } if (n > 0) print m }' || true)
   echo "wall ${now} s, memory +${used} MB, /dev/shm +${files} files, fleet time ${fleet:--}"
   if [[ "$fleet" =~ ^[0-9.]+$ ]]; then
     if [ -z "$clock" ]; then clock=$now; clock_fleet=$fleet; cpu_clock=$(cpu_now); fi
