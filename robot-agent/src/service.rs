@@ -579,9 +579,9 @@ async fn drive(
         stats.stale.fetch_add(1, Ordering::Relaxed);
     }
     let (twist, state) = h.driver.step(t, dt, &around, movers.fresh);
-    // The state before the command: on the lockstep clock the world steps once the commands
-    // are in, so every state of tick t is on the state board (which wakes nobody) before the
-    // clock of t + dt reaches an agent, which then reads the board.
+    // The state before the command: on the lockstep clock a robot steps once its command is
+    // in, so its state of tick t is on the state board (which wakes nobody) before it steps;
+    // an agent that waits for it reads the board again (`BOARD_POLL`).
     h.state.publish(&state).await?;
     h.cmd.put(&VelocityCommand::new(&id, t, twist)).await?;
     Ok(state)
