@@ -79,6 +79,15 @@ pub fn board_margin(bounds: &[PeerBound], step: f64) -> f64 {
     2.0 * speed * (BOARD_EVERY + 2.0 * step) + radius + 2.0
 }
 
+/// How much farther than this agent's shortest look (`shortest_look`) the barrier may wait
+/// for a peer: by as much as the farthest a peer looks (`bounds`) goes beyond it, since
+/// nearness is judged alike from both sides. The board's reader takes its states in that much
+/// wider too.
+pub fn wider_look(bounds: &[PeerBound], shortest_look: f64) -> f64 {
+    let widest = bounds.iter().map(|b| b.look).fold(0.0_f64, f64::max);
+    (widest - shortest_look).max(0.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -94,16 +103,17 @@ mod tests {
     #[test]
     fn the_barrier_never_waits_for_a_state_the_board_skips() {
         let step = 0.1;
+        // The peer looks farther than the robot: the barrier waits for it from farther.
         let bound = PeerBound {
             radius: 0.5,
             speed: 2.0,
-            look: 0.0,
+            look: 20.0,
         };
-        let margin = board_margin(&[bound], step);
         let look = Look {
             centre: [0.0, 0.0],
             radius: 12.0,
         };
+        let margin = board_margin(&[bound], step) + wider_look(&[bound], look.radius);
         let t = 10.0;
         let tp = t - step;
         let mut checked = 0;

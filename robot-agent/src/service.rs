@@ -55,11 +55,11 @@ use crate::driver::{Driver, DriverSettings};
 use crate::goals::{self, GoalServices};
 use crate::hosted::{AgentStats, Hosted};
 use crate::idle;
-use crate::inputs::{Barrier, Input, Inputs, Look};
+use crate::inputs::{Barrier, Input, Inputs, Look, PeerBound};
 use crate::mission::Mission;
 use crate::movers::{FleetInfo, TickMovers};
 use crate::navigate_server;
-use crate::near::{BOARD_EVERY, board_margin, bounds_of, look_of};
+use crate::near::{BOARD_EVERY, board_margin, bounds_of, look_of, wider_look};
 use crate::plan_client::{Around, PlanClient, replan_obstacles};
 use crate::ros2_base;
 
@@ -350,6 +350,8 @@ struct Ticks {
     /// How much wider than where its robots look the board's states are taken in (see
     /// [`board_margin`]).
     board_margin: f64,
+    /// What the other robots may look at ([`wider_look`]).
+    peer_bounds: Vec<PeerBound>,
     /// On the lockstep clock: the robots whose odometry makes the ticks, and the step. Each
     /// robot runs on its own time in the simulator (it steps as soon as its command comes),
     /// so the agent ticks when its robots' odometry of a new tick comes, not on the fleet's
@@ -366,6 +368,7 @@ impl Ticks {
         let mut ticks = Ticks {
             inputs: Inputs::default(),
             board_margin: board_margin(&bounds, scenario.clock.step),
+            peer_bounds: bounds.clone(),
             barrier: Barrier::new(peers, &scenario.sensors)
                 .with_odometry(scenario.clock.step, config.robots.clone())
                 .with_bounds(bounds),
@@ -603,7 +606,8 @@ fn peers_of(scenario: &Scenario, hosted: &HashSet<&str>) -> Vec<String> {
 fn look_around(hosted: &[Hosted], dt: f64, ticks: &mut Ticks, subs: &Subscriptions) {
     let look: Vec<Look> = hosted.iter().map(|h| look_of(&h.driver, dt)).collect();
     if let Some(interest) = &subs.interest {
-        let m = ticks.board_margin;
+        let shortest = look.iter().map(|l| l.radius).fold(f64::INFINITY, f64::min);
+        let m = ticks.board_margin + wider_look(&ticks.peer_bounds, shortest);
         interest.look_at(look.iter().map(|l| (l.centre, l.radius + m)).collect());
     }
     ticks.barrier.look_at(look);
