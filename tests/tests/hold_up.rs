@@ -154,23 +154,27 @@ impl Running {
 }
 
 /// While a stopped process holds r1: the far robots drive on, r2 stays within a few ticks of
-/// r1. Returns the stamps then.
+/// r1. Returns the stamps then. r1's stamp is taken once the far robots have driven half of
+/// [`FAR_GOES_ON`]: the states the stopped process had sent before it stopped may still be on
+/// their way when it is stopped (on a busy machine, several ticks' worth), not by then.
 async fn far_robots_go_on(stamps: &mut Stamps, what: &str) -> [f64; 4] {
     let at_stop = stamps.newest;
-    let went_on = stamps
-        .until(Instant::now() + LONGEST_STOP, |s| {
-            s[2] >= at_stop[2] + FAR_GOES_ON && s[3] >= at_stop[3] + FAR_GOES_ON
-        })
+    let until = Instant::now() + LONGEST_STOP;
+    let far_went = |s: &[f64; 4], by: f64| s[2] >= at_stop[2] + by && s[3] >= at_stop[3] + by;
+    let settled = stamps
+        .until(until, |s| far_went(s, FAR_GOES_ON / 2.0))
         .await;
+    let held = stamps.newest;
+    let went_on = settled && stamps.until(until, |s| far_went(s, FAR_GOES_ON)).await;
     let now = stamps.newest;
     assert!(
         went_on,
-        "{what}: the far robots stood too: {at_stop:?} -> {now:?}"
+        "{what}: the far robots stood too: {at_stop:?} -> {held:?} -> {now:?}"
     );
-    // r1's own time stands (a state or two may have been on their way).
+    // r1's own time stands.
     assert!(
-        now[0] <= at_stop[0] + 0.25,
-        "{what}: r1 {at_stop:?} -> {now:?}"
+        now[0] <= held[0] + 0.15,
+        "{what}: r1 went on: {at_stop:?} -> {held:?} -> {now:?}"
     );
     // Its neighbour waits for it: no more than a tick or two ahead of it.
     assert!(
