@@ -98,6 +98,25 @@ fn signal(pid: i64, signal: &str) {
     assert!(status.success(), "kill {signal} {pid}");
 }
 
+/// A process held by SIGSTOP until this is dropped (SIGCONT), also when the test fails, so
+/// that the fleet can stop it.
+struct Stopped(i64);
+
+impl Stopped {
+    fn new(pid: i64) -> Stopped {
+        signal(pid, "-STOP");
+        Stopped(pid)
+    }
+}
+
+impl Drop for Stopped {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-CONT", &self.0.to_string()])
+            .status();
+    }
+}
+
 /// A fleet under way and what the test reads of it.
 struct Running {
     fleet: Child,
@@ -188,9 +207,9 @@ async fn far_robots_go_on(stamps: &mut Stamps, what: &str) -> [f64; 4] {
 async fn a_stopped_agent_holds_up_only_the_robots_near_its_own() {
     let mut run = driving("holdup-agent").await;
     let agent = run.pid_of("agent-r1");
-    signal(agent, "-STOP");
+    let stopped = Stopped::new(agent);
     let held = far_robots_go_on(&mut run.stamps, "agent of r1 stopped").await;
-    signal(agent, "-CONT");
+    drop(stopped);
     // Everyone drives on, r1 and r2 too.
     let again = run
         .stamps
@@ -210,7 +229,7 @@ async fn a_stopped_agent_holds_up_only_the_robots_near_its_own() {
 async fn a_stopped_planner_holds_up_only_the_robot_waiting_for_a_plan() {
     let mut run = driving("holdup-planner").await;
     let planner = run.pid_of("planner");
-    signal(planner, "-STOP");
+    let stopped = Stopped::new(planner);
     // r1 is sent elsewhere: its agent waits for the planner's answer.
     let key = run.bus.keys().robot_goal("r1").expect("key");
     let request = GoalRequest::to([100.0, 40.0], vec![]);
@@ -224,7 +243,7 @@ async fn a_stopped_planner_holds_up_only_the_robot_waiting_for_a_plan() {
         .until(Instant::now() + FIRST_LOOK, |s| s[2] >= at[2] + FAR_GOES_ON)
         .await;
     let held = far_robots_go_on(&mut run.stamps, "planner stopped").await;
-    signal(planner, "-CONT");
+    drop(stopped);
     let accepted = answer.await.expect("the call ran");
     assert!(accepted.is_ok(), "the goal: {accepted:?}");
     let again = run
