@@ -79,13 +79,11 @@ pub fn board_margin(bounds: &[PeerBound], step: f64) -> f64 {
     2.0 * speed * (BOARD_EVERY + 2.0 * step) + radius + 2.0
 }
 
-/// How much farther than this agent's shortest look (`shortest_look`) the barrier may wait
-/// for a peer: by as much as the farthest a peer looks (`bounds`) goes beyond it, since
-/// nearness is judged alike from both sides. The board's reader takes its states in that much
-/// wider too.
-pub fn wider_look(bounds: &[PeerBound], shortest_look: f64) -> f64 {
-    let widest = bounds.iter().map(|b| b.look).fold(0.0_f64, f64::max);
-    (widest - shortest_look).max(0.0)
+/// The farthest a peer (`bounds`) looks: the barrier may wait for a peer by as much farther
+/// than this agent's shortest look as that goes beyond it, since nearness is judged alike
+/// from both sides, and the board's reader takes its states in that much wider too.
+pub fn widest_look(bounds: &[PeerBound]) -> f64 {
+    bounds.iter().map(|b| b.look).fold(0.0_f64, f64::max)
 }
 
 #[cfg(test)]
@@ -113,7 +111,7 @@ mod tests {
             centre: [0.0, 0.0],
             radius: 12.0,
         };
-        let margin = board_margin(&[bound], step) + wider_look(&[bound], look.radius);
+        let margin = board_margin(&[bound], step) + (widest_look(&[bound]) - look.radius).max(0.0);
         let t = 10.0;
         let tp = t - step;
         let mut checked = 0;

@@ -55,11 +55,11 @@ use crate::driver::{Driver, DriverSettings};
 use crate::goals::{self, GoalServices};
 use crate::hosted::{AgentStats, Hosted};
 use crate::idle;
-use crate::inputs::{Barrier, Input, Inputs, Look, PeerBound};
+use crate::inputs::{Barrier, Input, Inputs, Look};
 use crate::mission::Mission;
 use crate::movers::{FleetInfo, TickMovers};
 use crate::navigate_server;
-use crate::near::{BOARD_EVERY, board_margin, bounds_of, look_of, wider_look};
+use crate::near::{BOARD_EVERY, board_margin, bounds_of, look_of, widest_look};
 use crate::plan_client::{Around, PlanClient, replan_obstacles};
 use crate::ros2_base;
 
@@ -350,8 +350,8 @@ struct Ticks {
     /// How much wider than where its robots look the board's states are taken in (see
     /// [`board_margin`]).
     board_margin: f64,
-    /// What the other robots may look at ([`wider_look`]).
-    peer_bounds: Vec<PeerBound>,
+    /// The farthest the other robots look ([`widest_look`]).
+    widest_peer_look: f64,
     /// On the lockstep clock: the robots whose odometry makes the ticks, and the step. Each
     /// robot runs on its own time in the simulator (it steps as soon as its command comes),
     /// so the agent ticks when its robots' odometry of a new tick comes, not on the fleet's
@@ -368,7 +368,7 @@ impl Ticks {
         let mut ticks = Ticks {
             inputs: Inputs::default(),
             board_margin: board_margin(&bounds, scenario.clock.step),
-            peer_bounds: bounds.clone(),
+            widest_peer_look: widest_look(&bounds),
             barrier: Barrier::new(peers, &scenario.sensors)
                 .with_odometry(scenario.clock.step, config.robots.clone())
                 .with_bounds(bounds),
@@ -607,7 +607,7 @@ fn look_around(hosted: &[Hosted], dt: f64, ticks: &mut Ticks, subs: &Subscriptio
     let look: Vec<Look> = hosted.iter().map(|h| look_of(&h.driver, dt)).collect();
     if let Some(interest) = &subs.interest {
         let shortest = look.iter().map(|l| l.radius).fold(f64::INFINITY, f64::min);
-        let m = ticks.board_margin + wider_look(&ticks.peer_bounds, shortest);
+        let m = ticks.board_margin + (ticks.widest_peer_look - shortest).max(0.0);
         interest.look_at(look.iter().map(|l| (l.centre, l.radius + m)).collect());
     }
     ticks.barrier.look_at(look);
