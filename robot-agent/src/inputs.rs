@@ -265,6 +265,8 @@ pub struct Barrier {
     hosted: Vec<String>,
     /// Robots of this agent whose odometry was given up, with the tick it was given up at.
     late_odometry: HashMap<String, f64>,
+    /// The tick each robot of this agent was last commanded at, by this process.
+    commanded: HashMap<String, f64>,
 }
 
 impl Barrier {
@@ -288,6 +290,7 @@ impl Barrier {
             peer_lag: 0.0,
             hosted: Vec::new(),
             late_odometry: HashMap::new(),
+            commanded: HashMap::new(),
         }
     }
 
@@ -350,17 +353,38 @@ impl Barrier {
         (tp >= -STAMP_EPS).then_some(tp)
     }
 
+    /// Whether tick `t` waits for robot `id`'s odometry: none is in at `t` (or later), and
+    /// the base is not waiting for this process either. A base whose latest odometry is
+    /// newer than this process's latest command to it waits for a command (it is behind:
+    /// a restarted agent's robots may be a tick apart): it gets one now, which answers its
+    /// tick as well, and no wait would bring its odometry on.
     fn odometry_missing(&self, id: &str, t: f64, inputs: &Inputs) -> bool {
-        !self.late_odometry.contains_key(id) && !inputs.odometry_at(id, t)
+        let owed = inputs.odometry(id).is_some_and(|o| {
+            self.commanded
+                .get(id)
+                .is_none_or(|&c| o.stamp > c + STAMP_EPS)
+        });
+        !self.late_odometry.contains_key(id) && !inputs.odometry_at(id, t) && !owed
+    }
+
+    /// Robot `id` of this agent was commanded at tick `t`.
+    pub fn commanded(&mut self, id: &str, t: f64) {
+        self.commanded.insert(id.to_owned(), t);
     }
 
     /// An agent's liveliness changed.
+    ///
+    /// A peer that goes down is still waited for, until the tick gives it up
+    /// ([`Barrier::give_up`]): its agent may be restarted where it was, and a robot near it
+    /// that drove on in its own time meanwhile would come back to it from a future the
+    /// restarted agent did not see (each would avoid a robot that did not avoid it). Peers
+    /// never seen up are not waited for.
     pub fn follow_agents(&mut self, change: Liveliness) {
-        if matches!(change, Liveliness::Up(_)) {
+        if let Liveliness::Up(id) = change {
             // A peer up again may be missing before the cursor.
             self.cursor.set(0);
+            self.peers_up.insert(id);
         }
-        follow(&mut self.peers_up, change);
     }
 
     /// A tracker's liveliness changed.
@@ -617,6 +641,14 @@ mod tests {
             "back in the barrier once they came"
         );
         barrier.follow_agents(Liveliness::Down("r2".into()));
+        assert_eq!(
+            missing_at(&barrier, 0.4, &inputs).peers,
+            vec!["r2"],
+            "a peer gone down is waited for until it is given up"
+        );
+        let mut missing = barrier.missing(0.4, &inputs);
+        missing.tracks = false;
+        barrier.give_up(0.4, missing);
         assert!(missing_at(&barrier, 0.4, &inputs).peers.is_empty());
         barrier.follow_trackers(Liveliness::Down("tracker".into()));
         assert!(
@@ -750,13 +782,14 @@ mod tests {
         assert_eq!(missing_at(&barrier, 1.1, &inputs).peers, vec!["near"]);
         inputs.take(at("near", 1.0, 9.0, 0.0));
         assert!(missing_at(&barrier, 1.1, &inputs).is_empty());
-        // A peer that comes up again mid-tick is waited for again, the cursor past it or not.
+        // A peer whose agent went down is still waited for (until it is given up).
         barrier.follow_agents(Liveliness::Down("near".into()));
         barrier.end(&inputs);
         barrier.begin(1.2, &inputs);
-        assert!(missing_at(&barrier, 1.2, &inputs).is_empty(), "down");
-        barrier.follow_agents(Liveliness::Up("near".into()));
         assert_eq!(missing_at(&barrier, 1.2, &inputs).peers, vec!["near"]);
+        barrier.follow_agents(Liveliness::Up("near".into()));
+        inputs.take(at("near", 1.1, 9.0, 0.0));
+        assert!(missing_at(&barrier, 1.2, &inputs).is_empty(), "up again");
         // Without a place to look, everyone.
         let mut everywhere = Barrier::new(vec!["far".into()], &Sensors::default())
             .with_odometry(0.1, Vec::new())
@@ -803,5 +836,34 @@ mod tests {
         }));
         assert_eq!(inputs.refused, 1);
         assert!(!inputs.odometry_at("r1", 5.0));
+    }
+
+    #[test]
+    fn a_robot_a_tick_behind_its_agent_is_not_waited_for_but_one_the_base_owes_is() {
+        let odom = |robot: &str, stamp: f64| {
+            Input::Odometry(Incoming::Message {
+                key: format!("fleet/ns/robots/{robot}/odom"),
+                message: Odometry::new(robot, stamp, Default::default(), Default::default()),
+            })
+        };
+        let mut barrier = Barrier::new(Vec::new(), &Sensors::default())
+            .with_odometry(0.1, vec!["r3".into(), "r4".into()]);
+        let mut inputs = Inputs::default();
+        // A restarted agent: r3 was commanded at 4.2 and stepped, r4 was not.
+        inputs.take(odom("r3", 4.3));
+        barrier.begin(4.3, &inputs);
+        assert_eq!(missing_at(&barrier, 4.3, &inputs).odometry, vec!["r4"]);
+        // r4's base waits at 4.2 for a command that this process never sent: it gets one now.
+        inputs.take(odom("r4", 4.2));
+        assert!(missing_at(&barrier, 4.3, &inputs).is_empty());
+        barrier.commanded("r3", 4.3);
+        barrier.commanded("r4", 4.3);
+        barrier.end(&inputs);
+        // Once commanded, its base owes the next odometry, which is waited for.
+        inputs.take(odom("r3", 4.4));
+        barrier.begin(4.4, &inputs);
+        assert_eq!(missing_at(&barrier, 4.4, &inputs).odometry, vec!["r4"]);
+        inputs.take(odom("r4", 4.4));
+        assert!(missing_at(&barrier, 4.4, &inputs).is_empty());
     }
 }

@@ -613,9 +613,15 @@ fn look_around(hosted: &[Hosted], dt: f64, ticks: &mut Ticks, subs: &Subscriptio
     ticks.barrier.look_at(look);
 }
 
-/// After a tick's drive: the `states` published are inputs of the next tick, as every process
-/// sees them (each says where its robot is going: the deadlock breaker's priority).
-fn after_drive(states: Vec<RobotState>, ticks: &mut Ticks) {
+/// After tick `t`'s drive: the `states` published are inputs of the next tick, as every
+/// process sees them (each says where its robot is going: the deadlock breaker's priority);
+/// every hosted robot with odometry has had its command of `t` (see [`locate`]).
+fn after_drive(hosted: &[Hosted], t: f64, states: Vec<RobotState>, ticks: &mut Ticks) {
+    for h in hosted {
+        if ticks.inputs.odometry(h.driver.id()).is_some() {
+            ticks.barrier.commanded(h.driver.id(), t);
+        }
+    }
     for state in states {
         ticks.inputs.take(Input::Peer(state));
     }
@@ -821,7 +827,7 @@ pub async fn run(
         );
         ticks.inputs.forget_tracks_before(t);
         let states = drive_all(&mut hosted, t, dt, &movers, &ticks.inputs, &config, &cx).await?;
-        after_drive(states, &mut ticks);
+        after_drive(&hosted, t, states, &mut ticks);
         stats.ticks.fetch_add(1, Ordering::Relaxed);
     }
     stop_robots(&hosted, ticks.last_tick.unwrap_or(0.0)).await;

@@ -16,8 +16,9 @@
 //!   world. A robot that holds the world for `agent_timeout` wall seconds is logged and
 //!   dropped from the barrier, and rejoins with its next report. With no agent at all the
 //!   clock runs free. Under a supervisor (the launcher's `supervised` tokens) a robot whose
-//!   agent died stays in the barrier until the restarted agent answers, and the world does not
-//!   step while a supervised tracker is being restarted; when an agent comes (back) up, the
+//!   agent died stays in the barrier until the restarted agent answers, and neither the world
+//!   nor a robot steps while a supervised tracker is being restarted (a command stamped past
+//!   its robot's tick answers the ticks up to it); when an agent comes (back) up, the
 //!   latest odometry and the tick are published again. A restarted simulator resumes from a
 //!   [`proto::snapshot::Snapshot`].
 //! - `realtime` / `scaled`: on the wall clock, one tick every `step / factor` seconds,
@@ -310,8 +311,12 @@ struct Sim {
 }
 
 impl Sim {
-    /// Steps robot `id` if it has its command for its tick and is within the lead of the
+    /// Steps robot `id` while it has its command for its tick and is within the lead of the
     /// world (else holds it), and publishes its odometry and the readings it reached.
+    ///
+    /// A command stamped later than the robot's tick answers the ticks up to its stamp: a
+    /// robot that fell a tick behind its agent (whose process was restarted between two of
+    /// its robots' commands, or which gave up waiting for its odometry) catches up at once.
     async fn try_step(
         &mut self,
         id: &str,
@@ -319,26 +324,27 @@ impl Sim {
         began: Instant,
     ) -> Result<(), SimError> {
         let Some(lead) = self.lead else { return Ok(()) };
-        if !self.world.answered(id) {
-            return Ok(());
-        }
-        let Some(tick) = self.world.robot_tick(id) else {
-            return Ok(());
-        };
-        if tick >= self.world.tick() + lead {
-            if !self.held.iter().any(|h| h == id) {
-                self.held.push(id.to_owned());
+        while self.world.answered(id) {
+            let Some(tick) = self.world.robot_tick(id) else {
+                return Ok(());
+            };
+            // While a supervised tracker is being restarted nothing moves (the readings of
+            // the ticks a robot reached would go out to nobody).
+            if tick >= self.world.tick() + lead || barrier.tracker_away() {
+                if !self.held.iter().any(|h| h == id) {
+                    self.held.push(id.to_owned());
+                }
+                return Ok(());
             }
-            return Ok(());
+            self.world.step_robot(id);
+            let reached = tick + 1;
+            let source = self.source.clone();
+            self.outputs
+                .sense_to(&self.world, &mut self.sensor, &source, reached, &self.stats)
+                .await?;
+            self.outputs.publish_odometry(&self.world, id).await?;
+            barrier.reported(id, reached as f64 * self.world.step_length(), began);
         }
-        self.world.step_robot(id);
-        let reached = tick + 1;
-        let source = self.source.clone();
-        self.outputs
-            .sense_to(&self.world, &mut self.sensor, &source, reached, &self.stats)
-            .await?;
-        self.outputs.publish_odometry(&self.world, id).await?;
-        barrier.reported(id, reached as f64 * self.world.step_length(), began);
         Ok(())
     }
 
@@ -503,8 +509,9 @@ impl Inputs {
         false
     }
 
-    /// Applies a tracker's liveliness, or the supervisor's token for it, to the barrier.
-    fn follow_tracker(barrier: &mut Barrier, change: Liveliness, supervisor: bool) {
+    /// Applies a tracker's liveliness, or the supervisor's token for it, to the barrier;
+    /// `true` when the tracker the clock waited for is back.
+    fn follow_tracker(barrier: &mut Barrier, change: Liveliness, supervisor: bool) -> bool {
         let was_away = barrier.tracker_away();
         match (change, supervisor) {
             (Liveliness::Up(id), false) => barrier.tracker(&id, true),
@@ -514,9 +521,13 @@ impl Inputs {
         }
         match (was_away, barrier.tracker_away()) {
             (false, true) => info!("the tracker is gone; the clock waits for its restart"),
-            (true, false) => info!("the clock goes on"),
+            (true, false) => {
+                info!("the clock goes on");
+                return true;
+            }
             _ => {}
         }
+        false
     }
 
     /// Applies a supervisor's token change to the barrier.
@@ -587,10 +598,10 @@ impl Inputs {
             Self::follow_supervisor(barrier, change);
         }
         while let Some(change) = self.supervised_tracker.try_recv() {
-            Self::follow_tracker(barrier, change, true);
+            _ = Self::follow_tracker(barrier, change, true);
         }
         while let Some(change) = self.trackers.try_recv() {
-            Self::follow_tracker(barrier, change, false);
+            _ = Self::follow_tracker(barrier, change, false);
         }
         let mut rejoined = false;
         while let Some(change) = self.alive.try_recv() {
@@ -628,11 +639,19 @@ impl Inputs {
                     None => return Ok(Waited::Stop),
                 },
                 change = self.trackers.recv() => match change {
-                    Some(change) => Self::follow_tracker(barrier, change, false),
+                    Some(change) => {
+                        if Self::follow_tracker(barrier, change, false) {
+                            sim.release_held(barrier, tick_start).await?;
+                        }
+                    }
                     None => return Ok(Waited::Stop),
                 },
                 change = self.supervised_tracker.recv() => match change {
-                    Some(change) => Self::follow_tracker(barrier, change, true),
+                    Some(change) => {
+                        if Self::follow_tracker(barrier, change, true) {
+                            sim.release_held(barrier, tick_start).await?;
+                        }
+                    }
                     None => return Ok(Waited::Stop),
                 },
                 cmd = self.commands.recv() => {

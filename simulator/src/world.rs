@@ -838,6 +838,23 @@ step = 0.1
     }
 
     #[test]
+    fn a_command_stamped_past_a_robots_tick_answers_the_ticks_up_to_its_stamp() {
+        let mut w = SimWorld::new(&scenario());
+        let step = w.step_length();
+        assert!(!w.answered("r1"), "no command yet");
+        // The robot is at tick 0; its agent commands it at tick 1 (it gave up on tick 0).
+        let mut late = forward(&w, 0.5);
+        late.stamp = step;
+        assert_eq!(w.command(&late), Ok(false));
+        assert!(w.answered("r1"));
+        assert!(w.step_robot("r1"));
+        assert!(w.answered("r1"), "tick 1 is answered too");
+        assert!(w.step_robot("r1"));
+        assert_eq!(w.robot_tick("r1"), Some(2));
+        assert!(!w.answered("r1"), "tick 2 waits for its command");
+    }
+
+    #[test]
     fn a_robot_in_free_space_has_no_contact() {
         let s = scenario();
         let mut w = SimWorld::new(&s);

@@ -19,16 +19,16 @@ use tests::{Child, TempDir, binary, unique_namespace};
 const SCENARIO: &str = "scenarios/crossing-8.toml";
 const PER_AGENT: &str = "2";
 
-/// The trajectory lines written before the kill: a seeded draw in [80, 4000) (8 lines a
-/// tick; the run writes about 9000).
-fn kill_after_lines(victim: &str) -> usize {
+/// The trajectory lines written before the kill: a seeded draw in `range` (8 lines a tick;
+/// the run writes about 9000, and the robots meet in the middle from about 2,400 on).
+fn kill_after_lines(victim: &str, range: std::ops::Range<usize>) -> usize {
     let seed = std::env::var("FLEET_TEST_SEED")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(7);
     let salt: u64 = victim.bytes().map(u64::from).sum();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed ^ salt);
-    let lines = rng.random_range(80..4000);
+    let lines = rng.random_range(range);
     eprintln!("{victim}: killed after {lines} trajectory lines (seed {seed})");
     lines
 }
@@ -42,11 +42,16 @@ fn lines(csv: &Path) -> usize {
 /// Runs the scenario, kills the child whose name starts with `victim` once the trajectory
 /// has its seeded length, and checks that the run completes as if nothing happened.
 fn survives_the_death_of(victim: &str) {
+    survives_the_death_between(victim, 80..4000);
+}
+
+/// [`survives_the_death_of`], the kill drawn in `range` of trajectory lines.
+fn survives_the_death_between(victim: &str, range: std::ops::Range<usize>) {
     let dir = TempDir::new(&format!("sup-{victim}"));
     let out = dir.0.join("run");
     let ns = unique_namespace("sup");
     let mut fleet = start(SCENARIO, &out, &ns, &["--robots-per-agent", PER_AGENT]);
-    let after = kill_after_lines(victim);
+    let after = kill_after_lines(victim, range);
     let until = Instant::now() + Duration::from_secs(300);
     let csv = out.join("trajectory.csv");
     while lines(&csv) < after {
@@ -108,6 +113,19 @@ fn the_run_survives_the_simulator_killed() {
 #[test]
 fn the_run_survives_an_agent_of_two_robots_killed() {
     survives_the_death_of("agent-r3");
+}
+
+/// Killed where its robots are among the others: the robots near them wait for the restarted
+/// agent rather than drive on in their own time, and no robot falls a tick behind its agent.
+#[test]
+fn the_run_survives_an_agent_killed_where_the_robots_meet() {
+    survives_the_death_between("agent-r5", 2400..3200);
+}
+
+/// Killed where the robots meet the movers: no robot steps while the tracker is restarted.
+#[test]
+fn the_run_survives_the_tracker_killed_among_the_movers() {
+    survives_the_death_between("tracker", 1200..1600);
 }
 
 /// A folder of the fleet's binaries in which `broken` is a script that fails at once.
