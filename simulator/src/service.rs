@@ -10,7 +10,7 @@
 //!
 //! - `lockstep`: each robot on its own time. A robot steps as soon as its command for its
 //!   tick comes and its odometry of the next tick goes out at once (`Sim::try_step`), up to
-//!   [`MAX_LEAD`] ahead of the world; the readings of a tick go out when the first robot
+//!   [`MAX_LEAD`] ahead of the world ([`SERVED_LEAD`] when the fleet serves); the readings of a tick go out when the first robot
 //!   reaches it. The world (moving obstacles, contacts, truth, clock) steps once every robot in
 //!   the [`Barrier`] has stepped past its tick: robots without an agent in it step with the
 //!   world. A robot that holds the world for `agent_timeout` wall seconds is logged and
@@ -119,6 +119,14 @@ pub struct SimStats {
 /// contacts, the clock) on the lockstep clock: its agent need not wait for robots far away,
 /// but the world keeps its poses since the world's tick, and this bounds them.
 pub const MAX_LEAD: f64 = 60.0;
+
+/// [`MAX_LEAD`] of a fleet that serves (`[run] until = "stopped"`): goals and tasks come from
+/// clients on the wall clock (a dispatcher, an operator) and are taken at the robot's time,
+/// so the robots keep within a second of the world, the fleet's time the clients see. With
+/// a minute of lead, an idle robot of an agent whose other robots were busy ran up to the
+/// limit while its next task was on its way, and waited there (a quarter fewer tasks an
+/// hour on a random world of 50 robots, 10 per agent).
+pub const SERVED_LEAD: f64 = 1.0;
 
 /// Wall time the world waits for a robot before its latest odometry is published again.
 const NUDGE: Duration = Duration::from_millis(500);
@@ -738,7 +746,14 @@ pub async fn run(
         sensor: Sensor::new(&scenario.sensors),
         source: config.source.clone(),
         stats,
-        lead: lockstep.then(|| (MAX_LEAD / step).ceil().max(1.0) as u64),
+        lead: lockstep.then(|| {
+            let lead = if scenario.run.serves() {
+                SERVED_LEAD
+            } else {
+                MAX_LEAD
+            };
+            (lead / step).ceil().max(1.0) as u64
+        }),
         held: Vec::new(),
     };
     let period = scenario.clock.wall_period().map(Duration::from_secs_f64);
