@@ -359,12 +359,14 @@ impl Barrier {
     /// a restarted agent's robots may be a tick apart): it gets one now, which answers its
     /// tick as well, and no wait would bring its odometry on.
     fn odometry_missing(&self, id: &str, t: f64, inputs: &Inputs) -> bool {
-        let owed = inputs.odometry(id).is_some_and(|o| {
-            self.commanded
-                .get(id)
-                .is_none_or(|&c| o.stamp > c + STAMP_EPS)
-        });
-        !self.late_odometry.contains_key(id) && !inputs.odometry_at(id, t) && !owed
+        let owed = || {
+            inputs.odometry(id).is_some_and(|o| {
+                self.commanded
+                    .get(id)
+                    .is_none_or(|&c| o.stamp > c + STAMP_EPS)
+            })
+        };
+        !self.late_odometry.contains_key(id) && !inputs.odometry_at(id, t) && !owed()
     }
 
     /// Robot `id` of this agent was commanded at tick `t`.

@@ -10,8 +10,8 @@
 //!
 //! - `lockstep`: each robot on its own time. A robot steps as soon as its command for its
 //!   tick comes and its odometry of the next tick goes out at once (`Sim::try_step`), up to
-//!   [`MAX_LEAD`] ahead of the world ([`SERVED_LEAD`] when the fleet serves); the readings of a tick go out when the first robot
-//!   reaches it. The world (moving obstacles, contacts, truth, clock) steps once every robot in
+//!   [`MAX_LEAD`] ahead of the world ([`SERVED_LEAD`] when the fleet serves); the readings
+//!   of a tick go out when the first robot reaches it. The world (moving obstacles, contacts, truth, clock) steps once every robot in
 //!   the [`Barrier`] has stepped past its tick: robots without an agent in it step with the
 //!   world. A robot that holds the world for `agent_timeout` wall seconds is logged and
 //!   dropped from the barrier, and rejoins with its next report. With no agent at all the
@@ -123,9 +123,9 @@ pub const MAX_LEAD: f64 = 60.0;
 /// [`MAX_LEAD`] of a fleet that serves (`[run] until = "stopped"`): goals and tasks come from
 /// clients on the wall clock (a dispatcher, an operator) and are taken at the robot's time,
 /// so the robots keep within a second of the world, the fleet's time the clients see. With
-/// a minute of lead, an idle robot of an agent whose other robots were busy ran up to the
-/// limit while its next task was on its way, and waited there (a quarter fewer tasks an
-/// hour on a random world of 50 robots, 10 per agent).
+/// a minute of lead, an idle robot of an agent whose other robots were busy could run up to
+/// the limit while its next task was on its way. (It does not mend the slower hour of a
+/// random world of 50 robots, 10 per agent, on robots with their own time: docs/missions.md.)
 pub const SERVED_LEAD: f64 = 1.0;
 
 /// Wall time the world waits for a robot before its latest odometry is published again.
